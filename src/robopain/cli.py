@@ -1,0 +1,178 @@
+"""The ``robopain`` command.
+
+robopain run [--config FILE] [--out DIR] [--set KEY=VALUE ...]
+robopain sim record [--balls N] [--policy NAME] [--episodes K] [--seed S] [--out FILE]
+robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+console = Console(width=None if sys.stdout.isatty() else 120)
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
+
+
+class _TaskProgress:
+    """Adapts ``(task, done, total)`` callbacks to one rich progress bar per task."""
+
+    def __init__(self, progress: Progress) -> None:
+        self._progress = progress
+        self._tasks: dict[str, int] = {}
+
+    def __call__(self, task: str, done: int, total: int) -> None:
+        if task not in self._tasks:
+            self._tasks[task] = self._progress.add_task(task, total=total)
+        self._progress.update(self._tasks[task], completed=done)
+
+
+def _table(title: str, columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> Table:
+    table = Table(title=title)
+    for column in columns:
+        table.add_column(column)
+    for row in rows:
+        table.add_row(*row)
+    return table
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from robopain.config import load_config
+    from robopain.pipeline.run import RunConfig, run_study
+    from robopain.pipeline.simulate import SUMMARY_COLUMNS, summary_rows
+
+    config = load_config(RunConfig, args.config, args.set)
+    start = time.perf_counter()
+    with _progress() as progress:
+        result = run_study(config, args.out, _TaskProgress(progress))
+    console.print(
+        _table(
+            "Dodge Ball: ground-truth hits of fixed policies", SUMMARY_COLUMNS, summary_rows(result.simulate.summaries)
+        )
+    )
+    if result.simulate.video:
+        console.print(f"video: {result.simulate.video}")
+    console.print(f"run directory: {result.out_dir}  ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def cmd_sim_record(args: argparse.Namespace) -> int:
+    from robopain.sim.dodgeball import DodgeBallEnv
+    from robopain.sim.episodes import summarise
+    from robopain.sim.policies import make_policy
+    from robopain.sim.video import record_video
+
+    policy = make_policy(args.policy)
+    env = DodgeBallEnv(args.balls, image_size=args.image_size, render_mode="rgb_array", render_size=(256, 384))
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    with _progress() as progress:
+        task = progress.add_task(f"recording {args.out}", total=len(seeds))
+        results = record_video(
+            env, policy, seeds, args.out, args.policy, lambda done: progress.update(task, completed=done)
+        )
+    env.close()
+    summary = summarise(results, args.balls)
+    console.print(
+        f"wrote {args.out}: {len(results)} episodes, {summary.mean_hits:.2f} hits/episode, "
+        f"{summary.ball_hit_rate:.0%} of balls hit the robot"
+    )
+    return 0
+
+
+def cmd_sim_bench(args: argparse.Namespace) -> int:
+    from robopain.sim.bench import format_results, results_json, run_benchmark
+
+    console.print(f"measuring ({args.rounds} rounds of ~{args.seconds:g} s per figure) ...")
+    results = run_benchmark(seconds=args.seconds, rounds=args.rounds, seed=args.seed, peer=not args.no_peer)
+    console.print(_table("robopain sim bench (medians over rounds)", ("figure", "value"), format_results(results)))
+    if args.json:
+        from robopain.atomic import write_text_atomic
+
+        write_text_atomic(args.json, results_json(results))
+        console.print(f"wrote {args.json}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="robopain", description="Learned robotic pain: benchmarks and experiments.")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    run = commands.add_parser("run", help="run the main job (small embedded default)")
+    run.add_argument("--config", type=Path, help="TOML file with the run configuration")
+    run.add_argument("--out", type=Path, default=Path("runs/default"), help="run directory (default: runs/default)")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. simulate.episodes=5",
+    )
+    run.set_defaults(handler=cmd_run)
+
+    sim = commands.add_parser("sim", help="the MuJoCo benchmarks")
+    sim_commands = sim.add_subparsers(dest="sim_command", required=True)
+
+    record = sim_commands.add_parser("record", help="write a video of Dodge Ball episodes (MP4 or GIF)")
+    record.add_argument("--balls", type=_non_negative_int, default=8, help="number of balls (default 8)")
+    record.add_argument("--policy", default="random", help="stationary, random, or an action 0-4 (default random)")
+    record.add_argument("--episodes", type=_positive_int, default=3)
+    record.add_argument("--seed", type=int, default=0)
+    record.add_argument("--image-size", type=_positive_int, default=64, help="robot camera resolution (pixels)")
+    record.add_argument("--out", type=Path, default=Path("dodgeball.mp4"), help="output .mp4 or .gif")
+    record.set_defaults(handler=cmd_sim_record)
+
+    bench = sim_commands.add_parser("bench", help="print simulation speed and memory figures")
+    bench.add_argument("--seconds", type=float, default=2.0, help="time per figure per round (default 2)")
+    bench.add_argument("--rounds", type=_positive_int, default=3)
+    bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument("--no-peer", action="store_true", help="skip Gymnasium's Hopper-v5 peer")
+    bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    bench.set_defaults(handler=cmd_sim_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (ValueError, FileNotFoundError, RuntimeError) as error:
+        console.print(f"[bold red]error:[/] {error}")
+        return 2
+    except KeyboardInterrupt:
+        console.print("[yellow]interrupted[/]: finished files are kept; partial files were not renamed into place")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

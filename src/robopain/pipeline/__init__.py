@@ -1,0 +1,1 @@
+"""Stages of ``robopain run`` and the run configuration."""

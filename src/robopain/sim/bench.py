@@ -1,0 +1,287 @@
+"""Speed and memory figures of the Dodge Ball benchmark (``robopain sim bench``).
+
+Every figure comes from one process run, interleaved over ``rounds`` so that the
+machine's noise hits all of them alike; the median over rounds is reported.
+
+* physics only: ``camera_observation=False``, control steps/s, 1 and 8 balls;
+* camera: the default 64x64 body camera, 1 and 8 balls;
+* floor: the same episodes replayed as bare ``substeps x mj_step`` plus one render
+  per control step, with identical controls (the env's overhead is measured
+  against it);
+* async: ``gymnasium.make_vec(..., 2, vectorization_mode="async")`` after the parent
+  process has already rendered, total steps/s over both envs;
+* peer: Gymnasium's ``Hopper-v5`` with ``render_mode="rgb_array"`` at 64x64 (step +
+  render), and without rendering;
+* memory: resident set size of a fresh process holding one camera env.
+
+Single-env figures run pinned to one CPU core where the OS allows it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import robopain  # noqa: F401  (registers the environments)
+
+ONE_BALL_ID = "robopain/DodgeBall-v0"
+EIGHT_BALL_ID = "robopain/DodgeBall8-v0"
+
+
+@dataclass
+class BenchResults:
+    seconds: float
+    rounds: int
+    steps_per_s: dict[str, list[float]] = field(default_factory=dict)
+    memory_mb: dict[str, float] = field(default_factory=dict)
+
+    def add(self, name: str, value: float) -> None:
+        self.steps_per_s.setdefault(name, []).append(value)
+
+    def median(self, name: str) -> float:
+        return statistics.median(self.steps_per_s[name])
+
+    def figures(self) -> dict[str, float]:
+        """Medians plus the derived ratios."""
+        out = {name: self.median(name) for name in self.steps_per_s}
+        for balls in ("1", "8"):
+            env, floor = out.get(f"camera_{balls}ball"), out.get(f"floor_{balls}ball")
+            if env and floor:
+                out[f"overhead_{balls}ball_pct"] = 100.0 * (floor / env - 1.0)
+        if "async2_1ball" in out:
+            out["async2_speedup"] = out["async2_1ball"] / out["camera_1ball"]
+        if "hopper_render" in out:
+            out["ratio_vs_hopper_render"] = out["camera_1ball"] / out["hopper_render"]
+            out["ratio_vs_hopper_physics"] = out["physics_1ball"] / out["hopper_physics"]
+        return out
+
+
+def _pin_to_one_core() -> set[int] | None:
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cores = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cores)})
+    return cores
+
+
+def _unpin(cores: set[int] | None) -> None:
+    if cores is not None:
+        os.sched_setaffinity(0, cores)
+
+
+@dataclass
+class _Episode:
+    seed: int
+    actions: list[int]
+    start_qpos: np.ndarray
+    start_qvel: np.ndarray
+    start_gravcomp: np.ndarray
+    controls: list[np.ndarray]
+
+
+def _record_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
+    """Seeds, random actions and the resulting wheel controls for ~``seconds`` of stepping."""
+    env = gym.make(env_id, camera_observation=False)
+    core = env.unwrapped
+    rng = np.random.default_rng(seed)
+    episodes, start, steps = [], time.perf_counter(), 0
+    while time.perf_counter() - start < seconds or not episodes:
+        episode_seed = seed + len(episodes)
+        env.reset(seed=episode_seed)
+        record = _Episode(
+            episode_seed, [], core.data.qpos.copy(), core.data.qvel.copy(), core.model.body_gravcomp.copy(), []
+        )
+        done = False
+        while not done:
+            action = int(rng.integers(5))
+            _, _, terminated, truncated, _ = env.step(action)
+            record.actions.append(action)
+            record.controls.append(core.data.ctrl.copy())
+            done = terminated or truncated
+            steps += 1
+        episodes.append(record)
+    env.close()
+    return episodes
+
+
+def _time_env(env: gym.Env, episodes: list[_Episode]) -> float:
+    steps = 0
+    start = time.perf_counter()
+    for episode in episodes:
+        env.reset(seed=episode.seed)
+        for action in episode.actions:
+            env.step(action)
+        steps += len(episode.actions)
+    return steps / (time.perf_counter() - start)
+
+
+def _time_floor(model: mujoco.MjModel, substeps: int, episodes: list[_Episode], height: int, width: int) -> float:
+    """Bare MuJoCo replay of ``episodes``: substeps x mj_step + one render per step."""
+    data = mujoco.MjData(model)
+    renderer = mujoco.Renderer(model, height, width)
+    steps = 0
+    start = time.perf_counter()
+    for episode in episodes:
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = episode.start_qpos
+        data.qvel[:] = episode.start_qvel
+        model.body_gravcomp[:] = episode.start_gravcomp
+        mujoco.mj_forward(model, data)
+        renderer.update_scene(data, camera="robot_camera")
+        renderer.render()
+        for control in episode.controls:
+            data.ctrl[:] = control
+            for _ in range(substeps):
+                mujoco.mj_step(model, data)
+            renderer.update_scene(data, camera="robot_camera")
+            renderer.render()
+        steps += len(episode.controls)
+    elapsed = time.perf_counter() - start
+    renderer.close()
+    return steps / elapsed
+
+
+def _time_loop(step: Callable[[], bool], reset: Callable[[], None], seconds: float) -> float:
+    reset()
+    steps = 0
+    start = time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        if step():
+            reset()
+        steps += 1
+    return steps / elapsed
+
+
+def _time_async(env_id: str, seconds: float, seed: int) -> float:
+    """Total control steps/s of two async envs (``AsyncVectorEnv``, default start method)."""
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="async")
+    rng = np.random.default_rng(seed)
+    envs.reset(seed=seed)
+    actions = rng.integers(5, size=(1000, 2))
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        envs.step(actions[steps % 1000])
+        steps += 1
+    envs.close()
+    return 2 * steps / elapsed
+
+
+def _time_hopper(render: bool, seconds: float, seed: int) -> float:
+    env = gym.make("Hopper-v5", render_mode="rgb_array" if render else None, width=64, height=64)
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(1000, *env.action_space.shape)).astype(np.float32)
+    counter = [0]
+
+    def step() -> bool:
+        _, _, terminated, truncated, _ = env.step(actions[counter[0] % 1000])
+        counter[0] += 1
+        if render:
+            env.render()
+        return terminated or truncated
+
+    rate = _time_loop(step, lambda: env.reset(seed=seed), seconds)
+    env.close()
+    return rate
+
+
+MEMORY_PROBE = """
+import gymnasium as gym, robopain
+def rss():
+    with open('/proc/self/status') as f:
+        return next(int(l.split()[1]) for l in f if l.startswith('VmRSS')) / 1024
+before = rss()
+env = gym.make('{env_id}')
+env.reset(seed=0)
+for i in range(300):
+    *_, term, trunc, _ = env.step(i % 5)
+    if term or trunc: env.reset()
+print(before, rss())
+"""
+
+
+def measure_memory(env_id: str = ONE_BALL_ID) -> dict[str, float]:
+    """RSS (MB) of a fresh process after ``import robopain`` and with one env stepped 300 times."""
+    if not os.path.exists("/proc/self/status"):
+        return {}
+    output = subprocess.run(
+        [sys.executable, "-c", MEMORY_PROBE.format(env_id=env_id)], capture_output=True, text=True, check=True
+    ).stdout.split()
+    before, after = float(output[-2]), float(output[-1])
+    return {"rss_after_import_mb": before, "rss_one_env_mb": after, "rss_env_increment_mb": after - before}
+
+
+def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bool = True) -> BenchResults:
+    """Measure every figure ``rounds`` times, interleaved; see the module docstring."""
+    results = BenchResults(seconds=seconds, rounds=rounds)
+    recorded = {
+        balls: _record_episodes(env_id, seconds, seed) for balls, env_id in (("1", ONE_BALL_ID), ("8", EIGHT_BALL_ID))
+    }
+    for _ in range(rounds):
+        cores = _pin_to_one_core()
+        for balls, env_id in (("1", ONE_BALL_ID), ("8", EIGHT_BALL_ID)):
+            episodes = recorded[balls]
+            physics = gym.make(env_id, camera_observation=False)
+            results.add(f"physics_{balls}ball", _time_env(physics, episodes))
+            physics.close()
+            camera = gym.make(env_id)
+            results.add(f"camera_{balls}ball", _time_env(camera, episodes))
+            core = camera.unwrapped
+            results.add(f"floor_{balls}ball", _time_floor(core.model, core.substeps, episodes, *core.image_size))
+            camera.close()
+        if peer:
+            results.add("hopper_physics", _time_hopper(False, seconds, seed))
+            results.add("hopper_render", _time_hopper(True, seconds, seed))
+        _unpin(cores)
+        results.add("async2_1ball", _time_async(ONE_BALL_ID, seconds, seed))
+    results.memory_mb = measure_memory()
+    return results
+
+
+FIGURE_LABELS: dict[str, str] = {
+    "physics_1ball": "physics only, 1 ball (steps/s, one core)",
+    "physics_8ball": "physics only, 8 balls (steps/s, one core)",
+    "camera_1ball": "64x64 camera, 1 ball (steps/s, one core)",
+    "camera_8ball": "64x64 camera, 8 balls (steps/s, one core)",
+    "floor_1ball": "floor: substeps x mj_step + render, 1 ball (steps/s)",
+    "floor_8ball": "floor: substeps x mj_step + render, 8 balls (steps/s)",
+    "overhead_1ball_pct": "env overhead above the floor, 1 ball (%)",
+    "overhead_8ball_pct": "env overhead above the floor, 8 balls (%)",
+    "async2_1ball": "make_vec 2 async envs, 64x64 camera, 1 ball (total steps/s)",
+    "async2_speedup": "2 async envs / one env",
+    "hopper_physics": "peer: Hopper-v5, no render (steps/s, one core)",
+    "hopper_render": "peer: Hopper-v5 rgb_array 64x64, step + render (steps/s, one core)",
+    "ratio_vs_hopper_render": "DodgeBall camera / Hopper rgb_array",
+    "ratio_vs_hopper_physics": "DodgeBall physics / Hopper physics",
+}
+
+
+def format_results(results: BenchResults) -> list[tuple[str, str]]:
+    figures = results.figures()
+    rows = [(FIGURE_LABELS.get(name, name), f"{value:,.1f}") for name, value in figures.items()]
+    rows += [(f"memory: {name}", f"{value:,.1f}") for name, value in results.memory_mb.items()]
+    return rows
+
+
+def results_json(results: BenchResults) -> str:
+    return json.dumps(
+        {
+            "seconds": results.seconds,
+            "rounds": results.rounds,
+            "figures": results.figures(),
+            "per_round": results.steps_per_s,
+            "memory_mb": results.memory_mb,
+            "mujoco": mujoco.__version__,
+            "gymnasium": gym.__version__,
+        },
+        indent=2,
+    )

@@ -1,0 +1,466 @@
+"""Dodge Ball: a wheeled robot on a lane must avoid balls fired at it (thesis 1.5, 3.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+
+from robopain.sim.dodgeball_scene import (
+    CONTACT_SENSOR_DIM,
+    OVERVIEW_CAMERA,
+    ROBOT_CAMERA,
+    SceneParameters,
+    ball_name,
+    build_model,
+)
+from robopain.sim.launch import BallLaunch, draw_launch
+from robopain.sim.render import CameraRenderer
+
+RewardMode = Literal["none", "ground_truth_hits"]
+
+#: Wheel speed of each action as a fraction of ``max_wheel_speed``; + drives right (+x).
+ACTION_SPEED_FRACTIONS: tuple[float, ...] = (1.0, 0.5, 0.0, -0.5, -1.0)
+ACTION_NAMES: tuple[str, ...] = ("full right", "half right", "stop", "half left", "full left")
+STATE_LABELS: tuple[str, ...] = (
+    "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz",
+)  # fmt: skip
+#: ``info`` keys that carry simulator ground truth: for evaluation only, never for
+#: a training signal, a label or a threshold.
+GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
+    "hits", "hit_balls", "contact_impulse", "damage", "total_hits", "balls_hit", "reward_ground_truth_hits",
+)  # fmt: skip
+WHEEL_RADIUS = 0.035  # m, see assets/dodgeball.xml
+SETTLE_TIME = 0.5  # s the robot rests on the floor once, at construction
+MIN_FLIGHT_BEFORE_REST = 0.5  # s after launch before a slow ball counts as at rest
+HIT_SEPARATION = 0.1  # s without contact before the same ball can hit again
+ARENA_MARGIN = 1.5  # m beyond the lane ends and the launch point where a ball has left the arena
+
+
+class PhysicsInstabilityError(RuntimeError):
+    """The simulation blew up; the episode was truncated and needs a reset."""
+
+
+def _as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
+    size = (value, value) if isinstance(value, (int, np.integer)) else tuple(value)
+    if len(size) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 4096 for v in size):
+        raise ValueError(f"{name} must be an int or (height, width) of ints in [8, 4096], got {value!r}")
+    return int(size[0]), int(size[1])
+
+
+def _require_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+@dataclass
+class _ContactTally:
+    """Ball-robot contact ground truth accumulated over the physics sub-steps."""
+
+    last_touch: np.ndarray  # (N,) sim time of each ball's latest contact (s), -inf if none
+    ever_hit: np.ndarray  # (N,) bool, ball has hit the robot this episode
+    step_hits: int
+    step_balls: np.ndarray  # (N,) bool, in contact at any sub-step of this control step
+    step_impulse: np.ndarray  # (N,) N*s this control step
+    total_hits: int = 0
+    damage: float = 0.0  # N*s, whole episode
+
+
+class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
+    """A small differential-drive robot on a bounded lane, with balls fired at it.
+
+    The robot (two driven wheels and a caster, in the spirit of V-REP's Linetracer)
+    drives along the lane's x axis; its body camera faces the launch area at +y.
+    Balls start at Gaussian positions around a launch point and fly toward the robot
+    with uniform random velocity offsets (:class:`robopain.sim.launch.BallLaunch`).
+    Wheel-speed noise and finite friction make the robot slip and drift off its
+    lateral axis. The benchmark ships **no** pain reward: the reward is 0.
+
+    Actions (``Discrete(5)``): 0 full speed right (+x), 1 half right, 2 stop,
+    3 half left, 4 full left. Each wheel's target speed is the action's fraction of
+    ``max_wheel_speed`` times ``1 + N(0, wheel_speed_noise)``, drawn per wheel and
+    control step.
+
+    Observation (``Dict``):
+        * ``image``: ``uint8 (H, W, 3)`` RGB from the robot's body camera (present
+          unless ``camera_observation=False``).
+        * ``state``: ``float32 (13,)`` robot root state: position x y z (m),
+          orientation quaternion w x y z, linear velocity vx vy vz (m/s, world frame),
+          angular velocity wx wy wz (rad/s, body frame) - MuJoCo's free-joint
+          ``qpos`` and ``qvel``. Labels in :data:`STATE_LABELS`.
+
+    Starting state: the robot at rest at the origin, heading +x; every ball scheduled
+    to launch at t=0 is in flight.
+
+    Episode end: ``terminated`` once every ball has been launched and has passed
+    the robot (``pass_distance`` behind it), left the arena or come to rest;
+    ``truncated`` at ``time_limit`` or when the physics becomes unstable (then
+    ``info["physics_unstable"]`` is True and the env must be reset).
+
+    ``info`` (ground truth from MuJoCo's contacts, checked at every physics
+    sub-step; evaluation only, see :data:`GROUND_TRUTH_INFO_KEYS`):
+        * ``hits`` (int): balls that started touching the robot during this step;
+        * ``hit_balls`` (bool ``(N,)``): balls touching the robot during this step;
+        * ``contact_impulse`` (float ``(N,)``): contact impulse per ball this step (N s);
+        * ``total_hits`` (int), ``balls_hit`` (int, distinct balls) and ``damage``
+          (float, summed contact impulse in N s): episode totals. Contacts of one ball
+          less than ``HIT_SEPARATION`` (0.1 s) apart count as one hit;
+        * ``time`` (s), ``balls_done`` (bool ``(N,)``), ``physics_unstable`` (bool).
+
+    Args:
+        num_balls: number of balls (>= 0; 0 gives a safe, collision-free scene).
+        image_size: robot camera resolution, an int or ``(height, width)`` in pixels.
+        camera_observation: include the camera image in the observation; False gives
+            a state-only observation and skips rendering (physics-only use).
+        control_period: seconds per ``step``; a multiple of ``physics_timestep``.
+        physics_timestep: MuJoCo time step (s).
+        max_wheel_speed: wheel rim speed at full speed (m/s).
+        wheel_speed_noise: standard deviation of the multiplicative wheel-speed noise.
+        floor_friction: sliding friction coefficient of the floor (finite: wheels slip).
+        lane_half_width: distance from the lane centre to each end wall (m).
+        launch: the ball launch schedule; the default :class:`BallLaunch` if None.
+        time_limit: episode length limit (s).
+        pass_distance: how far behind the robot (along -y) a ball counts as passed (m).
+        rest_speed: speed below which a launched ball counts as at rest (m/s).
+        reward: ``"none"`` (0, the benchmark) or ``"ground_truth_hits"``: -1 per hit,
+            read from simulator ground truth - for oracle baselines only.
+        render_mode: None or ``"rgb_array"`` (third-person view for videos).
+        render_size: ``(height, width)`` of the third-person view in pixels.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_balls: int = 1,
+        *,
+        image_size: int | tuple[int, int] = 64,
+        camera_observation: bool = True,
+        control_period: float = 0.025,
+        physics_timestep: float = 0.005,
+        max_wheel_speed: float = 0.5,
+        wheel_speed_noise: float = 0.2,
+        floor_friction: float = 0.8,
+        lane_half_width: float = 1.5,
+        launch: BallLaunch | None = None,
+        time_limit: float = 6.0,
+        pass_distance: float = 2.5,
+        rest_speed: float = 0.1,
+        reward: RewardMode = "none",
+        render_mode: str | None = None,
+        render_size: int | tuple[int, int] = (240, 320),
+    ) -> None:
+        if not isinstance(num_balls, (int, np.integer)) or isinstance(num_balls, bool) or num_balls < 0:
+            raise ValueError(f"num_balls must be an integer >= 0, got {num_balls!r}")
+        self.image_size = _as_image_size(image_size, "image_size")
+        self.render_size = _as_image_size(render_size, "render_size")
+        for name, value in (
+            ("control_period", control_period),
+            ("physics_timestep", physics_timestep),
+            ("max_wheel_speed", max_wheel_speed),
+            ("floor_friction", floor_friction),
+            ("lane_half_width", lane_half_width),
+            ("time_limit", time_limit),
+            ("pass_distance", pass_distance),
+            ("rest_speed", rest_speed),
+        ):
+            _require_positive(name, value)
+        if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
+            raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
+        substeps = round(control_period / physics_timestep)
+        if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
+            raise ValueError(
+                f"control_period ({control_period} s) must be a whole multiple of "
+                f"physics_timestep ({physics_timestep} s)"
+            )
+        if reward not in ("none", "ground_truth_hits"):
+            raise ValueError(f"reward must be 'none' or 'ground_truth_hits', got {reward!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if launch is None:
+            launch = BallLaunch()
+        elif not isinstance(launch, BallLaunch):
+            raise TypeError(f"launch must be a robopain.sim.BallLaunch, got {type(launch).__name__}")
+
+        self.num_balls = int(num_balls)
+        self.camera_observation = camera_observation
+        self.control_period = control_period
+        self.substeps = substeps
+        self.max_wheel_speed = max_wheel_speed
+        self.wheel_speed_noise = wheel_speed_noise
+        self.lane_half_width = lane_half_width
+        self.launch = launch
+        self.time_limit = time_limit
+        self.max_steps = math.ceil(time_limit / control_period - 1e-9)
+        self.pass_distance = pass_distance
+        self.rest_speed = rest_speed
+        self.reward_mode = reward
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}
+
+        largest = [self.image_size] + ([self.render_size] if render_mode else [])
+        self.model = build_model(
+            SceneParameters(
+                num_balls=self.num_balls,
+                ball_radius=launch.ball_radius,
+                ball_mass=launch.ball_mass,
+                lane_half_width=lane_half_width,
+                launch_distance=launch.distance,
+                launch_height=launch.height,
+                physics_timestep=physics_timestep,
+                floor_friction=floor_friction,
+                offscreen_width=max(w for _, w in largest),
+                offscreen_height=max(h for h, _ in largest),
+            )
+        )
+        self.data = mujoco.MjData(self.model)
+        self._bind_state_views()
+        self._rest_qpos, self._rest_qvel = self._settled_robot_state()
+
+        self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA) if camera_observation else None
+        self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
+
+        state_space = spaces.Box(-np.inf, np.inf, shape=(len(STATE_LABELS),), dtype=np.float32)
+        observation_spaces: dict[str, spaces.Space] = {"state": state_space}
+        if camera_observation:
+            observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+        self.observation_space = spaces.Dict(observation_spaces)
+        self.action_space = spaces.Discrete(len(ACTION_SPEED_FRACTIONS))
+
+        self._launch_times = launch.launch_times(self.num_balls)
+        self._launch_positions = np.zeros((self.num_balls, 3))
+        self._launch_velocities = np.zeros((self.num_balls, 3))
+        self._next_launch = 0
+        self._balls_done = np.zeros(self.num_balls, dtype=bool)
+        self._tally = self._new_tally()
+        self._steps = 0
+        self._broken = False
+
+    # --- model bookkeeping -------------------------------------------------------
+    def _bind_state_views(self) -> None:
+        """Persistent numpy views into MjData for the robot, the balls and the sensors."""
+        model, data = self.model, self.data
+        root = model.joint("robot_root")
+        self._robot_qpos = data.qpos[root.qposadr[0] : root.qposadr[0] + 7]
+        self._robot_qvel = data.qvel[root.dofadr[0] : root.dofadr[0] + 6]
+        self._wheel_speed_scale = self.max_wheel_speed / WHEEL_RADIUS  # rad/s at full speed
+        if self.num_balls:
+            first = model.joint(ball_name(0))
+            q0, v0 = first.qposadr[0], first.dofadr[0]
+            for index in range(self.num_balls):
+                joint = model.joint(ball_name(index))
+                assert joint.qposadr[0] == q0 + 7 * index and joint.dofadr[0] == v0 + 6 * index
+            self._ball_qpos = data.qpos[q0 : q0 + 7 * self.num_balls].reshape(self.num_balls, 7)
+            self._ball_qvel = data.qvel[v0 : v0 + 6 * self.num_balls].reshape(self.num_balls, 6)
+            s0 = model.sensor(f"{ball_name(0)}_contact").adr[0]
+            block = data.sensordata[s0 : s0 + CONTACT_SENSOR_DIM * self.num_balls]
+            self._contact_block = block.reshape(self.num_balls, CONTACT_SENSOR_DIM)
+            self._contact_found = self._contact_block[:, 0]
+            self._ball_body_ids = np.array([model.body(ball_name(i)).id for i in range(self.num_balls)])
+        else:
+            self._ball_qpos = np.zeros((0, 7))
+            self._ball_qvel = np.zeros((0, 6))
+            self._contact_found = np.zeros(0)
+            self._ball_body_ids = np.zeros(0, dtype=np.int64)
+
+    def _settled_robot_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Let the robot settle on its wheels once; resets start from this state."""
+        mujoco.mj_resetData(self.model, self.data)
+        for _ in range(round(SETTLE_TIME / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, self.data)
+        robot_qpos, robot_qvel = self._robot_qpos.copy(), self._robot_qvel.copy()
+        robot_qpos[:2] = 0.0  # settling may creep by micrometres; start exactly at the origin
+        robot_qvel[:] = 0.0
+        return robot_qpos, robot_qvel
+
+    def _new_tally(self) -> _ContactTally:
+        n = self.num_balls
+        return _ContactTally(
+            last_touch=np.full(n, -np.inf),
+            ever_hit=np.zeros(n, dtype=bool),
+            step_hits=0,
+            step_balls=np.zeros(n, dtype=bool),
+            step_impulse=np.zeros(n),
+        )
+
+    # --- Gymnasium API -------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        self._robot_qpos[:] = self._rest_qpos
+        self._robot_qvel[:] = self._rest_qvel
+        model.body_gravcomp[self._ball_body_ids] = 1.0  # parked balls hover
+        draw = draw_launch(self.launch, self.num_balls, (0.0, 0.0), self.np_random)
+        self._launch_positions, self._launch_velocities = draw.positions, draw.velocities
+        self._next_launch = 0
+        self._balls_done[:] = False
+        self._tally = self._new_tally()
+        self._steps = 0
+        self._broken = False
+        self._launch_due_balls()
+        mujoco.mj_forward(model, data)
+        return self._observation(), self._info()
+
+    def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
+            raise ValueError(
+                f"invalid action {action!r}: expected an integer in [0, {self.action_space.n - 1}] "
+                f"({', '.join(f'{i} {name}' for i, name in enumerate(ACTION_NAMES))})"
+            )
+        if self._broken:
+            raise PhysicsInstabilityError(
+                "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
+            )
+        model, data = self.model, self.data
+        target = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale
+        if self.wheel_speed_noise > 0:
+            data.ctrl[:] = target * (1.0 + self.wheel_speed_noise * self.np_random.normal(size=2))
+        else:
+            data.ctrl[:] = target
+
+        tally = self._tally
+        tally.step_hits = 0
+        tally.step_balls[:] = False
+        tally.step_impulse[:] = 0.0
+        found = self._contact_found
+        time_before = data.time
+        for _ in range(self.substeps):
+            mujoco.mj_step(model, data)
+            if np.count_nonzero(found):
+                self._record_contacts(tally)
+        self._steps += 1
+
+        # MuJoCo resets the data (time back to 0) when it detects a bad qpos/qvel/qacc.
+        state = self._state()
+        if data.time < time_before or not math.isfinite(state.sum()):
+            return self._physics_failure()
+
+        self._launch_due_balls()
+        terminated = self._update_balls_done()
+        truncated = not terminated and self._steps >= self.max_steps
+        reward = 0.0
+        info = self._info()
+        if self.reward_mode == "ground_truth_hits":
+            reward = -float(tally.step_hits)
+            info["reward_ground_truth_hits"] = reward
+        return self._observation(state), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """Third-person RGB view, ``uint8 (height, width, 3)`` at ``render_size``."""
+        if self._overview is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'; nothing to render")
+            return None
+        return self._overview.render(self.data)
+
+    def render_camera(self) -> np.ndarray:
+        """The robot's body-camera image for the current state, ``uint8 (H, W, 3)``."""
+        if self._camera is None:
+            self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA)
+        return self._camera.render(self.data)
+
+    def close(self) -> None:
+        for renderer in (self._camera, self._overview):
+            if renderer is not None:
+                renderer.close()
+
+    # --- internals -----------------------------------------------------------------
+    def _record_contacts(self, tally: _ContactTally) -> None:
+        """One sub-step's ball-robot contacts (rare path: some ball is touching).
+
+        A contact starts a new hit unless the same ball touched the robot less than
+        ``HIT_SEPARATION`` seconds before (a ball resting against the robot or
+        chattering on its surface is one hit, not many).
+        """
+        touching = self._contact_found > 0
+        now = self.data.time
+        onsets = touching & (now - tally.last_touch > HIT_SEPARATION)
+        tally.last_touch[touching] = now
+        count = int(np.count_nonzero(onsets))
+        tally.step_hits += count
+        tally.total_hits += count
+        tally.ever_hit |= touching
+        tally.step_balls |= touching
+        impulse = np.linalg.norm(self._contact_block[:, 1:4], axis=1) * self.model.opt.timestep
+        impulse[~touching] = 0.0
+        tally.step_impulse += impulse
+        tally.damage += float(impulse.sum())
+
+    def _launch_due_balls(self) -> None:
+        while self._next_launch < self.num_balls and self._launch_times[self._next_launch] <= self.data.time + 1e-9:
+            index = self._next_launch
+            self._ball_qpos[index, :3] = self._launch_positions[index]
+            self._ball_qpos[index, 3:] = (1.0, 0.0, 0.0, 0.0)
+            self._ball_qvel[index, :3] = self._launch_velocities[index]
+            self._ball_qvel[index, 3:] = 0.0
+            self.model.body_gravcomp[self._ball_body_ids[index]] = 0.0
+            self._next_launch += 1
+
+    def _update_balls_done(self) -> bool:
+        """Mark launched balls that passed, left the arena or rest; True when all are done."""
+        if self.num_balls == 0:
+            return False
+        pending = [i for i in range(self._next_launch) if not self._balls_done[i]]
+        if pending:
+            qpos, qvel = self._ball_qpos.tolist(), self._ball_qvel.tolist()
+            behind = self._robot_qpos[1] - self.pass_distance
+            x_limit = self.lane_half_width + ARENA_MARGIN
+            y_limit = self.launch.distance + ARENA_MARGIN
+            time = self.data.time
+            for i in pending:
+                x, y, z = qpos[i][:3]
+                vx, vy, vz = qvel[i][:3]
+                resting = vx * vx + vy * vy + vz * vz < self.rest_speed**2 and (
+                    time - self._launch_times[i] > MIN_FLIGHT_BEFORE_REST
+                )
+                if y < behind or abs(x) > x_limit or y > y_limit or z < -ARENA_MARGIN or resting:
+                    self._balls_done[i] = True
+        return self._next_launch == self.num_balls and bool(self._balls_done.all())
+
+    def _physics_failure(self):
+        self._broken = True
+        warnings = {
+            mujoco.mjtWarning(i).name: self.data.warning[i].number
+            for i in range(int(mujoco.mjtWarning.mjNWARNING))
+            if self.data.warning[i].number
+        }
+        info = self._info()
+        info["physics_unstable"] = True
+        info["physics_message"] = (
+            f"MuJoCo reported unstable physics at step {self._steps}: {warnings or 'non-finite state'}"
+        )
+        gym.logger.warn(info["physics_message"] + "; episode truncated")
+        return self._last_observation, 0.0, False, True, info
+
+    def _state(self) -> np.ndarray:
+        return np.concatenate((self._robot_qpos, self._robot_qvel)).astype(np.float32)
+
+    def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        observation = {"state": self._state() if state is None else state}
+        if self.camera_observation:
+            observation["image"] = self._camera.render(self.data)
+        self._last_observation = observation
+        return observation
+
+    def _info(self) -> dict[str, Any]:
+        tally = self._tally
+        return {
+            "hits": tally.step_hits,
+            "hit_balls": tally.step_balls.copy(),
+            "contact_impulse": tally.step_impulse.copy(),
+            "total_hits": tally.total_hits,
+            "balls_hit": int(np.count_nonzero(tally.ever_hit)),
+            "damage": tally.damage,
+            "time": self.data.time,
+            "balls_done": self._balls_done.copy(),
+            "physics_unstable": False,
+            "physics_message": "",
+        }

@@ -1,0 +1,115 @@
+"""Ball launch schedule and sampling for Dodge Ball (thesis sections 1.5 and 3.2).
+
+Each ball starts at a Gaussian position around the launch point and is fired in
+projectile motion toward the robot's starting position: the nominal velocity is
+the ballistic one that reaches the aim point after ``horizontal distance / speed``
+seconds, and a uniform random offset in x, y and z is added to it, so that a
+stationary robot is hit by some balls and missed by others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+GRAVITY = 9.81  # m/s^2, MuJoCo's default |g|
+
+
+def _require(condition: bool, name: str, message: str) -> None:
+    if not condition:
+        raise ValueError(f"invalid launch config: {name} {message}")
+
+
+@dataclass(frozen=True)
+class BallLaunch:
+    """Where, when and how hard the balls are fired.
+
+    Coordinates are world metres with the robot starting at the origin, +y toward
+    the launch area and +z up.
+    """
+
+    distance: float = 4.0
+    """Launch point's distance from the robot's start along +y (m)."""
+    height: float = 0.5
+    """Launch point's height above the floor (m)."""
+    position_std: tuple[float, float, float] = (0.4, 0.2, 0.1)
+    """Standard deviation of the initial ball position around the launch point, x y z (m)."""
+    speed: float = 3.5
+    """Nominal horizontal speed toward the aim point (m/s); sets the flight time."""
+    velocity_spread: tuple[float, float, float] = (0.15, 0.5, 0.4)
+    """Half-width of the uniform velocity offset added to the nominal velocity, x y z (m/s)."""
+    aim_height: float = 0.06
+    """Height of the aim point above the floor (m): about the robot's body centre."""
+    interval: float = 0.0
+    """Time between consecutive launches (s); 0 fires every ball at t=0."""
+    start_time: float = 0.0
+    """Time of the first launch (s)."""
+    ball_radius: float = 0.07
+    """Ball radius (m)."""
+    ball_mass: float = 0.25
+    """Ball mass (kg)."""
+
+    def __post_init__(self) -> None:
+        _require(self.distance > 0, "distance", f"must be > 0 m, got {self.distance}")
+        _require(self.height >= 0, "height", f"must be >= 0 m, got {self.height}")
+        _require(self.speed > 0, "speed", f"must be > 0 m/s, got {self.speed}")
+        _require(self.interval >= 0, "interval", f"must be >= 0 s, got {self.interval}")
+        _require(self.start_time >= 0, "start_time", f"must be >= 0 s, got {self.start_time}")
+        _require(self.ball_radius > 0, "ball_radius", f"must be > 0 m, got {self.ball_radius}")
+        _require(self.ball_mass > 0, "ball_mass", f"must be > 0 kg, got {self.ball_mass}")
+        for name in ("position_std", "velocity_spread"):
+            value = getattr(self, name)
+            _require(
+                len(value) == 3 and all(np.isfinite(v) and v >= 0 for v in value),
+                name,
+                f"must be three finite values >= 0, got {value}",
+            )
+        for name in ("distance", "height", "speed", "aim_height", "interval", "start_time"):
+            _require(bool(np.isfinite(getattr(self, name))), name, "must be finite")
+
+    def launch_times(self, num_balls: int) -> np.ndarray:
+        """Launch time of each ball (s), shape ``(num_balls,)``."""
+        return self.start_time + self.interval * np.arange(num_balls, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class LaunchDraw:
+    """Initial ball states drawn for one episode.
+
+    Attributes:
+        positions: ``(num_balls, 3)`` initial ball centres (m).
+        velocities: ``(num_balls, 3)`` initial ball velocities (m/s).
+        times: ``(num_balls,)`` launch times (s).
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    times: np.ndarray = field(repr=False)
+
+
+def draw_launch(
+    launch: BallLaunch, num_balls: int, aim_xy: tuple[float, float], rng: np.random.Generator
+) -> LaunchDraw:
+    """Draw the initial positions and velocities of ``num_balls`` balls.
+
+    Args:
+        launch: the launch configuration.
+        num_balls: number of balls.
+        aim_xy: the point on the floor plane the balls are aimed at (m), normally the
+            robot's starting position.
+        rng: the episode's random generator.
+    """
+    centre = np.array([aim_xy[0], aim_xy[1] + launch.distance, launch.height])
+    positions = centre + rng.normal(size=(num_balls, 3)) * np.asarray(launch.position_std)
+    positions[:, 2] = np.maximum(positions[:, 2], launch.ball_radius)
+    aim = np.array([aim_xy[0], aim_xy[1], launch.aim_height])
+    offset = aim - positions
+    horizontal = np.linalg.norm(offset[:, :2], axis=1)
+    flight_time = horizontal / launch.speed
+    nominal = np.empty_like(offset)
+    nominal[:, :2] = offset[:, :2] / flight_time[:, None]
+    nominal[:, 2] = (offset[:, 2] + 0.5 * GRAVITY * flight_time**2) / flight_time
+    spread = np.asarray(launch.velocity_spread)
+    velocities = nominal + rng.uniform(-1.0, 1.0, size=(num_balls, 3)) * spread
+    return LaunchDraw(positions=positions, velocities=velocities, times=launch.launch_times(num_balls))

@@ -1,0 +1,136 @@
+"""Videos of Dodge Ball episodes: third-person view and robot camera side by side.
+
+Each frame shows the third-person view (left) and the robot's camera scaled up
+(right); while a ball touches the robot both panels get a red border and a HIT
+label. Hits here are simulator ground truth, shown for people, never for learning.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from robopain.sim.dodgeball import ACTION_NAMES, DodgeBallEnv
+from robopain.sim.episodes import EpisodeResult, StepRecord, run_episode
+from robopain.sim.policies import Policy
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
+HIT_COLOUR = (230, 30, 30)
+BORDER = 4  # px
+
+
+def compose_frame(overview: np.ndarray, camera: np.ndarray, caption: str, hit: bool) -> np.ndarray:
+    """One video frame, ``uint8 (H, W_overview + W_camera_scaled, 3)``.
+
+    The camera image is scaled by the largest whole factor that fits the overview's
+    height (nearest neighbour, so pixels stay visible) and centred vertically.
+    """
+    height = overview.shape[0]
+    scale = max(1, height // camera.shape[0])
+    big = np.repeat(np.repeat(camera, scale, axis=0), scale, axis=1)
+    panel = np.zeros((height, big.shape[1], 3), dtype=np.uint8)
+    top = (height - big.shape[0]) // 2
+    panel[top : top + big.shape[0]] = big[:height]
+    frame = np.concatenate([overview, panel], axis=1)
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    font = _font()
+    if hit:
+        for left, right in ((0, overview.shape[1]), (overview.shape[1], frame.shape[1])):
+            draw.rectangle([left, 0, right - 1, height - 1], outline=HIT_COLOUR, width=BORDER)
+        draw.text((overview.shape[1] + 10, height - 24), "HIT", fill=HIT_COLOUR, font=font)
+    draw.text((8, 6), caption, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+    return np.asarray(image)
+
+
+_FONT: ImageFont.ImageFont | None = None
+
+
+def _font():
+    global _FONT
+    if _FONT is None:
+        _FONT = ImageFont.load_default(size=14)
+    return _FONT
+
+
+class _FrameSink:
+    """Streams frames to an MP4 (ffmpeg) or collects them for a GIF."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        if path.suffix.lower() not in VIDEO_SUFFIXES:
+            raise ValueError(f"video path must end in {' or '.join(VIDEO_SUFFIXES)}, got {path.name!r}")
+        self.path = path
+        self.fps = fps
+        self._tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+        self._gif_frames: list[np.ndarray] = []
+        self._writer = None
+        if path.suffix.lower() == ".mp4":
+            self._writer = imageio.get_writer(self._tmp, fps=fps, codec="libx264", macro_block_size=8, quality=7)
+
+    def add(self, frame: np.ndarray) -> None:
+        if self._writer is not None:
+            self._writer.append_data(frame)
+        else:
+            self._gif_frames.append(frame[::2, ::2])  # GIFs are large: half resolution
+
+    def abort(self) -> None:
+        """Drop the partial file; an earlier video at ``path`` is left untouched."""
+        if self._writer is not None:
+            self._writer.close()
+        self._tmp.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+        else:
+            imageio.mimsave(self._tmp, self._gif_frames, format="GIF", duration=1000.0 / self.fps, loop=0)
+        os.replace(self._tmp, self.path)  # atomic: a half-written video never has the final name
+
+
+def record_video(
+    env: DodgeBallEnv,
+    policy: Policy,
+    seeds: list[int],
+    path: str | Path,
+    policy_name: str = "",
+    progress: Callable[[int], None] | None = None,
+) -> list[EpisodeResult]:
+    """Run one episode per seed and write them, one after another, to ``path``.
+
+    ``env`` must have ``render_mode="rgb_array"`` and a camera observation.
+    Returns the ground-truth result of each episode.
+    """
+    if env.render_mode != "rgb_array" or not env.camera_observation:
+        raise ValueError("record_video needs DodgeBallEnv(render_mode='rgb_array', camera_observation=True)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sink = _FrameSink(path, fps=env.metadata["render_fps"])
+    results: list[EpisodeResult] = []
+    try:
+        for episode, seed in enumerate(seeds):
+            hits_so_far = 0
+
+            def on_step(record: StepRecord, episode: int = episode, seed: int = seed) -> None:
+                nonlocal hits_so_far
+                hits_so_far = record.info["total_hits"]
+                action = "reset" if record.action is None else ACTION_NAMES[record.action]
+                caption = (
+                    f"{policy_name} ep {episode} (seed {seed})  t={record.info['time']:.2f}s  "
+                    f"{action}  hits {hits_so_far}"
+                )
+                hit = bool(np.any(record.info["hit_balls"]))
+                sink.add(compose_frame(env.render(), record.observation["image"], caption, hit))
+
+            results.append(run_episode(env, policy, seed, on_step))
+            if progress is not None:
+                progress(episode + 1)
+    except BaseException:
+        sink.abort()
+        raise
+    sink.close()
+    return results
