@@ -7,9 +7,10 @@ before MuJoCo creates any OpenGL context, and registers the environments:
 * ``robopain/DodgeBall8-v0``: Dodge Ball with eight balls (thesis chapter 5).
 """
 
-from robopain.sim.render import configure_headless_gl
+from robopain.sim.render import configure_headless_gl, import_mujoco
 
 configure_headless_gl()
+import_mujoco()
 
 import gymnasium  # noqa: E402
 

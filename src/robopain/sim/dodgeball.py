@@ -41,6 +41,16 @@ SETTLE_TIME = 0.5  # s the robot rests on the floor once, at construction
 MIN_FLIGHT_BEFORE_REST = 0.5  # s after launch before a slow ball counts as at rest
 HIT_SEPARATION = 0.1  # s without contact before the same ball can hit again
 ARENA_MARGIN = 1.5  # m beyond the lane ends and the launch point where a ball has left the arena
+ROBOT_BOUNDING_RADIUS = 0.16  # m around the robot body's origin that holds every robot geom (tested)
+CONTACT_SPEED_MARGIN = 1.0  # m/s added to the speed bound of the contact check
+
+
+#: MuJoCo warnings after which it has reset the simulation itself.
+INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
 
 
 class PhysicsInstabilityError(RuntimeError):
@@ -65,9 +75,9 @@ class _ContactTally:
 
     last_touch: np.ndarray  # (N,) sim time of each ball's latest contact (s), -inf if none
     ever_hit: np.ndarray  # (N,) bool, ball has hit the robot this episode
-    step_hits: int
-    step_balls: np.ndarray  # (N,) bool, in contact at any sub-step of this control step
-    step_impulse: np.ndarray  # (N,) N*s this control step
+    step_hits: int = 0
+    step_balls: np.ndarray | None = None  # (N,) bool, touching at any sub-step of this step; None: no contact
+    step_impulse: np.ndarray | None = None  # (N,) N*s this control step; None: no contact
     total_hits: int = 0
     damage: float = 0.0  # N*s, whole episode
 
@@ -111,7 +121,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         * ``total_hits`` (int), ``balls_hit`` (int, distinct balls) and ``damage``
           (float, summed contact impulse in N s): episode totals. Contacts of one ball
           less than ``HIT_SEPARATION`` (0.1 s) apart count as one hit;
-        * ``time`` (s), ``balls_done`` (bool ``(N,)``), ``physics_unstable`` (bool).
+        * ``time`` (s) and ``physics_unstable`` (bool; when True, ``physics_message``
+          says what MuJoCo reported).
 
     Args:
         num_balls: number of balls (>= 0; 0 gives a safe, collision-free scene).
@@ -241,11 +252,17 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         self._tally = self._new_tally()
         self._steps = 0
         self._broken = False
+        self._contact_possible = True
+        self._contact_radius = ROBOT_BOUNDING_RADIUS + launch.ball_radius
+        self._noise, self._noise_index = np.empty((0, 2)), 0
 
     # --- model bookkeeping -------------------------------------------------------
     def _bind_state_views(self) -> None:
         """Persistent numpy views into MjData for the robot, the balls and the sensors."""
         model, data = self.model, self.data
+        warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
+        assert warning_ids == list(range(warning_ids[0], warning_ids[-1] + 1))
+        self._instability_warnings = data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
         root = model.joint("robot_root")
         self._robot_qpos = data.qpos[root.qposadr[0] : root.qposadr[0] + 7]
         self._robot_qvel = data.qvel[root.dofadr[0] : root.dofadr[0] + 6]
@@ -281,13 +298,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
 
     def _new_tally(self) -> _ContactTally:
         n = self.num_balls
-        return _ContactTally(
-            last_touch=np.full(n, -np.inf),
-            ever_hit=np.zeros(n, dtype=bool),
-            step_hits=0,
-            step_balls=np.zeros(n, dtype=bool),
-            step_impulse=np.zeros(n),
-        )
+        return _ContactTally(last_touch=np.full(n, -np.inf), ever_hit=np.zeros(n, dtype=bool))
 
     # --- Gymnasium API -------------------------------------------------------------
     def reset(
@@ -306,8 +317,10 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         self._tally = self._new_tally()
         self._steps = 0
         self._broken = False
+        self._noise, self._noise_index = np.empty((0, 2)), 0
         self._launch_due_balls()
         mujoco.mj_forward(model, data)
+        self._update_balls()
         return self._observation(), self._info()
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -321,31 +334,29 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
                 "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
             )
         model, data = self.model, self.data
-        target = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale
-        if self.wheel_speed_noise > 0:
-            data.ctrl[:] = target * (1.0 + self.wheel_speed_noise * self.np_random.normal(size=2))
-        else:
-            data.ctrl[:] = target
+        data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
 
         tally = self._tally
         tally.step_hits = 0
-        tally.step_balls[:] = False
-        tally.step_impulse[:] = 0.0
-        found = self._contact_found
-        time_before = data.time
-        for _ in range(self.substeps):
-            mujoco.mj_step(model, data)
-            if np.count_nonzero(found):
-                self._record_contacts(tally)
+        tally.step_balls = None
+        tally.step_impulse = None
+        if self._contact_possible:
+            found = self._contact_found
+            for _ in range(self.substeps):
+                mujoco.mj_step(model, data)
+                if np.count_nonzero(found):
+                    self._record_contacts(tally)
+        else:  # no ball can reach the robot within this control step (see _update_balls)
+            mujoco.mj_step(model, data, self.substeps)
         self._steps += 1
 
-        # MuJoCo resets the data (time back to 0) when it detects a bad qpos/qvel/qacc.
+        # MuJoCo resets the data when it meets a bad qpos/qvel/qacc and counts a warning.
         state = self._state()
-        if data.time < time_before or not math.isfinite(state.sum()):
+        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
             return self._physics_failure()
 
         self._launch_due_balls()
-        terminated = self._update_balls_done()
+        terminated = self._update_balls()
         truncated = not terminated and self._steps >= self.max_steps
         reward = 0.0
         info = self._info()
@@ -388,10 +399,13 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         tally.step_hits += count
         tally.total_hits += count
         tally.ever_hit |= touching
-        tally.step_balls |= touching
         impulse = np.linalg.norm(self._contact_block[:, 1:4], axis=1) * self.model.opt.timestep
         impulse[~touching] = 0.0
-        tally.step_impulse += impulse
+        if tally.step_balls is None:
+            tally.step_balls, tally.step_impulse = touching, impulse
+        else:
+            tally.step_balls |= touching
+            tally.step_impulse += impulse
         tally.damage += float(impulse.sum())
 
     def _launch_due_balls(self) -> None:
@@ -404,34 +418,59 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             self.model.body_gravcomp[self._ball_body_ids[index]] = 0.0
             self._next_launch += 1
 
-    def _update_balls_done(self) -> bool:
-        """Mark launched balls that passed, left the arena or rest; True when all are done."""
-        if self.num_balls == 0:
+    def _update_balls(self) -> bool:
+        """Mark launched balls that passed, left the arena or rest; True when all are done.
+
+        Also decides whether a ball could touch the robot during the next control
+        step (``self._contact_possible``): only then are contacts checked at every
+        physics sub-step; otherwise the sub-steps run in one ``mj_step`` call. The
+        bound is conservative: every launched ball, done or not, with the fastest
+        ball's speed plus the robot's speed plus ``CONTACT_SPEED_MARGIN``.
+        """
+        self._contact_possible = False
+        if self._next_launch == 0:
             return False
-        pending = [i for i in range(self._next_launch) if not self._balls_done[i]]
-        if pending:
-            qpos, qvel = self._ball_qpos.tolist(), self._ball_qvel.tolist()
-            behind = self._robot_qpos[1] - self.pass_distance
-            x_limit = self.lane_half_width + ARENA_MARGIN
-            y_limit = self.launch.distance + ARENA_MARGIN
-            time = self.data.time
-            for i in pending:
-                x, y, z = qpos[i][:3]
-                vx, vy, vz = qvel[i][:3]
-                resting = vx * vx + vy * vy + vz * vz < self.rest_speed**2 and (
-                    time - self._launch_times[i] > MIN_FLIGHT_BEFORE_REST
-                )
+        qpos, qvel = self._ball_qpos.tolist(), self._ball_qvel.tolist()
+        robot_x, robot_y, robot_z = self._robot_qpos[:3].tolist()
+        behind = robot_y - self.pass_distance
+        x_limit = self.lane_half_width + ARENA_MARGIN
+        y_limit = self.launch.distance + ARENA_MARGIN
+        time = self.data.time
+        closest_sq, fastest_sq = math.inf, 0.0
+        for i in range(self._next_launch):
+            x, y, z = qpos[i][:3]
+            vx, vy, vz = qvel[i][:3]
+            speed_sq = vx * vx + vy * vy + vz * vz
+            fastest_sq = max(fastest_sq, speed_sq)
+            closest_sq = min(closest_sq, (x - robot_x) ** 2 + (y - robot_y) ** 2 + (z - robot_z) ** 2)
+            if not self._balls_done[i]:
+                resting = speed_sq < self.rest_speed**2 and time - self._launch_times[i] > MIN_FLIGHT_BEFORE_REST
                 if y < behind or abs(x) > x_limit or y > y_limit or z < -ARENA_MARGIN or resting:
                     self._balls_done[i] = True
+        robot_speed = math.hypot(self._robot_qvel[0], self._robot_qvel[1])
+        reach = (
+            self._contact_radius + (math.sqrt(fastest_sq) + robot_speed + CONTACT_SPEED_MARGIN) * self.control_period
+        )
+        self._contact_possible = closest_sq < reach * reach
         return self._next_launch == self.num_balls and bool(self._balls_done.all())
+
+    def _next_wheel_noise(self) -> np.ndarray:
+        """Multiplicative noise ``1 + N(0, wheel_speed_noise)`` of both wheels, shape ``(2,)``.
+
+        Drawn from the episode's generator in blocks (one call per 256 steps).
+        """
+        if self.wheel_speed_noise == 0:
+            return np.ones(2)
+        if self._noise_index >= len(self._noise):
+            self._noise = 1.0 + self.wheel_speed_noise * self.np_random.normal(size=(256, 2))
+            self._noise_index = 0
+        self._noise_index += 1
+        return self._noise[self._noise_index - 1]
 
     def _physics_failure(self):
         self._broken = True
-        warnings = {
-            mujoco.mjtWarning(i).name: self.data.warning[i].number
-            for i in range(int(mujoco.mjtWarning.mjNWARNING))
-            if self.data.warning[i].number
-        }
+        warnings = {w.name: int(self.data.warning[int(w)].number) for w in INSTABILITY_WARNINGS}
+        warnings = {name: count for name, count in warnings.items() if count}
         info = self._info()
         info["physics_unstable"] = True
         info["physics_message"] = (
@@ -454,13 +493,11 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         tally = self._tally
         return {
             "hits": tally.step_hits,
-            "hit_balls": tally.step_balls.copy(),
-            "contact_impulse": tally.step_impulse.copy(),
+            "hit_balls": np.zeros(self.num_balls, dtype=bool) if tally.step_balls is None else tally.step_balls,
+            "contact_impulse": np.zeros(self.num_balls) if tally.step_impulse is None else tally.step_impulse,
             "total_hits": tally.total_hits,
             "balls_hit": int(np.count_nonzero(tally.ever_hit)),
             "damage": tally.damage,
             "time": self.data.time,
-            "balls_done": self._balls_done.copy(),
             "physics_unstable": False,
-            "physics_message": "",
         }

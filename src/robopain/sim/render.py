@@ -19,6 +19,7 @@ environment built in a parent process can still be used after a fork.
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 
@@ -30,17 +31,49 @@ class RenderingUnavailableError(RuntimeError):
 
 
 def configure_headless_gl() -> None:
-    """Set the headless rendering defaults that the user has not set themselves."""
+    """Set the headless rendering defaults that the user has not set themselves.
+
+    If ``mujoco`` was imported before robopain with ``MUJOCO_GL`` unset, MuJoCo has
+    already picked GLFW, which needs a display; without one, its renderer is pointed
+    at the EGL context instead (what setting ``MUJOCO_GL=egl`` first would have done).
+    """
+    backend_was_chosen = "MUJOCO_GL" in os.environ
     for name, value in HEADLESS_GL_DEFAULTS.items():
         os.environ.setdefault(name, value)
+    if not backend_was_chosen and "mujoco" in sys.modules and not os.environ.get("DISPLAY"):
+        _use_egl_in_loaded_mujoco()
+
+
+def import_mujoco():
+    """Import ``mujoco``, turning a GL back-end failure at import time into a clear error.
+
+    MuJoCo loads its OpenGL back-end when it is imported; a missing library (e.g.
+    ``MUJOCO_GL=osmesa`` without libOSMesa) fails there with an unrelated-looking
+    ``AttributeError`` from PyOpenGL.
+    """
+    try:
+        import mujoco
+    except ImportError:
+        raise
+    except Exception as error:  # noqa: BLE001 - PyOpenGL raises AttributeError, OSError, ...
+        raise RenderingUnavailableError(_missing_gl_message(error)) from error
+    return mujoco
+
+
+def _use_egl_in_loaded_mujoco() -> None:
+    try:
+        from mujoco.egl import GLContext as EGLContext
+        from mujoco.rendering.classic import gl_context
+    except ImportError:  # no EGL here, or another MuJoCo layout: the renderer's error explains
+        return
+    gl_context.GLContext = EGLContext
 
 
 def _missing_gl_message(error: BaseException) -> str:
     backend = os.environ.get("MUJOCO_GL", "")
     libraries = {
         "egl": (
-            "libEGL.so.1 and Mesa's EGL driver "
-            "(Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
+            "libEGL.so.1 and Mesa's EGL driver (Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
         ),
         "osmesa": "libOSMesa.so (Debian/Ubuntu: apt-get install libosmesa6)",
         "glx": "an X display and libGL.so.1 (set DISPLAY, or use MUJOCO_GL=egl)",
@@ -49,8 +82,9 @@ def _missing_gl_message(error: BaseException) -> str:
     return (
         f"MuJoCo could not create an offscreen OpenGL context with MUJOCO_GL={backend!r}: "
         f"{type(error).__name__}: {error}. Headless rendering needs {needed}. "
-        "robopain sets MUJOCO_GL=egl when it is unset; set MUJOCO_GL=osmesa to use "
-        "the software OSMesa backend instead."
+        "robopain sets MUJOCO_GL=egl when it is unset; MUJOCO_GL=osmesa selects the "
+        "OSMesa backend, and MUJOCO_GL=disable allows physics-only use "
+        "(DodgeBallEnv(camera_observation=False)) without any GL."
     )
 
 

@@ -42,7 +42,7 @@ the friction values and the offscreen buffer size.
       <!-- Collision shape: a sphere of the wheel's radius centred on the axle (one
            contact point with the floor, cheaper than a cylinder); the cylinder of
            class wheel_visual is what the cameras see. -->
-      <geom type="sphere" size="0.035" material="wheel" mass="0.06" condim="3" group="3"/>
+      <geom type="sphere" size="0.035" material="wheel" mass="0.06" condim="3" group="3" solref="0.02 1"/>
       <joint type="hinge" axis="0 1 0" damping="0.0005" armature="0.0002"/>
       <default class="wheel_visual">
         <geom type="cylinder" size="0.035 0.012" euler="90 0 0" contype="0" conaffinity="0" mass="0" group="1"/>
@@ -76,9 +76,11 @@ the friction values and the offscreen buffer size.
       <freejoint name="robot_root"/>
       <geom name="chassis" type="box" pos="0 0 0.01" size="0.1 0.06 0.02" material="chassis" mass="0.8"/>
       <geom name="camera_mount" type="box" pos="0.0 0.045 0.045" size="0.02 0.015 0.015" material="wheel" mass="0.01"/>
-      <geom name="caster_front" type="sphere" pos="0.08 0 -0.018" size="0.015" rgba="0.7 0.7 0.7 1"
+      <!-- Casters: frictionless, 1 mm above the floor and softly sprung (overdamped
+           solref), so the wheels carry the weight and the casters only stop pitching. -->
+      <geom name="caster_front" type="sphere" pos="0.08 0 -0.019" size="0.015" solref="0.05 2" rgba="0.7 0.7 0.7 1"
             mass="0.03" condim="1"/>
-      <geom name="caster_rear" type="sphere" pos="-0.08 0 -0.018" size="0.015" rgba="0.7 0.7 0.7 1"
+      <geom name="caster_rear" type="sphere" pos="-0.08 0 -0.019" size="0.015" solref="0.05 2" rgba="0.7 0.7 0.7 1"
             mass="0.03" condim="1"/>
       <!-- Looks along +y, tilted 15 degrees up so the balls' arcs stay in view. -->
       <camera name="robot_camera" pos="0.0 0.061 0.05" xyaxes="1 0 0 0 -0.2588 0.9659" fovy="80"/>

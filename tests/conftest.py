@@ -1,0 +1,27 @@
+"""Shared test helpers."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+import robopain  # noqa: F401  (registers the environments, sets up headless GL)
+
+
+def run_python(code: str, env_overrides: dict[str, str | None] | None = None, timeout: float = 120):
+    """Run ``code`` in a fresh interpreter (for import-time and GL behaviour)."""
+    env = dict(os.environ)
+    for key, value in (env_overrides or {}).items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = value
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=timeout)
+
+
+@pytest.fixture
+def python():
+    return run_python

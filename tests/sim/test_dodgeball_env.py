@@ -1,0 +1,209 @@
+"""The Dodge Ball environment: API, spaces, seeding, validation and physics safety."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from robopain.sim import BallLaunch, DodgeBallEnv
+from robopain.sim.dodgeball import (
+    ROBOT_BOUNDING_RADIUS,
+    STATE_LABELS,
+    PhysicsInstabilityError,
+)
+
+
+def rollout(env: DodgeBallEnv, seed: int, actions: list[int]):
+    observation, _ = env.reset(seed=seed)
+    observations, infos = [observation], []
+    for action in actions:
+        observation, reward, terminated, truncated, info = env.step(action)
+        observations.append(observation)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return observations, infos
+
+
+@pytest.mark.parametrize("env_id, balls", [("robopain/DodgeBall-v0", 1), ("robopain/DodgeBall8-v0", 8)])
+def test_registered_ids_make_the_env(env_id, balls):
+    env = gym.make(env_id)
+    assert env.unwrapped.num_balls == balls
+    observation, info = env.reset(seed=0)
+    assert observation["image"].shape == (64, 64, 3) and observation["image"].dtype == np.uint8
+    assert observation["state"].shape == (len(STATE_LABELS),) and observation["state"].dtype == np.float32
+    assert env.action_space == gym.spaces.Discrete(5)
+    assert env.observation_space.contains(observation)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "env_id, balls", [("robopain/DodgeBall-v0", 0), ("robopain/DodgeBall-v0", 1), ("robopain/DodgeBall8-v0", 8)]
+)
+def test_gymnasium_check_env_passes(env_id, balls):
+    env = gym.make(env_id, num_balls=balls, render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+def test_same_seed_gives_identical_observations_and_different_seeds_differ():
+    env = DodgeBallEnv(8)
+    actions = [0, 0, 4, 1, 3, 2] * 8
+    first, first_infos = rollout(env, 7, actions)
+    second, second_infos = rollout(env, 7, actions)
+    other, _ = rollout(env, 8, actions)
+    assert len(first) == len(second)
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a["image"], b["image"])
+        np.testing.assert_array_equal(a["state"], b["state"])
+    assert [i["total_hits"] for i in first_infos] == [i["total_hits"] for i in second_infos]
+    assert any(not np.array_equal(a["state"], b["state"]) for a, b in zip(first, other, strict=False))
+
+
+def test_resolution_is_configurable_and_the_camera_sees_a_scene():
+    env = DodgeBallEnv(1, image_size=(48, 80))
+    observation, _ = env.reset(seed=0)
+    image = observation["image"]
+    assert image.shape == (48, 80, 3)
+    assert image.std() > 5  # sky, floor and horizon, not a blank buffer
+    assert not np.array_equal(image[0], image[-1])
+
+
+def test_physics_only_observation_has_no_image_and_never_makes_a_gl_context():
+    env = DodgeBallEnv(1, camera_observation=False)
+    observation, _ = env.reset(seed=0)
+    env.step(0)
+    assert set(observation) == {"state"}
+    assert env._camera is None
+
+
+def test_renderer_is_created_lazily():
+    env = DodgeBallEnv(1)
+    assert env._camera._renderer is None  # nothing rendered yet
+    env.reset(seed=0)
+    assert env._camera._renderer is not None
+
+
+def test_rgb_array_render_gives_the_third_person_view():
+    env = DodgeBallEnv(1, render_mode="rgb_array", render_size=(120, 160))
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    assert DodgeBallEnv(1).render() is None  # no render_mode: warn and give nothing
+
+
+@pytest.mark.parametrize("action", [5, -1, 1.0, "1", None, np.array([1, 2])])
+def test_invalid_actions_are_rejected_with_the_valid_range(action):
+    env = DodgeBallEnv(1, camera_observation=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"invalid action .*\[0, 4\].*full right"):
+        env.step(action)
+
+
+def test_numpy_integer_actions_are_accepted():
+    env = DodgeBallEnv(1, camera_observation=False)
+    env.reset(seed=0)
+    env.step(np.int64(3))
+    env.step(np.array(1))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"num_balls": -1}, "num_balls"),
+        ({"num_balls": 1.5}, "num_balls"),
+        ({"physics_timestep": 0.0}, "physics_timestep"),
+        ({"control_period": 0.0}, "control_period"),
+        ({"control_period": 0.012}, "whole multiple"),
+        ({"image_size": 0}, "image_size"),
+        ({"image_size": (64,)}, "image_size"),
+        ({"max_wheel_speed": float("nan")}, "max_wheel_speed"),
+        ({"wheel_speed_noise": -0.1}, "wheel_speed_noise"),
+        ({"floor_friction": -1.0}, "floor_friction"),
+        ({"time_limit": 0}, "time_limit"),
+        ({"reward": "pain"}, "reward"),
+        ({"render_mode": "human"}, "render_mode"),
+    ],
+)
+def test_invalid_config_values_name_the_argument(kwargs, message):
+    kwargs = {"num_balls": 1, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        DodgeBallEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"speed": 0}, "speed"),
+        ({"distance": -1}, "distance"),
+        ({"ball_radius": 0}, "ball_radius"),
+        ({"ball_mass": -0.1}, "ball_mass"),
+        ({"interval": -1}, "interval"),
+        ({"position_std": (0.1, 0.1)}, "position_std"),
+        ({"velocity_spread": (0.1, -1, 0.1)}, "velocity_spread"),
+    ],
+)
+def test_invalid_launch_values_name_the_field(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        BallLaunch(**kwargs)
+
+
+def test_physics_blow_up_truncates_with_a_flag_and_then_requires_reset():
+    env = DodgeBallEnv(1, camera_observation=False)
+    env.reset(seed=0)
+    env.step(2)
+    env.data.qvel[:] = np.nan  # what a diverging simulation looks like
+    with pytest.warns(UserWarning, match="unstable physics"):
+        observation, reward, terminated, truncated, info = env.step(2)
+    assert truncated and not terminated and reward == 0.0
+    assert info["physics_unstable"] and "BADQVEL" in info["physics_message"]
+    assert np.isfinite(observation["state"]).all()  # the last valid observation, never NaN
+    with pytest.raises(PhysicsInstabilityError, match="reset"):
+        env.step(2)
+    env.reset(seed=1)
+    _, _, _, _, info = env.step(2)
+    assert not info["physics_unstable"]
+
+
+def test_a_random_eight_ball_episode_runs_without_mujoco_warnings():
+    env = DodgeBallEnv(8, camera_observation=False)
+    rng = np.random.default_rng(0)
+    for seed in range(3):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(int(rng.integers(5)))
+            done = terminated or truncated
+            assert not info["physics_unstable"]
+        assert terminated  # every ball passed, left or came to rest before the time limit
+    assert all(w.number == 0 for w in env.data.warning)
+
+
+def test_no_ball_episode_runs_to_the_time_limit():
+    env = DodgeBallEnv(0, camera_observation=False, time_limit=0.5)
+    env.reset(seed=0)
+    steps, truncated, terminated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, _ = env.step(0)
+        steps += 1
+    assert truncated and not terminated and steps == 20  # 0.5 s / 25 ms
+
+
+def test_robot_geoms_lie_inside_the_bounding_sphere_of_the_contact_check():
+    env = DodgeBallEnv(0, camera_observation=False)
+    model, data = env.model, env.data
+    mujoco.mj_forward(model, data)
+    robot = model.body("robot").id
+    origin = data.xpos[robot]
+    for geom in range(model.ngeom):
+        if model.body_rootid[model.geom_bodyid[geom]] == robot:
+            assert np.linalg.norm(data.geom_xpos[geom] - origin) + model.geom_rbound[geom] <= ROBOT_BOUNDING_RADIUS
+
+
+def test_episode_has_over_a_hundred_frames_on_average_with_default_settings():
+    env = DodgeBallEnv(1, camera_observation=False)
+    lengths = [len(rollout(env, seed, [2] * 400)[1]) for seed in range(20)]
+    assert np.mean(lengths) > 100
