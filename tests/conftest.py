@@ -8,12 +8,16 @@ import sys
 
 import pytest
 
-import robopain  # noqa: F401  (registers the environments, sets up headless GL)
+# The environment as the user had it, before importing robopain (and through it
+# MuJoCo) set MUJOCO_GL, LP_NUM_THREADS and PYOPENGL_PLATFORM in this process.
+USER_ENVIRONMENT = dict(os.environ)
+
+import robopain  # noqa: E402,F401  (registers the environments, sets up headless GL)
 
 
 def run_python(code: str, env_overrides: dict[str, str | None] | None = None, timeout: float = 120):
     """Run ``code`` in a fresh interpreter (for import-time and GL behaviour)."""
-    env = dict(os.environ)
+    env = dict(USER_ENVIRONMENT)
     for key, value in (env_overrides or {}).items():
         if value is None:
             env.pop(key, None)

@@ -51,7 +51,7 @@ def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
     unknown = sorted(set(values) - set(fields))
     if unknown:
         raise ConfigError(
-            f"unknown config key {prefix}{unknown[0]!r}; valid keys: {', '.join(prefix + k for k in fields)}"
+            f"unknown config key {prefix + unknown[0]!r}; valid keys: {', '.join(prefix + k for k in fields)}"
         )
     kwargs = {name: _convert(hints[name], value, prefix + name) for name, value in values.items()}
     try:

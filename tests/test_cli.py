@@ -1,0 +1,63 @@
+"""The robopain command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from robopain.cli import main
+
+
+def test_run_writes_summary_video_and_config(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(
+        ["run", "--out", str(out), "--set", "simulate.episodes=3", "--set", "simulate.ball_counts=[1, 8]",
+         "--set", "simulate.video_episodes=1", "--set", "simulate.video_balls=1"]
+    )  # fmt: skip
+    assert code == 0
+    summary = json.loads((out / "simulate" / "summary.json").read_text())
+    rows = {(row["num_balls"], row["policy"]): row for row in summary["summaries"]}
+    assert set(rows) == {(1, "stationary"), (1, "random"), (8, "stationary"), (8, "random")}
+    assert all(row["episodes"] == 3 for row in rows.values())
+    assert rows[(8, "stationary")]["mean_hits"] > 0  # eight balls at a stationary robot: some hit
+    assert (out / "simulate" / "dodgeball.mp4").stat().st_size > 1000
+    assert "| balls | policy |" in (out / "simulate" / "summary.md").read_text()
+    assert json.loads((out / "config.json").read_text())["config"]["simulate"]["episodes"] == 3
+    assert "run directory" in capsys.readouterr().out
+
+
+def test_run_rejects_a_bad_override_with_exit_code_2(tmp_path, capsys):
+    assert main(["run", "--out", str(tmp_path), "--set", "simulate.episodes=-2"]) == 2
+    assert "simulate.episodes must be >= 1" in capsys.readouterr().out
+
+
+def test_run_reports_a_missing_config_file(tmp_path, capsys):
+    assert main(["run", "--config", str(tmp_path / "missing.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().out
+
+
+def test_sim_record_writes_a_gif(tmp_path, capsys):
+    out = tmp_path / "ep.gif"
+    assert main(["sim", "record", "--balls", "1", "--episodes", "1", "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    assert "hits/episode" in capsys.readouterr().out
+
+
+def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["sim", "bench", "--seconds", "0.15", "--rounds", "1", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())["figures"]
+    for name in ("physics_1ball", "camera_1ball", "floor_1ball", "overhead_1ball_pct", "async2_speedup",
+                 "hopper_render", "ratio_vs_hopper_render", "physics_8ball"):  # fmt: skip
+        assert name in figures
+    assert all(figures[name] > 0 for name in ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render"))
+    printed = capsys.readouterr().out
+    assert "peer: Hopper-v5" in printed and "memory" in printed
+
+
+def test_console_script_is_installed_beside_the_interpreter():
+    script = Path(sys.executable).with_name("robopain")
+    result = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "sim" in result.stdout

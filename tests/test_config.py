@@ -1,0 +1,49 @@
+"""Dataclass configs from TOML files and key=value overrides."""
+
+from __future__ import annotations
+
+import pytest
+
+from robopain.config import ConfigError, as_dict, load_config
+from robopain.pipeline.run import RunConfig
+
+
+def test_defaults_without_file_or_overrides():
+    assert load_config(RunConfig) == RunConfig()
+
+
+def test_toml_file_and_overrides_combine(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text('[simulate]\nepisodes = 7\nball_counts = [2, 3]\npolicies = ["random"]\n')
+    config = load_config(RunConfig, path, ["simulate.episodes=4", "simulate.video_policy=stationary"])
+    assert config.simulate.episodes == 4
+    assert config.simulate.ball_counts == (2, 3)
+    assert config.simulate.policies == ("random",)
+    assert config.simulate.video_policy == "stationary"
+    assert as_dict(config)["simulate"]["episodes"] == 4
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("simulate.episodez=3", "unknown config key 'simulate.episodez'"),
+        ("simulate.episodes=many", "simulate.episodes must be int"),
+        ("simulate.episodes=0", "simulate.episodes must be >= 1"),
+        ("simulate.ball_counts=[-1]", "ball_counts"),
+        ("simulate.policies=['dodge']", "unknown policy 'dodge'"),
+        ("simulate.video_name='v.avi'", "video_name"),
+        ("simulate", "key=value"),
+    ],
+)
+def test_invalid_values_are_rejected_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(RunConfig, None, [override])
+
+
+def test_missing_or_corrupt_files_are_clear_errors(tmp_path):
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(RunConfig, tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulate\nepisodes = ")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(RunConfig, bad)
