@@ -9,9 +9,11 @@ machine's noise hits all of them alike; the median over rounds is reported.
   per control step, with identical controls (the env's overhead is measured
   against it);
 * async: ``gymnasium.make_vec(..., 2, vectorization_mode="async")`` after the parent
-  process has already rendered, total steps/s over both envs;
+  process has already rendered, total steps/s over both envs; beside it, the same
+  ``AsyncVectorEnv`` over a dummy env that only burns one Dodge Ball step's CPU time
+  (the ceiling any env of that cost reaches on this machine);
 * peer: Gymnasium's ``Hopper-v5`` with ``render_mode="rgb_array"`` at 64x64 (step +
-  render), and without rendering;
+  render) as shipped and with our fast offscreen settings, and without rendering;
 * memory: resident set size of a fresh process holding one camera env.
 
 Single-env figures run pinned to one CPU core where the OS allows it.
@@ -60,8 +62,11 @@ class BenchResults:
                 out[f"overhead_{balls}ball_pct"] = 100.0 * (floor / env - 1.0)
         if "async2_1ball" in out:
             out["async2_speedup"] = out["async2_1ball"] / out["camera_1ball"]
+            out["async2_speedup_8ball"] = out["async2_8ball"] / out["camera_8ball"]
+            out["busy_async2_speedup"] = out["busy_async2"] / out["busy_sync1"]
         if "hopper_render" in out:
             out["ratio_vs_hopper_render"] = out["camera_1ball"] / out["hopper_render"]
+            out["ratio_vs_hopper_render_fast"] = out["camera_1ball"] / out["hopper_render_fast"]
             out["ratio_vs_hopper_physics"] = out["physics_1ball"] / out["hopper_physics"]
         return out
 
@@ -176,8 +181,51 @@ def _time_async(env_id: str, seconds: float, seed: int) -> float:
     return 2 * steps / elapsed
 
 
-def _time_hopper(render: bool, seconds: float, seed: int) -> float:
+class _BusyEnv(gym.Env):
+    """Dodge Ball's spaces, a fixed CPU cost per step and no info: what any env of that
+    cost could gain from ``AsyncVectorEnv`` on this machine."""
+
+    def __init__(self, step_seconds: float) -> None:
+        self.step_seconds = step_seconds
+        template = gym.make(ONE_BALL_ID, camera_observation=True).unwrapped
+        self.observation_space, self.action_space = template.observation_space, template.action_space
+        self._observation = {k: np.zeros(v.shape, v.dtype) for k, v in self.observation_space.spaces.items()}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self._observation, {}
+
+    def step(self, action):
+        end = time.perf_counter() + self.step_seconds
+        while time.perf_counter() < end:
+            pass
+        return self._observation, 0.0, False, False, {}
+
+
+def _time_busy_vector(step_seconds: float, seconds: float, asynchronous: bool) -> float:
+    """Total steps/s of ``_BusyEnv``: 1 env in-process, or 2 in ``AsyncVectorEnv``."""
+    if asynchronous:
+        envs = gym.vector.AsyncVectorEnv([lambda: _BusyEnv(step_seconds)] * 2)
+    else:
+        envs = gym.vector.SyncVectorEnv([lambda: _BusyEnv(step_seconds)])
+    envs.reset(seed=0)
+    actions = np.zeros(envs.num_envs, dtype=np.int64)
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        envs.step(actions)
+        steps += 1
+    envs.close()
+    return envs.num_envs * steps / elapsed
+
+
+def _time_hopper(render: bool, seconds: float, seed: int, fast_visuals: bool = False) -> float:
+    """Hopper-v5 steps/s; ``fast_visuals`` applies our scenes' offscreen settings first
+    (no shadows, no multisampling, a 64x64 offscreen buffer) for a like-for-like peer."""
     env = gym.make("Hopper-v5", render_mode="rgb_array" if render else None, width=64, height=64)
+    if fast_visuals:  # before the first render, which creates the GL context
+        vis = env.unwrapped.model.vis
+        vis.quality.shadowsize, vis.quality.offsamples = 0, 0
+        vis.global_.offwidth, vis.global_.offheight = 64, 64
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, size=(1000, *env.action_space.shape)).astype(np.float32)
     counter = [0]
@@ -198,26 +246,35 @@ MEMORY_PROBE = """
 import gymnasium as gym, robopain
 def rss():
     with open('/proc/self/status') as f:
-        return next(int(l.split()[1]) for l in f if l.startswith('VmRSS')) / 1024
+        fields = dict(line.split(':', 1) for line in f)
+    return [int(fields[k].split()[0]) / 1024 for k in ('VmRSS', 'RssAnon', 'RssFile')]
 before = rss()
 env = gym.make('{env_id}')
 env.reset(seed=0)
 for i in range(300):
     *_, term, trunc, _ = env.step(i % 5)
     if term or trunc: env.reset()
-print(before, rss())
+print(*before, *rss())
 """
 
 
 def measure_memory(env_id: str = ONE_BALL_ID) -> dict[str, float]:
-    """RSS (MB) of a fresh process after ``import robopain`` and with one env stepped 300 times."""
+    """Resident memory (MB) of a fresh process: after ``import robopain``, and with one
+    camera env stepped 300 times; split into anonymous memory and file-backed pages
+    (shared-library code such as Mesa's libLLVM, shared by every process mapping it)."""
     if not os.path.exists("/proc/self/status"):
         return {}
     output = subprocess.run(
         [sys.executable, "-c", MEMORY_PROBE.format(env_id=env_id)], capture_output=True, text=True, check=True
     ).stdout.split()
-    before, after = float(output[-2]), float(output[-1])
-    return {"rss_after_import_mb": before, "rss_one_env_mb": after, "rss_env_increment_mb": after - before}
+    before, _, _, after, anon, file_backed = (float(v) for v in output[-6:])
+    return {
+        "rss_after_import_mb": before,
+        "rss_one_env_mb": after,
+        "rss_env_increment_mb": after - before,
+        "rss_one_env_anonymous_mb": anon,
+        "rss_one_env_file_backed_mb": file_backed,
+    }
 
 
 def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bool = True) -> BenchResults:
@@ -241,8 +298,13 @@ def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bo
         if peer:
             results.add("hopper_physics", _time_hopper(False, seconds, seed))
             results.add("hopper_render", _time_hopper(True, seconds, seed))
+            results.add("hopper_render_fast", _time_hopper(True, seconds, seed, fast_visuals=True))
         _unpin(cores)
         results.add("async2_1ball", _time_async(ONE_BALL_ID, seconds, seed))
+        results.add("async2_8ball", _time_async(EIGHT_BALL_ID, seconds, seed))
+        step_seconds = 1.0 / results.steps_per_s["camera_1ball"][-1]
+        results.add("busy_sync1", _time_busy_vector(step_seconds, seconds, asynchronous=False))
+        results.add("busy_async2", _time_busy_vector(step_seconds, seconds, asynchronous=True))
     results.memory_mb = measure_memory()
     return results
 
@@ -257,10 +319,17 @@ FIGURE_LABELS: dict[str, str] = {
     "overhead_1ball_pct": "env overhead above the floor, 1 ball (%)",
     "overhead_8ball_pct": "env overhead above the floor, 8 balls (%)",
     "async2_1ball": "make_vec 2 async envs, 64x64 camera, 1 ball (total steps/s)",
-    "async2_speedup": "2 async envs / one env",
+    "async2_8ball": "make_vec 2 async envs, 64x64 camera, 8 balls (total steps/s)",
+    "busy_sync1": "ceiling check: 1 env of the same step cost, no info (steps/s)",
+    "busy_async2": "ceiling check: 2 async envs of the same step cost, no info (total steps/s)",
+    "async2_speedup": "2 async envs / one env, 1 ball",
+    "async2_speedup_8ball": "2 async envs / one env, 8 balls",
+    "busy_async2_speedup": "ceiling: AsyncVectorEnv speed-up for an env of this step cost",
     "hopper_physics": "peer: Hopper-v5, no render (steps/s, one core)",
-    "hopper_render": "peer: Hopper-v5 rgb_array 64x64, step + render (steps/s, one core)",
-    "ratio_vs_hopper_render": "DodgeBall camera / Hopper rgb_array",
+    "hopper_render": "peer: Hopper-v5 rgb_array 64x64 as shipped, step + render (steps/s, one core)",
+    "hopper_render_fast": "peer: Hopper-v5 rgb_array 64x64, our fast visual settings (steps/s, one core)",
+    "ratio_vs_hopper_render": "DodgeBall camera / Hopper rgb_array as shipped",
+    "ratio_vs_hopper_render_fast": "DodgeBall camera / Hopper rgb_array with fast settings",
     "ratio_vs_hopper_physics": "DodgeBall physics / Hopper physics",
 }
 

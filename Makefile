@@ -1,0 +1,29 @@
+# Quick start:  make run   (set up .venv and run the main job on its small default)
+#               make test  (set up .venv and run the linter and the test suite)
+VENV ?= .venv
+PYTHON ?= python3
+STAMP := $(VENV)/.robopain-installed
+ARGS ?=
+
+.PHONY: run test lint bench clean
+
+$(STAMP): pyproject.toml constraints-cpu.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet -c constraints-cpu.txt -e ".[test]"
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/robopain run $(ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff format --check src tests benchmarks
+
+test: lint
+	$(VENV)/bin/python -m pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/sim_speed.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .ruff_cache
