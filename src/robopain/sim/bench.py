@@ -7,7 +7,7 @@ machine's noise hits all of them alike; the median over rounds is reported.
 * camera: the default 64x64 body camera, 1 and 8 balls;
 * floor: the same episodes replayed as bare ``substeps x mj_step`` plus one render
   per control step, with identical controls (the env's overhead is measured
-  against it);
+  against it), and as bare ``mj_step`` calls alone (the physics-only floor);
 * async: ``gymnasium.make_vec(..., 2, vectorization_mode="async")`` after the parent
   process has already rendered, total steps/s over both envs; beside it, the same
   ``AsyncVectorEnv`` over a dummy env that only burns one Dodge Ball step's CPU time
@@ -130,10 +130,12 @@ def _time_env(env: gym.Env, episodes: list[_Episode]) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def _time_floor(model: mujoco.MjModel, substeps: int, episodes: list[_Episode], height: int, width: int) -> float:
-    """Bare MuJoCo replay of ``episodes``: substeps x mj_step + one render per step."""
+def _time_floor(
+    model: mujoco.MjModel, substeps: int, episodes: list[_Episode], height: int, width: int, render: bool = True
+) -> float:
+    """Bare MuJoCo replay of ``episodes``: substeps x mj_step (+ one render) per step."""
     data = mujoco.MjData(model)
-    renderer = mujoco.Renderer(model, height, width)
+    renderer = mujoco.Renderer(model, height, width) if render else None
     steps = 0
     start = time.perf_counter()
     for episode in episodes:
@@ -142,17 +144,20 @@ def _time_floor(model: mujoco.MjModel, substeps: int, episodes: list[_Episode], 
         data.qvel[:] = episode.start_qvel
         model.body_gravcomp[:] = episode.start_gravcomp
         mujoco.mj_forward(model, data)
-        renderer.update_scene(data, camera="robot_camera")
-        renderer.render()
+        if renderer is not None:
+            renderer.update_scene(data, camera="robot_camera")
+            renderer.render()
         for control in episode.controls:
             data.ctrl[:] = control
             for _ in range(substeps):
                 mujoco.mj_step(model, data)
-            renderer.update_scene(data, camera="robot_camera")
-            renderer.render()
+            if renderer is not None:
+                renderer.update_scene(data, camera="robot_camera")
+                renderer.render()
         steps += len(episode.controls)
     elapsed = time.perf_counter() - start
-    renderer.close()
+    if renderer is not None:
+        renderer.close()
     return steps / elapsed
 
 
@@ -289,6 +294,8 @@ def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bo
             episodes = recorded[balls]
             physics = gym.make(env_id, camera_observation=False)
             results.add(f"physics_{balls}ball", _time_env(physics, episodes))
+            core = physics.unwrapped
+            results.add(f"physics_floor_{balls}ball", _time_floor(core.model, core.substeps, episodes, 1, 1, False))
             physics.close()
             camera = gym.make(env_id)
             results.add(f"camera_{balls}ball", _time_env(camera, episodes))
@@ -312,6 +319,8 @@ def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bo
 FIGURE_LABELS: dict[str, str] = {
     "physics_1ball": "physics only, 1 ball (steps/s, one core)",
     "physics_8ball": "physics only, 8 balls (steps/s, one core)",
+    "physics_floor_1ball": "physics floor: substeps x mj_step, 1 ball (steps/s)",
+    "physics_floor_8ball": "physics floor: substeps x mj_step, 8 balls (steps/s)",
     "camera_1ball": "64x64 camera, 1 ball (steps/s, one core)",
     "camera_8ball": "64x64 camera, 8 balls (steps/s, one core)",
     "floor_1ball": "floor: substeps x mj_step + render, 1 ball (steps/s)",

@@ -232,7 +232,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         )
         self.data = mujoco.MjData(self.model)
         self._bind_state_views()
-        self._rest_qpos, self._rest_qvel = self._settled_robot_state()
+        self._rest_pose = self._settled_robot_pose()
 
         self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
@@ -286,15 +286,14 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             self._contact_found = np.zeros(0)
             self._ball_body_ids = np.zeros(0, dtype=np.int64)
 
-    def _settled_robot_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Let the robot settle on its wheels once; resets start from this state."""
+    def _settled_robot_pose(self) -> np.ndarray:
+        """Let the robot settle on its wheels once; resets start at rest in this pose (qpos, 7)."""
         mujoco.mj_resetData(self.model, self.data)
         for _ in range(round(SETTLE_TIME / self.model.opt.timestep)):
             mujoco.mj_step(self.model, self.data)
-        robot_qpos, robot_qvel = self._robot_qpos.copy(), self._robot_qvel.copy()
-        robot_qpos[:2] = 0.0  # settling may creep by micrometres; start exactly at the origin
-        robot_qvel[:] = 0.0
-        return robot_qpos, robot_qvel
+        pose = self._robot_qpos.copy()
+        pose[:2] = 0.0  # settling may creep by micrometres; start exactly at the origin
+        return pose
 
     def _new_tally(self) -> _ContactTally:
         n = self.num_balls
@@ -306,9 +305,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         model, data = self.model, self.data
-        mujoco.mj_resetData(model, data)
-        self._robot_qpos[:] = self._rest_qpos
-        self._robot_qvel[:] = self._rest_qvel
+        mujoco.mj_resetData(model, data)  # zero velocities, parked balls, no warnings
+        self._robot_qpos[:] = self._rest_pose
         model.body_gravcomp[self._ball_body_ids] = 1.0  # parked balls hover
         draw = draw_launch(self.launch, self.num_balls, (0.0, 0.0), self.np_random)
         self._launch_positions, self._launch_velocities = draw.positions, draw.velocities

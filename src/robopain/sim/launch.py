@@ -9,7 +9,7 @@ stationary robot is hit by some balls and missed by others.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -80,12 +80,10 @@ class LaunchDraw:
     Attributes:
         positions: ``(num_balls, 3)`` initial ball centres (m).
         velocities: ``(num_balls, 3)`` initial ball velocities (m/s).
-        times: ``(num_balls,)`` launch times (s).
     """
 
     positions: np.ndarray
     velocities: np.ndarray
-    times: np.ndarray = field(repr=False)
 
 
 def draw_launch(
@@ -112,4 +110,4 @@ def draw_launch(
     nominal[:, 2] = (offset[:, 2] + 0.5 * GRAVITY * flight_time**2) / flight_time
     spread = np.asarray(launch.velocity_spread)
     velocities = nominal + rng.uniform(-1.0, 1.0, size=(num_balls, 3)) * spread
-    return LaunchDraw(positions=positions, velocities=velocities, times=launch.launch_times(num_balls))
+    return LaunchDraw(positions=positions, velocities=velocities)
