@@ -18,7 +18,7 @@ the friction values and the offscreen buffer size.
   <statistic extent="4" center="0 1.5 0.5"/>
 
   <visual>
-    <map znear="0.005" zfar="20"/>
+    <map znear="0.005" zfar="30"/>
     <!-- Fast offscreen rendering on llvmpipe: no shadows, no multisampling, and an
          offscreen buffer no larger than the largest image rendered (set in code). -->
     <quality shadowsize="0" offsamples="0"/>
@@ -34,6 +34,7 @@ the friction values and the offscreen buffer size.
     <material name="wheel" rgba="0.08 0.08 0.08 1"/>
     <material name="wall" rgba="0.6 0.5 0.35 1"/>
     <material name="launcher" rgba="0.3 0.3 0.35 1"/>
+    <material name="sky" rgba="0.55 0.7 0.9 1" specular="0"/>
   </asset>
 
   <default>
@@ -55,8 +56,15 @@ the friction values and the offscreen buffer size.
     <!-- A plane's third size is its rendering grid spacing: keep it coarse (a 0.1 m
          grid made the 64x64 camera render 2-3x slower on llvmpipe). -->
     <geom name="floor" type="plane" size="16 16 4" material="floor" friction="0.8 0.005 0.0001"/>
-    <!-- Sky-coloured backdrop behind the launch area (a skybox costs ~2x the render time). -->
-    <geom name="backdrop" type="box" size="40 0.05 30" pos="0 16 0" rgba="0.55 0.7 0.9 1"
+    <!-- Sky-coloured backdrop walls all around (a skybox costs ~2x the render time), so a
+         robot turned by a hit still sees sky, not the black clear colour. -->
+    <geom name="backdrop_front" type="box" size="40 0.05 30" pos="0 16 0" material="sky"
+          contype="0" conaffinity="0" mass="0"/>
+    <geom name="backdrop_back" type="box" size="40 0.05 30" pos="0 -16 0" material="sky"
+          contype="0" conaffinity="0" mass="0"/>
+    <geom name="backdrop_right" type="box" size="0.05 40 30" pos="16 0 0" material="sky"
+          contype="0" conaffinity="0" mass="0"/>
+    <geom name="backdrop_left" type="box" size="0.05 40 30" pos="-16 0 0" material="sky"
           contype="0" conaffinity="0" mass="0"/>
 
     <!-- Lane end walls; their x position is set from lane_half_width in code. -->
@@ -68,7 +76,7 @@ the friction values and the offscreen buffer size.
           contype="0" conaffinity="0" mass="0"/>
 
     <!-- Third-person view for videos: behind and above the robot, looking at the field. -->
-    <camera name="overview" pos="0 -2.4 1.7" zaxis="0 -4 2.4" fovy="55"/>
+    <camera name="overview" pos="0 -2.6 1.4" zaxis="0 -1 0.33" fovy="60"/>
 
     <!-- The robot: heading +x, camera looking +y. The body origin is at the wheel axle
          height so that the wheels (radius 0.035) and the casters touch the floor. -->
