@@ -1,0 +1,64 @@
+"""SVDRNN (thesis section 2.4, eq. 2.12): an LSTM whose cell state is an m x m matrix.
+
+The cell state ``C_t`` is a matrix; the output is read from its singular values:
+
+    R_{t-1} = U_{t-1} diag(h_{t-1}) V_{t-1}^T              (recurrent term, m x m)
+    I = sigma(P_i(x_t) + R_{t-1} + b_i),  F = sigma(P_f(x_t) + R_{t-1} + b_f)
+    o = sigma(W_o x_t + V_o h_{t-1} + b_o)                  (vector, m)
+    C_t = F * C_{t-1} + I * tanh(P_c(x_t) + R_{t-1} + b_c)
+    U_t, S_t, V_t^T = SVD(C_t)
+    h_t = o * sigma(S_t)
+
+``P_*(x)`` is a learned linear map of the input to an m x m matrix: the thesis'
+``W diag(h^{l-1})`` for an input of size m, generalised to any input size. Because
+``U`` and ``V`` come from an SVD, ``U diag(h) V^T`` is the SVD of a unique matrix
+(sign flips of paired singular vectors cancel). State ``(h, C, U, V)``; ``U`` and
+``V`` start as identities. Gradients through the SVD need distinct singular values,
+which random cell states have almost surely.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from robopain.nn.base import RecurrentCell, State, orthogonal_blocks, xavier_normal_blocks
+
+
+class SVDRNN(RecurrentCell):
+    def __init__(self, input_size: int, hidden_size: int) -> None:
+        super().__init__(input_size, hidden_size)
+        m = hidden_size
+        self.matrix_inputs = nn.Linear(input_size, 3 * m * m)  # P_i, P_f, P_c and their biases
+        self.output_inputs = nn.Linear(input_size, m)  # W_o, b_o
+        self.output_recurrent = nn.Parameter(torch.empty(m, m))  # V_o
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        xavier_normal_blocks(self.matrix_inputs.weight, 3)
+        nn.init.zeros_(self.matrix_inputs.bias)
+        xavier_normal_blocks(self.output_inputs.weight, 1)
+        nn.init.zeros_(self.output_inputs.bias)
+        orthogonal_blocks(self.output_recurrent, 1)
+
+    def initial_state(self, batch_size: int, like: Tensor) -> State:
+        m = self.hidden_size
+        eye = torch.eye(m, dtype=like.dtype, device=like.device).expand(batch_size, m, m).clone()
+        return like.new_zeros(batch_size, m), like.new_zeros(batch_size, m, m), eye, eye.clone()
+
+    def project_input(self, x: Tensor) -> Tensor:
+        return torch.cat([self.matrix_inputs(x), self.output_inputs(x)], dim=-1)
+
+    def step(self, projected: Tensor, state: State) -> tuple[Tensor, State]:
+        h, c, u, v = state
+        m = self.hidden_size
+        batch = projected.shape[0]
+        matrices = projected[:, : 3 * m * m].reshape(batch, 3, m, m)
+        recurrent = u @ torch.diag_embed(h) @ v.transpose(-1, -2)
+        input_gate = torch.sigmoid(matrices[:, 0] + recurrent)
+        forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
+        c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
+        output_gate = torch.sigmoid(projected[:, 3 * m * m :] + h @ self.output_recurrent.T)
+        u, singular, vh = torch.linalg.svd(c)
+        h = output_gate * torch.sigmoid(singular)
+        return h, (h, c, u, vh.transpose(-1, -2))
