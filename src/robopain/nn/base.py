@@ -86,7 +86,9 @@ class RecurrentCell(nn.Module):
         steps, batch = x.shape[0], x.shape[1]
         if state is None:
             state = self.initial_state(batch, x)
-        projected = self.project_input(x)
+        # unbind, not projected[t]: each select's backward would allocate a zero tensor
+        # of the whole (T, B, gates) sequence; unbind's backward is one stack.
+        projected = self.project_input(x).unbind(0)
         initial = self.initial_state(batch, x) if resets is not None else None
         outputs = []
         for t in range(steps):
