@@ -1,0 +1,1 @@
+"""The recurrent-cell sequence benchmark of thesis chapter 2: tasks and harness."""

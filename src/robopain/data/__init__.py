@@ -1,0 +1,1 @@
+"""Datasets: MNIST from its original IDX files (more to come: rollouts, videos)."""
