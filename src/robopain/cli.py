@@ -109,6 +109,35 @@ def cmd_sim_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_rnn(args: argparse.Namespace) -> int:
+    from robopain.atomic import write_json_atomic
+    from robopain.bench.config import load_bench_config
+    from robopain.bench.harness import grid, run_grid
+    from robopain.bench.report import plot_curves, results_rows, write_tables
+    from robopain.config import as_dict
+
+    config = load_bench_config(args.profile if not args.config else None, args.config, args.set)
+    out = args.out or Path("runs") / f"bench-rnn-{args.profile or Path(args.config).stem}"
+    executor = "ray" if (args.ray or args.address) else "sequential"
+    write_json_atomic(out / "config.json", as_dict(config))
+    start = time.perf_counter()
+    with _progress() as progress:
+        task = progress.add_task(f"cells x tasks x seeds ({executor})", total=len(grid(config)))
+        records = run_grid(
+            config, out, executor, args.address, lambda done, total, what: progress.update(task, completed=done)
+        )
+    write_json_atomic(out / "results.json", records)
+    write_tables(records, out)
+    figures = plot_curves(records, out)
+    rows = results_rows(records)
+    columns = tuple(dict.fromkeys(key for row in rows for key in row))
+    console.print(
+        _table("final epoch, mean ± s.d. over seeds", columns, [tuple(r.get(c, "") for c in columns) for r in rows])
+    )
+    console.print(f"{out}: results.md, results.csv, {len(figures)} figures ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -158,6 +187,17 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--no-peer", action="store_true", help="skip Gymnasium's Hopper-v5 peer")
     bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     bench.set_defaults(handler=cmd_sim_bench)
+
+    bench_group = commands.add_parser("bench", help="the recurrent-cell sequence benchmark (thesis chapter 2)")
+    bench_commands = bench_group.add_subparsers(dest="bench_command", required=True)
+    rnn = bench_commands.add_parser("rnn", help="train the grid of cells x tasks x seeds; table and figures")
+    rnn.add_argument("--profile", default="smoke", help="smoke (minutes) or paper (the thesis protocol)")
+    rnn.add_argument("--config", type=Path, help="a TOML config instead of a profile")
+    rnn.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. seeds=3")
+    rnn.add_argument("--out", type=Path, help="output directory (default runs/bench-rnn-PROFILE)")
+    rnn.add_argument("--ray", action="store_true", help="run the grid on a local Ray instance")
+    rnn.add_argument("--address", help="run the grid on this Ray cluster (implies --ray)")
+    rnn.set_defaults(handler=cmd_bench_rnn)
     return parser
 
 
