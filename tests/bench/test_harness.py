@@ -129,3 +129,14 @@ def test_cli_bench_rnn_with_a_config_file(tmp_path, capsys):
     assert (out / "results.md").is_file() and (out / "figures" / "multiply_validation_loss.png").is_file()
     assert len(json.loads((out / "results.json").read_text())) == 2
     assert "multiply" in capsys.readouterr().out
+
+
+def test_ray_executor_gives_the_sequential_results(tmp_path):
+    ray = pytest.importorskip("ray")  # part of the test extra; skipped only outside it
+    try:
+        on_ray = run_grid(TINY, tmp_path / "ray", executor="ray")
+    finally:
+        ray.shutdown()
+    sequential = run_grid(TINY, tmp_path / "sequential")
+    assert [r["history"] for r in on_ray] == [r["history"] for r in sequential]
+    assert (tmp_path / "ray" / "runs" / "add" / "irnn" / "seed0.json").is_file()
