@@ -116,8 +116,9 @@ def cmd_bench_rnn(args: argparse.Namespace) -> int:
     from robopain.bench.report import plot_curves, results_rows, write_tables
     from robopain.config import as_dict
 
-    config = load_bench_config(args.profile if not args.config else None, args.config, args.set)
-    out = args.out or Path("runs") / f"bench-rnn-{args.profile or Path(args.config).stem}"
+    profile = None if args.config else args.profile
+    config = load_bench_config(profile, args.config, args.set)
+    out = args.out or Path("runs") / f"bench-rnn-{profile or args.config.stem}"
     executor = "ray" if (args.ray or args.address) else "sequential"
     write_json_atomic(out / "config.json", as_dict(config))
     start = time.perf_counter()

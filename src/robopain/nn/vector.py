@@ -101,22 +101,24 @@ class LSTM(GatedVectorCell):
 
     def step(self, projected: Tensor, state: State) -> tuple[Tensor, State]:
         h, c = state
-        i, f, g, o = (projected + self.recurrent(h)).chunk(4, dim=-1)
+        i, f, g, o = (projected + self.recurrent(self.recurrent_input(h, c))).chunk(4, dim=-1)
         c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
         h = torch.sigmoid(o) * torch.tanh(c)
         return h, (h, c)
+
+    @staticmethod
+    def recurrent_input(h: Tensor, c: Tensor) -> Tensor:
+        """What the recurrent weights multiply: ``h_{t-1}``."""
+        return h
 
 
 class PeepholeLSTM(LSTM):
     """Eq. 2.6 (after Gers et al.): the LSTM with ``c_{t-1}`` in place of ``h_{t-1}``
     in every recurrent product (gates and candidate). State ``(h, c)``."""
 
-    def step(self, projected: Tensor, state: State) -> tuple[Tensor, State]:
-        _, c = state
-        i, f, g, o = (projected + self.recurrent(c)).chunk(4, dim=-1)
-        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
-        h = torch.sigmoid(o) * torch.tanh(c)
-        return h, (h, c)
+    @staticmethod
+    def recurrent_input(h: Tensor, c: Tensor) -> Tensor:
+        return c
 
 
 class GRU(GatedVectorCell):
