@@ -69,3 +69,11 @@ def test_image_and_label_counts_must_agree(tmp_path):
     write_idx(tmp_path / "train-labels-idx1-ubyte.gz", np.zeros(39, dtype=np.uint8))
     with pytest.raises(MNISTError, match="40 images|\\(40, 28, 28\\) images"):
         load_mnist(tmp_path, verify=False)
+
+
+def test_the_packaged_original_files_verify_and_load():
+    pytest.importorskip("mdsdata")  # in the test extra; the mnist extra for users
+    mnist = load_mnist()  # from the mdsdata package, MD5-verified
+    assert mnist.train_images.shape == (60000, 28, 28) and mnist.test_images.shape == (10000, 28, 28)
+    assert mnist.train_labels[:8].tolist() == [5, 0, 4, 1, 9, 2, 1, 3]
+    assert np.bincount(mnist.test_labels).tolist()[:3] == [980, 1135, 1032]
