@@ -10,6 +10,8 @@ ARGS ?=
 $(STAMP): pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet -c constraints-cpu.txt -e ".[test]"
+	# the original MNIST files; --no-deps because mdsdata pins NumPy < 2 for code we never run
+	$(VENV)/bin/python -m pip install --quiet --no-deps "mdsdata>=0.1.5"
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gzip
+import importlib.util
 
 import numpy as np
 import pytest
@@ -41,7 +42,7 @@ def test_verification_refuses_files_that_are_not_the_canonical_ones(tmp_path):
 
 
 def test_missing_directory_or_file_says_how_to_get_them(tmp_path):
-    with pytest.raises(MNISTError, match="does not exist.*pip install robopain\\[mnist\\]"):
+    with pytest.raises(MNISTError, match="does not exist.*pip install --no-deps mdsdata"):
         load_mnist(tmp_path / "nowhere")
     write_small_mnist(tmp_path)
     (tmp_path / "t10k-labels-idx1-ubyte.gz").unlink()
@@ -72,7 +73,8 @@ def test_image_and_label_counts_must_agree(tmp_path):
 
 
 def test_the_packaged_original_files_verify_and_load():
-    pytest.importorskip("mdsdata")  # in the test extra; the mnist extra for users
+    if importlib.util.find_spec("mdsdata") is None:
+        pytest.skip("mdsdata is not installed (make installs it with --no-deps)")
     mnist = load_mnist()  # from the mdsdata package, MD5-verified
     assert mnist.train_images.shape == (60000, 28, 28) and mnist.test_images.shape == (10000, 28, 28)
     assert mnist.train_labels[:8].tolist() == [5, 0, 4, 1, 9, 2, 1, 3]

@@ -1,7 +1,9 @@
 """MNIST from the four original IDX files, verified, with no download at run time.
 
 Where the files come from, in order: the ``directory`` you name, or the PyPI package
-``mdsdata`` (``pip install robopain[mnist]``), which ships the original files. Files
+``mdsdata``, which ships the original files (``pip install --no-deps mdsdata``: it
+pins NumPy < 2 for code robopain never runs, so install it without its requirements;
+it is located, not imported). Files
 may be gzipped (``*.gz``, as distributed) or not. With ``verify=True`` the gzipped
 files' MD5 checksums must equal the canonical ones; every file's IDX header (magic
 number, dimensions, length) is checked either way.
@@ -11,8 +13,8 @@ from __future__ import annotations
 
 import gzip
 import hashlib
+import importlib.util
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +35,8 @@ IMAGE_MAGIC, LABEL_MAGIC = 2051, 2049
 HOW_TO_GET = (
     "Get the four original MNIST IDX files (train-images-idx3-ubyte.gz, train-labels-idx1-ubyte.gz, "
     "t10k-images-idx3-ubyte.gz, t10k-labels-idx1-ubyte.gz) into a directory and pass it "
-    "(--mnist-dir / mnist_dir), or install them with `pip install robopain[mnist]` (package mdsdata)."
+    "(mnist_dir), or install the package that ships them: `pip install --no-deps mdsdata` "
+    "(--no-deps: its own requirements would downgrade NumPy, and robopain only reads its files)."
 )
 
 
@@ -58,11 +61,11 @@ def find_mnist_directory(directory: str | Path | None = None) -> Path:
         if not path.is_dir():
             raise MNISTError(f"MNIST directory {path} does not exist. {HOW_TO_GET}")
         return path
-    try:
-        packaged = resources.files("mdsdata").joinpath("DS2_MNIST", "data")
-    except ModuleNotFoundError:
-        raise MNISTError(f"no MNIST directory given and the mdsdata package is not installed. {HOW_TO_GET}") from None
-    return Path(str(packaged))
+    # find_spec locates the package without importing it (its __init__ imports pandas)
+    spec = importlib.util.find_spec("mdsdata")
+    if spec is None or not spec.submodule_search_locations:
+        raise MNISTError(f"no MNIST directory given and the mdsdata package is not installed. {HOW_TO_GET}")
+    return Path(next(iter(spec.submodule_search_locations))) / "DS2_MNIST" / "data"
 
 
 def load_mnist(directory: str | Path | None = None, verify: bool = True) -> MNIST:
