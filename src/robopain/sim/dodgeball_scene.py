@@ -12,13 +12,10 @@ from dataclasses import dataclass
 from importlib import resources
 
 import mujoco
-import numpy as np
 
 ROBOT_BODY = "robot"
 ROBOT_CAMERA = "robot_camera"
 OVERVIEW_CAMERA = "overview"
-WHEEL_ACTUATORS = ("wheel_left", "wheel_right")
-WHEEL_GEOMS = ("wheel_left", "wheel_right")
 WALL_HALF_THICKNESS = 0.05  # m, see assets/dodgeball.xml
 
 # Distinct ball colours (RGBA); more balls than listed get evenly spaced hues.
@@ -125,7 +122,3 @@ def parking_position(index: int, params: SceneParameters) -> list[float]:
         params.launch_distance + 20.0,
         params.ball_radius + 1.0,
     ]
-
-
-def geom_ids(model: mujoco.MjModel, names: tuple[str, ...]) -> np.ndarray:
-    return np.array([model.geom(name).id for name in names], dtype=np.int64)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -68,11 +68,6 @@ def run_episode(
         truncated=bool(truncated),
         physics_unstable=bool(info["physics_unstable"]),
     )
-
-
-def run_episodes(env: DodgeBallEnv, policy: Policy, seeds: range | list[int]) -> Iterator[EpisodeResult]:
-    for seed in seeds:
-        yield run_episode(env, policy, seed)
 
 
 @dataclass(frozen=True)
