@@ -18,6 +18,7 @@ step only (no auxiliary losses), as in the thesis.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -104,8 +105,14 @@ def _marked_pair_task(name: str, size: int, steps: int, rng: np.random.Generator
     return x, torch.from_numpy(np.logical_xor(a > 0.5, b > 0.5).astype(np.int64))
 
 
+@functools.lru_cache(maxsize=2)
+def _cached_mnist(mnist_dir: str | None, verify: bool):
+    """One read, check and decompression of the IDX files per process, not one per run."""
+    return load_mnist(mnist_dir, verify=verify)
+
+
 def _mnist_task(name, split, size, seed, mnist_dir, verify):
-    mnist = load_mnist(mnist_dir, verify=verify)
+    mnist = _cached_mnist(None if mnist_dir is None else str(mnist_dir), verify)
     if split == "test":
         images, labels = mnist.test_images, mnist.test_labels
     else:

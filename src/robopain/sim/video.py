@@ -7,6 +7,7 @@ label. Hits here are simulator ground truth, shown for people, never for learnin
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -48,14 +49,9 @@ def compose_frame(overview: np.ndarray, camera: np.ndarray, caption: str, hit: b
     return np.asarray(image)
 
 
-_FONT: ImageFont.ImageFont | None = None
-
-
-def _font():
-    global _FONT
-    if _FONT is None:
-        _FONT = ImageFont.load_default(size=14)
-    return _FONT
+@functools.cache
+def _font() -> ImageFont.ImageFont:
+    return ImageFont.load_default(size=14)
 
 
 class _FrameSink:
