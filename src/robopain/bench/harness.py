@@ -28,6 +28,7 @@ from robopain.atomic import write_json_atomic
 from robopain.bench.config import RNNBenchConfig
 from robopain.bench.tasks import make_split, task_spec
 from robopain.nn import RecurrentStack, make_cell
+from robopain.parallel import Executor, run_jobs
 
 SYNTHETIC_DATA_SEED = 0  # every cell and seed sees the same synthetic sequences
 RECORD_VERSION = 1  # bump when the training procedure or the record format changes
@@ -165,9 +166,7 @@ def _finished(config: RNNBenchConfig, key: RunKey, out_dir: Path) -> dict[str, A
     return record if record.get("hash") == run_hash(config, key) else None
 
 
-def _train_and_save(config: RNNBenchConfig, key: RunKey, out_dir: Path, threads: int | None = None) -> dict:
-    if threads is not None:
-        torch.set_num_threads(threads)
+def _train_and_save(config: RNNBenchConfig, key: RunKey, out_dir: Path) -> dict:
     record = train_run(config, key)
     write_json_atomic(key.path(out_dir), record)
     return record
@@ -176,7 +175,7 @@ def _train_and_save(config: RNNBenchConfig, key: RunKey, out_dir: Path, threads:
 def run_grid(
     config: RNNBenchConfig,
     out_dir: str | Path,
-    executor: str = "sequential",
+    executor: Executor = "sequential",
     address: str | None = None,
     progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
@@ -188,35 +187,13 @@ def run_grid(
     done = len(keys) - len(todo)
     if progress:
         progress(done, len(keys), f"{done} finished runs reused")
-    if executor == "sequential":
-        for key in todo:
-            records[key] = _train_and_save(config, key, out_dir)
-            done += 1
-            if progress:
-                progress(done, len(keys), f"{key.task} {key.cell} seed {key.seed}")
-    elif executor == "ray":
-        for key, record in _run_on_ray(config, todo, out_dir, address):
-            records[key] = record
-            done += 1
-            if progress:
-                progress(done, len(keys), f"{key.task} {key.cell} seed {key.seed}")
-    else:
-        raise ValueError(f"executor must be 'sequential' or 'ray', got {executor!r}")
+    jobs = [(config, key, out_dir) for key in todo]
+    for (_, key, _), record in run_jobs(_train_and_save, jobs, executor, address):
+        records[key] = record
+        done += 1
+        if progress:
+            progress(done, len(keys), f"{key.task} {key.cell} seed {key.seed}")
     return [records[key] for key in keys]
-
-
-def _run_on_ray(config, keys, out_dir, address):
-    try:
-        import ray
-    except ModuleNotFoundError:
-        raise RuntimeError("the Ray executor needs Ray: pip install 'robopain[ray]' (or run without --ray)") from None
-    ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(num_cpus=1)(_train_and_save)
-    pending = {remote.remote(config, key, out_dir, 1): key for key in keys}
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        key = pending.pop(ready[0])
-        yield key, ray.get(ready[0])
 
 
 def group_runs(records: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:

@@ -1,8 +1,9 @@
 """``robopain run``: the main job, stage by stage, into one run directory.
 
-For now the job has one stage, ``simulate`` (Dodge Ball episodes, hit summary and
-video); the perception and RL issues add theirs. The run directory holds the
-resolved config (``config.json``) and one sub-directory per stage.
+Stages so far: ``simulate`` (Dodge Ball episodes, hit summary and video) and
+``detect`` (safe data, dynamics models, calibrated perturbation detectors and their
+evaluation; :mod:`robopain.pipeline.detect`). The run directory holds the resolved
+config (``config.json``) and one sub-directory per stage.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import robopain
 from robopain.atomic import write_json_atomic
 from robopain.config import as_dict
+from robopain.pipeline.detect import DetectConfig, DetectResult, run_detect
 from robopain.pipeline.simulate import Progress, SimulateConfig, SimulateResult, run_simulate
 
 
@@ -23,12 +25,15 @@ class RunConfig:
 
     simulate: SimulateConfig = field(default_factory=SimulateConfig)
     """The simulate stage."""
+    detect: DetectConfig = field(default_factory=DetectConfig)
+    """The perturbation-detection stages (collect, train, calibrate, evaluate)."""
 
 
 @dataclass(frozen=True)
 class RunResult:
     out_dir: Path
     simulate: SimulateResult
+    detect: DetectResult
 
 
 def run_study(config: RunConfig, out_dir: str | Path, progress: Progress | None = None) -> RunResult:
@@ -43,4 +48,5 @@ def run_study(config: RunConfig, out_dir: str | Path, progress: Progress | None 
         },
     )
     simulate = run_simulate(config.simulate, out_dir / "simulate", progress)
-    return RunResult(out_dir=out_dir, simulate=simulate)
+    detect = run_detect(config.detect, out_dir / "detect", progress)
+    return RunResult(out_dir=out_dir, simulate=simulate, detect=detect)

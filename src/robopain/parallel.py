@@ -1,0 +1,55 @@
+"""Run independent jobs sequentially or on Ray (a local instance, or a cluster by address).
+
+``run_jobs(fn, jobs, executor, address)`` yields ``(job, fn(*job))`` as each finishes.
+On Ray every job is a one-CPU task; ``fn`` must be importable (a module-level function)
+and its arguments picklable.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, Literal
+
+Executor = Literal["sequential", "ray"]
+
+
+def run_jobs(
+    fn: Callable[..., Any], jobs: Iterable[tuple], executor: Executor = "sequential", address: str | None = None
+) -> Iterator[tuple[tuple, Any]]:
+    jobs = list(jobs)
+    if executor == "sequential":
+        for job in jobs:
+            yield job, fn(*job)
+    elif executor == "ray":
+        yield from _run_on_ray(fn, jobs, address)
+    else:
+        raise ValueError(f"executor must be 'sequential' or 'ray', got {executor!r}")
+
+
+def _run_on_ray(fn, jobs, address):
+    try:
+        import ray
+    except ModuleNotFoundError:
+        raise RuntimeError("the Ray executor needs Ray: pip install 'robopain[ray]' (or run without Ray)") from None
+    if not jobs:
+        return
+    ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(_one_thread(fn))
+    pending = {remote.remote(*job): job for job in jobs}
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(ready[0])
+        yield job, ray.get(ready[0])
+
+
+def _one_thread(fn):
+    """``fn`` with torch limited to one thread (each Ray task owns one CPU)."""
+
+    def wrapped(*args):
+        import torch
+
+        torch.set_num_threads(1)
+        return fn(*args)
+
+    wrapped.__name__ = getattr(fn, "__name__", "job")
+    return wrapped

@@ -1,0 +1,1 @@
+"""Self-supervised perception: the dynamics model, the perturbation detector, anticipation."""

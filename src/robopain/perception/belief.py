@@ -1,0 +1,73 @@
+"""Beliefs over the next state: Monte-Carlo dropout (thesis 3.4.1) or a deep ensemble.
+
+A belief maps a batch of ``(s_t, a_t)`` to the mean and variance of the predicted
+``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, S)`` in the state's own units.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import torch
+from torch import Tensor
+
+from robopain.perception.dynamics import DynamicsModel
+
+
+class Belief(Protocol):
+    state_size: int
+    #: Typical size of a one-step state change per dimension ``(S,)``; scores divide by it.
+    scale: Tensor
+
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]: ...
+
+    def models(self) -> list[DynamicsModel]: ...
+
+
+class MCDropoutBelief:
+    """``passes`` stochastic forward passes with dropout on, run as one batched forward.
+
+    Each pass draws its own dropout masks; the sample mean and (biased) variance
+    over the passes are the belief (eqs 3.1-3.2). Dropout stays on whatever the
+    model's train/eval mode.
+    """
+
+    def __init__(self, model: DynamicsModel, passes: int = 64) -> None:
+        if passes < 2:
+            raise ValueError(f"passes must be >= 2 to estimate a variance, got {passes}")
+        if model.spec.dropout == 0:
+            raise ValueError("Monte-Carlo dropout needs a model trained with dropout > 0; use an ensemble instead")
+        self.model, self.passes = model, passes
+        self.state_size = model.state_size
+        self.scale = model.delta_std
+
+    @torch.no_grad()
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        standardised = self.model.predict_standardised(state, action, self.passes, stochastic=True)
+        mean = standardised.mean(0)
+        variance = standardised.var(0, correction=0)
+        return self.model.to_state(state, mean), variance * self.model.delta_std**2
+
+    def models(self) -> list[DynamicsModel]:
+        return [self.model]
+
+
+class EnsembleBelief:
+    """Mean and variance over the deterministic predictions of independently trained models."""
+
+    def __init__(self, members: list[DynamicsModel]) -> None:
+        if len(members) < 2:
+            raise ValueError(f"an ensemble needs >= 2 models, got {len(members)}")
+        if len({(m.state_size, m.num_actions) for m in members}) != 1:
+            raise ValueError("ensemble members must share the state size and action count")
+        self.members = members
+        self.state_size = members[0].state_size
+        self.scale = members[0].delta_std
+
+    @torch.no_grad()
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        predictions = torch.stack([member(state, action, stochastic=False) for member in self.members])
+        return predictions.mean(0), predictions.var(0, correction=0)
+
+    def models(self) -> list[DynamicsModel]:
+        return list(self.members)

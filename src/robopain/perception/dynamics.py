@@ -1,0 +1,305 @@
+"""Deep dynamics model ``s_{t+1} = f(s_t, a_t)`` with dropout, and its trainer (thesis 3.3).
+
+The network (thesis 3.3.1-3.3.2): five hidden layers of the given widths, each a
+linear map, an activation (tanh or LeakyReLU) and dropout, then a linear output;
+Xavier-normal weights, zero biases; Adam on the mean squared error; the weights
+of the epoch with the lowest validation loss are kept.
+
+Inputs and outputs are standardised with statistics of the training split, stored
+in the model: the state by its mean and standard deviation, a discrete action as
+a one-hot vector. The network predicts the standardised *change*
+``(s_{t+1} - s_t - mean_delta) / std_delta``; :meth:`DynamicsModel.forward` returns
+``s_{t+1}`` itself. This is the same function class as predicting ``s_{t+1}``
+directly, but the position and orientation (which change by millimetres per
+25 ms step) do not have to be reproduced through the network.
+
+Dropout is applied with ``torch.nn.functional.dropout(..., training=stochastic)``,
+so ``model.eval()`` does not switch it off for Monte-Carlo passes (the detector
+asks for them explicitly), and one call can run ``passes`` stochastic forward
+passes as a single batched computation with a fresh dropout mask per pass.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from robopain.atomic import write_bytes_atomic
+from robopain.data.transitions import TransitionSplit
+
+Activation = Literal["tanh", "leaky_relu"]
+#: The thesis' three architectures (3.3.2): hidden widths from layer 0 to layer 4.
+PAPER_WIDTHS: tuple[tuple[int, ...], ...] = ((60, 40, 30, 20, 20), (120, 80, 60, 40, 40), (30, 20, 15, 10, 10))
+PAPER_ACTIVATIONS: tuple[Activation, ...] = ("leaky_relu", "tanh")
+PAPER_DROPOUTS: tuple[float, ...] = (0.6, 0.45, 0.3)
+Progress = Callable[[int, int, str], None]  # (epoch done, epochs, description)
+CHECKPOINT_FORMAT = "robopain.dynamics/1"
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Architecture of one dynamics model."""
+
+    widths: tuple[int, ...] = (60, 40, 30, 20, 20)
+    """Hidden layer widths (the thesis uses five layers)."""
+    activation: Activation = "tanh"
+    """``tanh`` or ``leaky_relu``."""
+    dropout: float = 0.3
+    """Dropout probability after every hidden layer (not the output)."""
+
+    def __post_init__(self) -> None:
+        if not self.widths or any(w < 1 for w in self.widths):
+            raise ValueError(f"widths must be a non-empty list of positive ints, got {self.widths}")
+        if self.activation not in ("tanh", "leaky_relu"):
+            raise ValueError(f"activation must be 'tanh' or 'leaky_relu', got {self.activation!r}")
+        if not 0 <= self.dropout < 1:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+
+    @property
+    def name(self) -> str:
+        return f"w{'-'.join(map(str, self.widths))}_{self.activation}_p{self.dropout:g}"
+
+
+def paper_grid() -> list[ModelSpec]:
+    """The thesis' 18 models: 3 widths x 2 activations x 3 dropout rates."""
+    return [ModelSpec(w, a, p) for w in PAPER_WIDTHS for a in PAPER_ACTIVATIONS for p in PAPER_DROPOUTS]
+
+
+class DynamicsModel(nn.Module):
+    """``s_{t+1} = f(s_t, a_t)`` for a state of ``state_size`` and ``num_actions`` discrete actions.
+
+    Standardisation statistics are buffers (saved with the weights); set them with
+    :meth:`fit_standardisation` before training.
+    """
+
+    def __init__(self, state_size: int, num_actions: int, spec: ModelSpec) -> None:
+        super().__init__()
+        self.state_size, self.num_actions, self.spec = state_size, num_actions, spec
+        sizes = [state_size + num_actions, *spec.widths]
+        self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False))
+        self.output = nn.Linear(sizes[-1], state_size)
+        for name in ("state_mean", "delta_mean"):
+            self.register_buffer(name, torch.zeros(state_size))
+        for name in ("state_std", "delta_std"):
+            self.register_buffer(name, torch.ones(state_size))
+        for layer in (*self.hidden, self.output):
+            nn.init.xavier_normal_(layer.weight)
+            nn.init.zeros_(layer.bias)
+
+    def fit_standardisation(self, data: TransitionSplit) -> None:
+        """Set the input/output statistics from (training) transitions."""
+        state = torch.as_tensor(data.state, dtype=torch.float64)
+        delta = torch.as_tensor(data.next_state, dtype=torch.float64) - state
+        floor = 1e-6  # a dimension that never changes (e.g. a quaternion component) keeps unit scale
+        self.state_mean.copy_(state.mean(0))
+        self.state_std.copy_(state.std(0).clamp_min(floor))
+        self.delta_mean.copy_(delta.mean(0))
+        self.delta_std.copy_(delta.std(0).clamp_min(floor))
+
+    def features(self, state: Tensor, action: Tensor) -> Tensor:
+        """Network input ``(B, S + A)``: standardised state and one-hot action."""
+        one_hot = F.one_hot(action.long(), self.num_actions).to(state.dtype)
+        return torch.cat([(state - self.state_mean) / self.state_std, one_hot], dim=-1)
+
+    def predict_standardised(self, state: Tensor, action: Tensor, passes: int = 1, stochastic: bool = True) -> Tensor:
+        """Standardised change ``(passes, B, S)``; each pass draws its own dropout masks."""
+        x = self.features(state, action).unsqueeze(0).expand(passes, -1, -1)
+        activation = torch.tanh if self.spec.activation == "tanh" else F.leaky_relu
+        for layer in self.hidden:
+            x = F.dropout(activation(layer(x)), self.spec.dropout, training=stochastic)
+        return self.output(x)
+
+    def to_state(self, state: Tensor, standardised_delta: Tensor) -> Tensor:
+        """``s_{t+1}`` from ``s_t`` and a standardised change (broadcasts over passes)."""
+        return state + standardised_delta * self.delta_std + self.delta_mean
+
+    def standardised_delta(self, state: Tensor, next_state: Tensor) -> Tensor:
+        """The observed change in the units the network predicts, ``(B, S)``."""
+        return (next_state - state - self.delta_mean) / self.delta_std
+
+    def forward(self, state: Tensor, action: Tensor, stochastic: bool = False) -> Tensor:
+        """Predicted ``s_{t+1}``, ``(B, S)``; ``stochastic=True`` samples one dropout mask."""
+        return self.to_state(state, self.predict_standardised(state, action, 1, stochastic)[0])
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train a dynamics model."""
+
+    epochs: int = 250
+    """Passes over the training split (the thesis: 250)."""
+    batch_size: int = 512
+    """Transitions per Adam step."""
+    learning_rate: float = 1e-3
+    """Adam's learning rate."""
+    seed: int = 0
+    """Seed of the initial weights, the batch order and the dropout masks."""
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError(f"epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}")
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(f"learning_rate must be a finite number > 0, got {self.learning_rate}")
+
+
+@dataclass
+class TrainedModel:
+    """A trained model, its training curves and what produced it."""
+
+    model: DynamicsModel
+    history: dict[str, list[float]]  # train_loss, validation_loss per epoch (standardised MSE)
+    best_epoch: int
+    seconds: float
+    train: TrainConfig
+    source: str = ""  # what the training data were (the transition file's config), for reuse checks
+
+    @property
+    def best_validation_loss(self) -> float:
+        return self.history["validation_loss"][self.best_epoch]
+
+
+def _tensors(split: TransitionSplit) -> tuple[Tensor, Tensor, Tensor]:
+    return (
+        torch.as_tensor(split.state, dtype=torch.float32),
+        torch.as_tensor(split.action, dtype=torch.int64),
+        torch.as_tensor(split.next_state, dtype=torch.float32),
+    )
+
+
+@torch.no_grad()
+def validation_loss(model: DynamicsModel, split: TransitionSplit, batch_size: int = 8192) -> float:
+    """Mean squared error of the deterministic (dropout-off) prediction, standardised units."""
+    state, action, next_state = _tensors(split)
+    total = 0.0
+    for start in range(0, len(action), batch_size):
+        rows = slice(start, start + batch_size)
+        target = model.standardised_delta(state[rows], next_state[rows])
+        prediction = model.predict_standardised(state[rows], action[rows], stochastic=False)[0]
+        total += F.mse_loss(prediction, target, reduction="sum").item()
+    return total / (len(action) * model.state_size)
+
+
+def train_model(
+    spec: ModelSpec,
+    train: TransitionSplit,
+    validation: TransitionSplit,
+    num_actions: int,
+    config: TrainConfig,
+    progress: Progress | None = None,
+) -> TrainedModel:
+    """Train one model; keeps the weights of the epoch with the lowest validation loss."""
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    model = DynamicsModel(train.state.shape[1], num_actions, spec)
+    model.fit_standardisation(train)
+    state, action, next_state = _tensors(train)
+    target = model.standardised_delta(state, next_state)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    history: dict[str, list[float]] = {"train_loss": [], "validation_loss": []}
+    best_state, best_epoch, best_loss = None, -1, math.inf
+    start = time.perf_counter()
+    for epoch in range(config.epochs):
+        model.train()
+        total = 0.0
+        for rows in torch.randperm(len(action), generator=generator).split(config.batch_size):
+            prediction = model.predict_standardised(state[rows], action[rows], stochastic=True)[0]
+            loss = F.mse_loss(prediction, target[rows])
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"{spec.name}: non-finite training loss at epoch {epoch}; lower learning_rate")
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(rows)
+        model.eval()
+        history["train_loss"].append(total / len(action))
+        history["validation_loss"].append(validation_loss(model, validation))
+        if history["validation_loss"][-1] < best_loss:
+            best_loss, best_epoch = history["validation_loss"][-1], epoch
+            best_state = copy.deepcopy(model.state_dict())
+        if progress:
+            progress(epoch + 1, config.epochs, spec.name)
+    model.load_state_dict(best_state)
+    model.eval()
+    return TrainedModel(model, history, best_epoch, time.perf_counter() - start, config)
+
+
+def model_entry(model: DynamicsModel) -> dict[str, Any]:
+    """Everything needed to rebuild ``model`` (for ``torch.save``)."""
+    return {
+        "state_size": model.state_size,
+        "num_actions": model.num_actions,
+        "spec": asdict(model.spec),
+        "state_dict": model.state_dict(),
+    }
+
+
+def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
+    """The model written by :func:`model_entry`, in eval mode."""
+    spec = entry["spec"]
+    spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"])
+    model = DynamicsModel(entry["state_size"], entry["num_actions"], spec)
+    model.load_state_dict(entry["state_dict"])
+    return model.eval()
+
+
+def read_checkpoint(path: str | Path, fmt: str, what: str, hint: str) -> dict[str, Any]:
+    """Load a ``torch.save`` dict of format ``fmt``, with clear errors for a missing or damaged file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist; {hint}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises several types for a damaged file
+        raise ValueError(f"{path} is not a readable {what} file ({error}); {hint}") from error
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        raise ValueError(f"{path} is not a robopain {what} file (expected format {fmt!r})")
+    return payload
+
+
+def save_model(trained: TrainedModel, path: str | Path, source: str = "") -> Path:
+    """Write a checkpoint atomically (weights, statistics, spec, curves, data source)."""
+    trained.source = source or trained.source
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        **model_entry(trained.model),
+        "history": trained.history,
+        "best_epoch": trained.best_epoch,
+        "seconds": trained.seconds,
+        "train": asdict(trained.train),
+        "source": trained.source,
+    }
+    return write_bytes_atomic(path, lambda handle: torch.save(payload, handle))
+
+
+def load_model(path: str | Path) -> TrainedModel:
+    """Read a checkpoint written by :func:`save_model`."""
+    payload = read_checkpoint(path, CHECKPOINT_FORMAT, "dynamics model", "train it again (robopain detect train)")
+    return TrainedModel(
+        model_from_entry(payload),
+        payload["history"],
+        payload["best_epoch"],
+        payload["seconds"],
+        TrainConfig(**payload["train"]),
+        payload["source"],
+    )
+
+
+def model_summary(trained: TrainedModel) -> dict[str, Any]:
+    return {
+        "model": trained.model.spec.name,
+        "seed": trained.train.seed,
+        "best_epoch": trained.best_epoch,
+        "best_validation_loss": trained.best_validation_loss,
+        "final_train_loss": trained.history["train_loss"][-1],
+        "seconds": trained.seconds,
+        "parameters": sum(p.numel() for p in trained.model.parameters()),
+    }

@@ -1,0 +1,192 @@
+"""Evaluating a perturbation detector against simulator ground truth (thesis 3.4.2).
+
+This is the only place in :mod:`robopain.perception` that reads contact ground
+truth, and it only grades: nothing computed here feeds training or calibration
+(the thesis' threshold rule, which does use ground truth, is reported for
+comparison).
+
+Protocol: ``simulations`` seeded one-ball episodes per policy (robot stationary,
+robot moving randomly). Definitions:
+
+* trajectory level (thesis): a *hit* trajectory is one in which the ball touched
+  the robot; a false positive is a trajectory without a hit whose score crossed
+  the threshold; a false negative is a hit trajectory whose score never did.
+* step level: a step is positive when the ball touched the robot during it
+  (``info["contact_impulse"] > 0``); precision and recall of the flags; AUROC of
+  the running score.
+* detection delay: control steps from the first contact to the first flag at or
+  after it (hit trajectories that were flagged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robopain.data.transitions import SafeEnvConfig
+from robopain.sim.policies import make_policy
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Which ground-truth simulations grade the detector."""
+
+    simulations: int = 150
+    """One-ball episodes per policy (the thesis: 150)."""
+    policies: tuple[str, ...] = ("stationary", "random")
+    """Robot policies: stationary, random, or an action index."""
+    seed: int = 10_000
+    """Seed of the first episode (away from the safe data's seeds)."""
+
+    def __post_init__(self) -> None:
+        if self.simulations < 1:
+            raise ValueError(f"evaluate.simulations must be >= 1, got {self.simulations}")
+        if not self.policies:
+            raise ValueError("evaluate.policies must not be empty")
+        for name in self.policies:
+            make_policy(name)
+
+
+@dataclass(frozen=True)
+class EvalTrajectory:
+    """One graded episode: what the robot sensed, and (for grading only) the contacts."""
+
+    policy: str
+    seed: int
+    states: np.ndarray  # float32 (T+1, S)
+    actions: np.ndarray  # int64 (T,)
+    contact_impulse: np.ndarray  # float64 (T,) ball-robot contact impulse per step (N s), ground truth
+
+    @property
+    def contact(self) -> np.ndarray:
+        return self.contact_impulse > 0
+
+    @property
+    def hit(self) -> bool:
+        return bool(self.contact.any())
+
+
+def simulate_evaluation(
+    config: EvalConfig, env_config: SafeEnvConfig | None = None, progress=None
+) -> list[EvalTrajectory]:
+    """Run the seeded one-ball episodes of every policy and keep their ground truth."""
+    env = (env_config or SafeEnvConfig()).make_env(num_balls=1)
+    out = []
+    try:
+        for policy_name in config.policies:
+            policy = make_policy(policy_name)
+            for k in range(config.simulations):
+                seed = config.seed + k
+                rng = np.random.default_rng(seed)
+                observation, _ = env.reset(seed=seed)
+                states, actions, impulses = [observation["state"]], [], []
+                done = False
+                while not done:
+                    action = policy(observation, rng)
+                    observation, _, terminated, truncated, info = env.step(action)
+                    done = terminated or truncated
+                    if info["physics_unstable"]:
+                        break  # the returned state is not the next state
+                    states.append(observation["state"])
+                    actions.append(action)
+                    impulses.append(float(np.sum(info["contact_impulse"])))
+                out.append(
+                    EvalTrajectory(
+                        policy_name, seed, np.array(states), np.array(actions, dtype=np.int64), np.array(impulses)
+                    )
+                )
+                if progress:
+                    progress(f"evaluation episodes ({policy_name})", k + 1, config.simulations)
+    finally:
+        env.close()
+    return out
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve (Mann-Whitney U with mid-ranks for ties); NaN without both classes."""
+    scores, labels = np.asarray(scores, dtype=np.float64), np.asarray(labels, dtype=bool)
+    positives, negatives = int(labels.sum()), int((~labels).sum())
+    if not positives or not negatives:
+        return float("nan")
+    order = np.argsort(scores, kind="mergesort")
+    sorted_scores = scores[order]
+    ranks = np.empty(len(scores))
+    boundaries = np.flatnonzero(np.diff(sorted_scores)) + 1
+    starts = np.concatenate([[0], boundaries])
+    ends = np.concatenate([boundaries, [len(scores)]])
+    for a, b in zip(starts, ends, strict=True):
+        ranks[order[a:b]] = (a + b + 1) / 2  # mid-rank, 1-based
+    return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
+
+
+@dataclass
+class DetectionMetrics:
+    """Grades of one detector (one threshold) on a set of trajectories."""
+
+    trajectories: int
+    hit_trajectories: int
+    false_positives: int
+    false_negatives: int
+    step_precision: float
+    step_recall: float
+    step_auroc: float
+    median_delay_steps: float
+    delays: list[int] = field(default_factory=list)
+    per_policy: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def as_row(self) -> dict[str, Any]:
+        return {
+            "trajectories": self.trajectories,
+            "hits": self.hit_trajectories,
+            "FP": self.false_positives,
+            "FN": self.false_negatives,
+            "FN %": 100 * self.false_negatives / max(self.hit_trajectories, 1),
+            "precision": self.step_precision,
+            "recall": self.step_recall,
+            "AUROC": self.step_auroc,
+            "median delay": self.median_delay_steps,
+        }
+
+
+def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshold: float) -> DetectionMetrics:
+    """Trajectory- and step-level grades of running ``scores`` (one array per trajectory)."""
+    if len(trajectories) != len(scores):
+        raise ValueError(f"{len(trajectories)} trajectories but {len(scores)} score arrays")
+    fp = fn = hits = 0
+    delays: list[int] = []
+    per_policy: dict[str, dict[str, int]] = {}
+    for trajectory, score in zip(trajectories, scores, strict=True):
+        flags = score > threshold
+        counts = per_policy.setdefault(trajectory.policy, {"trajectories": 0, "hits": 0, "FP": 0, "FN": 0})
+        counts["trajectories"] += 1
+        if trajectory.hit:
+            hits += 1
+            counts["hits"] += 1
+            first_contact = int(np.argmax(trajectory.contact))
+            later_flags = np.flatnonzero(flags[first_contact:])
+            if later_flags.size:
+                delays.append(int(later_flags[0]))
+            if not flags.any():
+                fn += 1
+                counts["FN"] += 1
+        elif flags.any():
+            fp += 1
+            counts["FP"] += 1
+    all_scores = np.concatenate(scores)
+    labels = np.concatenate([t.contact for t in trajectories])
+    flags = all_scores > threshold
+    true_flags = int((flags & labels).sum())
+    return DetectionMetrics(
+        trajectories=len(trajectories),
+        hit_trajectories=hits,
+        false_positives=fp,
+        false_negatives=fn,
+        step_precision=true_flags / flags.sum() if flags.any() else float("nan"),
+        step_recall=true_flags / labels.sum() if labels.any() else float("nan"),
+        step_auroc=auroc(all_scores, labels),
+        median_delay_steps=float(np.median(delays)) if delays else float("nan"),
+        delays=delays,
+        per_policy=per_policy,
+    )

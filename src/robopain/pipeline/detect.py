@@ -1,0 +1,243 @@
+"""The ``detect`` stages: collect safe data, train dynamics models, calibrate detectors, evaluate.
+
+1. **collect**: safe transitions (no balls, random actions) into ``safe_transitions.h5``.
+2. **train**: every model of the grid (widths x activations x dropouts; the thesis'
+   18 in the paper profile), plus an optional deep ensemble, resumably
+   (``models/<name>.pt``), sequentially or on Ray.
+3. **calibrate**: for each model (and the ensemble) and each score, the body's noise
+   model and our threshold from the safe test episodes only (``detectors/*.pt``).
+4. **evaluate**: seeded one-ball episodes graded against ground truth, with our
+   threshold and with the thesis' rule; tables and figures.
+
+The detector handed to later stages (``detector.pt``) is chosen without ground
+truth: the normalised score of the model with the lowest validation loss.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from robopain.atomic import write_json_atomic
+from robopain.data.transitions import CollectConfig, TransitionData, collect_transitions, describe
+from robopain.parallel import Executor, run_jobs
+from robopain.perception.calibration import calibrate_from_safe, safe_trajectories, thesis_threshold
+from robopain.perception.detector import SCORE_KINDS, DetectorSettings, PerturbationDetector
+from robopain.perception.dynamics import (
+    Activation,
+    ModelSpec,
+    TrainConfig,
+    TrainedModel,
+    load_model,
+    model_summary,
+    save_model,
+    train_model,
+)
+from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
+from robopain.perception.noise import NoiseConfig
+from robopain.pipeline.simulate import Progress
+
+THESIS_RESULT = {"simulations": 150, "FP": 0, "FN": 10}  # model 17, thesis 3.4.2
+
+
+@dataclass(frozen=True)
+class ModelGridConfig:
+    """The dynamics models to train: every combination of widths x activations x dropouts."""
+
+    widths: tuple[tuple[int, ...], ...] = ((60, 40, 30, 20, 20),)
+    """Hidden widths of each architecture (the thesis: three five-layer ones)."""
+    activations: tuple[Activation, ...] = ("tanh",)
+    """Activations (tanh, leaky_relu)."""
+    dropouts: tuple[float, ...] = (0.3,)
+    """Dropout rates."""
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(epochs=20))
+    """Training of every model."""
+    ensemble: int = 0
+    """Members of a deep ensemble of the first architecture, trained with seeds 1..N (0: none)."""
+    executor: Executor = "sequential"
+    """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
+    address: str | None = None
+    """Ray cluster address (with executor = ray); None starts a local instance."""
+
+    def __post_init__(self) -> None:
+        self.specs()  # validates every combination
+        if self.ensemble == 1 or self.ensemble < 0:
+            raise ValueError(f"models.ensemble must be 0 (none) or >= 2, got {self.ensemble}")
+        if self.executor not in ("sequential", "ray"):
+            raise ValueError(f"models.executor must be 'sequential' or 'ray', got {self.executor!r}")
+
+    def specs(self) -> list[ModelSpec]:
+        combos = itertools.product(self.widths, self.activations, self.dropouts)
+        specs = [ModelSpec(tuple(w), a, p) for w, a, p in combos]
+        if not specs:
+            raise ValueError("models: widths, activations and dropouts must each have at least one entry")
+        return specs
+
+
+@dataclass(frozen=True)
+class DetectConfig:
+    """The perturbation-detection study (thesis chapter 3)."""
+
+    collect: CollectConfig = field(default_factory=CollectConfig)
+    """Safe data."""
+    models: ModelGridConfig = field(default_factory=ModelGridConfig)
+    """Dynamics models."""
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    """The body's noise model of the normalised score."""
+    passes: int = 64
+    """Monte-Carlo dropout passes."""
+    smoothing: float = 1.0
+    """Exponential smoothing of the normalised score (1: none)."""
+    false_alarm_rate: float = 0.001
+    """Our threshold: probability that a safe episode crosses it."""
+    evaluate: EvalConfig = field(default_factory=EvalConfig)
+    """Ground-truth evaluation episodes."""
+
+    def __post_init__(self) -> None:
+        DetectorSettings(passes=self.passes, smoothing=self.smoothing)  # validates both
+        if not 0 < self.false_alarm_rate < 1:
+            raise ValueError(f"false_alarm_rate must be in (0, 1), got {self.false_alarm_rate}")
+
+
+@dataclass
+class DetectResult:
+    out_dir: Path
+    rows: list[dict[str, Any]]  # one per (belief, score, threshold rule)
+    selected: tuple[str, str]  # (belief, score) of the detector handed on (detector.pt)
+    models: list[dict[str, Any]]
+    data: dict[str, Any]
+
+
+def _train_job(spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str) -> dict[str, Any]:
+    from robopain.data.transitions import load_transitions
+
+    data = load_transitions(data_path)
+    trained = train_model(spec, data.splits["train"], data.splits["validation"], data.num_actions, train)
+    save_model(trained, out_path, source)
+    return model_summary(trained)
+
+
+def _reusable(path: Path, spec: ModelSpec, train: TrainConfig, source: str) -> TrainedModel | None:
+    if not path.is_file():
+        return None
+    try:
+        trained = load_model(path)
+    except ValueError:
+        return None  # damaged checkpoint: retrain
+    same = trained.model.spec == spec and trained.train == train and trained.source == source
+    return trained if same else None
+
+
+def train_models(
+    config: DetectConfig, data: TransitionData, out_dir: Path, progress: Progress | None = None
+) -> dict[str, list[TrainedModel]]:
+    """Train (or reuse) every model; ``{name: [model]}`` and the ensemble ``{name: members}``."""
+    source = data.attrs["config"] if isinstance(data.attrs["config"], str) else json.dumps(data.attrs["config"])
+    grid = config.models
+    jobs: dict[str, tuple[ModelSpec, TrainConfig, Path]] = {
+        spec.name: (spec, grid.train, out_dir / "models" / f"{spec.name}.pt") for spec in grid.specs()
+    }
+    ensemble_names = []
+    if grid.ensemble:
+        first = grid.specs()[0]
+        for k in range(1, grid.ensemble + 1):
+            name = f"ensemble_{first.name}_seed{k}"
+            jobs[name] = (first, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
+            ensemble_names.append(name)
+    todo = [
+        (spec, str(data.path), train, str(path), source)
+        for spec, train, path in jobs.values()
+        if _reusable(path, spec, train, source) is None
+    ]
+    done = len(jobs) - len(todo)
+    if progress:
+        progress("train dynamics models", done, len(jobs))
+    for _ in run_jobs(_train_job, todo, grid.executor, grid.address):
+        done += 1
+        if progress:
+            progress("train dynamics models", done, len(jobs))
+    trained = {name: load_model(path) for name, (_, _, path) in jobs.items()}
+    beliefs = {spec.name: [trained[spec.name]] for spec in grid.specs()}
+    if ensemble_names:
+        beliefs[f"ensemble{len(ensemble_names)}_{grid.specs()[0].name}"] = [trained[n] for n in ensemble_names]
+    return beliefs
+
+
+def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | None = None) -> DetectResult:
+    """Run every stage into ``out_dir`` (resuming finished collection and training)."""
+    from robopain.pipeline.detect_report import write_report
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = collect_transitions(config.collect, out_dir / "safe_transitions.h5", progress)
+    beliefs = train_models(config, data, out_dir, progress)
+    safe = safe_trajectories(data.splits["test"])
+    trajectories = simulate_evaluation(config.evaluate, config.collect.env, progress)
+    collision_free = [i for i, t in enumerate(trajectories) if not t.hit]  # ground truth: thesis rule only
+
+    rows, examples = [], {}
+    total = len(beliefs) * len(SCORE_KINDS)
+    done = 0
+    for name, members in beliefs.items():
+        for score in SCORE_KINDS:
+            settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
+            detector = PerturbationDetector.from_models([m.model for m in members], settings)
+            start = time.perf_counter()
+            if score == "normalised":
+                detector.fit_noise(data.splits["train"], config.noise)
+            ours = calibrate_from_safe(detector, safe, config.false_alarm_rate)
+            calibration_seconds = time.perf_counter() - start
+            detector.save(out_dir / "detectors" / f"{name}_{score}.pt")
+            scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
+            maxima = np.array([s.max() for s in scores])
+            theirs = thesis_threshold(maxima[collision_free]) if collision_free else None
+            for rule, info in (("ours (safe data)", ours), ("thesis (ground truth)", theirs)):
+                if info is None:
+                    continue
+                metrics = grade(trajectories, scores, info["threshold"])
+                rows.append(
+                    {
+                        "belief": name,
+                        "ensemble": len(members) > 1,
+                        "score": score,
+                        "threshold rule": rule,
+                        "threshold": info["threshold"],
+                        **metrics.as_row(),
+                        "per_policy": metrics.per_policy,
+                        "validation loss": float(np.mean([m.best_validation_loss for m in members])),
+                        "calibration s": calibration_seconds,
+                    }
+                )
+            examples[(name, score)] = (scores, ours["threshold"])
+            done += 1
+            if progress:
+                progress("calibrate and evaluate detectors", done, total)
+
+    single = [n for n, m in beliefs.items() if len(m) == 1]
+    best = min(single, key=lambda n: beliefs[n][0].best_validation_loss)
+    selected = (best, "normalised")
+    shutil.copyfile(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
+    models = [{"name": n, **model_summary(m)} for n, ms in beliefs.items() for m in ms]
+    result = DetectResult(out_dir, rows, selected, models, describe(data))
+    write_json_atomic(
+        out_dir / "evaluation.json",
+        {
+            "config": asdict(config),
+            "data": result.data,
+            "models": models,
+            "selected": "_".join(selected),
+            "thesis": THESIS_RESULT,
+            "rows": rows,
+            "torch_threads": torch.get_num_threads(),
+        },
+    )
+    write_report(result, trajectories, examples, beliefs)
+    return result

@@ -1,0 +1,183 @@
+"""Tables and figures of the ``detect`` stages (thesis figures 3.2-3.8)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robopain.atomic import write_bytes_atomic, write_text_atomic
+from robopain.perception.evaluation import EvalTrajectory
+
+TABLE_COLUMNS = (
+    "belief", "score", "threshold rule", "threshold", "FP", "FN", "FN %",
+    "precision", "recall", "AUROC", "median delay",
+)  # fmt: skip
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.3e}"
+    return str(value)
+
+
+def table_rows(rows: list[dict[str, Any]]) -> list[tuple[str, ...]]:
+    return [tuple(_cell(row[c]) for c in TABLE_COLUMNS) for row in rows]
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in table_rows(rows)]
+    return "\n".join(lines)
+
+
+def write_report(result, trajectories: list[EvalTrajectory], examples: dict, beliefs: dict) -> list[Path]:
+    """``evaluation.md``, ``evaluation.csv`` and the figures; returns the figure paths."""
+    out = result.out_dir
+    policies = sorted({t.policy for t in trajectories})
+    hits = {p: sum(t.hit for t in trajectories if t.policy == p) for p in policies}
+    counts = ", ".join(f"{p}: {sum(t.policy == p for t in trajectories)} episodes, {hits[p]} hit" for p in policies)
+    text = [
+        "# Perturbation detection (thesis chapter 3)",
+        "",
+        f"Safe data: {result.data['train']['transitions']} / {result.data['validation']['transitions']} / "
+        f"{result.data['test']['transitions']} transitions (train / validation / test).",
+        f"Evaluation: one-ball episodes, {counts}.",
+        f"Detector handed on (chosen without ground truth): `{' '.join(result.selected)}`.",
+        "The thesis (model 17, its threshold chosen with ground truth): 0 FP and 10 FN over 150 simulations.",
+        "",
+        "FP and FN count trajectories; precision, recall and AUROC count steps (a step is positive",
+        "when the ball touched the robot during it); delay is in control steps (25 ms) from the first contact.",
+        "",
+        markdown_table(result.rows),
+        "",
+        "## Per policy (FP / FN of hit trajectories)",
+        "",
+        "| belief | score | threshold rule | " + " | ".join(policies) + " |",
+        "|" + "---|" * (3 + len(policies)),
+    ]
+    for row in result.rows:
+        cells = [f"{row['per_policy'][p]['FP']} / {row['per_policy'][p]['FN']} of {row['per_policy'][p]['hits']}"
+                 for p in policies]  # fmt: skip
+        text.append(f"| {row['belief']} | {row['score']} | {row['threshold rule']} | " + " | ".join(cells) + " |")
+    text += ["", "## Models", "", "| model | seed | best epoch | best validation loss | seconds |", "|---|---|---|---|---|"]
+    text += [
+        f"| {m['name']} | {m['seed']} | {m['best_epoch']} | {m['best_validation_loss']:.4f} | {m['seconds']:.0f} |"
+        for m in result.models
+    ]
+    write_text_atomic(out / "evaluation.md", "\n".join(text) + "\n")
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=[k for k in result.rows[0] if k != "per_policy"], extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(result.rows)
+    write_text_atomic(out / "evaluation.csv", buffer.getvalue())
+
+    scores, threshold = examples[result.selected]
+    name = " ".join(result.selected)
+    thesis_row = next(
+        (
+            r
+            for r in result.rows
+            if (r["belief"], r["score"]) == result.selected and r["threshold rule"].startswith("thesis")
+        ),
+        None,
+    )
+    figures = [
+        _histogram(out / "figures" / "max_score_histogram.png", trajectories, scores, threshold, thesis_row, name),
+        _time_series(out / "figures" / "score_examples.png", trajectories, scores, threshold, name),
+        _loss_curves(out / "figures" / "loss_curves.png", beliefs),
+    ]
+    return figures
+
+
+def _save(figure, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    def write(handle):
+        figure.savefig(handle, format="png", dpi=110, bbox_inches="tight")
+
+    write_bytes_atomic(path, write)
+    plt.close(figure)
+    return path
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _histogram(path, trajectories, scores, threshold, thesis_row, name) -> Path:
+    plt = _pyplot()
+    maxima = np.array([s.max() for s in scores])
+    hit = np.array([t.hit for t in trajectories])
+    figure, axis = plt.subplots(figsize=(7, 3.8))
+    bins = np.geomspace(max(maxima.min(), 1e-6), maxima.max() * 1.01, 40)
+    axis.hist(maxima[~hit], bins=bins, color="tab:blue", alpha=0.7, label=f"no contact ({(~hit).sum()})")
+    axis.hist(maxima[hit], bins=bins, color="tab:red", alpha=0.7, label=f"ball hit the robot ({hit.sum()})")
+    axis.axvline(threshold, color="k", linestyle="--", label=f"ours, safe data only ({threshold:.3g})")
+    if thesis_row is not None:
+        theirs = thesis_row["threshold"]
+        axis.axvline(theirs, color="tab:gray", linestyle=":", label=f"thesis rule ({theirs:.3g})")
+    axis.set_xscale("log")
+    axis.set_xlabel("largest score of the trajectory (log scale)")
+    axis.set_ylabel("trajectories")
+    axis.set_title(f"{name}: largest score per evaluation trajectory")
+    axis.legend(fontsize=8)
+    return _save(figure, path)
+
+
+def _time_series(path, trajectories, scores, threshold, name) -> Path:
+    """Example hits, misses and the worst errors: score against scaled ground truth over time."""
+    plt = _pyplot()
+    maxima = np.array([s.max() for s in scores])
+    hit = np.array([t.hit for t in trajectories])
+    picks: list[tuple[str, int]] = []
+    hit_idx, miss_idx = np.flatnonzero(hit), np.flatnonzero(~hit)
+    if hit_idx.size:
+        picks += [("hit", int(hit_idx[0])), ("weakest hit", int(hit_idx[np.argmin(maxima[hit_idx])]))]
+    if miss_idx.size:
+        picks += [("miss", int(miss_idx[0])), ("highest-scoring miss", int(miss_idx[np.argmax(maxima[miss_idx])]))]
+    figure, axes = plt.subplots(len(picks), 1, figsize=(7, 2.0 * len(picks)), squeeze=False)
+    for axis, (label, index) in zip(axes[:, 0], picks, strict=True):
+        trajectory, score = trajectories[index], scores[index]
+        t = np.arange(len(score)) * 0.025
+        axis.plot(t, score, color="tab:blue", label="score")
+        impulse = trajectory.contact_impulse
+        if impulse.max() > 0:  # ground truth scaled to the score's range, as in the thesis' figures
+            axis.plot(t, impulse / impulse.max() * score.max(), color="tab:red", label="contact impulse (scaled)")
+        axis.axhline(threshold, color="k", linestyle="--", linewidth=0.8, label="threshold (ours)")
+        axis.set_yscale("log")
+        axis.set_title(f"{label}: {trajectory.policy} seed {trajectory.seed}", fontsize=9)
+        axis.set_ylabel("score")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    figure.suptitle(name, fontsize=10)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def _loss_curves(path, beliefs) -> Path:
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(7, 4))
+    for name, members in beliefs.items():
+        if len(members) > 1:
+            continue
+        history = members[0].history
+        line = axis.plot(history["train_loss"], linewidth=0.8, label=f"{name} train")[0]
+        axis.plot(history["validation_loss"], linewidth=0.8, linestyle="--", color=line.get_color())
+    axis.set_xlabel("epoch")
+    axis.set_ylabel("MSE (standardised change)")
+    axis.set_title("dynamics models: training (solid) and validation (dashed) loss")
+    if len(beliefs) <= 6:
+        axis.legend(fontsize=7)
+    return _save(figure, path)
