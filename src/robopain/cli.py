@@ -3,6 +3,9 @@
 robopain run [--config FILE] [--out DIR] [--set KEY=VALUE ...]
 robopain sim record [--balls N] [--policy NAME] [--episodes K] [--seed S] [--out FILE]
 robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
+robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
+robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--out DIR]
+robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
 """
 
 from __future__ import annotations
@@ -68,7 +71,56 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     if result.simulate.video:
         console.print(f"video: {result.simulate.video}")
+    _print_detect(result.detect)
     console.print(f"run directory: {result.out_dir}  ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def _print_detect(result) -> None:
+    from robopain.pipeline.detect_report import TABLE_COLUMNS, table_rows
+
+    title = "Perturbation detection: one-ball episodes graded against ground truth (FP/FN: trajectories)"
+    console.print(_table(title, TABLE_COLUMNS, table_rows(result.rows)))
+    console.print(f"detector handed on: {result.out_dir / 'detector.pt'} ({' '.join(result.selected)})")
+    console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
+
+
+def cmd_detect_run(args: argparse.Namespace) -> int:
+    from robopain.pipeline.detect import load_detect_config, run_detect
+
+    profile = None if args.config else args.profile
+    overrides = [*args.set, *(["models.executor=ray"] if args.ray else [])]
+    config = load_detect_config(profile, args.config, overrides)
+    out = args.out or Path("runs") / f"detect-{profile or args.config.stem}"
+    start = time.perf_counter()
+    with _progress() as progress:
+        result = run_detect(config, out, _TaskProgress(progress))
+    _print_detect(result)
+    console.print(f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def cmd_detect_evaluate(args: argparse.Namespace) -> int:
+    from robopain.perception.detector import PerturbationDetector
+    from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
+
+    detector = PerturbationDetector.load(args.detector)
+    config = EvalConfig(simulations=args.simulations, policies=tuple(args.policies), seed=args.seed)
+    with _progress() as progress:
+        trajectories = simulate_evaluation(config, progress=_TaskProgress(progress))
+    scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
+    metrics = grade(trajectories, scores, detector.threshold)
+    row = metrics.as_row()
+    console.print(
+        _table(
+            f"{args.detector}: threshold {detector.threshold:.4g} ({detector.threshold_info.get('method', '?')})",
+            tuple(row),
+            [tuple(f"{v:.4g}" if isinstance(v, float) else str(v) for v in row.values())],
+        )
+    )
+    for policy, counts in metrics.per_policy.items():
+        episodes, hits = counts["trajectories"], counts["hits"]
+        console.print(f"{policy}: {episodes} episodes, {hits} hit, FP {counts['FP']}, FN {counts['FN']}")
     return 0
 
 
@@ -199,6 +251,22 @@ def build_parser() -> argparse.ArgumentParser:
     rnn.add_argument("--ray", action="store_true", help="run the grid on a local Ray instance")
     rnn.add_argument("--address", help="run the grid on this Ray cluster (implies --ray)")
     rnn.set_defaults(handler=cmd_bench_rnn)
+
+    detect = commands.add_parser("detect", help="self-supervised perturbation detection (thesis chapter 3)")
+    detect_commands = detect.add_subparsers(dest="detect_command", required=True)
+    detect_run = detect_commands.add_parser("run", help="collect safe data, train, calibrate and evaluate detectors")
+    detect_run.add_argument("--profile", default="default", help="default (minutes) or paper (the thesis protocol)")
+    detect_run.add_argument("--config", type=Path, help="a TOML config instead of a profile")
+    detect_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="e.g. models.ensemble=5")
+    detect_run.add_argument("--out", type=Path, help="output directory (default runs/detect-PROFILE)")
+    detect_run.add_argument("--ray", action="store_true", help="train the models on Ray (models.executor=ray)")
+    detect_run.set_defaults(handler=cmd_detect_run)
+    evaluate = detect_commands.add_parser("evaluate", help="grade a saved detector on fresh one-ball episodes")
+    evaluate.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
+    evaluate.add_argument("--simulations", type=_positive_int, default=150, help="episodes per policy (default 150)")
+    evaluate.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
+    evaluate.add_argument("--policies", nargs="+", default=["stationary", "random"])
+    evaluate.set_defaults(handler=cmd_detect_evaluate)
     return parser
 
 
