@@ -9,12 +9,15 @@ from pathlib import Path
 
 from robopain.cli import main
 
+from .perception.conftest import TINY_DETECT
+
 
 def test_run_writes_summary_video_and_config(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(
         ["run", "--out", str(out), "--set", "simulate.episodes=3", "--set", "simulate.ball_counts=[1, 8]",
-         "--set", "simulate.video_episodes=1", "--set", "simulate.video_balls=1"]
+         "--set", "simulate.video_episodes=1", "--set", "simulate.video_balls=1",
+         *(f"--set=detect.{item}" for item in TINY_DETECT)]
     )  # fmt: skip
     assert code == 0
     summary = json.loads((out / "simulate" / "summary.json").read_text())
@@ -25,7 +28,32 @@ def test_run_writes_summary_video_and_config(tmp_path, capsys):
     assert (out / "simulate" / "dodgeball.mp4").stat().st_size > 1000
     assert "| balls | policy |" in (out / "simulate" / "summary.md").read_text()
     assert json.loads((out / "config.json").read_text())["config"]["simulate"]["episodes"] == 3
-    assert "run directory" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "run directory" in printed and "Perturbation detection" in printed
+    for name in ("safe_transitions.h5", "detector.pt", "evaluation.md", "evaluation.json", "figures/loss_curves.png"):
+        assert (out / "detect" / name).is_file(), name
+
+
+def test_detect_run_then_evaluate_the_saved_detector(tmp_path, capsys):
+    out = tmp_path / "detect"
+    assert main(["detect", "run", "--out", str(out), *(f"--set={item}" for item in TINY_DETECT)]) == 0
+    assert "FN" in (out / "evaluation.md").read_text()
+    for figure in ("max_score_histogram.png", "score_examples.png", "loss_curves.png"):
+        assert (out / "figures" / figure).stat().st_size > 5000
+    capsys.readouterr()
+    code = main(["detect", "evaluate", "--detector", str(out / "detector.pt"), "--simulations", "3", "--seed", "7"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "stationary: 3 episodes" in printed and "random: 3 episodes" in printed
+
+
+def test_detect_errors_name_the_problem(tmp_path, capsys):
+    assert main(["detect", "evaluate", "--detector", str(tmp_path / "none.pt")]) == 2
+    assert "does not exist" in capsys.readouterr().out
+    assert main(["detect", "run", "--profile", "huge", "--out", str(tmp_path)]) == 2
+    assert "unknown profile" in capsys.readouterr().out
+    assert main(["detect", "run", "--out", str(tmp_path), "--set", "models.dropouts=[1.5]"]) == 2
+    assert "dropout must be in [0, 1)" in capsys.readouterr().out
 
 
 def test_run_rejects_a_bad_override_with_exit_code_2(tmp_path, capsys):
