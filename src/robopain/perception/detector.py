@@ -54,7 +54,7 @@ class DetectorSettings:
     smoothing: float = 1.0
     """``alpha`` of the exponential smoothing of the normalised score (1: none; a hit is
     a one-step spike, so smoothing lowers it as much as the noise - see the README)."""
-    batch_size: int = 4096
+    batch_size: int = 512
     """Transitions per batched belief call when scoring many at once."""
 
     def __post_init__(self) -> None:

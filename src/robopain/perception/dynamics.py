@@ -13,10 +13,10 @@ a one-hot vector. The network predicts the standardised *change*
 directly, but the position and orientation (which change by millimetres per
 25 ms step) do not have to be reproduced through the network.
 
-Dropout is applied with ``torch.nn.functional.dropout(..., training=stochastic)``,
-so ``model.eval()`` does not switch it off for Monte-Carlo passes (the detector
-asks for them explicitly), and one call can run ``passes`` stochastic forward
-passes as a single batched computation with a fresh dropout mask per pass.
+Dropout is switched by an argument (``stochastic``), not by ``model.train()``, so
+``model.eval()`` does not switch it off for Monte-Carlo passes (the detector asks
+for them explicitly), and one call runs ``passes`` stochastic forward passes as a
+single batched computation with fresh dropout masks per pass.
 """
 
 from __future__ import annotations
@@ -111,11 +111,26 @@ class DynamicsModel(nn.Module):
         return torch.cat([(state - self.state_mean) / self.state_std, one_hot], dim=-1)
 
     def predict_standardised(self, state: Tensor, action: Tensor, passes: int = 1, stochastic: bool = True) -> Tensor:
-        """Standardised change ``(passes, B, S)``; each pass draws its own dropout masks."""
+        """Standardised change ``(passes, B, S)``.
+
+        With ``passes == 1`` and ``stochastic``, ordinary dropout (a mask per element;
+        training). With ``passes > 1``, each pass draws one dropout mask per layer and
+        applies that sub-network to every transition of the batch: for each
+        transition the passes are ``passes`` independent draws of the dropout
+        distribution (Monte-Carlo dropout), at a fraction of the random numbers
+        (5x faster scoring, ``benchmarks/detector_speed.py``).
+        """
         x = self.features(state, action).unsqueeze(0).expand(passes, -1, -1)
         activation = torch.tanh if self.spec.activation == "tanh" else F.leaky_relu
+        p = self.spec.dropout
+        per_pass = stochastic and passes > 1 and p > 0
         for layer in self.hidden:
-            x = F.dropout(activation(layer(x)), self.spec.dropout, training=stochastic)
+            x = activation(layer(x))
+            if per_pass:
+                keep = torch.rand(passes, 1, layer.out_features, dtype=x.dtype, device=x.device) >= p
+                x = x * keep.to(x.dtype) / (1 - p)
+            else:
+                x = F.dropout(x, p, training=stochastic)
         return self.output(x)
 
     def to_state(self, state: Tensor, standardised_delta: Tensor) -> Tensor:

@@ -1,0 +1,100 @@
+"""Speed of the perturbation detector: batched scoring and one streaming step.
+
+    python benchmarks/detector_speed.py [--passes 64] [--batch 512] [--rounds 5] [--threads 1] [--json FILE]
+
+Untrained models of the thesis' three architectures (scoring cost does not depend on
+the weights). *Batched*: transitions scored per second with ``passes`` Monte-Carlo
+dropout passes, ``batch`` transitions per call, for both scores. *Streaming*: the
+median latency of one ``detector.step(s, a, s_next)`` (one transition, all passes).
+Each round times every configuration once (interleaved); the best round is reported.
+Targets: >= 20,000 transitions/s batched (64 passes) and <= 2 ms per streaming step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robopain.perception.belief import MCDropoutBelief
+from robopain.perception.detector import DetectorSettings, PerturbationDetector
+from robopain.perception.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
+from robopain.perception.noise import NoiseModel
+
+
+def make_detector(widths: tuple[int, ...], score: str, passes: int, batch: int) -> PerturbationDetector:
+    model = DynamicsModel(13, 5, ModelSpec(widths, "tanh", 0.3)).eval()
+    detector = PerturbationDetector(MCDropoutBelief(model, passes), DetectorSettings(score, passes, batch_size=batch))
+    detector.noise_model = NoiseModel(13, 5).eval()
+    detector.set_threshold(3.0)
+    return detector
+
+
+def batched_rate(detector: PerturbationDetector, states, actions, next_states) -> float:
+    start = time.perf_counter()
+    detector.raw_scores(states, actions, next_states)
+    return len(actions) / (time.perf_counter() - start)
+
+
+def streaming_latency(detector: PerturbationDetector, states, actions, next_states, steps: int = 300) -> float:
+    detector.reset()
+    times = []
+    for t in range(steps):
+        start = time.perf_counter()
+        detector.step(states[t], int(actions[t]), next_states[t])
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--passes", type=int, default=64)
+    parser.add_argument("--batch", type=int, default=512)
+    parser.add_argument("--transitions", type=int, default=40_960, help="transitions per batched measurement")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: one core)")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(args.transitions, 13)).astype(np.float32)
+    next_states = states + 0.01 * rng.normal(size=states.shape).astype(np.float32)
+    actions = rng.integers(0, 5, size=args.transitions)
+    configs = {
+        f"{'-'.join(map(str, widths))} {score}": make_detector(widths, score, args.passes, args.batch)
+        for widths in PAPER_WIDTHS
+        for score in ("thesis", "normalised")
+    }
+    rates = {name: [] for name in configs}
+    latencies = {name: [] for name in configs}
+    for _ in range(args.rounds):
+        for name, detector in configs.items():
+            with torch.no_grad():
+                rates[name].append(batched_rate(detector, states, actions, next_states))
+                latencies[name].append(streaming_latency(detector, states, actions, next_states))
+    results = {
+        name: {"transitions_per_s": max(rates[name]), "streaming_step_ms": 1e3 * min(latencies[name])}
+        for name in configs
+    }
+    setting = f"{args.passes} passes, batch {args.batch}, {args.threads} torch thread(s), best of {args.rounds}"
+    print(f"detector speed: {setting}")
+    print(f"{'model score':32s} {'transitions/s':>14s} {'step (ms)':>10s}")
+    for name, figures in results.items():
+        print(f"{name:32s} {figures['transitions_per_s']:14,.0f} {figures['streaming_step_ms']:10.3f}")
+    if args.json:
+        payload = {
+            "args": {k: str(v) for k, v in vars(args).items()},
+            "machine": platform.processor(),
+            "results": results,
+        }
+        args.json.write_text(json.dumps(payload, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
