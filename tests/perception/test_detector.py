@@ -130,7 +130,7 @@ def test_save_and_load_give_the_same_scores(tmp_path, safe_data, trained):
 def test_gumbel_threshold_has_its_stated_false_alarm_rate():
     rng = np.random.default_rng(0)
     maxima = np.exp(rng.gumbel(0.5, 0.2, size=20_000))
-    info = gumbel_threshold(maxima[:2000], false_alarm_rate=0.01)
+    info = gumbel_threshold(maxima[:2000], false_alarm_rate=0.01, log=True)
     exceed = np.mean(maxima[2000:] > info["threshold"])
     assert 0.006 < exceed < 0.015
     with pytest.raises(ValueError, match=">= 5 safe trajectories"):

@@ -4,14 +4,15 @@
   evaluation trajectories in which no ball touched the robot. Knowing which
   trajectories those are is simulator ground truth, so this threshold is for
   comparison only.
-* :func:`calibrate_from_safe`: from **safe** trajectories only (the held-out test
-  episodes of the no-ball data, where no collision can happen). The largest running
-  score of each safe episode is a block maximum; a Gumbel distribution (the
-  extreme-value law of block maxima of light-tailed scores) is fitted by moments
-  to their logarithms, and the threshold is its ``1 - false_alarm_rate`` quantile:
-  a collision-free episode as long as a safe one exceeds it with probability
-  ``false_alarm_rate``. Shorter episodes (a one-ball episode is shorter than the
-  6 s safe episodes) have a lower rate still.
+* :func:`calibrate_from_safe`: from **safe** trajectories only (held-out episodes of
+  the no-ball data, where no collision can happen). The largest running score of
+  each safe episode is a block maximum; a Gumbel distribution (the extreme-value
+  law of block maxima of light-tailed scores) is fitted by moments to them (to
+  their logarithms for the thesis score, an exponential of the residual), and the
+  threshold is its ``1 - false_alarm_rate`` quantile: a collision-free episode as
+  long as a safe one (6 s by default) exceeds it with probability
+  ``false_alarm_rate``. Shorter episodes (one-ball episodes last ~2.5 s) have a
+  lower rate still.
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ def safe_trajectories(split: TransitionSplit) -> list[tuple[np.ndarray, np.ndarr
     return out
 
 
-def gumbel_threshold(maxima: np.ndarray, false_alarm_rate: float) -> dict[str, Any]:
-    """Fit a Gumbel law to ``log(maxima)`` by moments; the threshold exceeded with ``false_alarm_rate``."""
+def gumbel_threshold(maxima: np.ndarray, false_alarm_rate: float, log: bool = False) -> dict[str, Any]:
+    """Fit a Gumbel law to the maxima (or their logarithms) by moments; the threshold exceeded
+    with probability ``false_alarm_rate``."""
     if not 0 < false_alarm_rate < 1:
         raise ValueError(f"false_alarm_rate must be in (0, 1), got {false_alarm_rate}")
     maxima = np.asarray(maxima, dtype=np.float64)
@@ -44,13 +46,13 @@ def gumbel_threshold(maxima: np.ndarray, false_alarm_rate: float) -> dict[str, A
         raise ValueError(f"calibration needs >= 5 safe trajectories, got {len(maxima)}; collect more safe data")
     if not (np.isfinite(maxima).all() and (maxima > 0).all()):
         raise ValueError("calibration scores must be finite and > 0")
-    logs = np.log(maxima)
-    scale = max(float(logs.std(ddof=1)) * math.sqrt(6) / math.pi, 1e-12)
-    location = float(logs.mean()) - EULER_GAMMA * scale
+    values = np.log(maxima) if log else maxima
+    scale = max(float(values.std(ddof=1)) * math.sqrt(6) / math.pi, 1e-12)
+    location = float(values.mean()) - EULER_GAMMA * scale
     quantile = location - scale * math.log(-math.log1p(-false_alarm_rate))
     return {
-        "method": "gumbel on log block maxima of safe trajectories",
-        "threshold": math.exp(quantile),
+        "method": f"gumbel on {'log ' if log else ''}block maxima of safe trajectories",
+        "threshold": math.exp(quantile) if log else quantile,
         "false_alarm_rate": false_alarm_rate,
         "gumbel_location": location,
         "gumbel_scale": scale,
@@ -62,7 +64,9 @@ def gumbel_threshold(maxima: np.ndarray, false_alarm_rate: float) -> dict[str, A
 def calibrate_from_safe(detector, trajectories: list[tuple[np.ndarray, np.ndarray]], false_alarm_rate: float):
     """Set ``detector``'s threshold from safe trajectories only; returns the fit's summary."""
     scores = detector.score_trajectories(trajectories)
-    info = gumbel_threshold(np.array([s.max() for s in scores]), false_alarm_rate)
+    # the thesis score is exp(|residual|): its logarithm is the light-tailed quantity
+    log = detector.settings.score == "thesis"
+    info = gumbel_threshold(np.array([s.max() for s in scores]), false_alarm_rate, log=log)
     info["steps_per_trajectory"] = float(np.mean([len(a) for _, a in trajectories]))
     detector.set_threshold(info["threshold"], info)
     return info

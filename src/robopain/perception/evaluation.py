@@ -13,7 +13,7 @@ robot moving randomly). Definitions:
   the threshold; a false negative is a hit trajectory whose score never did.
 * step level: a step is positive when the ball touched the robot during it
   (``info["contact_impulse"] > 0``); precision and recall of the flags; AUROC of
-  the running score.
+  the running score (and, per trajectory, of its largest score against "hit").
 * detection delay: control steps from the first contact to the first flag at or
   after it (hit trajectories that were flagged).
 """
@@ -132,6 +132,7 @@ class DetectionMetrics:
     step_precision: float
     step_recall: float
     step_auroc: float
+    trajectory_auroc: float  # largest score of a trajectory against "the ball hit it"
     median_delay_steps: float
     delays: list[int] = field(default_factory=list)
     per_policy: dict[str, dict[str, int]] = field(default_factory=dict)
@@ -146,6 +147,7 @@ class DetectionMetrics:
             "precision": self.step_precision,
             "recall": self.step_recall,
             "AUROC": self.step_auroc,
+            "trajectory AUROC": self.trajectory_auroc,
             "median delay": self.median_delay_steps,
         }
 
@@ -186,6 +188,7 @@ def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshol
         step_precision=true_flags / flags.sum() if flags.any() else float("nan"),
         step_recall=true_flags / labels.sum() if labels.any() else float("nan"),
         step_auroc=auroc(all_scores, labels),
+        trajectory_auroc=auroc(np.array([s.max() for s in scores]), np.array([t.hit for t in trajectories])),
         median_delay_steps=float(np.median(delays)) if delays else float("nan"),
         delays=delays,
         per_policy=per_policy,

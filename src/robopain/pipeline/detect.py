@@ -195,7 +195,8 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     out_dir.mkdir(parents=True, exist_ok=True)
     data = collect_transitions(config.collect, out_dir / "safe_transitions.h5", progress)
     beliefs = train_models(config, data, out_dir, progress)
-    safe = safe_trajectories(data.splits["test"])
+    # calibration episodes: held out from training (validation only chose the best epoch)
+    safe = safe_trajectories(data.splits["validation"]) + safe_trajectories(data.splits["test"])
     trajectories = simulate_evaluation(config.evaluate, config.collect.env, progress)
     collision_free = [i for i, t in enumerate(trajectories) if not t.hit]  # ground truth: thesis rule only
 
@@ -204,6 +205,7 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     done = 0
     for name, members in beliefs.items():
         for score in SCORE_KINDS:
+            torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
             settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
             detector = PerturbationDetector.from_models([m.model for m in members], settings)
             start = time.perf_counter()

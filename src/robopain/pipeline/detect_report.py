@@ -15,7 +15,7 @@ from robopain.perception.evaluation import EvalTrajectory
 
 TABLE_COLUMNS = (
     "belief", "score", "threshold rule", "threshold", "FP", "FN", "FN %",
-    "precision", "recall", "AUROC", "median delay",
+    "precision", "recall", "AUROC", "trajectory AUROC", "median delay",
 )  # fmt: skip
 
 
