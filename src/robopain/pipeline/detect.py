@@ -49,20 +49,29 @@ THESIS_RESULT = {"simulations": 150, "FP": 0, "FN": 10}  # model 17, thesis 3.4.
 PROFILES = ("default", "paper")  # default: the dataclass defaults; paper: profiles/detect-paper.toml
 
 
+#: Our default architecture: wider than the thesis' and with light dropout, it predicts
+#: the body's motion about twice as well (validation MSE 0.24 against 0.52; README).
+DEFAULT_SPEC = ModelSpec((128, 128, 128, 128, 128), "tanh", 0.1)
+
+
 @dataclass(frozen=True)
 class ModelGridConfig:
     """The dynamics models to train: every combination of widths x activations x dropouts."""
 
-    widths: tuple[tuple[int, ...], ...] = ((60, 40, 30, 20, 20),)
+    widths: tuple[tuple[int, ...], ...] = (DEFAULT_SPEC.widths,)
     """Hidden widths of each architecture (the thesis: three five-layer ones)."""
-    activations: tuple[Activation, ...] = ("tanh",)
+    activations: tuple[Activation, ...] = (DEFAULT_SPEC.activation,)
     """Activations (tanh, leaky_relu)."""
-    dropouts: tuple[float, ...] = (0.3,)
+    dropouts: tuple[float, ...] = (DEFAULT_SPEC.dropout,)
     """Dropout rates."""
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(epochs=20))
+    extra: tuple[ModelSpec, ...] = ()
+    """Models trained besides the grid (e.g. ours beside the thesis' 18)."""
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(epochs=30))
     """Training of every model."""
     ensemble: int = 0
-    """Members of a deep ensemble of the first architecture, trained with seeds 1..N (0: none)."""
+    """Members of a deep ensemble, trained with seeds 1..N (0: none)."""
+    ensemble_model: ModelSpec | None = None
+    """Architecture of the ensemble's members; None: the first model of the grid."""
     executor: Executor = "sequential"
     """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
     address: str | None = None
@@ -76,11 +85,15 @@ class ModelGridConfig:
             raise ValueError(f"models.executor must be 'sequential' or 'ray', got {self.executor!r}")
 
     def specs(self) -> list[ModelSpec]:
+        """The grid's models, then the extra ones (duplicates dropped)."""
         combos = itertools.product(self.widths, self.activations, self.dropouts)
         specs = [ModelSpec(tuple(w), a, p) for w, a, p in combos]
         if not specs:
             raise ValueError("models: widths, activations and dropouts must each have at least one entry")
-        return specs
+        return list(dict.fromkeys([*specs, *self.extra]))
+
+    def ensemble_spec(self) -> ModelSpec:
+        return self.ensemble_model or self.specs()[0]
 
 
 @dataclass(frozen=True)
@@ -97,8 +110,9 @@ class DetectConfig:
     """Monte-Carlo dropout passes."""
     smoothing: float = 1.0
     """Exponential smoothing of the normalised score (1: none)."""
-    false_alarm_rate: float = 0.001
-    """Our threshold: probability that a safe episode crosses it."""
+    false_alarm_rate: float = 0.01
+    """Our threshold: probability that a safe episode (6 s) crosses it, i.e. about one
+    false alarm per 10 minutes of collision-free motion."""
     evaluate: EvalConfig = field(default_factory=EvalConfig)
     """Ground-truth evaluation episodes."""
 
@@ -163,10 +177,10 @@ def train_models(
     }
     ensemble_names = []
     if grid.ensemble:
-        first = grid.specs()[0]
+        member = grid.ensemble_spec()
         for k in range(1, grid.ensemble + 1):
-            name = f"ensemble_{first.name}_seed{k}"
-            jobs[name] = (first, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
+            name = f"ensemble_{member.name}_seed{k}"
+            jobs[name] = (member, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
             ensemble_names.append(name)
     todo = [
         (spec, str(data.path), train, str(path), source)
@@ -183,7 +197,7 @@ def train_models(
     trained = {name: load_model(path) for name, (_, _, path) in jobs.items()}
     beliefs = {spec.name: [trained[spec.name]] for spec in grid.specs()}
     if ensemble_names:
-        beliefs[f"ensemble{len(ensemble_names)}_{grid.specs()[0].name}"] = [trained[n] for n in ensemble_names]
+        beliefs[f"ensemble{len(ensemble_names)}_{grid.ensemble_spec().name}"] = [trained[n] for n in ensemble_names]
     return beliefs
 
 
