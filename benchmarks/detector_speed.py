@@ -2,8 +2,8 @@
 
     python benchmarks/detector_speed.py [--passes 64] [--batch 512] [--rounds 5] [--threads 1] [--json FILE]
 
-Untrained models of the thesis' three architectures (scoring cost does not depend on
-the weights). *Batched*: transitions scored per second with ``passes`` Monte-Carlo
+Untrained models of the thesis' three architectures and of our default one (scoring
+cost does not depend on the weights). *Batched*: transitions scored per second with ``passes`` Monte-Carlo
 dropout passes, ``batch`` transitions per call, for both scores. *Streaming*: the
 median latency of one ``detector.step(s, a, s_next)`` (one transition, all passes).
 Each round times every configuration once (interleaved); the best round is reported.
@@ -25,6 +25,7 @@ from robopain.perception.belief import MCDropoutBelief
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
 from robopain.perception.noise import NoiseModel
+from robopain.pipeline.detect import DEFAULT_SPEC
 
 
 def make_detector(widths: tuple[int, ...], score: str, passes: int, batch: int) -> PerturbationDetector:
@@ -67,7 +68,7 @@ def main() -> None:
     actions = rng.integers(0, 5, size=args.transitions)
     configs = {
         f"{'-'.join(map(str, widths))} {score}": make_detector(widths, score, args.passes, args.batch)
-        for widths in PAPER_WIDTHS
+        for widths in (*PAPER_WIDTHS, DEFAULT_SPEC.widths)
         for score in ("thesis", "normalised")
     }
     rates = {name: [] for name in configs}

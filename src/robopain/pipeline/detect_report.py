@@ -66,7 +66,7 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
         cells = [f"{row['per_policy'][p]['FP']} / {row['per_policy'][p]['FN']} of {row['per_policy'][p]['hits']}"
                  for p in policies]  # fmt: skip
         text.append(f"| {row['belief']} | {row['score']} | {row['threshold rule']} | " + " | ".join(cells) + " |")
-    text += ["", "## Models", "", "| model | seed | best epoch | best validation loss | seconds |", "|---|" * 5]
+    text += ["", "## Models", "", "| model | seed | best epoch | best validation loss | seconds |", "|" + "---|" * 5]
     text += [
         f"| {m['name']} | {m['seed']} | {m['best_epoch']} | {m['best_validation_loss']:.4f} | {m['seconds']:.0f} |"
         for m in result.models
