@@ -152,3 +152,33 @@ def test_thesis_rule_is_just_above_the_largest_collision_free_score():
     assert info["threshold"] > 7.5 and math.isclose(info["threshold"], 7.5)
     with pytest.raises(ValueError, match="collision-free"):
         thesis_threshold(np.array([]))
+
+
+def test_continuous_actions_work_end_to_end(tmp_path):
+    """Any env with a state vector and an action: here a noisy 4-D point pushed by a 2-D force."""
+    from robopain.data.transitions import TransitionSplit
+    from robopain.perception.dynamics import ModelSpec, TrainConfig, train_model
+
+    rng = np.random.default_rng(0)
+
+    def split(n, episode_length=50):
+        state = rng.normal(size=(n, 4)).astype(np.float32)
+        action = rng.uniform(-1, 1, size=(n, 2)).astype(np.float32)
+        next_state = state.copy()
+        next_state[:, :2] += 0.1 * action + 0.01 * rng.normal(size=(n, 2))
+        next_state[:, 2:] += 0.01 * rng.normal(size=(n, 2))
+        return TransitionSplit(state, action, next_state.astype(np.float32), np.arange(n) // episode_length)
+
+    train, validation = split(4000), split(500)
+    trained = train_model(ModelSpec((32, 32, 32, 32, 32), "tanh", 0.1), train, validation, 0, TrainConfig(epochs=8))
+    assert not trained.model.discrete and trained.model.action_size == 2
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=16))
+    detector.fit_noise(train, NoiseConfig(epochs=4))
+    test = split(200)
+    kicked = test.next_state.copy()
+    kicked[:, 2] += 0.3  # an unexplained push on an unactuated coordinate
+    quiet = detector.raw_scores(test.state, test.action, test.next_state)
+    assert np.median(detector.raw_scores(test.state, test.action, kicked)) > 5 * np.median(quiet)
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "continuous.pt"))
+    score, _ = loaded.step(test.state[0], test.action[0], test.next_state[0])
+    assert np.isfinite(score)

@@ -58,8 +58,8 @@ class EnsembleBelief:
     def __init__(self, members: list[DynamicsModel]) -> None:
         if len(members) < 2:
             raise ValueError(f"an ensemble needs >= 2 models, got {len(members)}")
-        if len({(m.state_size, m.num_actions) for m in members}) != 1:
-            raise ValueError("ensemble members must share the state size and action count")
+        if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
+            raise ValueError("ensemble members must share the state size and the action encoding")
         self.members = members
         self.state_size = members[0].state_size
         self.scale = members[0].delta_std

@@ -35,7 +35,13 @@ from torch import Tensor
 from robopain.atomic import write_bytes_atomic
 from robopain.data.transitions import TransitionSplit
 from robopain.perception.belief import Belief, EnsembleBelief, MCDropoutBelief
-from robopain.perception.dynamics import DynamicsModel, model_entry, model_from_entry, read_checkpoint
+from robopain.perception.dynamics import (
+    DynamicsModel,
+    action_tensor,
+    model_entry,
+    model_from_entry,
+    read_checkpoint,
+)
 from robopain.perception.noise import NoiseConfig, NoiseModel, fit_noise_model
 
 ScoreKind = Literal["thesis", "normalised"]
@@ -153,7 +159,7 @@ class PerturbationDetector:
 
     def step(self, state, action, next_state) -> tuple[float, bool]:
         """Score one transition of the current episode: ``(running score, flagged)``."""
-        raw = self.raw_scores(np.asarray(state)[None], np.asarray([action]), np.asarray(next_state)[None])
+        raw = self.raw_scores(np.asarray(state)[None], np.asarray(action)[None], np.asarray(next_state)[None])
         self._smoothed = float(self.smooth(raw, self._smoothed)[0])
         return self._smoothed, self._smoothed > self.threshold
 
@@ -191,7 +197,7 @@ class PerturbationDetector:
         models = [model_from_entry(entry) for entry in payload["models"]]
         detector = cls.from_models(models, DetectorSettings(**payload["settings"]))
         if payload["noise_model"] is not None:
-            noise = NoiseModel(models[0].state_size, models[0].num_actions, payload["noise_model"]["hidden"])
+            noise = NoiseModel(models[0].state_size, models[0].feature_size, payload["noise_model"]["hidden"])
             noise.load_state_dict(payload["noise_model"]["state_dict"])
             detector.noise_model = noise.eval()
         detector.threshold = payload["threshold"]
@@ -202,10 +208,10 @@ class PerturbationDetector:
 def _as_tensors(state, action, next_state) -> tuple[Tensor, Tensor, Tensor]:
     state = torch.as_tensor(np.asarray(state, dtype=np.float32))
     next_state = torch.as_tensor(np.asarray(next_state, dtype=np.float32))
-    action = torch.as_tensor(np.asarray(action, dtype=np.int64))
-    if state.ndim != 2 or state.shape != next_state.shape or action.shape != state.shape[:1]:
+    action = action_tensor(action)
+    if state.ndim != 2 or state.shape != next_state.shape or action.shape[:1] != state.shape[:1]:
         raise ValueError(
-            f"expected state (B, S), action (B,), next_state (B, S); got {tuple(state.shape)}, "
+            f"expected state (B, S), action (B,) or (B, A), next_state (B, S); got {tuple(state.shape)}, "
             f"{tuple(action.shape)}, {tuple(next_state.shape)}"
         )
     return state, action, next_state

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -75,25 +76,39 @@ def paper_grid() -> list[ModelSpec]:
 
 
 class DynamicsModel(nn.Module):
-    """``s_{t+1} = f(s_t, a_t)`` for a state of ``state_size`` and ``num_actions`` discrete actions.
+    """``s_{t+1} = f(s_t, a_t)`` for a state of ``state_size``.
 
-    Standardisation statistics are buffers (saved with the weights); set them with
+    Actions are either discrete (``num_actions`` > 0: an index, one-hot encoded, as in
+    Dodge Ball) or continuous (``action_size`` > 0: a vector, standardised). The
+    standardisation statistics are buffers (saved with the weights); set them with
     :meth:`fit_standardisation` before training.
     """
 
-    def __init__(self, state_size: int, num_actions: int, spec: ModelSpec) -> None:
+    def __init__(self, state_size: int, num_actions: int, spec: ModelSpec, action_size: int = 0) -> None:
         super().__init__()
-        self.state_size, self.num_actions, self.spec = state_size, num_actions, spec
-        sizes = [state_size + num_actions, *spec.widths]
+        if (num_actions > 0) == (action_size > 0):
+            raise ValueError(
+                f"give num_actions (discrete actions) or action_size (continuous), not both or neither; "
+                f"got num_actions={num_actions}, action_size={action_size}"
+            )
+        self.state_size, self.num_actions, self.action_size, self.spec = state_size, num_actions, action_size, spec
+        self.feature_size = state_size + (num_actions or action_size)
+        sizes = [self.feature_size, *spec.widths]
         self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False))
         self.output = nn.Linear(sizes[-1], state_size)
         for name in ("state_mean", "delta_mean"):
             self.register_buffer(name, torch.zeros(state_size))
         for name in ("state_std", "delta_std"):
             self.register_buffer(name, torch.ones(state_size))
+        self.register_buffer("action_mean", torch.zeros(action_size))
+        self.register_buffer("action_std", torch.ones(action_size))
         for layer in (*self.hidden, self.output):
             nn.init.xavier_normal_(layer.weight)
             nn.init.zeros_(layer.bias)
+
+    @property
+    def discrete(self) -> bool:
+        return self.num_actions > 0
 
     def fit_standardisation(self, data: TransitionSplit) -> None:
         """Set the input/output statistics from (training) transitions."""
@@ -104,11 +119,18 @@ class DynamicsModel(nn.Module):
         self.state_std.copy_(state.std(0).clamp_min(floor))
         self.delta_mean.copy_(delta.mean(0))
         self.delta_std.copy_(delta.std(0).clamp_min(floor))
+        if not self.discrete:
+            action = torch.as_tensor(data.action, dtype=torch.float64).reshape(len(data.action), -1)
+            self.action_mean.copy_(action.mean(0))
+            self.action_std.copy_(action.std(0).clamp_min(floor))
 
     def features(self, state: Tensor, action: Tensor) -> Tensor:
-        """Network input ``(B, S + A)``: standardised state and one-hot action."""
-        one_hot = F.one_hot(action.long(), self.num_actions).to(state.dtype)
-        return torch.cat([(state - self.state_mean) / self.state_std, one_hot], dim=-1)
+        """Network input ``(B, feature_size)``: standardised state and encoded action."""
+        if self.discrete:
+            encoded = F.one_hot(action.long(), self.num_actions).to(state.dtype)
+        else:
+            encoded = (action.to(state.dtype).reshape(len(action), -1) - self.action_mean) / self.action_std
+        return torch.cat([(state - self.state_mean) / self.state_std, encoded], dim=-1)
 
     def predict_standardised(self, state: Tensor, action: Tensor, passes: int = 1, stochastic: bool = True) -> Tensor:
         """Standardised change ``(passes, B, S)``.
@@ -185,9 +207,16 @@ class TrainedModel:
 def _tensors(split: TransitionSplit) -> tuple[Tensor, Tensor, Tensor]:
     return (
         torch.as_tensor(split.state, dtype=torch.float32),
-        torch.as_tensor(split.action, dtype=torch.int64),
+        action_tensor(split.action),
         torch.as_tensor(split.next_state, dtype=torch.float32),
     )
+
+
+def action_tensor(action) -> Tensor:
+    """Discrete actions (integers, ``(B,)``) as int64; continuous ones (``(B, A)``) as float32."""
+    action = np.asarray(action)
+    dtype = torch.int64 if np.issubdtype(action.dtype, np.integer) else torch.float32
+    return torch.as_tensor(action, dtype=dtype)
 
 
 @torch.no_grad()
@@ -211,10 +240,16 @@ def train_model(
     config: TrainConfig,
     progress: Progress | None = None,
 ) -> TrainedModel:
-    """Train one model; keeps the weights of the epoch with the lowest validation loss."""
+    """Train one model; keeps the weights of the epoch with the lowest validation loss.
+
+    Integer actions are discrete (``num_actions`` of them); float actions ``(N, A)``
+    are continuous (``num_actions`` is then ignored).
+    """
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
-    model = DynamicsModel(train.state.shape[1], num_actions, spec)
+    continuous = not np.issubdtype(np.asarray(train.action).dtype, np.integer)
+    action_size = int(np.prod(train.action.shape[1:], dtype=int)) if continuous else 0
+    model = DynamicsModel(train.state.shape[1], 0 if continuous else num_actions, spec, action_size)
     model.fit_standardisation(train)
     state, action, next_state = _tensors(train)
     target = model.standardised_delta(state, next_state)
@@ -252,6 +287,7 @@ def model_entry(model: DynamicsModel) -> dict[str, Any]:
     return {
         "state_size": model.state_size,
         "num_actions": model.num_actions,
+        "action_size": model.action_size,
         "spec": asdict(model.spec),
         "state_dict": model.state_dict(),
     }
@@ -261,7 +297,7 @@ def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
     """The model written by :func:`model_entry`, in eval mode."""
     spec = entry["spec"]
     spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"])
-    model = DynamicsModel(entry["state_size"], entry["num_actions"], spec)
+    model = DynamicsModel(entry["state_size"], entry["num_actions"], spec, entry.get("action_size", 0))
     model.load_state_dict(entry["state_dict"])
     return model.eval()
 

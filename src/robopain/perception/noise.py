@@ -20,7 +20,7 @@ import torch
 from torch import Tensor, nn
 
 from robopain.data.transitions import TransitionSplit
-from robopain.perception.dynamics import DynamicsModel
+from robopain.perception.dynamics import DynamicsModel, action_tensor
 
 LOG_VARIANCE_RANGE = (-12.0, 6.0)  # clamp of the predicted log variance (standardised units)
 
@@ -45,13 +45,16 @@ class NoiseConfig:
 
 
 class NoiseModel(nn.Module):
-    """``(s_t, a_t) -> n(s_t, a_t)``, variance of each standardised state change ``(B, S)``."""
+    """``(s_t, a_t) -> n(s_t, a_t)``, variance of each standardised state change ``(B, S)``.
 
-    def __init__(self, state_size: int, num_actions: int, hidden: int = 64) -> None:
+    Its input is the dynamics model's feature vector (``feature_size`` values).
+    """
+
+    def __init__(self, state_size: int, feature_size: int, hidden: int = 64) -> None:
         super().__init__()
-        self.state_size, self.num_actions, self.hidden = state_size, num_actions, hidden
+        self.state_size, self.feature_size, self.hidden = state_size, feature_size, hidden
         self.net = nn.Sequential(
-            nn.Linear(state_size + num_actions, hidden),
+            nn.Linear(feature_size, hidden),
             nn.Tanh(),
             nn.Linear(hidden, hidden),
             nn.Tanh(),
@@ -71,13 +74,13 @@ def fit_noise_model(dynamics: DynamicsModel, train: TransitionSplit, config: Noi
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     state = torch.as_tensor(train.state, dtype=torch.float32)
-    action = torch.as_tensor(train.action, dtype=torch.int64)
+    action = action_tensor(train.action)
     next_state = torch.as_tensor(train.next_state, dtype=torch.float32)
     with torch.no_grad():
         features = dynamics.features(state, action)
         target = dynamics.standardised_delta(state, next_state)
         squared = (target - dynamics.predict_standardised(state, action, stochastic=False)[0]) ** 2
-    model = NoiseModel(dynamics.state_size, dynamics.num_actions, config.hidden)
+    model = NoiseModel(dynamics.state_size, dynamics.feature_size, config.hidden)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     for _ in range(config.epochs):
         for rows in torch.randperm(len(action), generator=generator).split(config.batch_size):
