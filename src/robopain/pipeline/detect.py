@@ -5,7 +5,8 @@
    18 in the paper profile), plus an optional deep ensemble, resumably
    (``models/<name>.pt``), sequentially or on Ray.
 3. **calibrate**: for each model (and the ensemble) and each score, the body's noise
-   model and our threshold from the safe test episodes only (``detectors/*.pt``).
+   model (from the safe training split) and our threshold (from the held-out safe
+   validation and test episodes) - no ground truth (``detectors/*.pt``).
 4. **evaluate**: seeded one-ball episodes graded against ground truth, with our
    threshold and with the thesis' rule; tables and figures.
 
@@ -50,7 +51,8 @@ PROFILES = ("default", "paper")  # default: the dataclass defaults; paper: profi
 
 
 #: Our default architecture: wider than the thesis' and with light dropout, it predicts
-#: the body's motion about twice as well (validation MSE 0.24 against 0.52; README).
+#: the body's motion about twice as well (validation MSE 0.24 against 0.52 for the
+#: thesis' 60-40-30-20-20 tanh with dropout 0.3, both after 40 epochs; README).
 DEFAULT_SPEC = ModelSpec((128, 128, 128, 128, 128), "tanh", 0.1)
 
 
@@ -201,6 +203,55 @@ def train_models(
     return beliefs
 
 
+def calibrate_and_grade(
+    config: DetectConfig,
+    name: str,
+    members: list[TrainedModel],
+    score: str,
+    data: TransitionData,
+    safe: list[tuple[np.ndarray, np.ndarray]],
+    trajectories: list,
+    out_path: Path,
+) -> tuple[list[dict[str, Any]], list[np.ndarray], float]:
+    """One detector: calibrate it on safe data, save it, grade it with both threshold rules.
+
+    Returns the table rows, the running scores of every evaluation trajectory and our threshold.
+    """
+    torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
+    settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
+    detector = PerturbationDetector.from_models([m.model for m in members], settings)
+    start = time.perf_counter()
+    if score == "normalised":
+        detector.fit_noise(data.splits["train"], config.noise)
+    ours = calibrate_from_safe(detector, safe, config.false_alarm_rate)
+    calibration_seconds = time.perf_counter() - start
+    detector.save(out_path)
+    # grading: from here on, ground truth (and the thesis' rule, which needs it)
+    scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
+    collision_free = np.array([not t.hit for t in trajectories])
+    rules = [("ours (safe data)", ours)]
+    if collision_free.any():
+        maxima = np.array([s.max() for s in scores])
+        rules.append(("thesis (ground truth)", thesis_threshold(maxima[collision_free])))
+    rows = []
+    for rule, info in rules:
+        metrics = grade(trajectories, scores, info["threshold"])
+        rows.append(
+            {
+                "belief": name,
+                "ensemble": len(members) > 1,
+                "score": score,
+                "threshold rule": rule,
+                "threshold": info["threshold"],
+                **metrics.as_row(),
+                "per_policy": metrics.per_policy,
+                "validation loss": float(np.mean([m.best_validation_loss for m in members])),
+                "calibration s": calibration_seconds,
+            }
+        )
+    return rows, scores, ours["threshold"]
+
+
 def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | None = None) -> DetectResult:
     """Run every stage into ``out_dir`` (resuming finished collection and training)."""
     from robopain.pipeline.detect_report import write_report
@@ -212,46 +263,18 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     # calibration episodes: held out from training (validation only chose the best epoch)
     safe = safe_trajectories(data.splits["validation"]) + safe_trajectories(data.splits["test"])
     trajectories = simulate_evaluation(config.evaluate, config.collect.env, progress)
-    collision_free = [i for i, t in enumerate(trajectories) if not t.hit]  # ground truth: thesis rule only
 
     rows, examples = [], {}
-    total = len(beliefs) * len(SCORE_KINDS)
-    done = 0
-    for name, members in beliefs.items():
-        for score in SCORE_KINDS:
-            torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
-            settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
-            detector = PerturbationDetector.from_models([m.model for m in members], settings)
-            start = time.perf_counter()
-            if score == "normalised":
-                detector.fit_noise(data.splits["train"], config.noise)
-            ours = calibrate_from_safe(detector, safe, config.false_alarm_rate)
-            calibration_seconds = time.perf_counter() - start
-            detector.save(out_dir / "detectors" / f"{name}_{score}.pt")
-            scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
-            maxima = np.array([s.max() for s in scores])
-            theirs = thesis_threshold(maxima[collision_free]) if collision_free else None
-            for rule, info in (("ours (safe data)", ours), ("thesis (ground truth)", theirs)):
-                if info is None:
-                    continue
-                metrics = grade(trajectories, scores, info["threshold"])
-                rows.append(
-                    {
-                        "belief": name,
-                        "ensemble": len(members) > 1,
-                        "score": score,
-                        "threshold rule": rule,
-                        "threshold": info["threshold"],
-                        **metrics.as_row(),
-                        "per_policy": metrics.per_policy,
-                        "validation loss": float(np.mean([m.best_validation_loss for m in members])),
-                        "calibration s": calibration_seconds,
-                    }
-                )
-            examples[(name, score)] = (scores, ours["threshold"])
-            done += 1
-            if progress:
-                progress("calibrate and evaluate detectors", done, total)
+    jobs = [(name, members, score) for name, members in beliefs.items() for score in SCORE_KINDS]
+    for done, (name, members, score) in enumerate(jobs, start=1):
+        out_path = out_dir / "detectors" / f"{name}_{score}.pt"
+        new_rows, scores, threshold = calibrate_and_grade(
+            config, name, members, score, data, safe, trajectories, out_path
+        )
+        rows += new_rows
+        examples[(name, score)] = (scores, threshold)
+        if progress:
+            progress("calibrate and evaluate detectors", done, len(jobs))
 
     single = [n for n, m in beliefs.items() if len(m) == 1]
     best = min(single, key=lambda n: beliefs[n][0].best_validation_loss)
