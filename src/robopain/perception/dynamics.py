@@ -298,7 +298,10 @@ def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
     spec = entry["spec"]
     spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"])
     model = DynamicsModel(entry["state_size"], entry["num_actions"], spec, entry.get("action_size", 0))
-    model.load_state_dict(entry["state_dict"])
+    state_dict = dict(entry["state_dict"])
+    for name in ("action_mean", "action_std"):  # checkpoints from before continuous actions
+        state_dict.setdefault(name, getattr(model, name))
+    model.load_state_dict(state_dict)
     return model.eval()
 
 
