@@ -37,8 +37,8 @@ def test_architecture_five_hidden_layers_and_xavier_init():
 
 
 def test_standardisation_comes_from_the_training_split(safe_data):
-    model = DynamicsModel(13, 5, ModelSpec())
     train = safe_data.splits["train"]
+    model = DynamicsModel(train.state.shape[1], 5, ModelSpec())
     model.fit_standardisation(train)
     assert torch.allclose(model.state_mean, torch.as_tensor(train.state, dtype=torch.float64).mean(0).float())
     state = torch.as_tensor(train.state[:4])
@@ -48,17 +48,17 @@ def test_standardisation_comes_from_the_training_split(safe_data):
 
 def test_dropout_stays_on_in_eval_mode_only_when_asked(trained):
     model = trained.model.eval()
-    state, action = torch.zeros(3, 13), torch.tensor([0, 2, 4])
+    state, action = torch.zeros(3, model.state_size), torch.tensor([0, 2, 4])
     state[:, 3] = 1.0
     deterministic = [model(state, action) for _ in range(2)]
     assert torch.equal(*deterministic)
     passes = model.predict_standardised(state, action, passes=8, stochastic=True)
-    assert passes.shape == (8, 3, 13)
+    assert passes.shape == (8, 3, model.state_size)
     assert passes.var(0).min() > 0  # every pass drew its own masks, even after model.eval()
 
 
 def test_training_lowers_the_validation_loss_and_keeps_the_best_epoch(safe_data, trained):
-    untrained = DynamicsModel(13, 5, trained.model.spec)
+    untrained = DynamicsModel(trained.model.state_size, 5, trained.model.spec)
     untrained.fit_standardisation(safe_data.splits["train"])
     before = validation_loss(untrained, safe_data.splits["validation"])
     assert trained.best_validation_loss < before
@@ -77,7 +77,7 @@ def test_checkpoint_round_trip_and_bad_files(tmp_path, trained):
     path = save_model(trained, tmp_path / "model.pt", source="data-v1")
     loaded = load_model(path)
     assert loaded.source == "data-v1" and loaded.model.spec == trained.model.spec
-    state, action = torch.zeros(2, 13), torch.tensor([1, 3])
+    state, action = torch.zeros(2, trained.model.state_size), torch.tensor([1, 3])
     assert torch.equal(loaded.model(state, action), trained.model(state, action))
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_model(tmp_path / "missing.pt")

@@ -12,7 +12,7 @@ from robopain.data.transitions import (
     collect_transitions,
     load_transitions,
 )
-from robopain.sim.dodgeball import GROUND_TRUTH_INFO_KEYS, STATE_LABELS
+from robopain.sim.dodgeball import GROUND_TRUTH_INFO_KEYS, STATE_LABELS, WHEEL_STATE_LABELS
 
 from .conftest import SMALL_COLLECT
 
@@ -22,7 +22,8 @@ TINY = CollectConfig(transitions=4800, num_envs=2, seed=1, validation_fraction=0
 def test_layout_splits_and_metadata(safe_data):
     total = sum(len(s) for s in safe_data.splits.values())
     assert total == SMALL_COLLECT.rounds * SMALL_COLLECT.num_envs * SMALL_COLLECT.episode_steps
-    assert safe_data.state_labels == STATE_LABELS
+    assert safe_data.state_labels == STATE_LABELS + WHEEL_STATE_LABELS  # wheel encoders on by default
+    assert safe_data.splits["train"].state.shape[1] == 15
     assert safe_data.attrs["robopain_version"] and safe_data.attrs["seed"] == SMALL_COLLECT.seed
     assert safe_data.attrs["config"]["transitions"] == SMALL_COLLECT.transitions
     episodes = {name: set(np.unique(s.episode)) for name, s in safe_data.splits.items()}

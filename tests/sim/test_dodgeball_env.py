@@ -207,3 +207,20 @@ def test_episode_has_over_a_hundred_frames_on_average_with_default_settings():
     env = DodgeBallEnv(1, camera_observation=False)
     lengths = [len(rollout(env, seed, [2] * 400)[1]) for seed in range(20)]
     assert np.mean(lengths) > 100
+
+
+def test_wheel_encoders_add_the_wheel_rim_speeds_to_the_state():
+    from robopain.sim.dodgeball import WHEEL_STATE_LABELS
+
+    env = DodgeBallEnv(0, camera_observation=False, wheel_encoders=True, wheel_speed_noise=0.0)
+    observation, _ = env.reset(seed=0)
+    assert env.state_labels == STATE_LABELS + WHEEL_STATE_LABELS
+    assert observation["state"].shape == (15,) and env.observation_space["state"].shape == (15,)
+    for _ in range(20):
+        observation, *_ = env.step(0)  # full speed right
+    np.testing.assert_allclose(observation["state"][13:], env.max_wheel_speed, rtol=0.1)
+    plain = DodgeBallEnv(0, camera_observation=False, wheel_speed_noise=0.0)
+    plain.reset(seed=0)
+    for _ in range(20):
+        plain_observation, *_ = plain.step(0)
+    np.testing.assert_array_equal(plain_observation["state"], observation["state"][:13])  # same physics

@@ -65,6 +65,14 @@ class SafeEnvConfig:
     """Standard deviation of the multiplicative wheel-speed noise."""
     floor_friction: float = 0.8
     """Sliding friction of the floor."""
+    wheel_encoders: bool = True
+    """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS
+
+        return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
 
     def make_env(self, num_balls: int = 0, **kwargs: Any):
         """A state-only ``DodgeBallEnv`` with these settings (``num_balls=0``: safe)."""
@@ -163,13 +171,13 @@ def _h5py():
 
 
 def _file_attrs(config: CollectConfig) -> dict[str, Any]:
-    from robopain.sim.dodgeball import ACTION_NAMES, STATE_LABELS
+    from robopain.sim.dodgeball import ACTION_NAMES
 
     return {
         "format": FORMAT,
         "config": json.dumps(asdict(config), sort_keys=True),
         "seed": config.seed,
-        "state_labels": json.dumps(STATE_LABELS),
+        "state_labels": json.dumps(config.env.state_labels),
         "num_actions": len(ACTION_NAMES),
     }
 

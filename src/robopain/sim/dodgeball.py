@@ -31,6 +31,8 @@ ACTION_NAMES: tuple[str, ...] = ("full right", "half right", "stop", "half left"
 STATE_LABELS: tuple[str, ...] = (
     "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz",
 )  # fmt: skip
+#: Appended to the state with ``wheel_encoders=True``: each wheel's rim speed (m/s).
+WHEEL_STATE_LABELS: tuple[str, ...] = ("wheel_left_speed", "wheel_right_speed")
 #: ``info`` keys that carry simulator ground truth: for evaluation only, never for
 #: a training signal, a label or a threshold.
 GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
@@ -103,7 +105,10 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         * ``state``: ``float32 (13,)`` robot root state: position x y z (m),
           orientation quaternion w x y z, linear velocity vx vy vz (m/s, world frame),
           angular velocity wx wy wz (rad/s, body frame) - MuJoCo's free-joint
-          ``qpos`` and ``qvel``. Labels in :data:`STATE_LABELS`.
+          ``qpos`` and ``qvel``. Labels in :data:`STATE_LABELS`. With
+          ``wheel_encoders=True`` it is ``(15,)``: the left and right wheels' rim
+          speeds (m/s, what wheel encoders measure) follow
+          (:data:`WHEEL_STATE_LABELS`); ``env.state_labels`` names every entry.
 
     Starting state: the robot at rest at the origin, heading +x; every ball scheduled
     to launch at t=0 is in flight.
@@ -129,6 +134,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         image_size: robot camera resolution, an int or ``(height, width)`` in pixels.
         camera_observation: include the camera image in the observation; False gives
             a state-only observation and skips rendering (physics-only use).
+        wheel_encoders: append the two wheels' rim speeds to the state (proprioception
+            of a robot with wheel encoders; the thesis' state has only the 13 root values).
         control_period: seconds per ``step``; a multiple of ``physics_timestep``.
         physics_timestep: MuJoCo time step (s).
         max_wheel_speed: wheel rim speed at full speed (m/s).
@@ -153,6 +160,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         *,
         image_size: int | tuple[int, int] = 64,
         camera_observation: bool = True,
+        wheel_encoders: bool = False,
         control_period: float = 0.025,
         physics_timestep: float = 0.005,
         max_wheel_speed: float = 0.5,
@@ -201,6 +209,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
 
         self.num_balls = int(num_balls)
         self.camera_observation = camera_observation
+        self.wheel_encoders = bool(wheel_encoders)
+        self.state_labels = STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
         self.control_period = control_period
         self.substeps = substeps
         self.max_wheel_speed = max_wheel_speed
@@ -237,7 +247,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
 
-        state_space = spaces.Box(-np.inf, np.inf, shape=(len(STATE_LABELS),), dtype=np.float32)
+        state_space = spaces.Box(-np.inf, np.inf, shape=(len(self.state_labels),), dtype=np.float32)
         observation_spaces: dict[str, spaces.Space] = {"state": state_space}
         if camera_observation:
             observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
@@ -266,6 +276,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         root = model.joint("robot_root")
         self._robot_qpos = data.qpos[root.qposadr[0] : root.qposadr[0] + 7]
         self._robot_qvel = data.qvel[root.dofadr[0] : root.dofadr[0] + 6]
+        self._wheel_dofs = [model.joint(name).dofadr[0] for name in ("wheel_left", "wheel_right")]
         self._wheel_speed_scale = self.max_wheel_speed / WHEEL_RADIUS  # rad/s at full speed
         if self.num_balls:
             first = model.joint(ball_name(0))
@@ -478,6 +489,9 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         return self._last_observation, 0.0, False, True, info
 
     def _state(self) -> np.ndarray:
+        if self.wheel_encoders:
+            wheels = self.data.qvel[self._wheel_dofs] * WHEEL_RADIUS
+            return np.concatenate((self._robot_qpos, self._robot_qvel, wheels)).astype(np.float32)
         return np.concatenate((self._robot_qpos, self._robot_qvel)).astype(np.float32)
 
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
