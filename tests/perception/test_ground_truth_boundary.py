@@ -53,7 +53,7 @@ def test_collection_needs_no_ground_truth(tmp_path, monkeypatch):
 
 
 def test_training_and_calibration_do_not_depend_on_ground_truth(tmp_path, monkeypatch):
-    config = load_config(detect.DetectConfig, None, TINY_DETECT)
+    config = load_config(detect.DetectConfig, None, [*TINY_DETECT, "models.ensemble=2"])
     true_result = detect.run_detect(config, tmp_path / "true")
 
     real_simulate = evaluation.simulate_evaluation
@@ -81,6 +81,7 @@ def test_training_and_calibration_do_not_depend_on_ground_truth(tmp_path, monkey
 
     assert ours(true_result.rows) == ours(fake_result.rows)
     assert true_result.selected == fake_result.selected
+    assert {row["belief"] for row in true_result.rows if row["ensemble"]}  # the ensemble was checked too
     graded = [(r["FN"], r["FP"], r["hits"]) for r in true_result.rows]
     assert graded != [(r["FN"], r["FP"], r["hits"]) for r in fake_result.rows]  # the grading did see the change
     report = json.loads((tmp_path / "true" / "evaluation.json").read_text())
