@@ -31,7 +31,7 @@ from robopain.pipeline.detect import DEFAULT_SPEC
 def make_detector(widths: tuple[int, ...], score: str, passes: int, batch: int) -> PerturbationDetector:
     model = DynamicsModel(13, 5, ModelSpec(widths, "tanh", 0.3)).eval()
     detector = PerturbationDetector(MCDropoutBelief(model, passes), DetectorSettings(score, passes, batch_size=batch))
-    detector.noise_model = NoiseModel(13, 5).eval()
+    detector.noise_model = NoiseModel(model.state_size, model.feature_size).eval()
     detector.set_threshold(3.0)
     return detector
 
