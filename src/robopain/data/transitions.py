@@ -264,7 +264,8 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
             envs = _make_vector_env(config)
             try:
                 handle.attrs["robopain_version"] = robopain.__version__
-                handle.attrs["env"] = json.dumps(envs.spec.kwargs if envs.spec else asdict(config.env))
+                env_arguments = {"num_balls": 0, "camera_observation": False, **asdict(config.env)}
+                handle.attrs["env"] = json.dumps(env_arguments)
                 for round_index in range(done_rounds, config.rounds):
                     chunk = _collect_round(envs, config, round_index)
                     chunk["split"] = _episode_splits(config, chunk["episode"])
