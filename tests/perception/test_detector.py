@@ -104,6 +104,10 @@ def test_streaming_steps_equal_the_batched_trajectory_score(safe_data, trained):
         assert [flag for _, flag in streamed] == list(batched > 1.5)
     with pytest.raises(ValueError, match="expected state"):
         detector.raw_scores(states[:3], actions[:2], states[1:4])
+    broken = states[1:4].copy()
+    broken[1, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        detector.raw_scores(states[:3], actions[:3], broken)
 
 
 def test_smoothing_is_an_exponential_moving_average(trained):

@@ -214,4 +214,6 @@ def _as_tensors(state, action, next_state) -> tuple[Tensor, Tensor, Tensor]:
             f"expected state (B, S), action (B,) or (B, A), next_state (B, S); got {tuple(state.shape)}, "
             f"{tuple(action.shape)}, {tuple(next_state.shape)}"
         )
+    if not (torch.isfinite(state).all() and torch.isfinite(next_state).all()):
+        raise ValueError("state and next_state must be finite: they hold NaN or infinite values (unstable physics?)")
     return state, action, next_state
