@@ -8,7 +8,10 @@ caster chatter - which grows with the commanded speed and vanishes at rest
 ``log n + r**2 / n`` on the squared residuals ``r**2`` of the (frozen, dropout-off)
 dynamics model on safe training transitions (Kendall & Gal, 2017). Units: the
 dynamics model's standardised change, so ``n`` is comparable to the belief's
-variance ``v`` in :mod:`robopain.perception.detector`.
+variance ``v`` in :mod:`robopain.perception.detector`. For an ensemble belief the
+noise model is fitted to the first member's residuals (slightly larger than those of
+the members' mean: conservative). Fitting it to the mean's residuals was measured on
+the 15-D ensemble run: 1 false positive and 4 misses against 0 and 4, so it stays.
 """
 
 from __future__ import annotations
