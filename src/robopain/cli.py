@@ -177,7 +177,7 @@ def cmd_bench_rnn(args: argparse.Namespace) -> int:
     with _progress() as progress:
         task = progress.add_task(f"cells x tasks x seeds ({executor})", total=len(grid(config)))
         records = run_grid(
-            config, out, executor, args.address, lambda done, total, what: progress.update(task, completed=done)
+            config, out, executor, args.address, lambda done, _total, _what: progress.update(task, completed=done)
         )
     write_json_atomic(out / "results.json", records)
     write_tables(records, out)
@@ -203,6 +203,17 @@ def _non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
+
+
+def _add_profile_arguments(parser, default_profile: str, example: str, out_prefix: str, ray_help: str) -> None:
+    """--profile/--config/--set/--out/--ray of a command that runs a configured grid."""
+    parser.add_argument(
+        "--profile", default=default_profile, help=f"{default_profile} (minutes) or paper (the thesis protocol)"
+    )
+    parser.add_argument("--config", type=Path, help="a TOML config instead of a profile")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=f"override, e.g. {example}")
+    parser.add_argument("--out", type=Path, help=f"output directory (default runs/{out_prefix}-PROFILE)")
+    parser.add_argument("--ray", action="store_true", help=ray_help)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -244,22 +255,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench_group = commands.add_parser("bench", help="the recurrent-cell sequence benchmark (thesis chapter 2)")
     bench_commands = bench_group.add_subparsers(dest="bench_command", required=True)
     rnn = bench_commands.add_parser("rnn", help="train the grid of cells x tasks x seeds; table and figures")
-    rnn.add_argument("--profile", default="smoke", help="smoke (minutes) or paper (the thesis protocol)")
-    rnn.add_argument("--config", type=Path, help="a TOML config instead of a profile")
-    rnn.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. seeds=3")
-    rnn.add_argument("--out", type=Path, help="output directory (default runs/bench-rnn-PROFILE)")
-    rnn.add_argument("--ray", action="store_true", help="run the grid on a local Ray instance")
+    _add_profile_arguments(rnn, "smoke", "seeds=3", "bench-rnn", "run the grid on a local Ray instance")
     rnn.add_argument("--address", help="run the grid on this Ray cluster (implies --ray)")
     rnn.set_defaults(handler=cmd_bench_rnn)
 
     detect = commands.add_parser("detect", help="self-supervised perturbation detection (thesis chapter 3)")
     detect_commands = detect.add_subparsers(dest="detect_command", required=True)
     detect_run = detect_commands.add_parser("run", help="collect safe data, train, calibrate and evaluate detectors")
-    detect_run.add_argument("--profile", default="default", help="default (minutes) or paper (the thesis protocol)")
-    detect_run.add_argument("--config", type=Path, help="a TOML config instead of a profile")
-    detect_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="e.g. models.ensemble=5")
-    detect_run.add_argument("--out", type=Path, help="output directory (default runs/detect-PROFILE)")
-    detect_run.add_argument("--ray", action="store_true", help="train the models on Ray (models.executor=ray)")
+    _add_profile_arguments(
+        detect_run, "default", "models.ensemble=5", "detect", "train the models on Ray (models.executor=ray)"
+    )
     detect_run.set_defaults(handler=cmd_detect_run)
     evaluate = detect_commands.add_parser("evaluate", help="grade a saved detector on fresh one-ball episodes")
     evaluate.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
