@@ -89,3 +89,15 @@ def test_console_script_is_installed_beside_the_interpreter():
     script = Path(sys.executable).with_name("robopain")
     result = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and "sim" in result.stdout
+
+
+def test_detect_run_ray_flags_become_config_overrides():
+    from robopain.cli import build_parser, detect_overrides
+
+    parse = build_parser().parse_args
+    assert detect_overrides(parse(["detect", "run", "--set", "passes=8"])) == ["passes=8"]
+    assert detect_overrides(parse(["detect", "run", "--ray"])) == ["models.executor=ray"]
+    assert detect_overrides(parse(["detect", "run", "--address", "10.0.0.1:6379"])) == [
+        "models.executor=ray",
+        "models.address=10.0.0.1:6379",
+    ]

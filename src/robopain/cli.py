@@ -4,7 +4,7 @@ robopain run [--config FILE] [--out DIR] [--set KEY=VALUE ...]
 robopain sim record [--balls N] [--policy NAME] [--episodes K] [--seed S] [--out FILE]
 robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
 robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
-robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--out DIR]
+robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address A] [--out DIR]
 robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
 """
 
@@ -85,12 +85,17 @@ def _print_detect(result) -> None:
     console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
 
 
+def detect_overrides(args: argparse.Namespace) -> list[str]:
+    """The ``--set`` overrides of ``detect run``, then what ``--ray`` and ``--address`` imply."""
+    ray = ["models.executor=ray"] if (args.ray or args.address) else []
+    return [*args.set, *ray, *([f"models.address={args.address}"] if args.address else [])]
+
+
 def cmd_detect_run(args: argparse.Namespace) -> int:
     from robopain.pipeline.detect import load_detect_config, run_detect
 
     profile = None if args.config else args.profile
-    overrides = [*args.set, *(["models.executor=ray"] if args.ray else [])]
-    config = load_detect_config(profile, args.config, overrides)
+    config = load_detect_config(profile, args.config, detect_overrides(args))
     out = args.out or Path("runs") / f"detect-{profile or args.config.stem}"
     start = time.perf_counter()
     with _progress() as progress:
@@ -265,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_profile_arguments(
         detect_run, "default", "models.ensemble=5", "detect", "train the models on Ray (models.executor=ray)"
     )
+    detect_run.add_argument("--address", help="train the models on this Ray cluster (implies --ray)")
     detect_run.set_defaults(handler=cmd_detect_run)
     evaluate = detect_commands.add_parser("evaluate", help="grade a saved detector on fresh one-ball episodes")
     evaluate.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
