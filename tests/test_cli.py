@@ -36,7 +36,8 @@ def test_run_writes_summary_video_and_config(tmp_path, capsys):
 
 def test_detect_run_then_evaluate_the_saved_detector(tmp_path, capsys):
     out = tmp_path / "detect"
-    assert main(["detect", "run", "--out", str(out), *(f"--set={item}" for item in TINY_DETECT)]) == 0
+    thesis_state = "--set=collect.env.wheel_encoders=false"  # evaluate must rebuild the env the detector knows
+    assert main(["detect", "run", "--out", str(out), thesis_state, *(f"--set={item}" for item in TINY_DETECT)]) == 0
     assert "FN" in (out / "evaluation.md").read_text()
     for figure in ("max_score_histogram.png", "score_examples.png", "loss_curves.png"):
         assert (out / "figures" / figure).stat().st_size > 5000

@@ -106,13 +106,20 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 
 
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
+    from robopain.data.transitions import SafeEnvConfig
     from robopain.perception.detector import PerturbationDetector
     from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
 
     detector = PerturbationDetector.load(args.detector)
+    env = SafeEnvConfig(**detector.metadata["env"]) if "env" in detector.metadata else SafeEnvConfig()
+    if len(env.state_labels) != detector.belief.state_size:
+        raise ValueError(
+            f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
+            f"{len(env.state_labels)}-D; it was not made by robopain detect run"
+        )
     config = EvalConfig(simulations=args.simulations, policies=tuple(args.policies), seed=args.seed)
     with _progress() as progress:
-        trajectories = simulate_evaluation(config, progress=_TaskProgress(progress))
+        trajectories = simulate_evaluation(config, env, progress=_TaskProgress(progress))
     scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
     metrics = grade(trajectories, scores, detector.threshold)
     row = metrics.as_row()

@@ -83,6 +83,8 @@ class PerturbationDetector:
         self.noise_model: NoiseModel | None = None  # n_i(s, a), see fit_noise
         self.threshold: float = math.inf
         self.threshold_info: dict[str, Any] = {}
+        #: What the detector was built for, e.g. ``{"env": <SafeEnvConfig as a dict>}`` (saved with it).
+        self.metadata: dict[str, Any] = {}
         self._smoothed: float | None = None
 
     @classmethod
@@ -187,6 +189,7 @@ class PerturbationDetector:
             "noise_model": None if noise is None else {"hidden": noise.hidden, "state_dict": noise.state_dict()},
             "threshold": self.threshold,
             "threshold_info": self.threshold_info,
+            "metadata": self.metadata,
         }
         return write_bytes_atomic(path, lambda handle: torch.save(payload, handle))
 
@@ -202,6 +205,7 @@ class PerturbationDetector:
             detector.noise_model = noise.eval()
         detector.threshold = payload["threshold"]
         detector.threshold_info = payload["threshold_info"]
+        detector.metadata = payload.get("metadata", {})
         return detector
 
 

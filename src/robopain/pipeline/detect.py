@@ -220,6 +220,7 @@ def calibrate_and_grade(
     torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
     settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
     detector = PerturbationDetector.from_models([m.model for m in members], settings)
+    detector.metadata = {"env": asdict(config.collect.env)}
     start = time.perf_counter()
     if score == "normalised":
         detector.fit_noise(data.splits["train"], config.noise)
