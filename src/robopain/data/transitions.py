@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import gymnasium as gym
+import h5py
 import numpy as np
 
 import robopain
@@ -162,14 +163,6 @@ class TransitionData:
         return int(self.attrs["num_actions"])
 
 
-def _h5py():
-    try:
-        import h5py
-    except ModuleNotFoundError:  # pragma: no cover - h5py is a dependency
-        raise RuntimeError("reading and writing transition files needs h5py: pip install h5py") from None
-    return h5py
-
-
 def _file_attrs(config: CollectConfig) -> dict[str, Any]:
     from robopain.sim.dodgeball import ACTION_NAMES
 
@@ -247,7 +240,6 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
     records how many rounds it holds, so a collection killed mid-round resumes from
     the last whole round.
     """
-    h5py = _h5py()
     path = Path(path)
     attrs = _file_attrs(config)
     if path.exists():
@@ -302,7 +294,6 @@ def _create_datasets(handle, attrs: dict[str, Any], state_size: int) -> None:
 
 def _check_header(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]:
     """Open ``path`` read-only and check it is a transition file (of ``expected``'s config)."""
-    h5py = _h5py()
     try:
         with h5py.File(path, "r") as handle:
             found = dict(handle.attrs)
@@ -325,7 +316,6 @@ def _check_header(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]
 
 def load_transitions(path: str | Path, config: CollectConfig | None = None) -> TransitionData:
     """Read and verify a complete transition file (of ``config``, when given)."""
-    h5py = _h5py()
     path = Path(path)
     if not path.is_file():
         raise TransitionDataError(f"transition file {path} does not exist; collect it first (robopain detect collect)")

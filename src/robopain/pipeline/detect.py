@@ -172,7 +172,7 @@ def train_models(
     config: DetectConfig, data: TransitionData, out_dir: Path, progress: Progress | None = None
 ) -> dict[str, list[TrainedModel]]:
     """Train (or reuse) every model; ``{name: [model]}`` and the ensemble ``{name: members}``."""
-    source = data.attrs["config"] if isinstance(data.attrs["config"], str) else json.dumps(data.attrs["config"])
+    source = json.dumps(data.attrs["config"])  # load_transitions parsed the file's config JSON
     grid = config.models
     jobs: dict[str, tuple[ModelSpec, TrainConfig, Path]] = {
         spec.name: (spec, grid.train, out_dir / "models" / f"{spec.name}.pt") for spec in grid.specs()
@@ -184,10 +184,11 @@ def train_models(
             name = f"ensemble_{member.name}_seed{k}"
             jobs[name] = (member, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
             ensemble_names.append(name)
+    trained = {name: _reusable(path, spec, train, source) for name, (spec, train, path) in jobs.items()}
     todo = [
         (spec, str(data.path), train, str(path), source)
-        for spec, train, path in jobs.values()
-        if _reusable(path, spec, train, source) is None
+        for name, (spec, train, path) in jobs.items()
+        if trained[name] is None
     ]
     done = len(jobs) - len(todo)
     if progress:
@@ -196,7 +197,7 @@ def train_models(
         done += 1
         if progress:
             progress("train dynamics models", done, len(jobs))
-    trained = {name: load_model(path) for name, (_, _, path) in jobs.items()}
+    trained = {name: model or load_model(jobs[name][2]) for name, model in trained.items()}
     beliefs = {spec.name: [trained[spec.name]] for spec in grid.specs()}
     if ensemble_names:
         beliefs[f"ensemble{len(ensemble_names)}_{grid.ensemble_spec().name}"] = [trained[n] for n in ensemble_names]
