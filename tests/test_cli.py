@@ -9,7 +9,7 @@ from pathlib import Path
 
 from robopain.cli import main
 
-from .perception.conftest import TINY_DETECT
+from .perception.conftest import TINY_ANTICIPATE, TINY_DETECT
 
 
 def test_run_writes_summary_video_and_config(tmp_path, capsys):
@@ -17,7 +17,8 @@ def test_run_writes_summary_video_and_config(tmp_path, capsys):
     code = main(
         ["run", "--out", str(out), "--set", "simulate.episodes=3", "--set", "simulate.ball_counts=[1, 8]",
          "--set", "simulate.video_episodes=1", "--set", "simulate.video_balls=1",
-         *(f"--set=detect.{item}" for item in TINY_DETECT)]
+         *(f"--set=detect.{item}" for item in TINY_DETECT),
+         *(f"--set=anticipate.{item}" for item in TINY_ANTICIPATE)]
     )  # fmt: skip
     assert code == 0
     summary = json.loads((out / "simulate" / "summary.json").read_text())
@@ -32,6 +33,9 @@ def test_run_writes_summary_video_and_config(tmp_path, capsys):
     assert "run directory" in printed and "Perturbation detection" in printed
     for name in ("safe_transitions.h5", "detector.pt", "evaluation.md", "evaluation.json", "figures/loss_curves.png"):
         assert (out / "detect" / name).is_file(), name
+    assert "Collision anticipation" in printed
+    for name in ("videos.h5", "anticipators/stateful.pt", "evaluation.md", "figures/avoidance_boxplot.png"):
+        assert (out / "anticipate" / name).is_file(), name
 
 
 def test_detect_run_then_evaluate_the_saved_detector(tmp_path, capsys):

@@ -47,3 +47,15 @@ def test_missing_or_corrupt_files_are_clear_errors(tmp_path):
     bad.write_text("[simulate\nepisodes = ")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(RunConfig, bad)
+
+
+def test_a_partial_table_keeps_the_fields_own_defaults():
+    """``models.train`` defaults to 30 epochs (TrainConfig's own default is 250): overriding
+    its seed must not reset the epochs; the same for a default factory's policy."""
+    from robopain.pipeline.anticipate import AnticipateConfig
+    from robopain.pipeline.detect import DetectConfig
+
+    detect = load_config(DetectConfig, None, ["models.train.seed=4"])
+    assert (detect.models.train.seed, detect.models.train.epochs) == (4, 30)
+    anticipate = load_config(AnticipateConfig, None, ["moving_videos.videos=3"])
+    assert (anticipate.moving_videos.videos, anticipate.moving_videos.policy) == (3, "random")

@@ -6,6 +6,8 @@ robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
 robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
 robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address A] [--out DIR]
 robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
+robopain anticipate run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
+robopain anticipate benchmark [--anticipator FILE] [--steps N] [--threads N] [--json FILE]
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if result.simulate.video:
         console.print(f"video: {result.simulate.video}")
     _print_detect(result.detect)
+    _print_anticipate(result.anticipate)
     console.print(f"run directory: {result.out_dir}  ({time.perf_counter() - start:.0f} s)")
     return 0
 
@@ -133,6 +136,58 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
     for policy, counts in metrics.per_policy.items():
         episodes, hits = counts["trajectories"], counts["hits"]
         console.print(f"{policy}: {episodes} episodes, {hits} hit, FP {counts['FP']}, FN {counts['FN']}")
+    return 0
+
+
+def _print_anticipate(result) -> None:
+    from robopain.pipeline.anticipate_report import AVOIDANCE_COLUMNS
+
+    summary = result.summary
+    rows = []
+    for mode, grade in summary["grades"].items():
+        test, moving = grade["test"]["ground truth"], grade["moving"]["ground truth"]
+        rows.append(
+            (mode, f"{100 * test['accuracy']:.2f} %", f"{test['auroc']:.4f}", f"{100 * moving['accuracy']:.2f} %")
+        )
+    columns = ("anticipator", "test accuracy", "test AUROC", "moving-robot accuracy")
+    console.print(_table("Collision anticipation: per-frame, against ground truth", columns, rows))
+    avoidance = [tuple(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in AVOIDANCE_COLUMNS)
+                 for r in summary["avoidance"]]  # fmt: skip
+    console.print(_table("One-ball task: hits", AVOIDANCE_COLUMNS, avoidance))
+    benchmark = summary["benchmark"]
+    console.print(
+        f"inference, one stream: stateful {benchmark['results']['stateful']['steps_per_s']:,.0f} steps/s, "
+        f"{benchmark['speed_ratio']:.2f}x the window; peak memory {100 * benchmark['memory_ratio']:.1f} % of it"
+    )
+    console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
+
+
+def cmd_anticipate_run(args: argparse.Namespace) -> int:
+    from robopain.pipeline.anticipate import load_anticipate_config, run_anticipate
+
+    profile = None if args.config else args.profile
+    config = load_anticipate_config(profile, args.config, args.set)
+    out = args.out or Path("runs") / f"anticipate-{profile or args.config.stem}"
+    start = time.perf_counter()
+    with _progress() as progress:
+        result = run_anticipate(config, args.detector, out, _TaskProgress(progress))
+    _print_anticipate(result)
+    console.print(f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
+    from robopain.perception.anticipation import load_anticipator
+    from robopain.perception.anticipation_speed import compare_modes, format_comparison
+
+    model = load_anticipator(args.anticipator)[0] if args.anticipator else None
+    report = compare_modes(model=model, window=model.window if model else 5, steps=args.steps, threads=args.threads)
+    console.print(format_comparison(report))
+    if args.json:
+        from robopain.atomic import write_json_atomic
+
+        write_json_atomic(args.json, report)
+        console.print(f"wrote {args.json}")
     return 0
 
 
@@ -217,15 +272,18 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def _add_profile_arguments(parser, default_profile: str, example: str, out_prefix: str, ray_help: str) -> None:
-    """--profile/--config/--set/--out/--ray of a command that runs a configured grid."""
+def _add_profile_arguments(
+    parser, default_profile: str, example: str, out_prefix: str, ray_help: str | None = None
+) -> None:
+    """--profile/--config/--set/--out (and --ray, given its help) of a configured command."""
     parser.add_argument(
         "--profile", default=default_profile, help=f"{default_profile} (minutes) or paper (the thesis protocol)"
     )
     parser.add_argument("--config", type=Path, help="a TOML config instead of a profile")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=f"override, e.g. {example}")
     parser.add_argument("--out", type=Path, help=f"output directory (default runs/{out_prefix}-PROFILE)")
-    parser.add_argument("--ray", action="store_true", help=ray_help)
+    if ray_help:
+        parser.add_argument("--ray", action="store_true", help=ray_help)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -285,6 +343,25 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
     evaluate.add_argument("--policies", nargs="+", default=["stationary", "random"])
     evaluate.set_defaults(handler=cmd_detect_evaluate)
+
+    anticipate = commands.add_parser("anticipate", help="stateful collision anticipation (thesis chapter 4)")
+    anticipate_commands = anticipate.add_subparsers(dest="anticipate_command", required=True)
+    anticipate_run = anticipate_commands.add_parser(
+        "run", help="record detector-labelled videos, train the anticipators, evaluate them and the one-ball task"
+    )
+    _add_profile_arguments(anticipate_run, "default", "train.epochs=20", "anticipate")
+    anticipate_run.add_argument(
+        "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the labelling detector"
+    )
+    anticipate_run.set_defaults(handler=cmd_anticipate_run)
+    benchmark = anticipate_commands.add_parser(
+        "benchmark", help="inference speed and peak memory, stateful against the sliding window"
+    )
+    benchmark.add_argument("--anticipator", type=Path, help="a trained anticipator (default: fresh weights)")
+    benchmark.add_argument("--steps", type=_positive_int, default=1000, help="frames per mode (default 1000)")
+    benchmark.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    benchmark.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    benchmark.set_defaults(handler=cmd_anticipate_benchmark)
     return parser
 
 

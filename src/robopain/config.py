@@ -3,7 +3,9 @@
 A config is a (frozen) dataclass whose fields have defaults and type hints; nested
 dataclasses become TOML tables. ``load_config(RunConfig, "run.toml", ["simulate.episodes=5"])``
 reads the file, applies ``key=value`` overrides (dotted keys reach nested tables)
-and builds the dataclass, whose ``__post_init__`` rejects invalid values.
+and builds the dataclass, whose ``__post_init__`` rejects invalid values. A table
+that sets some keys of a nested config keeps that field's defaults for the others
+(also when the field's default differs from the nested class's own defaults).
 Unknown keys and values of the wrong type are errors that name the key.
 """
 
@@ -53,11 +55,32 @@ def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
         raise ConfigError(
             f"unknown config key {prefix + unknown[0]!r}; valid keys: {', '.join(prefix + k for k in fields)}"
         )
-    kwargs = {name: _convert(hints[name], value, prefix + name) for name, value in values.items()}
+    kwargs = {}
+    for name, value in values.items():
+        default = _default_of(fields[name])
+        if isinstance(value, dict) and dataclasses.is_dataclass(default):
+            value = _merge(dataclasses.asdict(default), value)  # a partial table keeps the field's other defaults
+        kwargs[name] = _convert(hints[name], value, prefix + name)
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as error:
         raise ConfigError(f"invalid config{' ' + prefix.rstrip('.') if prefix else ''}: {error}") from error
+
+
+def _default_of(field: dataclasses.Field) -> Any:
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``override``'s keys replacing (nested tables merging into) its own."""
+    out = dict(base)
+    for key, value in override.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 def as_dict(config: Any) -> dict[str, Any]:

@@ -91,6 +91,8 @@ CONV_FACTORIES = {
     "conv_lstm": lambda: ConvLSTM(2, 3, kernel_size=3),
     "conv_lstm_pixel_peepholes": lambda: ConvLSTM(2, 3, kernel_size=3, spatial_size=(4, 5)),
     "conv_irnn": lambda: ConvIRNN(2, 3, kernel_size=3),
+    "conv_lstm_strided": lambda: ConvLSTM(2, 3, kernel_size=3, spatial_size=(2, 3), stride=2),
+    "conv_irnn_strided": lambda: ConvIRNN(2, 3, kernel_size=3, stride=2),
 }
 
 
@@ -169,6 +171,15 @@ def test_resets_restart_rows_from_the_initial_state(name):
     torch.testing.assert_close(output[3:, 1:2], fresh)
     untouched, _ = cell.forward_sequence(x[:, [0]])
     torch.testing.assert_close(output[:, 0:1], untouched)
+
+
+def test_strided_conv_cells_shrink_the_maps_and_chain_into_an_encoder():
+    first, second = ConvLSTM(3, 4, stride=2, spatial_size=(32, 32)), ConvLSTM(4, 5, stride=2, spatial_size=(16, 16))
+    out, _ = RecurrentStack([first, second])(torch.randn(2, 1, 3, 64, 64))
+    assert out.shape == (2, 1, 5, 16, 16)
+    assert first.output_size(63, 5) == (32, 3)
+    with pytest.raises(ValueError, match="stride"):
+        ConvIRNN(2, 3, stride=0)
 
 
 def test_initialisation_follows_the_thesis():

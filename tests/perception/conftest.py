@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import pytest
 import torch
 
 from robopain.data.transitions import CollectConfig, collect_transitions
+from robopain.data.videos import VideoConfig, collect_videos
+from robopain.perception.calibration import calibrate_from_safe, safe_trajectories
+from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import ModelSpec, TrainConfig, train_model
+from robopain.perception.noise import NoiseConfig
 
 #: 80 safe episodes of 240 steps: enough for every split to hold whole episodes.
 SMALL_COLLECT = CollectConfig(transitions=19_200, num_envs=4, seed=3)
@@ -17,6 +23,21 @@ TINY_DETECT = [
     "noise.epochs=2",
     "passes=16",
     "evaluate.simulations=6",
+]
+#: Six one-ball videos, two rounds of three envs: one video per split at least.
+SMALL_VIDEOS = VideoConfig(videos=6, num_envs=3, seed=5)
+#: Overrides that make the anticipate stage run in seconds.
+TINY_ANTICIPATE = [
+    "videos.videos=6",
+    "videos.num_envs=3",
+    "moving_videos.videos=3",
+    "moving_videos.num_envs=3",
+    "model.channels=[2, 2, 2]",
+    "train.epochs=1",
+    "train.window_frames=4",
+    "avoidance.seeds=1",
+    "avoidance.simulations=2",
+    "benchmark_steps=5",
 ]
 
 
@@ -31,6 +52,28 @@ def trained(safe_data):
     return train_model(
         spec, safe_data.splits["train"], safe_data.splits["validation"], safe_data.num_actions, TrainConfig(epochs=3)
     )
+
+
+@pytest.fixture(scope="session")
+def detector(trained, safe_data):
+    """A calibrated (normalised-score) detector of the small safe data's body."""
+    torch.manual_seed(0)
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=8))
+    detector.metadata = {"env": asdict(SMALL_COLLECT.env)}
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
+    held_out = safe_trajectories(safe_data.splits["validation"]) + safe_trajectories(safe_data.splits["test"])
+    calibrate_from_safe(detector, held_out + safe_trajectories(safe_data.splits["train"])[:10], 0.01)
+    return detector
+
+
+@pytest.fixture(scope="session")
+def detector_file(detector, tmp_path_factory):
+    return detector.save(tmp_path_factory.mktemp("detector") / "detector.pt")
+
+
+@pytest.fixture(scope="session")
+def videos(detector, tmp_path_factory):
+    return collect_videos(SMALL_VIDEOS, detector, tmp_path_factory.mktemp("videos") / "videos.h5")
 
 
 def same_weights(a, b) -> bool:

@@ -1,10 +1,13 @@
-"""No part of detector training or calibration reads contact ground truth.
+"""No part of detector training or calibration, or of anticipator training, reads contact ground truth.
 
 Two proofs: (1) the safe data are collected from an environment whose ``info``
 carries no ground truth at all, and give the same file; (2) the whole detect stage,
 run once with the evaluation episodes' true contacts and once with those contacts
 scrambled, trains identical models and calibrates identical thresholds - only the
 rows graded with ground truth (and the thesis' ground-truth threshold) change.
+The anticipator's videos keep ground truth in a group of their own: (3) with that
+group deleted, the videos load and train identical anticipators (their labels are
+the detector's flags; test_videos proves those come from proprioception alone).
 """
 
 from __future__ import annotations
@@ -14,10 +17,14 @@ import json
 import gymnasium as gym
 import h5py
 import numpy as np
+import pytest
 
 from robopain.config import load_config
 from robopain.data.transitions import CollectConfig, SafeEnvConfig, collect_transitions
+from robopain.data.videos import VideoDataError, load_video_ground_truth, load_videos
 from robopain.perception import evaluation
+from robopain.perception.anticipation import AnticipatorSpec
+from robopain.perception.anticipation_training import AnticipationTrainConfig, train_anticipator
 from robopain.perception.detector import PerturbationDetector
 from robopain.pipeline import detect
 from robopain.sim.dodgeball import GROUND_TRUTH_INFO_KEYS
@@ -86,3 +93,20 @@ def test_training_and_calibration_do_not_depend_on_ground_truth(tmp_path, monkey
     assert graded != [(r["FN"], r["FP"], r["hits"]) for r in fake_result.rows]  # the grading did see the change
     report = json.loads((tmp_path / "true" / "evaluation.json").read_text())
     assert report["selected"] == "_".join(true_result.selected)
+
+
+def test_anticipator_training_never_opens_the_videos_ground_truth(videos, tmp_path):
+    """Videos with their ground-truth group deleted load, and train identical anticipators."""
+    stripped = tmp_path / "stripped.h5"
+    stripped.write_bytes(videos.path.read_bytes())
+    with h5py.File(stripped, "a") as handle:
+        del handle["ground_truth"]
+    without = load_videos(stripped)
+    config = AnticipationTrainConfig(epochs=1, window_frames=4)
+    spec = AnticipatorSpec(channels=(2, 2, 2))
+    for mode in ("stateful", "window"):
+        a = train_anticipator(videos.videos("train"), videos.videos("validation"), spec, mode, config)
+        b = train_anticipator(without.videos("train"), without.videos("validation"), spec, mode, config)
+        assert same_weights(a.model, b.model) and a.history[0]["train_loss"] == b.history[0]["train_loss"]
+    with pytest.raises(VideoDataError, match="corrupt"):
+        load_video_ground_truth(stripped)

@@ -11,6 +11,7 @@ import numpy as np
 
 from robopain.atomic import write_text_atomic
 from robopain.bench.harness import final_metrics, group_runs
+from robopain.plotting import pyplot, save_figure
 
 METRIC_TITLES = {
     "train_loss": "training loss",
@@ -50,11 +51,9 @@ def write_tables(records: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Pa
 def plot_curves(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     """One PNG per task and metric: the mean over seeds per cell, with a band of two
     standard deviations, against the epoch."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
+
+    plt = pyplot()
 
     figures_dir = out_dir / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -86,9 +85,6 @@ def plot_curves(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
             axis.xaxis.set_major_locator(MaxNLocator(integer=True))
             axis.legend(fontsize=8, ncol=2)
             axis.grid(alpha=0.3)
-            path = figures_dir / f"{task}_{metric}.png"
             figure.tight_layout()
-            figure.savefig(path, dpi=110)
-            plt.close(figure)
-            written.append(path)
+            written.append(save_figure(figure, figures_dir / f"{task}_{metric}.png"))
     return written

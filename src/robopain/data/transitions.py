@@ -75,11 +75,11 @@ class SafeEnvConfig:
 
         return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
 
-    def make_env(self, num_balls: int = 0, **kwargs: Any):
-        """A state-only ``DodgeBallEnv`` with these settings (``num_balls=0``: safe)."""
+    def make_env(self, num_balls: int = 0, camera: bool = False, **kwargs: Any):
+        """A ``DodgeBallEnv`` with these settings (``num_balls=0``: safe); state only unless ``camera``."""
         from robopain.sim.dodgeball import DodgeBallEnv
 
-        return DodgeBallEnv(num_balls, camera_observation=False, **asdict(self), **kwargs)
+        return DodgeBallEnv(num_balls, camera_observation=camera, **asdict(self), **kwargs)
 
 
 @dataclass(frozen=True)

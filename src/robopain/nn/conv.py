@@ -1,7 +1,10 @@
 """Convolutional recurrent cells: ConvLSTM (thesis eq. 4.2) and ConvIRNN (chapter 5).
 
 Inputs are activation maps ``(B, C, H, W)``; ``*`` below is a 2-D convolution with
-"same" padding, so the hidden maps keep the input's height and width.
+"same" padding, so the hidden maps keep the input's height and width - or, with
+``stride=s``, the input convolution is strided and the hidden maps are
+``(ceil(H / s), ceil(W / s))`` (the recurrent convolution always keeps their size).
+Strided cells stack into a recurrent encoder that shrinks the maps layer by layer.
 """
 
 from __future__ import annotations
@@ -15,12 +18,15 @@ from robopain.nn.base import RecurrentCell, State, orthogonal_blocks, xavier_nor
 class _ConvCell(RecurrentCell):
     gates = 1
 
-    def __init__(self, input_size: int, hidden_size: int, kernel_size: int = 3) -> None:
+    def __init__(self, input_size: int, hidden_size: int, kernel_size: int = 3, stride: int = 1) -> None:
         super().__init__(input_size, hidden_size)
         if kernel_size < 1 or kernel_size % 2 == 0:
             raise ValueError(f"kernel_size must be a positive odd number, got {kernel_size}")
+        if stride < 1:
+            raise ValueError(f"stride must be >= 1, got {stride}")
         padding = kernel_size // 2
-        self.input_conv = nn.Conv2d(input_size, self.gates * hidden_size, kernel_size, padding=padding)
+        self.stride = stride
+        self.input_conv = nn.Conv2d(input_size, self.gates * hidden_size, kernel_size, stride, padding)
         self.recurrent_conv = nn.Conv2d(hidden_size, self.gates * hidden_size, kernel_size, padding=padding, bias=False)
 
     def reset_parameters(self) -> None:
@@ -33,9 +39,12 @@ class _ConvCell(RecurrentCell):
         projected = self.input_conv(x.reshape(-1, *x.shape[-3:]))
         return projected.reshape(*leading, *projected.shape[1:])
 
+    def output_size(self, height: int, width: int) -> tuple[int, int]:
+        """Height and width of the hidden maps for ``(height, width)`` inputs."""
+        return -(-height // self.stride), -(-width // self.stride)
+
     def _zeros(self, batch_size: int, like: Tensor) -> Tensor:
-        height, width = like.shape[-2:]
-        return like.new_zeros(batch_size, self.hidden_size, height, width)
+        return like.new_zeros(batch_size, self.hidden_size, *self.output_size(*like.shape[-2:]))
 
 
 class ConvLSTM(_ConvCell):
@@ -47,7 +56,8 @@ class ConvLSTM(_ConvCell):
 
     ``o`` is the element-wise product. The peephole weights ``U`` are per pixel
     (shape ``(hidden, H, W)``, as Shi et al.) when ``spatial_size=(H, W)`` is given,
-    per channel otherwise. State ``(H, C)``.
+    per channel otherwise (``spatial_size`` is the size of the hidden maps, i.e. after
+    the stride). State ``(H, C)``.
     """
 
     gates = 4
@@ -58,8 +68,9 @@ class ConvLSTM(_ConvCell):
         hidden_size: int,
         kernel_size: int = 3,
         spatial_size: tuple[int, int] | None = None,
+        stride: int = 1,
     ) -> None:
-        super().__init__(input_size, hidden_size, kernel_size)
+        super().__init__(input_size, hidden_size, kernel_size, stride)
         shape = (4, hidden_size, *spatial_size) if spatial_size else (4, hidden_size, 1, 1)
         self.spatial_size = spatial_size
         self.peepholes = nn.Parameter(torch.zeros(shape))
@@ -85,8 +96,8 @@ class ConvIRNN(_ConvCell):
     """Convolutional IRNN: ``H_t = ReLU(W * X + V * H_{t-1} + b)`` with ``V`` initialised
     to the identity convolution (a centred Dirac kernel). State ``(H,)``."""
 
-    def __init__(self, input_size: int, hidden_size: int, kernel_size: int = 3) -> None:
-        super().__init__(input_size, hidden_size, kernel_size)
+    def __init__(self, input_size: int, hidden_size: int, kernel_size: int = 3, stride: int = 1) -> None:
+        super().__init__(input_size, hidden_size, kernel_size, stride)
         self.reset_parameters()
 
     def reset_parameters(self) -> None:

@@ -23,6 +23,8 @@ truth) and ours, from safe trajectories only.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -179,6 +181,16 @@ class PerturbationDetector:
         self.threshold_info = dict(info or {})
 
     # --- persistence -----------------------------------------------------------------
+    def fingerprint(self) -> str:
+        """SHA-256 of everything that decides the flags (weights, noise model, settings, threshold)."""
+        digest = hashlib.sha256(json.dumps([asdict(self.settings), self.threshold], sort_keys=True).encode())
+        modules = [*self.belief.models(), *([self.noise_model] if self.noise_model is not None else [])]
+        for module in modules:
+            for name, tensor in module.state_dict().items():
+                digest.update(name.encode())
+                digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        return digest.hexdigest()
+
     def save(self, path: str | Path) -> Path:
         """Write the detector (models, noise model, settings, threshold) atomically."""
         noise = self.noise_model

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from robopain.atomic import write_bytes_atomic, write_text_atomic
+from robopain.atomic import write_text_atomic
 from robopain.perception.evaluation import EvalTrajectory
+from robopain.plotting import pyplot, save_figure
 
 TABLE_COLUMNS = (
     "belief", "score", "threshold rule", "threshold", "FP", "FN", "FN %",
@@ -96,28 +97,8 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
     return figures
 
 
-def _save(figure, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    def write(handle):
-        figure.savefig(handle, format="png", dpi=110, bbox_inches="tight")
-
-    write_bytes_atomic(path, write)
-    plt.close(figure)
-    return path
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _histogram(path, trajectories, scores, threshold, thesis_row, name) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     maxima = np.array([s.max() for s in scores])
     hit = np.array([t.hit for t in trajectories])
     figure, axis = plt.subplots(figsize=(7, 3.8))
@@ -133,12 +114,12 @@ def _histogram(path, trajectories, scores, threshold, thesis_row, name) -> Path:
     axis.set_ylabel("trajectories")
     axis.set_title(f"{name}: largest score per evaluation trajectory")
     axis.legend(fontsize=8)
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def _time_series(path, trajectories, scores, threshold, name) -> Path:
     """Example hits, misses and the worst errors: score against scaled ground truth over time."""
-    plt = _pyplot()
+    plt = pyplot()
     maxima = np.array([s.max() for s in scores])
     hit = np.array([t.hit for t in trajectories])
     picks: list[tuple[str, int]] = []
@@ -163,11 +144,11 @@ def _time_series(path, trajectories, scores, threshold, name) -> Path:
     axes[0, 0].legend(fontsize=7, loc="upper left")
     figure.suptitle(name, fontsize=10)
     figure.tight_layout()
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def _loss_curves(path, beliefs) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     figure, axis = plt.subplots(figsize=(7, 4))
     for name, members in beliefs.items():
         if len(members) > 1:
@@ -180,4 +161,4 @@ def _loss_curves(path, beliefs) -> Path:
     axis.set_title("dynamics models: training (solid) and validation (dashed) loss")
     if len(beliefs) <= 6:
         axis.legend(fontsize=7)
-    return _save(figure, path)
+    return save_figure(figure, path)

@@ -1,8 +1,10 @@
 """``robopain run``: the main job, stage by stage, into one run directory.
 
-Stages so far: ``simulate`` (Dodge Ball episodes, hit summary and video) and
+Stages so far: ``simulate`` (Dodge Ball episodes, hit summary and video),
 ``detect`` (safe data, dynamics models, calibrated perturbation detectors and their
-evaluation; :mod:`robopain.pipeline.detect`). The run directory holds the resolved
+evaluation; :mod:`robopain.pipeline.detect`) and ``anticipate`` (videos labelled by
+that detector, the stateful and sliding-window anticipators, their evaluation and
+the one-ball task; :mod:`robopain.pipeline.anticipate`). The run directory holds the resolved
 config (``config.json``) and one sub-directory per stage.
 """
 
@@ -15,6 +17,7 @@ from pathlib import Path
 import robopain
 from robopain.atomic import write_json_atomic
 from robopain.config import as_dict
+from robopain.pipeline.anticipate import AnticipateConfig, AnticipateResult, run_anticipate
 from robopain.pipeline.detect import DetectConfig, DetectResult, run_detect
 from robopain.pipeline.simulate import Progress, SimulateConfig, SimulateResult, run_simulate
 
@@ -27,6 +30,8 @@ class RunConfig:
     """The simulate stage."""
     detect: DetectConfig = field(default_factory=DetectConfig)
     """The perturbation-detection stages (collect, train, calibrate, evaluate)."""
+    anticipate: AnticipateConfig = field(default_factory=AnticipateConfig)
+    """The collision-anticipation stages (record, train, evaluate), labelled by the detect stage's detector."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +39,7 @@ class RunResult:
     out_dir: Path
     simulate: SimulateResult
     detect: DetectResult
+    anticipate: AnticipateResult
 
 
 def run_study(config: RunConfig, out_dir: str | Path, progress: Progress | None = None) -> RunResult:
@@ -49,4 +55,5 @@ def run_study(config: RunConfig, out_dir: str | Path, progress: Progress | None 
     )
     simulate = run_simulate(config.simulate, out_dir / "simulate", progress)
     detect = run_detect(config.detect, out_dir / "detect", progress)
-    return RunResult(out_dir=out_dir, simulate=simulate, detect=detect)
+    anticipate = run_anticipate(config.anticipate, detect.out_dir / "detector.pt", out_dir / "anticipate", progress)
+    return RunResult(out_dir=out_dir, simulate=simulate, detect=detect, anticipate=anticipate)

@@ -1,0 +1,189 @@
+"""The ``anticipate`` stages: detector-labelled videos, anticipators, their evaluation (thesis ch. 4).
+
+1. **record**: one-ball videos of the stationary robot, scored and flagged by the
+   perturbation detector as they are recorded (``videos.h5``), and a smaller set of
+   the robot driving at random (``moving_videos.h5``, for testing only).
+2. **train**: the stateful anticipator and the sliding-window baseline on the
+   detector's labels, resumably (``anticipators/<mode>.pt``).
+3. **evaluate**: per-frame accuracy and ROC-AUC on the test videos and on the moving
+   robot against ground truth (and against the detector's labels), the labels'
+   agreement with ground truth, the one-ball task against the stationary and random
+   robot, and the inference benchmark; ``evaluation.md``/``.json``, ``avoidance.csv``
+   and ``figures/``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from robopain.atomic import write_json_atomic
+from robopain.data.transitions import Progress
+from robopain.data.videos import (
+    SPLITS,
+    VideoConfig,
+    VideoData,
+    collect_videos,
+    describe,
+    detector_env,
+    load_video_ground_truth,
+)
+from robopain.perception.anticipation import (
+    MODES,
+    AnticipatorSpec,
+    CollisionAnticipator,
+    Mode,
+    load_anticipator,
+    save_anticipator,
+)
+from robopain.perception.anticipation_eval import (
+    AvoidanceConfig,
+    grade_videos,
+    label_agreement,
+    run_avoidance,
+    summarise_avoidance,
+)
+from robopain.perception.anticipation_speed import compare_modes
+from robopain.perception.anticipation_training import AnticipationTrainConfig, predict_videos, train_anticipator
+from robopain.perception.detector import PerturbationDetector
+
+PROFILES = ("default", "paper")
+THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
+
+
+@dataclass(frozen=True)
+class AnticipateConfig:
+    """The collision-anticipation study (thesis chapter 4)."""
+
+    videos: VideoConfig = field(default_factory=VideoConfig)
+    """Training, validation and test videos (stationary robot)."""
+    moving_videos: VideoConfig = field(default_factory=lambda: VideoConfig(videos=40, policy="random", seed=21_000))
+    """Test videos of the robot driving at random (all of their splits are used for testing)."""
+    model: AnticipatorSpec = field(default_factory=AnticipatorSpec)
+    """Architecture of both anticipators."""
+    train: AnticipationTrainConfig = field(default_factory=AnticipationTrainConfig)
+    """Training of both."""
+    modes: tuple[Mode, ...] = MODES
+    """Which anticipators to train: stateful, window (the baseline)."""
+    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
+    """The one-ball task."""
+    avoidance_modes: tuple[Mode, ...] = ("stateful",)
+    """Anticipators that drive an avoidance policy in the one-ball task."""
+    activation_frame: int = 33
+    """Frame of the activation-map figures (the thesis: 33)."""
+    benchmark_steps: int = 1000
+    """Frames per mode of the inference benchmark."""
+
+    def __post_init__(self) -> None:
+        if self.moving_videos.policy != "random":
+            raise ValueError("moving_videos.policy must be 'random' (they test the moving robot)")
+        if not self.modes or any(m not in MODES for m in self.modes):
+            raise ValueError(f"modes must be a non-empty subset of {MODES}, got {self.modes}")
+        if any(m not in self.modes for m in self.avoidance_modes):
+            raise ValueError(f"avoidance_modes {self.avoidance_modes} must be among the trained modes {self.modes}")
+        if self.activation_frame < 0 or self.benchmark_steps < 1:
+            raise ValueError("activation_frame must be >= 0 and benchmark_steps >= 1")
+
+
+@dataclass
+class AnticipateResult:
+    out_dir: Path
+    summary: dict[str, Any]
+
+
+def load_anticipate_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> AnticipateConfig:
+    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
+    from importlib import resources
+
+    from robopain.config import load_config
+
+    if profile and path:
+        raise ValueError("give either --profile or --config, not both")
+    if profile and profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
+    if profile == "paper":
+        path = Path(str(resources.files("robopain.pipeline").joinpath("profiles", "anticipate-paper.toml")))
+    return load_config(AnticipateConfig, path, overrides)
+
+
+def _source(data: VideoData) -> str:
+    """What an anticipator was trained on: the video file's configuration and detector."""
+    return json.dumps({"config": data.attrs["config"], "detector": data.attrs["detector"]}, sort_keys=True)
+
+
+def _train_or_reuse(
+    config: AnticipateConfig, mode: Mode, data: VideoData, path: Path, progress: Progress | None
+) -> tuple[CollisionAnticipator, dict[str, Any]]:
+    wanted = {"spec": asdict(config.model), "train": asdict(config.train), "source": _source(data)}
+    if path.is_file():
+        try:
+            model, info = load_anticipator(path)
+        except ValueError:
+            model, info = None, {}  # damaged checkpoint: train again
+        if model is not None and all(json.dumps(info.get(k)) == json.dumps(v) for k, v in wanted.items()):
+            return model, info
+    trained = train_anticipator(
+        data.videos("train"), data.videos("validation"), config.model, mode, config.train, progress
+    )
+    info = trained.info(config.train) | wanted
+    save_anticipator(trained.model, path, info)
+    return trained.model, info
+
+
+def run_anticipate(
+    config: AnticipateConfig, detector_path: str | Path, out_dir: str | Path, progress: Progress | None = None
+) -> AnticipateResult:
+    """Run every stage into ``out_dir`` with the detector at ``detector_path`` (resuming what is done)."""
+    from robopain.pipeline.anticipate_report import write_report
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    detector = PerturbationDetector.load(detector_path)
+    data = collect_videos(config.videos, detector, out_dir / "videos.h5", progress)
+    moving = collect_videos(config.moving_videos, detector, out_dir / "moving_videos.h5", progress)
+
+    models, infos = {}, {}
+    for mode in config.modes:
+        models[mode], infos[mode] = _train_or_reuse(
+            config, mode, data, out_dir / "anticipators" / f"{mode}.pt", progress
+        )
+
+    # grading: from here on, ground truth
+    horizon = config.train.horizon
+    truth, moving_truth = load_video_ground_truth(data.path), load_video_ground_truth(moving.path)
+    test = data.videos("test")
+    moving_videos = [v for split in SPLITS for v in moving.videos(split)]
+    grades, predictions = {}, {}
+    for mode, model in models.items():
+        predictions[mode] = predict_videos(model, test)
+        grades[mode] = {
+            "test": grade_videos(predictions[mode], test, data, truth, horizon),
+            "moving": grade_videos(predict_videos(model, moving_videos), moving_videos, moving, moving_truth, horizon),
+        }
+    agreement = {split: label_agreement(data.videos(split), data, truth, horizon) for split in SPLITS}
+    agreement["moving"] = label_agreement(moving_videos, moving, moving_truth, horizon)
+    avoidance = run_avoidance(
+        config.avoidance, detector_env(detector), {m: models[m] for m in config.avoidance_modes}, progress
+    )
+    reference = models.get("stateful") or next(iter(models.values()))
+    benchmark = compare_modes(model=reference, window=config.train.window, steps=config.benchmark_steps, threads=1)
+    summary = {
+        "config": asdict(config),
+        "detector": str(detector_path),
+        "data": describe(data),
+        "moving data": describe(moving),
+        "label agreement": agreement,
+        "models": {m: {**models[m].describe(), **{k: infos[m][k] for k in ("best_epoch", "seconds")}} for m in models},
+        "histories": {m: infos[m]["history"] for m in models},
+        "grades": grades,
+        "avoidance": summarise_avoidance(avoidance),
+        "avoidance hits": {name: table.tolist() for name, table in avoidance.hits.items()},
+        "benchmark": benchmark,
+        "thesis": THESIS_RESULT,
+    }
+    write_json_atomic(out_dir / "evaluation.json", summary)
+    result = AnticipateResult(out_dir, summary)
+    write_report(result, data, truth, models, predictions)
+    return result

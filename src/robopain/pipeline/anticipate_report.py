@@ -1,0 +1,205 @@
+"""Tables and figures of the ``anticipate`` stages (thesis figures 4.1-4.5 and section 4.4)."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robopain.atomic import write_text_atomic
+from robopain.data.videos import VideoData, VideoGroundTruth
+from robopain.perception.anticipation import CollisionAnticipator, StreamingAnticipator
+from robopain.perception.anticipation_speed import format_comparison
+from robopain.plotting import pyplot, save_figure
+
+AVOIDANCE_COLUMNS = (
+    "policy", "episodes", "hits", "hits per simulation", "s.d. over seeds", "episodes hit %",
+    "reduction vs stationary %", "episodes dodged %",
+)  # fmt: skip
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def _table(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(_fmt(row[c]) for c in columns) + " |" for row in rows]
+
+
+def write_report(
+    result,
+    data: VideoData,
+    truth: VideoGroundTruth,
+    models: dict[str, CollisionAnticipator],
+    predictions: dict[str, list[np.ndarray]],
+) -> list[Path]:
+    """``evaluation.md``, ``avoidance.csv`` and the figures; returns the figure paths."""
+    out, summary = result.out_dir, result.summary
+    text = ["# Collision anticipation (thesis chapter 4)", ""]
+    counts = summary["data"]
+    text += [
+        "Videos (stationary robot, one ball): "
+        + ", ".join(
+            f"{s} {counts[s]['videos']} ({counts[s]['frames']} frames)" for s in ("train", "validation", "test")
+        )
+        + f"; moving robot (test only): {sum(summary['moving data'][s]['videos'] for s in counts if s != 'path')}.",
+        "Labels: the perturbation detector (proprioception only); frame t is positive when its flag rises "
+        "later in the episode"
+        + (
+            f" (within {summary['config']['train']['horizon']} frames)."
+            if summary["config"]["train"]["horizon"]
+            else "."
+        ),
+        "",
+        "## The detector's labels against ground truth",
+        "",
+        "| videos | frames agreeing | videos agreeing (flagged = hit) | missed hit videos | false alarm videos |",
+        "|---|---|---|---|---|",
+    ]
+    for name, row in summary["label agreement"].items():
+        text.append(
+            f"| {name} ({row['videos']}) | {100 * row['frame agreement']:.2f} % | {100 * row['video agreement']:.2f} % "
+            f"| {row['missed hit videos']} | {row['false alarm videos']} |"
+        )
+    text += [
+        "",
+        "## Per-frame accuracy (P > 0.5) and ROC-AUC",
+        "",
+        f"The thesis: {100 * summary['thesis']['per-frame test accuracy']:.3f} % per-frame test accuracy.",
+        "",
+        "| model | best epoch | test accuracy (ground truth) | test AUROC | test accuracy (detector labels) "
+        "| moving robot accuracy (ground truth) | moving AUROC |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for mode, grade in summary["grades"].items():
+        test, moving = grade["test"]["ground truth"], grade["moving"]["ground truth"]
+        text.append(
+            f"| {mode} | {summary['models'][mode]['best_epoch']} | {100 * test['accuracy']:.2f} % "
+            f"| {test['auroc']:.4f} "
+            f"| {100 * grade['test']['detector labels']['accuracy']:.2f} % | {100 * moving['accuracy']:.2f} % "
+            f"| {moving['auroc']:.4f} |"
+        )
+    avoidance = summary["avoidance"]
+    config = summary["config"]["avoidance"]
+    text += [
+        "",
+        "## One-ball task",
+        "",
+        f"{config['seeds']} seeds x {config['simulations']} simulations, the same episodes for every policy; "
+        f"the avoidance policy moves from frame {config['start_frame']} on when P(collision) > {config['threshold']}.",
+        "",
+        *_table(AVOIDANCE_COLUMNS, avoidance),
+        "",
+        "## Inference benchmark",
+        "",
+        format_comparison(summary["benchmark"]),
+        "",
+    ]
+    write_text_atomic(out / "evaluation.md", "\n".join(text))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(AVOIDANCE_COLUMNS))
+    writer.writeheader()
+    writer.writerows(avoidance)
+    write_text_atomic(out / "avoidance.csv", buffer.getvalue())
+    figures = out / "figures"
+    paths = [
+        _training_curves(figures / "training_curves.png", summary["histories"]),
+        _accuracy_by_frame(figures / "accuracy_by_frame.png", summary["grades"]),
+        _avoidance_boxplot(figures / "avoidance_boxplot.png", summary["avoidance hits"]),
+    ]
+    if "stateful" in models:
+        paths += _activation_maps(figures, models["stateful"], data, truth, summary["config"]["activation_frame"])
+    return paths
+
+
+def _training_curves(path: Path, histories: dict[str, list[dict[str, float]]]) -> Path:
+    """Figure 4.1: per-frame training loss and validation accuracy per epoch."""
+    plt = pyplot()
+    figure, (loss_axis, accuracy_axis) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for mode, history in histories.items():
+        epochs = [h["epoch"] for h in history]
+        line = loss_axis.plot(epochs, [h["train_loss"] for h in history], label=f"{mode} train")[0]
+        loss_axis.plot(
+            epochs, [h["validation_loss"] for h in history], "--", color=line.get_color(), label=f"{mode} val"
+        )
+        accuracy_axis.plot(
+            epochs, [100 * h["validation_accuracy"] for h in history], color=line.get_color(), label=mode
+        )
+    loss_axis.set(xlabel="epoch", ylabel="per-frame cross entropy", title="training (solid) and validation loss")
+    accuracy_axis.set(xlabel="epoch", ylabel="accuracy %", title="per-frame validation accuracy (detector labels)")
+    loss_axis.legend(fontsize=8)
+    accuracy_axis.legend(fontsize=8)
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+def _accuracy_by_frame(path: Path, grades: dict[str, Any]) -> Path:
+    """How early it knows: accuracy against ground truth at each frame index."""
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(7, 3.8))
+    for mode, grade in grades.items():
+        for setting, style in (("test", "-"), ("moving", ":")):
+            curve = grade[setting]["by frame"]
+            videos = np.array(curve["videos"])
+            keep = videos >= max(5, 0.1 * videos[0])  # frames most videos still reach
+            axis.plot(np.array(curve["frame"])[keep], 100 * np.array(curve["accuracy"])[keep], style,
+                      label=f"{mode}, {'stationary test' if setting == 'test' else 'moving robot'}")  # fmt: skip
+    axis.set(xlabel="frame (25 ms)", ylabel="accuracy % (ground truth)", title="per-frame accuracy by frame index")
+    axis.set_ylim(0, 101)
+    axis.legend(fontsize=8)
+    axis.grid(alpha=0.3)
+    return save_figure(figure, path)
+
+
+def _avoidance_boxplot(path: Path, hits: dict[str, list[list[int]]]) -> Path:
+    """Hits per simulation of each seed, one box per policy."""
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(6, 3.8))
+    names = list(hits)
+    axis.boxplot([np.array(hits[n]).mean(axis=1) for n in names])
+    axis.set_xticks(range(1, len(names) + 1), names)
+    axis.set(ylabel="hits per simulation (per seed)", title="one-ball task")
+    axis.grid(alpha=0.3, axis="y")
+    return save_figure(figure, path)
+
+
+def _activation_maps(
+    figures: Path, model: CollisionAnticipator, data: VideoData, truth: VideoGroundTruth, frame: int
+) -> list[Path]:
+    """Figures 4.2-4.5: hidden and cell maps of the first and last layer at ``frame`` of a test hit video."""
+    videos = data.videos("test")
+    hit = [v for v in videos if truth.of(v, data)[0].any() and len(v) > frame]
+    video = (hit or [v for v in videos if len(v) > frame] or [max(videos, key=len)])[0]
+    frame = min(frame, len(video) - 1)
+    stream = StreamingAnticipator(model)
+    stream.reset()
+    for image in video.frames[: frame + 1]:
+        probability = stream.step(image)
+    maps = stream.state_maps()
+    plt = pyplot()
+    paths = []
+    for layer in (0, len(maps) - 1):
+        for kind, tensor in zip(("hidden", "cell"), maps[layer], strict=True):
+            channels = tensor.shape[0]
+            columns = min(channels, 8) + 1
+            rows = -(-channels // (columns - 1))
+            figure, axes = plt.subplots(rows, columns, figsize=(1.5 * columns, 1.6 * rows), squeeze=False)
+            for axis in axes.flat:
+                axis.axis("off")
+            axes[0, 0].imshow(video.frames[frame])
+            axes[0, 0].set_title("frame", fontsize=8)
+            for c in range(channels):
+                axis = axes[c // (columns - 1), 1 + c % (columns - 1)]
+                axis.imshow(tensor[c].numpy(), cmap="gray")
+                axis.set_title(f"{kind[0].upper()}{c}", fontsize=8)
+            figure.suptitle(
+                f"layer {layer} {kind} state, frame {frame} of test video {video.index} "
+                f"(P(collision) = {probability:.2f})",
+                fontsize=9,
+            )
+            paths.append(save_figure(figure, figures / f"activations_layer{layer}_{kind}.png"))
+    return paths

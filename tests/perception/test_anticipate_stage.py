@@ -1,0 +1,53 @@
+"""The anticipate stage end to end on a tiny configuration, and its command line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from robopain.cli import main
+from robopain.config import ConfigError, load_config
+from robopain.pipeline.anticipate import AnticipateConfig, load_anticipate_config
+
+from .conftest import TINY_ANTICIPATE
+
+
+def test_anticipate_run_writes_models_report_and_figures_then_reuses_the_models(detector_file, tmp_path, capsys):
+    out = tmp_path / "anticipate"
+    arguments = ["anticipate", "run", "--detector", str(detector_file), "--out", str(out)]
+    assert main([*arguments, *(f"--set={item}" for item in TINY_ANTICIPATE)]) == 0
+    printed = capsys.readouterr().out
+    assert "Collision anticipation" in printed and "One-ball task" in printed
+    summary = json.loads((out / "evaluation.json").read_text())
+    assert set(summary["grades"]) == {"stateful", "window"}
+    policies = {row["policy"] for row in summary["avoidance"]}
+    assert policies == {"stationary", "random", "full right", "full left", "stateful"}
+    assert all(len(table) == 1 and len(table[0]) == 2 for table in summary["avoidance hits"].values())
+    assert summary["label agreement"]["moving"]["videos"] == 3
+    for name in ("videos.h5", "moving_videos.h5", "anticipators/stateful.pt", "anticipators/window.pt",
+                 "evaluation.md", "avoidance.csv", "figures/training_curves.png", "figures/accuracy_by_frame.png",
+                 "figures/avoidance_boxplot.png", "figures/activations_layer0_hidden.png",
+                 "figures/activations_layer2_cell.png"):  # fmt: skip
+        assert (out / name).is_file(), name
+    assert "per-frame test accuracy" in (out / "evaluation.md").read_text()
+    stamp = (out / "anticipators" / "stateful.pt").stat().st_mtime_ns
+    assert main([*arguments, *(f"--set={item}" for item in TINY_ANTICIPATE)]) == 0
+    assert (out / "anticipators" / "stateful.pt").stat().st_mtime_ns == stamp  # reused, not retrained
+
+
+def test_benchmark_command_prints_and_writes_the_figures(tmp_path, capsys):
+    out = tmp_path / "speed.json"
+    assert main(["anticipate", "benchmark", "--steps", "5", "--json", str(out)]) == 0
+    assert "stateful / window speed" in capsys.readouterr().out
+    assert json.loads(out.read_text())["results"]["stateful"]["steps"] == 5
+
+
+def test_bad_configs_and_a_missing_detector_are_named(tmp_path, capsys):
+    assert main(["anticipate", "run", "--detector", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().out
+    with pytest.raises(ConfigError, match="avoidance_modes"):
+        load_config(AnticipateConfig, None, ["modes=['window']"])
+    with pytest.raises(ConfigError, match="moving_videos.policy"):
+        load_config(AnticipateConfig, None, ["moving_videos.policy=stationary"])
+    assert load_anticipate_config("paper", None, []).videos.videos == 2800
