@@ -44,6 +44,30 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: list[st
     return build(cls, values)
 
 
+def load_profile_config(
+    cls: type[T],
+    profiles: dict[str, str | None],
+    profile: str | None,
+    path: str | Path | None,
+    overrides: list[str],
+) -> T:
+    """A named profile or a TOML file (not both), then ``key=value`` overrides.
+
+    ``profiles`` maps each profile name to a TOML file in ``robopain.pipeline``'s
+    ``profiles/`` folder, or to None for the dataclass defaults.
+    """
+    from importlib import resources
+
+    if profile and path:
+        raise ConfigError("give either --profile or --config, not both")
+    if profile:
+        if profile not in profiles:
+            raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(profiles)} or pass --config FILE")
+        if profiles[profile] is not None:
+            path = Path(str(resources.files("robopain.pipeline").joinpath("profiles", profiles[profile])))
+    return load_config(cls, path, overrides)
+
+
 def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
     """Construct dataclass ``cls`` from a (nested) dict, checking keys and types."""
     if not isinstance(values, dict):

@@ -68,7 +68,7 @@ class VideoDataError(ValueError):
 class VideoConfig:
     """Which one-ball videos to record."""
 
-    videos: int = 300
+    videos: int = 200
     """Episodes to record (rounded up to whole rounds of ``num_envs``; the thesis: 2,800)."""
     num_envs: int = 4
     """Environments stepped together (a Gymnasium ``SyncVectorEnv``)."""

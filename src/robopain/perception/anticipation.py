@@ -55,6 +55,10 @@ class AnticipatorSpec:
     """Height and width of the (square) frames."""
     dropout: float = 0.3
     """Dropout before the linear layer (the thesis: 0.3)."""
+    forget_bias: float = 1.0
+    """Initial bias of every ConvLSTM forget gate (1: remember by default, after Jozefowicz
+    et al. 2015; 0 is the cells' own initialisation). With 0 the anticipator learned
+    nothing but the label prior in 10 epochs; with 1 it learned (README)."""
 
     def __post_init__(self) -> None:
         if not self.channels or any(c < 1 for c in self.channels):
@@ -92,6 +96,9 @@ class CollisionAnticipator(nn.Module):
         for channels, size in zip(spec.channels, spec.map_sizes(), strict=True):
             cells.append(ConvLSTM(inputs, channels, spec.kernel_size, (size, size), stride=spec.stride))
             inputs = channels
+        with torch.no_grad():
+            for cell in cells:
+                cell.input_conv.bias.chunk(4)[1].fill_(spec.forget_bias)  # gates are (i, f, g, o)
         self.encoder = RecurrentStack(cells)
         self.dropout = nn.Dropout(spec.dropout)
         self.head = nn.Linear(spec.channels[-1] * spec.map_sizes()[-1] ** 2, 2)

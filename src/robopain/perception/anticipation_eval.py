@@ -103,8 +103,8 @@ class AvoidanceConfig:
 
     seeds: int = 10
     """Independent seeds (each its own episodes and random choices)."""
-    simulations: int = 50
-    """One-ball episodes per seed."""
+    simulations: int = 20
+    """One-ball episodes per seed (the paper profile: 50)."""
     start_frame: int = 10
     """The policy may move from this frame on (the thesis: after frame 10)."""
     threshold: float = 0.5

@@ -42,17 +42,18 @@ from robopain.perception.anticipation import (
 class AnticipationTrainConfig:
     """How an anticipator is trained."""
 
-    epochs: int = 10
+    epochs: int = 8
     """Passes over the training videos."""
-    batch_videos: int = 8
-    """Videos per batch (stateful) / videos whose sampled windows form a batch (window)."""
-    learning_rate: float = 1e-3
+    batch_videos: int = 2
+    """Videos per batch (stateful) / videos whose sampled windows form a batch (window).
+    Small batches: the anticipator needs many updates more than large ones (README)."""
+    learning_rate: float = 2e-3
     """Adam's step size."""
     horizon: int | None = None
     """Label horizon in frames (None: a collision anywhere later in the episode)."""
     window: int = 5
     """Frames of the sliding-window baseline (Sur & Ben Amor: 5)."""
-    window_frames: int = 32
+    window_frames: int = 24
     """Window mode: frames sampled per training video per epoch."""
     grad_clip: float = 0.0
     """Clip the gradient norm to this (0: no clipping, as the thesis)."""

@@ -49,7 +49,7 @@ from robopain.perception.anticipation_speed import compare_modes
 from robopain.perception.anticipation_training import AnticipationTrainConfig, predict_videos, train_anticipator
 from robopain.perception.detector import PerturbationDetector
 
-PROFILES = ("default", "paper")
+PROFILES = {"default": None, "paper": "anticipate-paper.toml"}  # profile -> TOML in pipeline/profiles (None: defaults)
 THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
 
 
@@ -95,17 +95,9 @@ class AnticipateResult:
 
 def load_anticipate_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> AnticipateConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    from importlib import resources
+    from robopain.config import load_profile_config
 
-    from robopain.config import load_config
-
-    if profile and path:
-        raise ValueError("give either --profile or --config, not both")
-    if profile and profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
-    if profile == "paper":
-        path = Path(str(resources.files("robopain.pipeline").joinpath("profiles", "anticipate-paper.toml")))
-    return load_config(AnticipateConfig, path, overrides)
+    return load_profile_config(AnticipateConfig, PROFILES, profile, path, overrides)
 
 
 def _source(data: VideoData) -> str:

@@ -47,7 +47,7 @@ from robopain.perception.noise import NoiseConfig
 from robopain.pipeline.simulate import Progress
 
 THESIS_RESULT = {"simulations": 150, "FP": 0, "FN": 10}  # model 17, thesis 3.4.2
-PROFILES = ("default", "paper")  # default: the dataclass defaults; paper: profiles/detect-paper.toml
+PROFILES = {"default": None, "paper": "detect-paper.toml"}  # profile -> TOML in pipeline/profiles (None: defaults)
 
 
 #: Our default architecture: wider than the thesis' and with light dropout, it predicts
@@ -135,17 +135,9 @@ class DetectResult:
 
 def load_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> DetectConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    from importlib import resources
+    from robopain.config import load_profile_config
 
-    from robopain.config import load_config
-
-    if profile and path:
-        raise ValueError("give either --profile or --config, not both")
-    if profile and profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
-    if profile == "paper":
-        path = Path(str(resources.files("robopain.pipeline").joinpath("profiles", "detect-paper.toml")))
-    return load_config(DetectConfig, path, overrides)
+    return load_profile_config(DetectConfig, PROFILES, profile, path, overrides)
 
 
 def _train_job(spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str) -> dict[str, Any]:
