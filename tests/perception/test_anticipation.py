@@ -155,3 +155,41 @@ def test_benchmark_reports_speed_and_memory_of_both_modes():
     assert report["results"]["window"]["carried_bytes"] == 3 * 8 * 8 * 3  # three uint8 frames
     assert report["results"]["stateful"]["peak_live_bytes"] >= state
     assert "stateful / window speed" in format_comparison(report)
+
+
+def _certain(probability_of_collision: float) -> CollisionAnticipator:
+    """An anticipator whose answer is fixed: zero head weights, biases giving the probability."""
+    model = CollisionAnticipator(TINY).eval()
+    with torch.no_grad():
+        model.head.weight.zero_()
+        model.head.bias.copy_(
+            torch.tensor([0.0, float(np.log(probability_of_collision / (1 - probability_of_collision)))])
+        )
+    return model
+
+
+def test_avoidance_policy_waits_for_the_start_frame_then_dodges_or_stays():
+    from robopain.perception.anticipation_eval import DODGE_ACTIONS, AvoidancePolicy
+    from robopain.sim.policies import STOP_ACTION
+
+    frame = {"image": np.zeros((8, 8, 3), dtype=np.uint8)}
+    rng = np.random.default_rng(0)
+    worried = AvoidancePolicy(_certain(0.9), start_frame=3)
+    actions = [worried(frame, rng) for _ in range(6)]
+    assert actions[:3] == [STOP_ACTION] * 3 and len(set(actions[3:])) == 1 and actions[3] in DODGE_ACTIONS
+    calm = AvoidancePolicy(_certain(0.1), start_frame=0)
+    assert {calm(frame, rng) for _ in range(5)} == {STOP_ACTION} and calm.direction is None
+    worried.reset()
+    assert worried.direction is None and worried.frame == 0
+
+
+@pytest.mark.parametrize("commit", [False, True])
+def test_a_committed_dodge_continues_after_the_alarm_ends(commit):
+    from robopain.perception.anticipation_eval import AvoidancePolicy
+    from robopain.sim.policies import STOP_ACTION
+
+    policy = AvoidancePolicy(_certain(0.5), start_frame=0, commit=commit)
+    answers = iter([0.9, 0.1, 0.1])
+    policy.stream.step = lambda image: next(answers)
+    actions = [policy({"image": None}, np.random.default_rng(0)) for _ in range(3)]
+    assert actions == [policy.direction] * 3 if commit else actions == [policy.direction, STOP_ACTION, STOP_ACTION]

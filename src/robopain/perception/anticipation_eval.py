@@ -8,7 +8,8 @@ Ground truth enters here only, and only to grade:
   against the detector's labels, and how often the two labels agree.
 * **one-ball task**: the avoidance policy of section 4.4 - from frame
   ``start_frame`` on, when ``P(collision) > threshold``, drive at full speed in a
-  direction drawn at random (once per episode); otherwise stop. Hits are counted
+  direction drawn at random (once per episode); otherwise stop (or, with
+  ``commit``, keep driving once triggered). Hits are counted
   over ``seeds`` x ``simulations`` seeded one-ball episodes, the same episodes for
   every policy, against the stationary and the uniformly random robot - and against
   driving away at full speed from the first frame, which dodges every ball it can
@@ -109,6 +110,9 @@ class AvoidanceConfig:
     """The policy may move from this frame on (the thesis: after frame 10)."""
     threshold: float = 0.5
     """Move when P(collision) exceeds this."""
+    commit: bool = False
+    """False (the thesis, as we read it): drive while P(collision) > threshold, stop when it
+    falls. True: once triggered, keep driving away until the episode ends."""
     seed: int = 30_000
     """Seed of the first episode (away from the training videos' seeds)."""
 
@@ -127,9 +131,11 @@ class AvoidanceConfig:
 class AvoidancePolicy:
     """Section 4.4's policy over a streaming anticipator (``reset()`` at each episode)."""
 
-    def __init__(self, anticipator: CollisionAnticipator, start_frame: int = 10, threshold: float = 0.5) -> None:
+    def __init__(
+        self, anticipator: CollisionAnticipator, start_frame: int = 10, threshold: float = 0.5, commit: bool = False
+    ) -> None:
         self.stream = StreamingAnticipator(anticipator)
-        self.start_frame, self.threshold = start_frame, threshold
+        self.start_frame, self.threshold, self.commit = start_frame, threshold, commit
         self.reset()
 
     def reset(self) -> None:
@@ -144,6 +150,8 @@ class AvoidancePolicy:
         if frame >= self.start_frame and probability > self.threshold:
             if self.direction is None:
                 self.direction = int(rng.choice(DODGE_ACTIONS))
+            return self.direction
+        if self.commit and self.direction is not None:
             return self.direction
         return STOP_ACTION
 
@@ -167,7 +175,7 @@ def run_avoidance(
     env = env_config.make_env(num_balls=1, camera=True)
     policies: dict[str, Any] = {name: make_policy(policy) for name, policy in BASELINES.items()}
     for name, model in anticipators.items():
-        policies[name] = AvoidancePolicy(model, config.start_frame, config.threshold)
+        policies[name] = AvoidancePolicy(model, config.start_frame, config.threshold, config.commit)
     shape = (config.seeds, config.simulations)
     result = AvoidanceResult({name: np.zeros(shape, dtype=np.int64) for name in policies}, {})
     try:

@@ -90,7 +90,8 @@ def write_report(
         "## One-ball task",
         "",
         f"{config['seeds']} seeds x {config['simulations']} simulations, the same episodes for every policy; "
-        f"the avoidance policy moves from frame {config['start_frame']} on when P(collision) > {config['threshold']}.",
+        f"the avoidance policy moves from frame {config['start_frame']} on when P(collision) > {config['threshold']}"
+        + (", and keeps moving once it has started." if config["commit"] else ", and stops when it falls again."),
         "",
         *_table(AVOIDANCE_COLUMNS, avoidance),
         "",
