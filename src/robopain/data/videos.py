@@ -84,6 +84,8 @@ class VideoConfig:
     """Seed of the resets, the actions and the split (away from other stages' seeds)."""
     compression: int = 4
     """gzip level of the frames (0: uncompressed)."""
+    image_size: int = 64
+    """Height and width of the body camera's frames (pixels)."""
 
     def __post_init__(self) -> None:
         if self.videos < 3:
@@ -97,6 +99,8 @@ class VideoConfig:
         fractions = (self.validation_fraction, self.test_fraction)
         if any(not 0 < f < 1 for f in fractions) or sum(fractions) >= 1:
             raise ValueError(f"validation_fraction and test_fraction must be in (0, 1) with sum < 1, got {fractions}")
+        if self.image_size < 8:
+            raise ValueError(f"image_size must be >= 8 pixels, got {self.image_size}")
         if not 0 <= self.compression <= 9:
             raise ValueError(f"compression must be a gzip level 0..9, got {self.compression}")
 
@@ -278,14 +282,15 @@ def collect_videos(
     splits = episode_splits(config)
     with h5py.File(path, "a") as handle:
         if "frames" not in handle:
-            probe = env.make_env(num_balls=1, camera=True)
+            probe = env.make_env(num_balls=1, camera=True, image_size=config.image_size)
             image_shape, state_size = probe.observation_space["image"].shape, probe.observation_space["state"].shape[0]
             probe.close()
             _create_datasets(handle, attrs, config, image_shape, state_size)
         done_rounds, rows = int(handle.attrs["rounds"]), int(handle.attrs["rows"])
         _truncate(handle, rows, done_rounds * config.num_envs)  # drop a half-written round
         if done_rounds < config.rounds:
-            envs = gym.vector.SyncVectorEnv([lambda: env.make_env(num_balls=1, camera=True)] * config.num_envs)
+            make = lambda: env.make_env(num_balls=1, camera=True, image_size=config.image_size)  # noqa: E731
+            envs = gym.vector.SyncVectorEnv([make] * config.num_envs)
             try:
                 handle.attrs["robopain_version"] = robopain.__version__
                 handle.attrs["detector_threshold"] = detector.threshold

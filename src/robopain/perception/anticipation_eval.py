@@ -170,9 +170,11 @@ def run_avoidance(
     env_config: SafeEnvConfig,
     anticipators: dict[str, CollisionAnticipator],
     progress=None,
+    image_size: int = 64,
 ) -> AvoidanceResult:
-    """The baselines and one avoidance policy per named anticipator over the same episodes."""
-    env = env_config.make_env(num_balls=1, camera=True)
+    """The baselines and one avoidance policy per named anticipator over the same episodes
+    (the body camera ``image_size`` pixels square, as the anticipators were trained)."""
+    env = env_config.make_env(num_balls=1, camera=True, image_size=image_size)
     policies: dict[str, Any] = {name: make_policy(policy) for name, policy in BASELINES.items()}
     for name, model in anticipators.items():
         policies[name] = AvoidancePolicy(model, config.start_frame, config.threshold, config.commit)

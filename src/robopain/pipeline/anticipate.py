@@ -83,6 +83,11 @@ class AnticipateConfig:
             raise ValueError(f"modes must be a non-empty subset of {MODES}, got {self.modes}")
         if any(m not in self.modes for m in self.avoidance_modes):
             raise ValueError(f"avoidance_modes {self.avoidance_modes} must be among the trained modes {self.modes}")
+        sizes = {self.videos.image_size, self.moving_videos.image_size, self.model.image_size}
+        if len(sizes) > 1:
+            raise ValueError(
+                f"videos.image_size, moving_videos.image_size and model.image_size must agree, got {sorted(sizes)}"
+            )
         if self.activation_frame < 0 or self.benchmark_steps < 1:
             raise ValueError("activation_frame must be >= 0 and benchmark_steps >= 1")
 
@@ -157,7 +162,11 @@ def run_anticipate(
     agreement = {split: label_agreement(data.videos(split), data, truth, horizon) for split in SPLITS}
     agreement["moving"] = label_agreement(moving_videos, moving, moving_truth, horizon)
     avoidance = run_avoidance(
-        config.avoidance, detector_env(detector), {m: models[m] for m in config.avoidance_modes}, progress
+        config.avoidance,
+        detector_env(detector),
+        {m: models[m] for m in config.avoidance_modes},
+        progress,
+        config.videos.image_size,
     )
     reference = models.get("stateful") or next(iter(models.values()))
     benchmark = compare_modes(model=reference, window=config.train.window, steps=config.benchmark_steps, threads=1)
