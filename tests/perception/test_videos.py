@@ -104,3 +104,16 @@ def test_video_config_rejects_bad_values():
         VideoConfig(videos=2)
     with pytest.raises(ValueError, match="compression"):
         VideoConfig(compression=12)
+
+
+def test_a_file_from_before_a_new_setting_is_still_accepted(videos, detector, tmp_path):
+    """A setting added later (here image_size) is taken at its default for older files."""
+    import json
+
+    older = tmp_path / "older.h5"
+    older.write_bytes(videos.path.read_bytes())
+    with h5py.File(older, "a") as handle:
+        config = json.loads(handle.attrs["config"])
+        del config["image_size"]
+        handle.attrs["config"] = json.dumps(config)
+    assert len(load_videos(older, SMALL_VIDEOS, detector).columns["frames"]) == len(videos.columns["frames"])

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -381,12 +381,24 @@ def _check_header(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]
         )
     if expected is not None:
         for key, what in (("config", "configuration"), ("env", "env"), ("detector", "detector")):
-            if found.get(key) != expected[key]:
+            if _settings(found.get(key), key) != _settings(expected[key], key):
                 raise VideoDataError(
                     f"{path} was recorded with a different {what}:\n  file:   {found.get(key)}\n"
                     f"  wanted: {expected[key]}\ndelete it or choose another path"
                 )
     return found
+
+
+_DEFAULTS = {"config": VideoConfig, "env": SafeEnvConfig}
+
+
+def _settings(recorded: Any, key: str) -> Any:
+    """A header entry to compare: configs as dicts, with settings added to robopain after the
+    file was written taken at their defaults (which reproduce the older behaviour)."""
+    if key not in _DEFAULTS or not isinstance(recorded, str):
+        return recorded
+    defaults = {f.name: f.default for f in fields(_DEFAULTS[key]) if f.default is not MISSING}
+    return {**json.loads(json.dumps(defaults)), **json.loads(recorded)}
 
 
 def _open_complete(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]:
