@@ -42,8 +42,10 @@ def test_the_three_layer_default_halves_the_maps_each_layer():
     assert model.spec.map_sizes() == [32, 16, 8] and len(model.encoder.cells) == 3
     logits, states = model(torch.zeros(2, 1, 64, 64, 3, dtype=torch.uint8))
     assert logits.shape == (2, 1, 2) and states[-1][0].shape == (1, 16, 8, 8)
-    with pytest.raises(ValueError, match="expected frames"):
+    with pytest.raises(ValueError, match="expected uint8 frames"):
         model(torch.zeros(2, 1, 32, 32, 3, dtype=torch.uint8))
+    with pytest.raises(ValueError, match="got float32"):
+        StreamingAnticipator(model).step(np.zeros((64, 64, 3), dtype=np.float32))
 
 
 def test_window_logits_run_each_window_from_a_zero_state():

@@ -108,8 +108,11 @@ class CollisionAnticipator(nn.Module):
     def preprocess(self, frames: Tensor) -> Tensor:
         """``uint8 (..., H, W, 3)`` -> ``float32 (..., 3, H, W)`` in [-0.5, 0.5]."""
         size = self.spec.image_size
-        if frames.shape[-3:] != (size, size, 3):
-            raise ValueError(f"expected frames (..., {size}, {size}, 3), got {tuple(frames.shape)}")
+        if frames.shape[-3:] != (size, size, 3) or frames.dtype != torch.uint8:
+            raise ValueError(
+                f"expected uint8 frames (..., {size}, {size}, 3) as the env's camera gives, "
+                f"got {str(frames.dtype).removeprefix('torch.')} {tuple(frames.shape)}"
+            )
         return frames.movedim(-1, -3).to(torch.float32) / 255.0 - 0.5
 
     def forward(
