@@ -109,12 +109,11 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 
 
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
-    from robopain.data.transitions import SafeEnvConfig
     from robopain.perception.detector import PerturbationDetector
     from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
 
     detector = PerturbationDetector.load(args.detector)
-    env = SafeEnvConfig(**detector.metadata["env"]) if "env" in detector.metadata else SafeEnvConfig()
+    env = detector.env_config()
     if len(env.state_labels) != detector.belief.state_size:
         raise ValueError(
             f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
@@ -140,7 +139,7 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
 
 
 def _print_anticipate(result) -> None:
-    from robopain.pipeline.anticipate_report import AVOIDANCE_COLUMNS
+    from robopain.pipeline.anticipate_report import AVOIDANCE_COLUMNS, format_cell
 
     summary = result.summary
     rows = []
@@ -151,8 +150,7 @@ def _print_anticipate(result) -> None:
         )
     columns = ("anticipator", "test accuracy", "test AUROC", "moving-robot accuracy")
     console.print(_table("Collision anticipation: per-frame, against ground truth", columns, rows))
-    avoidance = [tuple(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in AVOIDANCE_COLUMNS)
-                 for r in summary["avoidance"]]  # fmt: skip
+    avoidance = [tuple(format_cell(r[c]) for c in AVOIDANCE_COLUMNS) for r in summary["avoidance"]]
     console.print(_table("One-ball task: hits", AVOIDANCE_COLUMNS, avoidance))
     benchmark = summary["benchmark"]
     console.print(

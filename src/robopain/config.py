@@ -50,11 +50,12 @@ def load_profile_config(
     profile: str | None,
     path: str | Path | None,
     overrides: list[str],
+    package: str = "robopain.pipeline",
 ) -> T:
     """A named profile or a TOML file (not both), then ``key=value`` overrides.
 
-    ``profiles`` maps each profile name to a TOML file in ``robopain.pipeline``'s
-    ``profiles/`` folder, or to None for the dataclass defaults.
+    ``profiles`` maps each profile name to a TOML file in ``package``'s ``profiles/``
+    folder, or to None for the dataclass defaults.
     """
     from importlib import resources
 
@@ -64,7 +65,7 @@ def load_profile_config(
         if profile not in profiles:
             raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(profiles)} or pass --config FILE")
         if profiles[profile] is not None:
-            path = Path(str(resources.files("robopain.pipeline").joinpath("profiles", profiles[profile])))
+            path = Path(str(resources.files(package).joinpath("profiles", profiles[profile])))
     return load_config(cls, path, overrides)
 
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 from robopain.bench.tasks import TASKS
-from robopain.config import load_config
+from robopain.config import load_profile_config
 from robopain.nn import VECTOR_CELLS
 
 
@@ -64,17 +63,9 @@ class RNNBenchConfig:
             raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")
 
 
-PROFILES = ("smoke", "paper")
-
-
-def profile_path(name: str) -> Path:
-    if name not in PROFILES:
-        raise ValueError(f"unknown profile {name!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
-    return Path(str(resources.files("robopain.bench").joinpath("profiles", f"{name}.toml")))
+PROFILES = {"smoke": "smoke.toml", "paper": "paper.toml"}  # profile -> TOML in bench/profiles
 
 
 def load_bench_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RNNBenchConfig:
     """A profile or a TOML file (not both), then ``key=value`` overrides."""
-    if profile and path:
-        raise ValueError("give either --profile or --config, not both")
-    return load_config(RNNBenchConfig, path or (profile_path(profile) if profile else None), overrides)
+    return load_profile_config(RNNBenchConfig, PROFILES, profile, path, overrides, package="robopain.bench")

@@ -54,9 +54,7 @@ def plot_curves(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     from matplotlib.ticker import MaxNLocator
 
     plt = pyplot()
-
     figures_dir = out_dir / "figures"
-    figures_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for task in dict.fromkeys(r["task"] for r in records):
         task_records = [r for r in records if r["task"] == task]

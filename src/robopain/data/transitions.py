@@ -43,6 +43,7 @@ import h5py
 import numpy as np
 
 import robopain
+from robopain.data.header import check_settings, read_header
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -243,7 +244,7 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
     path = Path(path)
     attrs = _file_attrs(config)
     if path.exists():
-        _check_header(path, attrs)
+        _check_header(path, config)
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(path, "a") as handle:
         if "state" not in handle:
@@ -292,25 +293,11 @@ def _create_datasets(handle, attrs: dict[str, Any], state_size: int) -> None:
     handle.attrs["complete"] = False
 
 
-def _check_header(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]:
-    """Open ``path`` read-only and check it is a transition file (of ``expected``'s config)."""
-    try:
-        with h5py.File(path, "r") as handle:
-            found = dict(handle.attrs)
-    except OSError as error:
-        raise TransitionDataError(
-            f"{path} is not a readable HDF5 file ({error}); delete it and collect again"
-        ) from error
-    if found.get("format") != FORMAT:
-        raise TransitionDataError(
-            f"{path} is not a robopain safe-transition file (format {found.get('format')!r}, "
-            f"expected {FORMAT!r}); choose another path"
-        )
-    if expected is not None and found.get("config") != expected["config"]:
-        raise TransitionDataError(
-            f"{path} was collected with a different configuration:\n  file:   {found.get('config')}\n"
-            f"  wanted: {expected['config']}\ndelete it or choose another path"
-        )
+def _check_header(path: Path, config: CollectConfig | None) -> dict[str, Any]:
+    """Open ``path`` read-only and check it is a transition file (of ``config``, when given)."""
+    found = read_header(path, FORMAT, "safe-transition", TransitionDataError, "collect again")
+    if config is not None:
+        check_settings(path, found, "config", config, TransitionDataError, "collected")
     return found
 
 
@@ -319,7 +306,7 @@ def load_transitions(path: str | Path, config: CollectConfig | None = None) -> T
     path = Path(path)
     if not path.is_file():
         raise TransitionDataError(f"transition file {path} does not exist; collect it first (robopain detect collect)")
-    header = _check_header(path, None if config is None else _file_attrs(config))
+    header = _check_header(path, config)
     if not header.get("complete"):
         raise TransitionDataError(f"{path} is incomplete (collection was interrupted); run the collection again")
     try:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 import robopain
+from robopain.data.header import check_settings, read_header
 from robopain.data.transitions import Progress, SafeEnvConfig
 
 if TYPE_CHECKING:
@@ -175,11 +176,6 @@ def _file_attrs(config: VideoConfig, env: SafeEnvConfig, detector: PerturbationD
     }
 
 
-def detector_env(detector: PerturbationDetector) -> SafeEnvConfig:
-    """The body the detector was calibrated on (its metadata), as the env settings to record with."""
-    return SafeEnvConfig(**detector.metadata.get("env", {}))
-
-
 def episode_splits(config: VideoConfig) -> np.ndarray:
     """Split code (0/1/2) of every episode: a seeded permutation with exact counts."""
     total = config.episodes
@@ -274,10 +270,10 @@ def collect_videos(
     reused; a file of another configuration or detector is refused.
     """
     path = Path(path)
-    env = detector_env(detector)
+    env = detector.env_config()
     attrs = _file_attrs(config, env, detector)
     if path.exists():
-        _check_header(path, attrs)
+        _check_header(path, config, detector)
     path.parent.mkdir(parents=True, exist_ok=True)
     splits = episode_splits(config)
     with h5py.File(path, "a") as handle:
@@ -368,43 +364,29 @@ def _append_round(handle, episodes: list[dict[str, Any]], first: int, rows: int,
     return rows + count
 
 
-def _check_header(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]:
-    try:
-        with h5py.File(path, "r") as handle:
-            found = dict(handle.attrs)
-    except OSError as error:
-        raise VideoDataError(f"{path} is not a readable HDF5 file ({error}); delete it and record again") from error
-    if found.get("format") != FORMAT:
-        raise VideoDataError(
-            f"{path} is not a robopain collision-video file (format {found.get('format')!r}, expected {FORMAT!r}); "
-            "choose another path"
-        )
-    if expected is not None:
-        for key, what in (("config", "configuration"), ("env", "env"), ("detector", "detector")):
-            if _settings(found.get(key), key) != _settings(expected[key], key):
-                raise VideoDataError(
-                    f"{path} was recorded with a different {what}:\n  file:   {found.get(key)}\n"
-                    f"  wanted: {expected[key]}\ndelete it or choose another path"
-                )
+def _check_header(
+    path: Path, config: VideoConfig | None = None, detector: PerturbationDetector | None = None
+) -> dict[str, Any]:
+    """Open ``path`` read-only and check it is a video file (of ``config`` and ``detector``, when given)."""
+    found = read_header(path, FORMAT, "collision-video", VideoDataError, "record again")
+    if config is not None and detector is not None:
+        check_settings(path, found, "config", config, VideoDataError, "recorded")
+        check_settings(path, found, "env", detector.env_config(), VideoDataError, "recorded")
+        fingerprint = detector.fingerprint()
+        if found.get("detector") != fingerprint:
+            raise VideoDataError(
+                f"{path} was recorded with a different detector:\n  file:   {found.get('detector')}\n"
+                f"  wanted: {fingerprint}\ndelete it or choose another path"
+            )
     return found
 
 
-_DEFAULTS = {"config": VideoConfig, "env": SafeEnvConfig}
-
-
-def _settings(recorded: Any, key: str) -> Any:
-    """A header entry to compare: configs as dicts, with settings added to robopain after the
-    file was written taken at their defaults (which reproduce the older behaviour)."""
-    if key not in _DEFAULTS or not isinstance(recorded, str):
-        return recorded
-    defaults = {f.name: f.default for f in fields(_DEFAULTS[key]) if f.default is not MISSING}
-    return {**json.loads(json.dumps(defaults)), **json.loads(recorded)}
-
-
-def _open_complete(path: Path, expected: dict[str, Any] | None) -> dict[str, Any]:
+def _open_complete(
+    path: Path, config: VideoConfig | None = None, detector: PerturbationDetector | None = None
+) -> dict[str, Any]:
     if not path.is_file():
         raise VideoDataError(f"video file {path} does not exist; record it first (robopain anticipate run)")
-    header = _check_header(path, expected)
+    header = _check_header(path, config, detector)
     if not header.get("complete"):
         raise VideoDataError(f"{path} is incomplete (recording was interrupted); run the recording again")
     return header
@@ -419,10 +401,7 @@ def load_videos(
     ``ground_truth`` group.
     """
     path = Path(path)
-    expected = None
-    if config is not None and detector is not None:
-        expected = _file_attrs(config, detector_env(detector), detector)
-    header = _open_complete(path, expected)
+    header = _open_complete(path, config, detector)
     try:
         with h5py.File(path, "r") as handle:
             columns = {name: handle[name][:] for name in (*FRAME_COLUMNS, *EPISODE_COLUMNS)}
@@ -436,7 +415,7 @@ def load_videos(
 def load_video_ground_truth(path: str | Path) -> VideoGroundTruth:
     """The contacts of a complete video file: for evaluation, never for training."""
     path = Path(path)
-    _open_complete(path, None)
+    _open_complete(path)
     try:
         with h5py.File(path, "r") as handle:
             return VideoGroundTruth(*(handle[f"ground_truth/{name}"][:] for name in GROUND_TRUTH_COLUMNS))

@@ -134,9 +134,12 @@ class CollisionAnticipator(nn.Module):
         offsets = torch.arange(-self.window + 1, 1)
         index = (steps[None, :] + offsets[:, None]).clamp(min=0)  # (window, S)
         windows = frames[index.flatten()].reshape(self.window, len(steps) * batch, *frames.shape[2:])
+        return self.last_frame_logits(windows).reshape(len(steps), batch, 2)
+
+    def last_frame_logits(self, windows: Tensor) -> Tensor:
+        """Logits ``(N, 2)`` of the last frame of each of ``windows (W, N, H, W, 3)``, run from a zero state."""
         hidden, _ = self.encoder(self.preprocess(windows))
-        logits = self.head(self.dropout(hidden[-1].flatten(1)))
-        return logits.reshape(len(steps), batch, 2)
+        return self.head(self.dropout(hidden[-1].flatten(1)))
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -170,8 +173,13 @@ class StreamingAnticipator:
         if not self._frames:
             self._frames.extend([frame] * self.model.window)
         self._frames.append(frame)
-        hidden, _ = self.model.encoder(self.model.preprocess(torch.stack(list(self._frames))[:, None]))
-        return float(torch.softmax(self.model.head(hidden[-1].flatten(1))[0], -1)[1])
+        logits = self.model.last_frame_logits(torch.stack(list(self._frames))[:, None])
+        return float(torch.softmax(logits[0], -1)[1])
+
+    def carried_bytes(self) -> int:
+        """Bytes the stream holds between frames: the recurrent state, or the window's frames."""
+        tensors = [t for state in (self._states or []) for t in state] + list(self._frames)
+        return sum(t.numel() * t.element_size() for t in tensors)
 
     def state_maps(self) -> list[tuple[Tensor, Tensor]]:
         """Hidden and cell maps ``(C, h, w)`` of every layer after the last step (stateful mode)."""

@@ -141,11 +141,9 @@ class AvoidancePolicy:
     def reset(self) -> None:
         self.stream.reset()
         self.frame, self.direction = 0, None
-        self.probabilities: list[float] = []
 
     def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> int:
         probability = self.stream.step(observation["image"])
-        self.probabilities.append(probability)
         frame, self.frame = self.frame, self.frame + 1
         if frame >= self.start_frame and probability > self.threshold:
             if self.direction is None:

@@ -25,12 +25,6 @@ from torch.profiler import ProfilerActivity, profile
 from robopain.perception.anticipation import MODES, AnticipatorSpec, CollisionAnticipator, StreamingAnticipator
 
 
-def _carried_bytes(stream: StreamingAnticipator) -> int:
-    """Bytes the stream holds between frames: recurrent state or the window's frames."""
-    tensors = [t for state in (stream._states or []) for t in state] + list(stream._frames)
-    return sum(t.numel() * t.element_size() for t in tensors)
-
-
 def _stream_peak_bytes(stream: StreamingAnticipator, frames: np.ndarray) -> int:
     """Peak bytes of live tensors over an episode start: ``reset()``, then a step per frame.
 
@@ -67,7 +61,7 @@ def measure_stream(model: CollisionAnticipator, steps: int = 1000, warmup: int =
         stream.step(frame)
     seconds = time.perf_counter() - start
     weights = sum(p.numel() * p.element_size() for p in model.parameters())
-    carried = _carried_bytes(stream)
+    carried = stream.carried_bytes()
     live = _stream_peak_bytes(stream, frames[: 2 * model.window])
     return {
         "mode": model.mode,

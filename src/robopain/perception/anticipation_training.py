@@ -93,17 +93,22 @@ def detector_labels(video: Video, horizon: int | None = None) -> np.ndarray:
     return future_collision_labels(flag_onsets(video.flag), horizon)
 
 
-def _pad(videos: list[Video], horizon: int | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Frames ``uint8 (T, B, H, W, 3)``, labels ``int64 (T, B)`` and mask ``bool (T, B)``."""
-    length = max(len(v) for v in videos)
-    frames = np.zeros((length, len(videos), *videos[0].frames.shape[1:]), dtype=np.uint8)
-    labels = np.zeros((length, len(videos)), dtype=np.int64)
-    mask = np.zeros((length, len(videos)), dtype=bool)
+def _padded_frames(videos: list[Video]) -> torch.Tensor:
+    """Frames ``uint8 (T, B, H, W, 3)`` of a batch, zeros after each video's end (T: the longest)."""
+    frames = np.zeros((max(len(v) for v in videos), len(videos), *videos[0].frames.shape[1:]), dtype=np.uint8)
     for b, video in enumerate(videos):
         frames[: len(video), b] = video.frames
+    return torch.from_numpy(frames)
+
+
+def _padded_labels(videos: list[Video], horizon: int | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Detector labels ``int64 (T, B)`` and the mask of real frames ``bool (T, B)`` of a batch."""
+    labels = np.zeros((max(len(v) for v in videos), len(videos)), dtype=np.int64)
+    mask = np.zeros(labels.shape, dtype=bool)
+    for b, video in enumerate(videos):
         labels[: len(video), b] = detector_labels(video, horizon)
         mask[: len(video), b] = True
-    return torch.from_numpy(frames), torch.from_numpy(labels), torch.from_numpy(mask)
+    return torch.from_numpy(labels), torch.from_numpy(mask)
 
 
 def _window_batch(videos: list[Video], config: AnticipationTrainConfig, rng: np.random.Generator):
@@ -133,7 +138,7 @@ def predict_videos(model: CollisionAnticipator, videos: list[Video], batch_video
     try:
         for start in range(0, len(videos), batch_videos):
             chunk = videos[start : start + batch_videos]
-            frames, _, _ = _pad(chunk, None)
+            frames = _padded_frames(chunk)
             logits = model(frames)[0] if model.mode == "stateful" else model.window_logits(frames)
             probability = torch.softmax(logits, -1)[..., 1].numpy()
             out += [probability[: len(v), b] for b, v in enumerate(chunk)]
@@ -176,7 +181,8 @@ def train_anticipator(
         for indices in batches:
             videos = [train[i] for i in indices]
             if mode == "stateful":
-                frames, labels, mask = _pad(videos, config.horizon)
+                frames = _padded_frames(videos)
+                labels, mask = _padded_labels(videos, config.horizon)
                 logits, _ = model(frames)
                 loss = F.cross_entropy(logits[mask], labels[mask])
                 count = int(mask.sum())

@@ -35,7 +35,7 @@ import torch
 from torch import Tensor
 
 from robopain.atomic import write_bytes_atomic
-from robopain.data.transitions import TransitionSplit
+from robopain.data.transitions import SafeEnvConfig, TransitionSplit
 from robopain.perception.belief import Belief, EnsembleBelief, MCDropoutBelief
 from robopain.perception.dynamics import (
     DynamicsModel,
@@ -166,6 +166,11 @@ class PerturbationDetector:
         raw = self.raw_scores(np.asarray(state)[None], np.asarray(action)[None], np.asarray(next_state)[None])
         self._smoothed = float(self.smooth(raw, self._smoothed)[0])
         return self._smoothed, self._smoothed > self.threshold
+
+    def env_config(self) -> SafeEnvConfig:
+        """The body the detector was calibrated on (its ``metadata["env"]``; the default
+        settings for a detector saved without it)."""
+        return SafeEnvConfig(**self.metadata.get("env", {}))
 
     # --- calibration helpers ---------------------------------------------------------
     def fit_noise(self, train: TransitionSplit, config: NoiseConfig | None = None) -> NoiseModel:

@@ -27,7 +27,6 @@ from robopain.data.videos import (
     VideoData,
     collect_videos,
     describe,
-    detector_env,
     load_video_ground_truth,
 )
 from robopain.perception.anticipation import (
@@ -163,7 +162,7 @@ def run_anticipate(
     agreement["moving"] = label_agreement(moving_videos, moving, moving_truth, horizon)
     avoidance = run_avoidance(
         config.avoidance,
-        detector_env(detector),
+        detector.env_config(),
         {m: models[m] for m in config.avoidance_modes},
         progress,
         config.videos.image_size,

@@ -21,13 +21,14 @@ AVOIDANCE_COLUMNS = (
 )  # fmt: skip
 
 
-def _fmt(value: Any) -> str:
+def format_cell(value: Any) -> str:
+    """A table cell: floats to 4 significant digits."""
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _table(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    return lines + ["| " + " | ".join(_fmt(row[c]) for c in columns) + " |" for row in rows]
+    return lines + ["| " + " | ".join(format_cell(row[c]) for c in columns) + " |" for row in rows]
 
 
 def write_report(
