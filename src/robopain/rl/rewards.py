@@ -9,9 +9,13 @@ step the detector scores the transition ``(s_t, a_t, s_{t+1})`` from propriocept
     (+ alive_bonus every step, an optional variant; 0 in the thesis)
 
 The thesis' rule that a trajectory without pain earns +1 at every step applies when
-returns are computed, after the episode: :func:`thesis_returns`. The wrapper never
-reads ``info`` (where the simulator's contact ground truth lives) and discards the
-wrapped env's reward; it adds ``info["pain_score"]`` and ``info["pain"]`` for logs.
+returns are computed, after the episode: :func:`thesis_returns`. The wrappers never
+read ``info`` (where the simulator's contact ground truth lives) and discard the
+wrapped env's reward; they add ``info["pain_score"]`` and ``info["pain"]`` for logs.
+
+Two wrappers, one rule (:func:`pain_reward`): :class:`IntrinsicReward` for one
+Gymnasium env, :class:`VecIntrinsicReward` for a Stable-Baselines3 vector env, which
+scores the whole batch of transitions in one detector pass (the learners use it).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from robopain.perception.detector import PerturbationDetector
 
@@ -43,13 +48,22 @@ class IntrinsicRewardConfig:
             raise ValueError("alive_bonus and pain_free_bonus must be finite numbers")
 
 
+def pain_reward(score, flagged, config: IntrinsicRewardConfig):
+    """The step reward of detector ``score`` (scalar or array) and its ``flagged`` verdict."""
+    return np.where(flagged, -config.scale * np.asarray(score), 0.0) + config.alive_bonus
+
+
+def _require_calibrated(detector: PerturbationDetector) -> None:
+    if not np.isfinite(detector.threshold):
+        raise ValueError("the detector has no threshold: calibrate it first (robopain detect run)")
+
+
 class IntrinsicReward(gym.Wrapper):
     """Replaces the env's reward by the detector's pain (see the module docstring)."""
 
     def __init__(self, env: gym.Env, detector: PerturbationDetector, config: IntrinsicRewardConfig | None = None):
         super().__init__(env)
-        if not np.isfinite(detector.threshold):
-            raise ValueError("the detector has no threshold: calibrate it first (robopain detect run)")
+        _require_calibrated(detector)
         self.detector = detector
         self.config = config or IntrinsicRewardConfig()
         self._state: np.ndarray | None = None
@@ -67,8 +81,55 @@ class IntrinsicReward(gym.Wrapper):
         state = np.asarray(observation["state"])
         score, flagged = self.detector.step(self._state, int(action), state)
         self._state = state
-        reward = (-self.config.scale * score if flagged else 0.0) + self.config.alive_bonus
-        return observation, float(reward), terminated, truncated, {**info, "pain_score": score, "pain": flagged}
+        reward = float(pain_reward(score, flagged, self.config))
+        return observation, reward, terminated, truncated, {**info, "pain_score": score, "pain": flagged}
+
+
+class VecIntrinsicReward(VecEnvWrapper):
+    """:class:`IntrinsicReward` for a Stable-Baselines3 vector env whose observations
+    carry ``"state"`` (a dict observation space): one batched detector pass per step.
+
+    At an episode's end the vector env has already reset that env; the scored
+    transition ends in ``info["terminal_observation"]["state"]``, as SB3 reports it.
+    """
+
+    def __init__(self, venv: VecEnv, detector: PerturbationDetector, config: IntrinsicRewardConfig | None = None):
+        super().__init__(venv)
+        _require_calibrated(detector)
+        self.detector = detector
+        self.config = config or IntrinsicRewardConfig()
+        self._states: np.ndarray | None = None
+        self._actions: np.ndarray | None = None
+        self._smoothed: list[float | None] = [None] * self.num_envs
+
+    def reset(self):
+        observations = self.venv.reset()
+        self._states = np.array(observations["state"], dtype=np.float32)
+        self._smoothed = [None] * self.num_envs
+        return observations
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions).reshape(self.num_envs)
+        self.venv.step_async(actions)
+
+    def step_wait(self):
+        if self._states is None or self._actions is None:
+            raise RuntimeError("call reset() before step()")
+        observations, _, dones, infos = self.venv.step_wait()
+        next_states = np.array(observations["state"], dtype=np.float32)
+        for i in np.flatnonzero(dones):
+            next_states[i] = infos[i]["terminal_observation"]["state"]
+        raw = self.detector.raw_scores(self._states, self._actions, next_states)
+        scores = np.empty(self.num_envs)
+        for i in range(self.num_envs):
+            scores[i] = self.detector.smooth(raw[i : i + 1], self._smoothed[i])[0]
+            self._smoothed[i] = None if dones[i] else float(scores[i])
+        flagged = scores > self.detector.threshold
+        rewards = pain_reward(scores, flagged, self.config).astype(np.float32)
+        for i, info in enumerate(infos):
+            info["pain_score"], info["pain"] = float(scores[i]), bool(flagged[i])
+        self._states = np.array(observations["state"], dtype=np.float32)
+        return observations, rewards, dones, infos
 
 
 def thesis_returns(rewards: np.ndarray, pain: np.ndarray, gamma: float, pain_free_bonus: float = 1.0) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -20,7 +21,7 @@ from robopain.sim.dodgeball_scene import (
     ball_name,
     build_model,
 )
-from robopain.sim.launch import BallLaunch, draw_launch
+from robopain.sim.launch import BallLaunch, aimed_velocities, draw_launch
 from robopain.sim.render import CameraRenderer
 
 RewardMode = Literal["none", "ground_truth_hits"]
@@ -82,6 +83,24 @@ class _ContactTally:
     step_impulse: np.ndarray | None = None  # (N,) N*s this control step; None: no contact
     total_hits: int = 0
     damage: float = 0.0  # N*s, whole episode
+
+
+@dataclass(frozen=True)
+class DodgeBallSnapshot:
+    """Everything that decides the rest of a Dodge Ball episode (:meth:`DodgeBallEnv.snapshot`).
+
+    MuJoCo's integration state (time, qpos, qvel, warm start, controls), the balls'
+    flight switches, the contact bookkeeping and the episode's random generator, so
+    the wheel noise still to come: restored into an env of the same physics
+    configuration, the same actions replay the same future exactly. Ground truth:
+    for planners with simulator access (the oracle), never for training signals.
+    """
+
+    signature: tuple
+    physics: np.ndarray
+    warnings: np.ndarray
+    ball_gravcomp: np.ndarray
+    episode: dict[str, Any]
 
 
 class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
@@ -243,6 +262,22 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         self.data = mujoco.MjData(self.model)
         self._bind_state_views()
         self._rest_pose = self._settled_robot_pose()
+        self.physics_settings: dict[str, Any] = {
+            "num_balls": self.num_balls,
+            "wheel_encoders": self.wheel_encoders,
+            "control_period": control_period,
+            "physics_timestep": physics_timestep,
+            "max_wheel_speed": max_wheel_speed,
+            "wheel_speed_noise": wheel_speed_noise,
+            "floor_friction": floor_friction,
+            "lane_half_width": lane_half_width,
+            "launch": launch,
+            "time_limit": time_limit,
+            "pass_distance": pass_distance,
+            "rest_speed": rest_speed,
+        }
+        """The constructor arguments that decide the physics: ``DodgeBallEnv(**physics_settings)``
+        simulates the same world (without camera, rendering or reward)."""
 
         self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
@@ -257,6 +292,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         self._launch_times = launch.launch_times(self.num_balls)
         self._launch_positions = np.zeros((self.num_balls, 3))
         self._launch_velocities = np.zeros((self.num_balls, 3))
+        self._launch_velocity_offsets = np.zeros((self.num_balls, 3))
         self._next_launch = 0
         self._balls_done = np.zeros(self.num_balls, dtype=bool)
         self._tally = self._new_tally()
@@ -321,6 +357,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         model.body_gravcomp[self._ball_body_ids] = 1.0  # parked balls hover
         draw = draw_launch(self.launch, self.num_balls, (0.0, 0.0), self.np_random)
         self._launch_positions, self._launch_velocities = draw.positions, draw.velocities
+        self._launch_velocity_offsets = draw.velocity_offsets
         self._next_launch = 0
         self._balls_done[:] = False
         self._tally = self._new_tally()
@@ -387,6 +424,63 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA)
         return self._camera.render(self.data)
 
+    # --- simulator copies (planners with ground-truth access only) ------------------
+    _EPISODE_FIELDS = (
+        "_launch_positions",
+        "_launch_velocities",
+        "_launch_velocity_offsets",
+        "_next_launch",
+        "_balls_done",
+        "_tally",
+        "_steps",
+        "_broken",
+        "_contact_possible",
+        "_noise",
+        "_noise_index",
+    )
+    _PHYSICS_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def _signature(self) -> tuple:
+        return tuple(sorted(self.physics_settings.items()))
+
+    def snapshot(self) -> DodgeBallSnapshot:
+        """The current episode's full simulator state (see :class:`DodgeBallSnapshot`)."""
+        if not hasattr(self, "_np_random") or self._np_random is None:
+            raise RuntimeError("call reset() before snapshot()")
+        physics = np.empty(mujoco.mj_stateSize(self.model, self._PHYSICS_STATE))
+        mujoco.mj_getState(self.model, self.data, physics, self._PHYSICS_STATE)
+        episode = {name: copy.deepcopy(getattr(self, name)) for name in self._EPISODE_FIELDS}
+        episode["rng_state"] = copy.deepcopy(self.np_random.bit_generator.state)
+        return DodgeBallSnapshot(
+            signature=self._signature(),
+            physics=physics,
+            warnings=self.data.warning.number.copy(),
+            ball_gravcomp=self.model.body_gravcomp[self._ball_body_ids].copy(),
+            episode=episode,
+        )
+
+    def restore(self, snapshot: DodgeBallSnapshot) -> None:
+        """Put this env in the state of ``snapshot``, taken from this env or from one of the
+        same physics configuration (camera, render and reward settings may differ)."""
+        if not isinstance(snapshot, DodgeBallSnapshot):
+            raise TypeError(f"expected a DodgeBallSnapshot, got {type(snapshot).__name__}")
+        if snapshot.signature != self._signature():
+            raise ValueError(
+                "the snapshot comes from a Dodge Ball env of another configuration: "
+                f"{dict(snapshot.signature)} here {self.physics_settings}"
+            )
+        if not hasattr(self, "_np_random") or self._np_random is None:
+            self.reset()  # creates the generator whose state is overwritten below
+        mujoco.mj_setState(self.model, self.data, snapshot.physics, self._PHYSICS_STATE)
+        self.data.warning.number[:] = snapshot.warnings
+        self.model.body_gravcomp[self._ball_body_ids] = snapshot.ball_gravcomp
+        episode = dict(snapshot.episode)
+        self.np_random.bit_generator.state = copy.deepcopy(episode.pop("rng_state"))
+        for name, value in episode.items():
+            setattr(self, name, copy.deepcopy(value))
+        mujoco.mj_forward(self.model, self.data)
+        self._last_observation = self._observation()
+
     def close(self) -> None:
         for renderer in (self._camera, self._overview):
             if renderer is not None:
@@ -422,7 +516,12 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             index = self._next_launch
             self._ball_qpos[index, :3] = self._launch_positions[index]
             self._ball_qpos[index, 3:] = (1.0, 0.0, 0.0, 0.0)
-            self._ball_qvel[index, :3] = self._launch_velocities[index]
+            if self.launch.aim == "robot":  # aim at the robot's position now
+                robot_xy = (float(self._robot_qpos[0]), float(self._robot_qpos[1]))
+                aimed = aimed_velocities(self.launch, self._launch_positions[index], robot_xy)[0]
+                self._ball_qvel[index, :3] = aimed + self._launch_velocity_offsets[index]
+            else:
+                self._ball_qvel[index, :3] = self._launch_velocities[index]
             self._ball_qvel[index, 3:] = 0.0
             self.model.body_gravcomp[self._ball_body_ids[index]] = 0.0
             self._next_launch += 1

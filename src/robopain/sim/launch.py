@@ -10,6 +10,7 @@ stationary robot is hit by some balls and missed by others.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -43,6 +44,11 @@ class BallLaunch:
     """Height of the aim point above the floor (m): about the robot's body centre."""
     interval: float = 0.0
     """Time between consecutive launches (s); 0 fires every ball at t=0."""
+    aim: Literal["start", "robot"] = "start"
+    """``"start"``: every ball is aimed at the robot's starting position (the thesis);
+    ``"robot"``: each ball is aimed, when it launches, at where the robot is then (a
+    tracking launcher: with ``interval > 0`` a robot that keeps driving one way ends
+    up at an end wall under fire)."""
     start_time: float = 0.0
     """Time of the first launch (s)."""
     ball_radius: float = 0.07
@@ -55,6 +61,7 @@ class BallLaunch:
         _require(self.height >= 0, "height", f"must be >= 0 m, got {self.height}")
         _require(self.speed > 0, "speed", f"must be > 0 m/s, got {self.speed}")
         _require(self.interval >= 0, "interval", f"must be >= 0 s, got {self.interval}")
+        _require(self.aim in ("start", "robot"), "aim", f"must be 'start' or 'robot', got {self.aim!r}")
         _require(self.start_time >= 0, "start_time", f"must be >= 0 s, got {self.start_time}")
         _require(self.ball_radius > 0, "ball_radius", f"must be > 0 m, got {self.ball_radius}")
         _require(self.ball_mass > 0, "ball_mass", f"must be > 0 kg, got {self.ball_mass}")
@@ -79,11 +86,14 @@ class LaunchDraw:
 
     Attributes:
         positions: ``(num_balls, 3)`` initial ball centres (m).
-        velocities: ``(num_balls, 3)`` initial ball velocities (m/s).
+        velocities: ``(num_balls, 3)`` initial ball velocities (m/s), aimed at ``aim_xy``.
+        velocity_offsets: ``(num_balls, 3)`` the random part of ``velocities`` (m/s), to
+            re-aim a ball at launch time (:func:`aimed_velocities`).
     """
 
     positions: np.ndarray
     velocities: np.ndarray
+    velocity_offsets: np.ndarray
 
 
 def draw_launch(
@@ -101,6 +111,16 @@ def draw_launch(
     centre = np.array([aim_xy[0], aim_xy[1] + launch.distance, launch.height])
     positions = centre + rng.normal(size=(num_balls, 3)) * np.asarray(launch.position_std)
     positions[:, 2] = np.maximum(positions[:, 2], launch.ball_radius)
+    spread = np.asarray(launch.velocity_spread)
+    offsets = rng.uniform(-1.0, 1.0, size=(num_balls, 3)) * spread
+    velocities = aimed_velocities(launch, positions, aim_xy) + offsets
+    return LaunchDraw(positions=positions, velocities=velocities, velocity_offsets=offsets)
+
+
+def aimed_velocities(launch: BallLaunch, positions: np.ndarray, aim_xy: tuple[float, float]) -> np.ndarray:
+    """Nominal ballistic velocities ``(N, 3)`` (m/s) from ``positions`` ``(N, 3)`` to the aim
+    point above ``aim_xy`` at ``launch.aim_height``, at horizontal speed ``launch.speed``."""
+    positions = np.atleast_2d(positions)
     aim = np.array([aim_xy[0], aim_xy[1], launch.aim_height])
     offset = aim - positions
     horizontal = np.linalg.norm(offset[:, :2], axis=1)
@@ -108,6 +128,9 @@ def draw_launch(
     nominal = np.empty_like(offset)
     nominal[:, :2] = offset[:, :2] / flight_time[:, None]
     nominal[:, 2] = (offset[:, 2] + 0.5 * GRAVITY * flight_time**2) / flight_time
-    spread = np.asarray(launch.velocity_spread)
-    velocities = nominal + rng.uniform(-1.0, 1.0, size=(num_balls, 3)) * spread
-    return LaunchDraw(positions=positions, velocities=velocities)
+    return nominal
+
+
+TRACKING_LAUNCH = BallLaunch(interval=0.6, aim="robot")
+"""The refined eight-ball schedule (``robopain/DodgeBall8Tracking-v0``): balls 0.6 s
+apart, each aimed at the robot's position when it launches."""

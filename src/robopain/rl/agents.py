@@ -1,0 +1,56 @@
+"""What the evaluation protocol drives: an agent acting for a batch of Dodge Ball envs.
+
+An agent sees the batch's observations (a dict of arrays with a leading env axis,
+as a Gymnasium or Stable-Baselines3 vector env returns them) and a flag per env
+that is True on the first step of an episode (recurrent agents reset their memory
+there), and returns one action per env. Learned agents live with their learners
+(:mod:`robopain.rl.reinforce`, :mod:`robopain.rl.ppo`); the oracle planner in
+:mod:`robopain.rl.oracle`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from robopain.sim.policies import make_policy
+
+
+class Agent(Protocol):
+    name: str
+    needs_camera: bool
+    """Whether the agent reads ``observation["image"]`` (False: the env may skip rendering)."""
+
+    def attach(self, envs: Sequence[gym.Env]) -> None:
+        """The envs the batch comes from, index for index, before the first ``act``.
+        Only the oracle reads them (it plans in copies of their simulators)."""
+
+    def seed(self, seed: int) -> None:
+        """Seed the agent's own randomness (called once per evaluation seed)."""
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        """Actions ``int (B,)`` for observations with a leading env axis ``B``; ``episode_starts`` bool ``(B,)``."""
+
+
+class FixedAgent:
+    """A fixed policy of :mod:`robopain.sim.policies`: ``"stationary"``, ``"random"``
+    or a constant action ``"0"``-``"4"``."""
+
+    needs_camera = False
+
+    def __init__(self, policy: str) -> None:
+        self.name = policy
+        self._policy = make_policy(policy)
+        self._rng = np.random.default_rng(0)
+
+    def attach(self, envs: Sequence[gym.Env]) -> None:
+        """A fixed policy ignores its envs."""
+
+    def seed(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return np.array([self._policy(None, self._rng) for _ in range(len(episode_starts))], dtype=np.int64)

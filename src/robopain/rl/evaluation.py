@@ -1,0 +1,118 @@
+"""The thesis' evaluation protocol (figs 5.1, 5.3): hits per simulation over seeds x simulations.
+
+Every agent plays the same episodes: simulation ``k`` of seed ``s`` resets its env
+with ``config.seed + s * config.simulations + k``, and the agent is seeded with
+``config.seed + s`` before seed ``s``'s simulations. Hits are the simulator's
+ground truth (``info["total_hits"]`` at the episode's end): this module grades,
+it never trains.
+
+Episodes run in rounds of ``num_envs``, one per env; an env whose episode has
+ended waits for the round's others (its actions are ignored).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from robopain.rl.agents import Agent
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """How many episodes every agent plays."""
+
+    seeds: int = 10
+    """Evaluation seeds (the thesis: 10)."""
+    simulations: int = 50
+    """Simulations per seed (the thesis: 50)."""
+    num_envs: int = 5
+    """Episodes run side by side (batched agent calls)."""
+    seed: int = 40_000
+    """Base seed of the episodes (away from the training seeds)."""
+
+    def __post_init__(self) -> None:
+        for name in ("seeds", "simulations", "num_envs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    def episode_seed(self, seed: int, simulation: int) -> int:
+        return self.seed + seed * self.simulations + simulation
+
+
+@dataclass(frozen=True)
+class AgentEvaluation:
+    """One agent's results: ``hits`` and ``damage`` (summed contact impulse, N s), ``(seeds, simulations)``;
+    ``steps`` the episode lengths in control steps, same shape."""
+
+    name: str
+    hits: np.ndarray
+    damage: np.ndarray
+    steps: np.ndarray
+
+    def seed_means(self) -> np.ndarray:
+        """Mean hits per simulation of each seed ``(seeds,)`` (the box plot's samples)."""
+        return self.hits.mean(axis=1)
+
+
+EnvFactory = Callable[[bool], gym.Env]
+"""``make_env(camera) -> env``: one evaluation env, rendering only if ``camera``."""
+
+
+def evaluate_agent(
+    agent: Agent,
+    make_env: EnvFactory,
+    config: EvaluationConfig | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> AgentEvaluation:
+    """Play ``config.seeds x config.simulations`` episodes with ``agent``, which is
+    attached to the evaluation envs first (the oracle plans in them; every other
+    agent ignores them). ``progress(done, total)`` after each round."""
+    config = config or EvaluationConfig()
+    envs = [make_env(agent.needs_camera) for _ in range(config.num_envs)]
+    try:
+        agent.attach(envs)
+        shape = (config.seeds, config.simulations)
+        hits, damage, steps = np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape, dtype=np.int64)
+        total, done = config.seeds * config.simulations, 0
+        for seed in range(config.seeds):
+            agent.seed(config.seed + seed)
+            for first in range(0, config.simulations, config.num_envs):
+                simulations = list(range(first, min(first + config.num_envs, config.simulations)))
+                results = _play_round(
+                    agent, envs[: len(simulations)], [config.episode_seed(seed, k) for k in simulations]
+                )
+                for k, (episode_hits, episode_damage, episode_steps) in zip(simulations, results, strict=True):
+                    hits[seed, k], damage[seed, k], steps[seed, k] = episode_hits, episode_damage, episode_steps
+                done += len(simulations)
+                if progress is not None:
+                    progress(done, total)
+        return AgentEvaluation(agent.name, hits, damage, steps)
+    finally:
+        for env in envs:
+            env.close()
+
+
+def _play_round(agent: Agent, envs: Sequence[gym.Env], seeds: list[int]) -> list[tuple[int, float, int]]:
+    """One episode per env from ``seeds``: ``(total hits, damage, steps)`` each."""
+    first = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
+    observations = {key: np.stack([o[key] for o in first]) for key in first[0]}
+    running = np.ones(len(envs), dtype=bool)
+    starts = np.ones(len(envs), dtype=bool)
+    results: list[tuple[int, float, int]] = [(0, 0.0, 0)] * len(envs)
+    step = 0
+    while running.any():
+        actions = np.asarray(agent.act(observations, starts))
+        starts[:] = False
+        step += 1
+        for i in np.flatnonzero(running):
+            observation, _, terminated, truncated, info = envs[i].step(int(actions[i]))
+            for key in observations:
+                observations[key][i] = observation[key]
+            if terminated or truncated:
+                running[i] = False
+                results[i] = (int(info["total_hits"]), float(info["damage"]), step)
+    return results

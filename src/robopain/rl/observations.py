@@ -1,0 +1,63 @@
+"""What a policy sees: the two latest camera frames, proprioception and its last action.
+
+Thesis section 5.3 feeds its policies the two most recent images, the robot's state
+and its previous action. :class:`PolicyObservation` wraps a Dodge Ball env (camera
+on) and returns
+
+* ``frames``: ``uint8 (6, H, W)``, the previous and the current RGB frame stacked on
+  the channel axis, channels first (on the first step both are the first frame);
+* ``state``: ``float32 (S,)``, the env's proprioceptive state;
+* ``last_action``: ``float32 (5,)``, one-hot of the previous action (zeros at the start).
+
+Nothing from ``info`` enters the observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class PolicyObservation(gym.Wrapper):
+    """See the module docstring."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        inner = env.observation_space
+        if not isinstance(inner, spaces.Dict) or "image" not in inner.spaces:
+            raise ValueError("PolicyObservation needs an env with a camera image (camera_observation=True)")
+        height, width, channels = inner["image"].shape
+        self.num_actions = int(env.action_space.n)
+        self.observation_space = spaces.Dict(
+            {
+                "frames": spaces.Box(0, 255, (2 * channels, height, width), np.uint8),
+                "state": inner["state"],
+                "last_action": spaces.Box(0.0, 1.0, (self.num_actions,), np.float32),
+            }
+        )
+        self._previous: np.ndarray | None = None
+
+    def _observe(self, observation: dict[str, np.ndarray], action: int | None) -> dict[str, np.ndarray]:
+        frame = np.transpose(observation["image"], (2, 0, 1))
+        previous = frame if self._previous is None else self._previous
+        self._previous = frame
+        last_action = np.zeros(self.num_actions, dtype=np.float32)
+        if action is not None:
+            last_action[action] = 1.0
+        return {
+            "frames": np.concatenate((previous, frame)),
+            "state": np.asarray(observation["state"], dtype=np.float32),
+            "last_action": last_action,
+        }
+
+    def reset(self, **kwargs) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        self._previous = None
+        return self._observe(observation, None), info
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return self._observe(observation, int(action)), reward, terminated, truncated, info

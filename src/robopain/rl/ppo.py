@@ -1,0 +1,171 @@
+"""PPO from Stable-Baselines3 (feed-forward CNN) and sb3-contrib (recurrent, LSTM) on the pain reward.
+
+The same vector env as Monte-Carlo policy gradient (:func:`robopain.rl.tasks.make_policy_vec_env`
+under :class:`robopain.rl.rewards.VecIntrinsicReward`); the policy's features come
+from :class:`PainFeatures`: the thesis' variant-1 trunk (three stride-2
+convolutions on the two stacked frames, a three-layer MLP on state and last
+action). ``recurrent=True`` adds sb3-contrib's LSTM on those features.
+
+PPO's advantages need a reward at every step, so the thesis' "pain-free trajectory
+earns +1 per step" rule (applied after the episode) does not carry over: the PPO
+reward is the per-step pain (optionally with the wrapper's ``alive_bonus``), and
+maximising it minimises pain just the same.
+
+Logs: SB3's logger, CSV and TensorBoard, in ``out_dir``; checkpoints with
+``CheckpointCallback`` in ``out_dir/checkpoints``; the final model in
+``out_dir/model.zip``. A rerun whose ``out_dir`` holds checkpoints of the same
+settings resumes from the newest (``learn(reset_num_timesteps=False)``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+from robopain.atomic import write_json_atomic
+from robopain.rl.networks import NetworkConfig, conv_encoder, mlp
+
+
+class PainFeatures(BaseFeaturesExtractor):
+    """The variant-1 trunk as an SB3 features extractor for :mod:`robopain.rl.observations`.
+
+    SB3 has already scaled the uint8 ``frames`` to [0, 1] (an image space).
+    """
+
+    def __init__(self, observation_space: spaces.Dict, channels=(16, 32, 32), body_hidden: int = 64) -> None:
+        frames = observation_space["frames"]
+        body_size = observation_space["state"].shape[0] + observation_space["last_action"].shape[0]
+        encoder = conv_encoder(frames.shape[0], tuple(channels))
+        flat = encoder(torch.zeros(1, *frames.shape)).numel()
+        super().__init__(observation_space, features_dim=flat + body_hidden)
+        self.encoder = encoder
+        self.body = mlp([body_size, body_hidden, body_hidden, body_hidden])
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        pictures = self.encoder(observations["frames"]).flatten(1)
+        body = torch.cat((observations["state"], observations["last_action"]), -1)
+        return torch.cat((pictures, self.body(body)), -1)
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Settings of a PPO run (SB3's names; its defaults where not stated)."""
+
+    recurrent: bool = False
+    """sb3-contrib ``RecurrentPPO`` with an LSTM (True) or SB3 ``PPO`` (False)."""
+    widths: NetworkConfig = field(default_factory=NetworkConfig)
+    env_steps: int = 100_000
+    """Training length in env steps (``total_timesteps``)."""
+    num_envs: int = 8
+    n_steps: int = 128
+    """Steps per env per rollout."""
+    batch_size: int = 256
+    n_epochs: int = 4
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    checkpoint_every: int = 20_000
+    """Env steps between checkpoints."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("env_steps", "num_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.learning_rate > 0 or not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
+            raise ValueError("learning_rate must be > 0 and gamma, gae_lambda in [0, 1]")
+
+    @property
+    def name(self) -> str:
+        return "ppo_lstm" if self.recurrent else "ppo_cnn"
+
+
+def _algorithm(config: PPOConfig):
+    if config.recurrent:
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO, "MultiInputLstmPolicy"
+    return PPO, "MultiInputPolicy"
+
+
+def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
+    """Train PPO on ``venv`` (its reward is what PPO maximises); returns the SB3 model."""
+    out_dir = Path(out_dir)
+    checkpoints = out_dir / "checkpoints"
+    settings = json.loads(json.dumps(asdict(config)))
+    settings_file = out_dir / "ppo_config.json"
+    if settings_file.exists() and json.loads(settings_file.read_text()) != settings:
+        raise ValueError(f"{out_dir} holds a PPO run of other settings; remove it or use another --out")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(settings_file, settings)
+    venv = VecMonitor(venv)
+    algorithm, policy = _algorithm(config)
+    saved = sorted(checkpoints.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    if saved:
+        model = algorithm.load(saved[-1], env=venv, device="cpu")
+    else:
+        widths = config.widths
+        model = algorithm(
+            policy,
+            venv,
+            n_steps=config.n_steps,
+            batch_size=config.batch_size,
+            n_epochs=config.n_epochs,
+            learning_rate=config.learning_rate,
+            gamma=config.gamma,
+            gae_lambda=config.gae_lambda,
+            clip_range=config.clip_range,
+            ent_coef=config.ent_coef,
+            seed=config.seed,
+            device="cpu",
+            policy_kwargs={
+                "features_extractor_class": PainFeatures,
+                "features_extractor_kwargs": {"channels": widths.channels, "body_hidden": widths.body_hidden},
+                "net_arch": [widths.hidden],
+            },
+        )
+    model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
+    remaining = config.env_steps - model.num_timesteps
+    if remaining > 0:
+        every = max(config.checkpoint_every // venv.num_envs, 1)
+        callback = CheckpointCallback(every, str(checkpoints), name_prefix="model")
+        model.learn(remaining, callback=callback, reset_num_timesteps=not saved)
+    model.save(out_dir / "model.zip")
+    return model
+
+
+class SB3Agent:
+    """An SB3 (or sb3-contrib recurrent) model as an evaluation agent (:class:`robopain.rl.agents.Agent`)."""
+
+    needs_camera = True
+
+    def __init__(self, model, name: str, deterministic: bool = True) -> None:
+        self.model, self.name, self.deterministic = model, name, deterministic
+        self._state = None
+
+    def attach(self, envs) -> None:
+        """A learned policy ignores its envs."""
+        self._state = None
+
+    def seed(self, seed: int) -> None:
+        self.model.set_random_seed(seed)
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        if self._state is not None and len(self._state[0][0]) != len(episode_starts):
+            self._state = None
+        actions, self._state = self.model.predict(
+            observations, state=self._state, episode_start=episode_starts, deterministic=self.deterministic
+        )
+        return np.asarray(actions, dtype=np.int64)
