@@ -30,7 +30,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_json_atomic
 from robopain.rl.networks import NetworkConfig, conv_encoder, mlp
@@ -76,6 +76,9 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.01
+    normalize_reward: bool = True
+    """Scale rewards by a running estimate of the returns' spread (SB3's ``VecNormalize``,
+    observations untouched): pain scores span two orders of magnitude."""
     checkpoint_every: int = 20_000
     """Env steps between checkpoints."""
     seed: int = 0
@@ -111,6 +114,8 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(settings_file, settings)
     venv = VecMonitor(venv)
+    if config.normalize_reward:
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=config.gamma)
     algorithm, policy = _algorithm(config)
     saved = sorted(checkpoints.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
     if saved:

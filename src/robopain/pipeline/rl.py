@@ -1,0 +1,189 @@
+"""The ``rl`` stage: intrinsic-reward learners on eight balls, graded against baselines and an oracle (ch. 5).
+
+1. **train** each learner on the pain reward of the perturbation detector
+   (``learners/<name>/``: logs as CSV and TensorBoard, checkpoints; a rerun resumes):
+   ``reinforce_<network>`` (Monte-Carlo policy gradient, eq. 5.4, with one of the
+   four networks of section 5.3), ``ppo_cnn`` and ``ppo_lstm`` (Stable-Baselines3 /
+   sb3-contrib PPO), and ``ppo_ground_truth``: PPO on the simulator's hit count, the
+   upper bound for learning (the one learner that reads ground truth, by design).
+2. **evaluate** every learner, the baselines (the five constant actions and the
+   uniform random policy) and the oracle planner on the same ``seeds x simulations``
+   episodes; ``evaluation.md``/``.csv``/``.json`` and ``figures/`` (box plot of
+   hits per simulation, figs 5.1/5.3; training curves, fig. 5.2).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robopain.atomic import write_json_atomic
+from robopain.data.transitions import Progress
+from robopain.perception.detector import PerturbationDetector
+from robopain.rl.agents import FixedAgent
+from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
+from robopain.rl.networks import NETWORKS
+from robopain.rl.observations import PolicyObservation
+from robopain.rl.oracle import OracleAgent, OracleConfig
+from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
+from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, train_reinforce
+from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
+from robopain.rl.tasks import TaskConfig, make_policy_vec_env
+
+PROFILES = {"default": None, "paper": "rl-paper.toml"}
+LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_ground_truth")
+BASELINES = ("stationary", "random", "0", "1", "3", "4")
+"""The thesis' six baselines: the five constant actions (2 is ``stationary``) and uniform random."""
+
+
+@dataclass(frozen=True)
+class RLConfig:
+    """The intrinsic-reward RL study; the defaults are the small embedded run."""
+
+    task: TaskConfig = field(default_factory=TaskConfig)
+    """The eight-ball task (``tracking``: the refined one; ``thesis``: the thesis' volley)."""
+    learners: tuple[str, ...] = ("reinforce_convirnn", "ppo_cnn")
+    """Learners to train and grade (:data:`LEARNERS`)."""
+    reward: IntrinsicRewardConfig = field(default_factory=IntrinsicRewardConfig)
+    """The intrinsic reward's variant."""
+    reinforce: ReinforceConfig = field(default_factory=lambda: ReinforceConfig(env_steps=10_000))
+    """Monte-Carlo policy gradient (its ``network`` is set by each ``reinforce_<network>`` learner)."""
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000))
+    """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner)."""
+    evaluation: EvaluationConfig = field(default_factory=lambda: EvaluationConfig(seeds=2, simulations=10))
+    """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
+    baselines: tuple[str, ...] = BASELINES
+    """Fixed policies graded beside the learners."""
+    oracle: bool = True
+    """Grade the oracle planner too."""
+    oracle_config: OracleConfig = field(default_factory=OracleConfig)
+    deterministic: bool = True
+    """Learned policies act greedily when graded (False: they sample)."""
+
+    def __post_init__(self) -> None:
+        unknown = [name for name in self.learners if name not in LEARNERS]
+        if unknown:
+            raise ValueError(f"unknown learners {unknown}; choose from {', '.join(LEARNERS)}")
+        if len(set(self.learners)) != len(self.learners):
+            raise ValueError(f"learners must not repeat, got {self.learners}")
+        bad = [name for name in self.baselines if name not in BASELINES]
+        if bad:
+            raise ValueError(f"unknown baselines {bad}; choose from {', '.join(BASELINES)}")
+
+
+@dataclass
+class RLResult:
+    out_dir: Path
+    evaluations: dict[str, AgentEvaluation]
+    summary: dict[str, Any]
+
+
+def load_rl_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RLConfig:
+    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
+    from robopain.config import load_profile_config
+
+    return load_profile_config(RLConfig, PROFILES, profile, path, overrides)
+
+
+def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
+    """What decides a learner's training: resuming requires the same."""
+    if name.startswith("reinforce_"):
+        learner = asdict(replace(config.reinforce, network=name.removeprefix("reinforce_")))
+    else:
+        learner = asdict(replace(config.ppo, recurrent=name == "ppo_lstm"))
+    uses_detector = name != "ppo_ground_truth"
+    return json.loads(
+        json.dumps(
+            {
+                "learner": name,
+                "task": config.task.describe(),
+                "body": asdict(detector.env_config()),
+                "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
+                "detector": detector.fingerprint() if uses_detector else None,
+                "settings": learner,
+            }
+        )
+    )
+
+
+def train_learner(
+    config: RLConfig, name: str, detector: PerturbationDetector, out_dir: Path, progress: Progress | None = None
+):
+    """Train (or resume) one learner into ``out_dir``; returns its evaluation agent."""
+    settings = _learner_settings(config, name, detector)
+    record = out_dir / "learner.json"
+    if record.is_file() and json.loads(record.read_text()) != settings:
+        raise ValueError(
+            f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(record, settings)
+    body = detector.env_config()
+    if name == "ppo_ground_truth":
+        venv = make_policy_vec_env(config.task, body, config.ppo.num_envs, config.ppo.seed, reward="ground_truth_hits")
+    else:
+        learner_config = config.reinforce if name.startswith("reinforce_") else config.ppo
+        venv = make_policy_vec_env(config.task, body, learner_config.num_envs, learner_config.seed)
+        venv = VecIntrinsicReward(venv, detector, config.reward)
+    try:
+        if name.startswith("reinforce_"):
+            network_config = replace(config.reinforce, network=name.removeprefix("reinforce_"))
+            report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
+            network = train_reinforce(venv, network_config, out_dir, report)
+            return NetworkAgent(network, name, config.deterministic)
+        model = train_ppo(venv, replace(config.ppo, recurrent=name == "ppo_lstm"), out_dir)
+        return SB3Agent(model, name, config.deterministic)
+    finally:
+        venv.close()
+
+
+def run_rl(
+    config: RLConfig, detector_path: str | Path, out_dir: str | Path, progress: Progress | None = None
+) -> RLResult:
+    """Train every learner and grade them with the baselines and the oracle into ``out_dir``."""
+    from robopain.pipeline.rl_report import write_report
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    detector = PerturbationDetector.load(detector_path)
+    body = detector.env_config()
+    agents = [train_learner(config, name, detector, out_dir / "learners" / name, progress) for name in config.learners]
+
+    # grading: from here on, ground truth
+    def make_env(camera: bool):
+        env = config.task.make_env(body, camera)
+        return PolicyObservation(env) if camera else env
+
+    contenders = [FixedAgent(name) for name in config.baselines] + agents
+    if config.oracle:
+        contenders.append(OracleAgent(config.oracle_config))
+    evaluations: dict[str, AgentEvaluation] = {}
+    for agent in contenders:
+        report = None if progress is None else (lambda done, total, n=agent.name: progress(f"grade {n}", done, total))
+        evaluations[agent.name] = evaluate_agent(agent, make_env, config.evaluation, report)
+    summary = {
+        "config": asdict(config),
+        "detector": str(detector_path),
+        "agents": {name: summarise(e) for name, e in evaluations.items()},
+        "hits": {name: e.hits.tolist() for name, e in evaluations.items()},
+    }
+    write_json_atomic(out_dir / "evaluation.json", summary)
+    result = RLResult(out_dir, evaluations, summary)
+    write_report(result)
+    return result
+
+
+def summarise(evaluation: AgentEvaluation) -> dict[str, float]:
+    """Mean hits per simulation, the s.d. of the seed means, damage and episode length."""
+    seed_means = evaluation.seed_means()
+    return {
+        "hits": float(evaluation.hits.mean()),
+        "hits_seed_sd": float(seed_means.std(ddof=1)) if len(seed_means) > 1 else 0.0,
+        "hit_free": float(np.mean(evaluation.hits == 0)),
+        "damage": float(evaluation.damage.mean()),
+        "steps": float(evaluation.steps.mean()),
+    }
