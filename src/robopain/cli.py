@@ -8,6 +8,9 @@ robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE .
 robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
 robopain anticipate run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
 robopain anticipate benchmark [--anticipator FILE] [--steps N] [--threads N] [--json FILE]
+robopain rl run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
+robopain rl evaluate [--profile default|paper] [--config FILE] [--set ...] [--detector FILE] [--out DIR]
+                     [--policy NAME=FILE ...]
 """
 
 from __future__ import annotations
@@ -75,6 +78,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         console.print(f"video: {result.simulate.video}")
     _print_detect(result.detect)
     _print_anticipate(result.anticipate)
+    _print_rl(result.rl)
     console.print(f"run directory: {result.out_dir}  ({time.perf_counter() - start:.0f} s)")
     return 0
 
@@ -172,6 +176,45 @@ def cmd_anticipate_run(args: argparse.Namespace) -> int:
     _print_anticipate(result)
     console.print(f"({time.perf_counter() - start:.0f} s)")
     return 0
+
+
+def _print_rl(result) -> None:
+    from robopain.pipeline.rl_report import COLUMNS, table_rows
+
+    task = result.summary["config"]["task"]["task"]
+    console.print(_table(f"Eight balls ({task} task): hits per simulation", COLUMNS, table_rows(result.summary)))
+    console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
+
+
+def _rl(args: argparse.Namespace, train: bool) -> int:
+    from robopain.pipeline.rl import load_rl_config, run_rl
+
+    profile = None if args.config else args.profile
+    overrides = args.set if train else ["evaluation.seeds=10", "evaluation.simulations=50", *args.set]
+    config = load_rl_config(profile, args.config, overrides)
+    out = args.out or Path("runs") / f"rl-{profile or args.config.stem}"
+    start = time.perf_counter()
+    with _progress() as progress:
+        saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
+        result = run_rl(config, args.detector, out, _TaskProgress(progress), train=train, saved_policies=saved)
+    _print_rl(result)
+    console.print(f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def _name_and_path(item: str) -> tuple[str, Path]:
+    name, sep, path = item.partition("=")
+    if not sep or not name or not path:
+        raise ValueError(f"--policy takes NAME=FILE (an SB3 .zip or a checkpoint.pt), got {item!r}")
+    return name, Path(path)
+
+
+def cmd_rl_run(args: argparse.Namespace) -> int:
+    return _rl(args, train=True)
+
+
+def cmd_rl_evaluate(args: argparse.Namespace) -> int:
+    return _rl(args, train=False)
 
 
 def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
@@ -360,6 +403,28 @@ def build_parser() -> argparse.ArgumentParser:
     benchmark.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
     benchmark.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     benchmark.set_defaults(handler=cmd_anticipate_benchmark)
+
+    rl = commands.add_parser("rl", help="intrinsic-reward reinforcement learning on eight balls (thesis chapter 5)")
+    rl_commands = rl.add_subparsers(dest="rl_command", required=True)
+    rl_run = rl_commands.add_parser("run", help="train the learners on the pain reward and grade them")
+    rl_evaluate = rl_commands.add_parser(
+        "evaluate",
+        help="grade learners trained before (same settings and --out) with the baselines and the oracle, "
+        "10 seeds x 50 simulations unless --set says otherwise",
+    )
+    for command, handler in ((rl_run, cmd_rl_run), (rl_evaluate, cmd_rl_evaluate)):
+        _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl")
+        command.add_argument(
+            "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the rewarding detector"
+        )
+        command.set_defaults(handler=handler)
+    rl_evaluate.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="NAME=FILE",
+        help="also grade a saved policy (SB3 .zip or policy-gradient checkpoint.pt); with --set learners=[] alone",
+    )
     return parser
 
 

@@ -40,6 +40,24 @@ TINY_ANTICIPATE = [
     "benchmark_steps=5",
 ]
 
+#: Overrides that make the rl stage run in seconds.
+TINY_RL = [
+    "task.image_size=16",
+    "learners=['reinforce_cnn', 'ppo_cnn']",
+    "reinforce.env_steps=480",
+    "reinforce.num_envs=2",
+    "reinforce.episodes_per_update=2",
+    "ppo.env_steps=64",
+    "ppo.num_envs=2",
+    "ppo.n_steps=16",
+    "ppo.batch_size=16",
+    "ppo.n_epochs=1",
+    "evaluation.seeds=1",
+    "evaluation.simulations=2",
+    "evaluation.num_envs=2",
+    "baselines=['stationary', '4']",
+]
+
 
 @pytest.fixture(scope="session")
 def safe_data(tmp_path_factory):

@@ -20,17 +20,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from robopain.atomic import write_json_atomic
-from robopain.data.transitions import Progress
+from robopain.config import build
+from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
-from robopain.rl.networks import NETWORKS
+from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.oracle import OracleAgent, OracleConfig
-from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
-from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, train_reinforce
+from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
+from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 
@@ -110,15 +112,31 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
     )
 
 
+def _finished(config: RLConfig, name: str, out_dir: Path) -> bool:
+    if name.startswith("reinforce_"):
+        return reinforce_finished(replace(config.reinforce, network=name.removeprefix("reinforce_")), out_dir)
+    return ppo_finished(replace(config.ppo, recurrent=name == "ppo_lstm"), out_dir)
+
+
 def train_learner(
-    config: RLConfig, name: str, detector: PerturbationDetector, out_dir: Path, progress: Progress | None = None
+    config: RLConfig,
+    name: str,
+    detector: PerturbationDetector,
+    out_dir: Path,
+    progress: Progress | None = None,
+    train: bool = True,
 ):
-    """Train (or resume) one learner into ``out_dir``; returns its evaluation agent."""
+    """Train (or resume) one learner into ``out_dir``; returns its evaluation agent.
+    ``train=False`` only loads a finished learner (an error if there is none)."""
     settings = _learner_settings(config, name, detector)
     record = out_dir / "learner.json"
     if record.is_file() and json.loads(record.read_text()) != settings:
         raise ValueError(
             f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
+        )
+    if not train and not (record.is_file() and _finished(config, name, out_dir)):
+        raise FileNotFoundError(
+            f"no finished learner {name!r} in {out_dir}: train it first (robopain rl run, same settings and --out)"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
@@ -141,23 +159,58 @@ def train_learner(
         venv.close()
 
 
+def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfig):
+    """A saved policy as an evaluation agent: an SB3 / sb3-contrib model (``.zip``) or a
+    Monte-Carlo policy-gradient ``checkpoint.pt``, for ``config.task``'s observations."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved policy at {path}")
+    if path.suffix == ".zip":
+        from sb3_contrib import RecurrentPPO
+        from stable_baselines3 import PPO
+
+        try:
+            model = PPO.load(path, device="cpu")
+        except (KeyError, ValueError, TypeError, AttributeError):
+            model = RecurrentPPO.load(path, device="cpu")
+        return SB3Agent(model, name, config.deterministic)
+    saved = torch.load(path, weights_only=False)
+    if not isinstance(saved, dict) or "network" not in saved or "config" not in saved:
+        raise ValueError(f"{path} is neither an SB3 model (.zip) nor a policy-gradient checkpoint.pt")
+    learner = build(ReinforceConfig, saved["config"])
+    size = config.task.image_size
+    network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)
+    network.load_state_dict(saved["network"])
+    return NetworkAgent(network, name, config.deterministic)
+
+
 def run_rl(
-    config: RLConfig, detector_path: str | Path, out_dir: str | Path, progress: Progress | None = None
+    config: RLConfig,
+    detector_path: str | Path,
+    out_dir: str | Path,
+    progress: Progress | None = None,
+    train: bool = True,
+    saved_policies: dict[str, str | Path] | None = None,
 ) -> RLResult:
-    """Train every learner and grade them with the baselines and the oracle into ``out_dir``."""
+    """Train every learner and grade them with the baselines and the oracle into ``out_dir``
+    (``train=False``: grade learners trained before, train none). ``saved_policies``
+    (name -> file, see :func:`load_agent`) are graded beside them."""
     from robopain.pipeline.rl_report import write_report
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     detector = PerturbationDetector.load(detector_path)
     body = detector.env_config()
-    agents = [train_learner(config, name, detector, out_dir / "learners" / name, progress) for name in config.learners]
+    agents = [
+        train_learner(config, name, detector, out_dir / "learners" / name, progress, train) for name in config.learners
+    ]
 
     # grading: from here on, ground truth
     def make_env(camera: bool):
         env = config.task.make_env(body, camera)
         return PolicyObservation(env) if camera else env
 
+    agents += [load_agent(name, path, config, body) for name, path in (saved_policies or {}).items()]
     contenders = [FixedAgent(name) for name in config.baselines] + agents
     if config.oracle:
         contenders.append(OracleAgent(config.oracle_config))

@@ -115,9 +115,10 @@ def _training_curves(learners_dir: Path, learners: list[str], path: Path) -> Non
         if steps is None or returns is None:
             continue
         label = name if name != "ppo_ground_truth" else "ppo_ground_truth (-hits, not pain)"
-        axis.plot(steps, returns, label=label)
+        axis.plot(steps, returns, marker=".", label=label)
     axis.set_xlabel("env steps")
     axis.set_ylabel("episode return (pain reward)")
     axis.set_title("Training rewards (thesis fig. 5.2)")
-    axis.legend(fontsize=8)
+    if axis.get_legend_handles_labels()[0]:
+        axis.legend(fontsize=8)
     save_figure(figure, path)

@@ -77,7 +77,7 @@ class OracleAgent:
 
     def attach(self, envs: Sequence[gym.Env]) -> None:
         """Plan for ``envs`` (read through ``env.unwrapped``, a :class:`DodgeBallEnv` under any wrappers)."""
-        self._envs = [env.unwrapped for env in envs]
+        self._envs = [getattr(env, "unwrapped", env) for env in envs]
         for env in self._envs:
             if not isinstance(env, DodgeBallEnv):
                 raise TypeError(f"the oracle plans in Dodge Ball envs, got {type(env).__name__}")
@@ -90,8 +90,8 @@ class OracleAgent:
         """The oracle is deterministic; nothing to seed."""
 
     def act(self, observations, episode_starts: np.ndarray) -> np.ndarray:
-        actions = np.empty(len(self._envs), dtype=np.int64)
-        for i, env in enumerate(self._envs):
+        actions = np.empty(len(episode_starts), dtype=np.int64)
+        for i, env in enumerate(self._envs[: len(episode_starts)]):  # a short last round uses the first envs
             if episode_starts[i]:
                 self._plans[i], self._since_search[i] = np.empty(0, dtype=np.int64), self.config.replan_every
             if self._since_search[i] >= self.config.replan_every or len(self._plans[i]) == 0:

@@ -14,7 +14,9 @@ maximising it minimises pain just the same.
 Logs: SB3's logger, CSV and TensorBoard, in ``out_dir``; checkpoints with
 ``CheckpointCallback`` in ``out_dir/checkpoints``; the final model in
 ``out_dir/model.zip``. A rerun whose ``out_dir`` holds checkpoints of the same
-settings resumes from the newest (``learn(reset_num_timesteps=False)``).
+settings resumes from the newest (``learn(reset_num_timesteps=False)``); a finished
+run is loaded, not trained again. The reward normaliser's running statistics are
+not checkpointed: a resumed run estimates them afresh.
 """
 
 from __future__ import annotations
@@ -117,7 +119,9 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     if config.normalize_reward:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=config.gamma)
     algorithm, policy = _algorithm(config)
+    final = out_dir / "model.zip"
     saved = sorted(checkpoints.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    saved = [final] if final.is_file() else saved
     if saved:
         model = algorithm.load(saved[-1], env=venv, device="cpu")
     else:
@@ -147,8 +151,19 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
         every = max(config.checkpoint_every // venv.num_envs, 1)
         callback = CheckpointCallback(every, str(checkpoints), name_prefix="model")
         model.learn(remaining, callback=callback, reset_num_timesteps=not saved)
-    model.save(out_dir / "model.zip")
+        model.save(final)
     return model
+
+
+def ppo_finished(config: PPOConfig, out_dir: str | Path) -> bool:
+    """Whether ``out_dir`` holds a finished run (``model.zip``) of ``config``."""
+    out_dir = Path(out_dir)
+    settings_file = out_dir / "ppo_config.json"
+    return (
+        (out_dir / "model.zip").is_file()
+        and settings_file.is_file()
+        and json.loads(settings_file.read_text()) == json.loads(json.dumps(asdict(config)))
+    )
 
 
 class SB3Agent:

@@ -80,6 +80,17 @@ class ReinforceConfig:
             raise ValueError("learning_rate must be > 0, entropy_coef and max_grad_norm >= 0")
 
 
+def reinforce_finished(config: ReinforceConfig, out_dir: str | Path) -> bool:
+    """Whether ``out_dir`` holds a finished run of ``config`` (its checkpoint reached ``env_steps``)."""
+    checkpoint = Path(out_dir) / "checkpoint.pt"
+    if not checkpoint.is_file():
+        return False
+    saved = torch.load(checkpoint, weights_only=False)
+    return (
+        saved["config"] == json.loads(json.dumps(asdict(config))) and saved["counters"]["env_steps"] >= config.env_steps
+    )
+
+
 def batch_observations(observations: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
     """A vector env's observations ``(B, ...)`` as tensors ``(1, B, ...)`` (one time step)."""
     return {key: torch.as_tensor(np.asarray(value))[None] for key, value in observations.items()}

@@ -1,0 +1,145 @@
+"""Policy observations, the four networks, the batched pain reward, and both learners."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from robopain.data.transitions import SafeEnvConfig
+from robopain.perception.detector import DetectorSettings, PerturbationDetector
+from robopain.perception.dynamics import DynamicsModel, ModelSpec
+from robopain.rl.networks import NETWORKS, make_network
+from robopain.rl.observations import PolicyObservation
+from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
+from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
+from robopain.rl.rewards import IntrinsicReward, VecIntrinsicReward
+from robopain.rl.tasks import TaskConfig, make_policy_vec_env
+from tests.perception.test_ground_truth_boundary import WithoutGroundTruth
+from tests.rl.test_rewards import _detector
+
+TASK = TaskConfig(task="tracking", image_size=16)
+BODY = SafeEnvConfig()
+
+
+def test_policy_observation_stacks_the_previous_and_current_frame_and_the_last_action():
+    env = PolicyObservation(TASK.make_env(BODY))
+    first, _ = env.reset(seed=0)
+    assert env.observation_space.contains(first)
+    np.testing.assert_array_equal(first["frames"][:3], first["frames"][3:])
+    assert not first["last_action"].any()
+    second, *_ = env.step(4)
+    np.testing.assert_array_equal(second["frames"][:3], first["frames"][3:])
+    assert second["last_action"].tolist() == [0, 0, 0, 0, 1]
+    with pytest.raises(ValueError, match="camera"):
+        PolicyObservation(TASK.make_env(BODY, camera=False))
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_networks_give_action_logits_and_recurrent_ones_forget_at_a_reset(name):
+    torch.manual_seed(0)
+    net = make_network(name, (6, 16, 16), 15)
+    obs = {
+        "frames": torch.randint(0, 255, (6, 2, 6, 16, 16), dtype=torch.uint8),
+        "state": torch.randn(6, 2, 15),
+        "last_action": torch.zeros(6, 2, 5),
+    }
+    resets = torch.zeros(6, 2)
+    resets[0] = 1
+    resets[3, 0] = 1  # env 0 starts a new episode at step 3
+    logits, _ = net(obs, None, resets)
+    assert logits.shape == (6, 2, 5)
+    tail = {k: v[3:, :1] for k, v in obs.items()}
+    fresh, _ = net(tail, None, torch.tensor([[1.0], [0.0], [0.0]]))
+    torch.testing.assert_close(logits[3:, :1], fresh)
+    with pytest.raises(ValueError, match="unknown policy network"):
+        make_network("transformer", (6, 16, 16), 15)
+
+
+def _deterministic_detector(threshold: float) -> PerturbationDetector:
+    torch.manual_seed(0)
+    models = [DynamicsModel(15, 5, ModelSpec((16, 16, 16, 16, 16), "tanh", 0.0)) for _ in range(2)]
+    detector = PerturbationDetector.from_models(models, DetectorSettings("thesis"))  # an ensemble: no sampling
+    detector.set_threshold(threshold)
+    return detector
+
+
+def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends():
+    task = TaskConfig(task="thesis", num_balls=1, image_size=16)
+    detector = _deterministic_detector(threshold=6.0)  # about the median score of this untrained model
+    actions = [[0, 4], [4, 0], [2, 2], [1, 3]] * 60  # 240 steps: every 1-ball episode ends at least once
+    single = []
+    for i in range(2):
+        env = IntrinsicReward(task.make_env(BODY, camera=False), detector)
+        env.reset(seed=10 + i)
+        rewards = []
+        for step in actions:
+            _, reward, terminated, truncated, _ = env.step(step[i])
+            rewards.append(reward)
+            if terminated or truncated:
+                env.reset()
+        single.append(rewards)
+    venv = VecIntrinsicReward(DummyVecEnv([lambda: PolicyObservation(task.make_env(BODY)) for _ in range(2)]), detector)
+    venv.seed(10)
+    venv.reset()
+    batched, ends = [], 0
+    for step in actions:
+        _, rewards, dones, _ = venv.step(np.array(step))
+        batched.append(rewards)
+        ends += int(dones.sum())
+    assert ends >= 2
+    np.testing.assert_allclose(np.array(batched), np.array(single).T, rtol=1e-5)
+    assert (np.array(batched) < 0).any() and (np.array(batched) == 0).any()
+
+
+def _reinforce_venv(detector, strip_ground_truth: bool):
+    def make():
+        env = TASK.make_env(BODY)
+        return PolicyObservation(WithoutGroundTruth(env) if strip_ground_truth else env)
+
+    venv = DummyVecEnv([make, make])
+    return VecIntrinsicReward(venv, detector)
+
+
+def _parameters(module) -> list[np.ndarray]:
+    return [p.detach().numpy().copy() for p in module.parameters()]
+
+
+def test_reinforce_trains_resumes_and_never_reads_ground_truth(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = ReinforceConfig(network="convirnn", env_steps=480, num_envs=2, episodes_per_update=2, seed=3)
+    torch.manual_seed(0)
+    plain = train_reinforce(_reinforce_venv(detector, False), config, tmp_path / "plain")
+    torch.manual_seed(0)
+    stripped = train_reinforce(_reinforce_venv(detector, True), config, tmp_path / "stripped")
+    for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (tmp_path / "plain" / "progress.csv").read_text().count("\n") >= 2
+    assert reinforce_finished(config, tmp_path / "plain")
+    resumed = train_reinforce(_reinforce_venv(detector, False), config, tmp_path / "plain")  # finished: no update
+    for a, b in zip(_parameters(plain), _parameters(resumed), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="other settings"):
+        train_reinforce(
+            _reinforce_venv(detector, False), ReinforceConfig(env_steps=960, num_envs=2), tmp_path / "plain"
+        )
+    agent = NetworkAgent(resumed, "reinforce_convirnn")
+    venv = make_policy_vec_env(TASK, BODY, 2, 0)
+    actions = agent.act(venv.reset(), np.ones(2, dtype=bool))
+    assert actions.shape == (2,) and set(actions) <= set(range(5))
+
+
+def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = PPOConfig(env_steps=64, num_envs=2, n_steps=16, batch_size=16, n_epochs=1, checkpoint_every=32, seed=1)
+    plain = train_ppo(_reinforce_venv(detector, False), config, tmp_path / "plain")
+    stripped = train_ppo(_reinforce_venv(detector, True), config, tmp_path / "stripped")
+    for a, b in zip(_parameters(plain.policy), _parameters(stripped.policy), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert ppo_finished(config, tmp_path / "plain")
+    assert list((tmp_path / "plain" / "checkpoints").glob("model_*_steps.zip"))
+    assert (tmp_path / "plain" / "progress.csv").is_file()
+    agent = SB3Agent(plain, "ppo_cnn")
+    venv = make_policy_vec_env(TASK, BODY, 2, 0)
+    assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)
