@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from robopain.data.transitions import SafeEnvConfig
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import DynamicsModel, ModelSpec
+from robopain.rl.logs import read_progress
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
@@ -93,9 +94,12 @@ def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends(
     assert (np.array(batched) < 0).any() and (np.array(batched) == 0).any()
 
 
+ONE_BALL = TaskConfig(task="thesis", num_balls=1, image_size=16)  # short episodes: quick tests
+
+
 def _reinforce_venv(detector, strip_ground_truth: bool):
     def make():
-        env = TASK.make_env(BODY)
+        env = ONE_BALL.make_env(BODY)
         return PolicyObservation(WithoutGroundTruth(env) if strip_ground_truth else env)
 
     venv = DummyVecEnv([make, make])
@@ -115,7 +119,8 @@ def test_reinforce_trains_resumes_and_never_reads_ground_truth(tmp_path):
     stripped = train_reinforce(_reinforce_venv(detector, True), config, tmp_path / "stripped")
     for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
         np.testing.assert_array_equal(a, b)
-    assert (tmp_path / "plain" / "progress.csv").read_text().count("\n") >= 2
+    logged = read_progress(tmp_path / "plain")
+    assert len(logged["time/env_steps"]) >= 2 and np.isfinite(logged["train/loss"]).all()
     assert reinforce_finished(config, tmp_path / "plain")
     resumed = train_reinforce(_reinforce_venv(detector, False), config, tmp_path / "plain")  # finished: no update
     for a, b in zip(_parameters(plain), _parameters(resumed), strict=True):
@@ -139,7 +144,10 @@ def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_
         np.testing.assert_array_equal(a, b)
     assert ppo_finished(config, tmp_path / "plain")
     assert list((tmp_path / "plain" / "checkpoints").glob("model_*_steps.zip"))
-    assert (tmp_path / "plain" / "progress.csv").is_file()
+    assert len(read_progress(tmp_path / "plain")["time/total_timesteps"]) == 2
+    longer = PPOConfig(**{**config.__dict__, "env_steps": 96})
+    with pytest.raises(ValueError, match="other settings"):
+        train_ppo(_reinforce_venv(detector, False), longer, tmp_path / "plain")
     agent = SB3Agent(plain, "ppo_cnn")
     venv = make_policy_vec_env(TASK, BODY, 2, 0)
     assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)

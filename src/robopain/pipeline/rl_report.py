@@ -6,10 +6,9 @@ import csv
 import io
 from pathlib import Path
 
-import numpy as np
-
 from robopain.atomic import write_text_atomic
 from robopain.plotting import pyplot, save_figure
+from robopain.rl.logs import read_progress
 
 COLUMNS = ("agent", "hits/sim", "s.d. over seeds", "hit-free sims", "damage (N s)", "x best constant", "steps")
 CONSTANT_ACTIONS = ("0", "1", "stationary", "3", "4")
@@ -91,25 +90,11 @@ def _boxplot(evaluations, path: Path) -> None:
     save_figure(figure, path)
 
 
-def read_progress(path: Path) -> dict[str, np.ndarray]:
-    """A learner's ``progress.csv`` (SB3's CSV logger) as columns; empty cells are NaN."""
-    with open(path, newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    columns: dict[str, list[float]] = {}
-    for row in rows:
-        for key, value in row.items():
-            columns.setdefault(key, []).append(float(value) if value not in ("", None) else np.nan)
-    return {key: np.asarray(values) for key, values in columns.items()}
-
-
 def _training_curves(learners_dir: Path, learners: list[str], path: Path) -> None:
     plt = pyplot()
     figure, axis = plt.subplots(figsize=(7, 4))
     for name in learners:
-        progress_file = learners_dir / name / "progress.csv"
-        if not progress_file.is_file():
-            continue
-        columns = read_progress(progress_file)
+        columns = read_progress(learners_dir / name)
         steps = columns.get("time/env_steps", columns.get("time/total_timesteps"))
         returns = columns.get("rollout/ep_intrinsic_return", columns.get("rollout/ep_rew_mean"))
         if steps is None or returns is None:

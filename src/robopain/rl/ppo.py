@@ -11,7 +11,8 @@ earns +1 per step" rule (applied after the episode) does not carry over: the PPO
 reward is the per-step pain (optionally with the wrapper's ``alive_bonus``), and
 maximising it minimises pain just the same.
 
-Logs: SB3's logger, CSV and TensorBoard, in ``out_dir``; checkpoints with
+Logs: SB3's logger, CSV and TensorBoard, one folder per training session in
+``out_dir/logs`` (:mod:`robopain.rl.logs`); checkpoints with
 ``CheckpointCallback`` in ``out_dir/checkpoints``; the final model in
 ``out_dir/model.zip``. A rerun whose ``out_dir`` holds checkpoints of the same
 settings resumes from the newest (``learn(reset_num_timesteps=False)``); a finished
@@ -30,11 +31,11 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CheckpointCallback
-from stable_baselines3.common.logger import configure
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_json_atomic
+from robopain.rl.logs import session_logger
 from robopain.rl.networks import NetworkConfig, conv_encoder, mlp
 
 
@@ -145,9 +146,9 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
                 "net_arch": [widths.hidden],
             },
         )
-    model.set_logger(configure(str(out_dir), ["csv", "tensorboard"]))
     remaining = config.env_steps - model.num_timesteps
     if remaining > 0:
+        model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // venv.num_envs, 1)
         callback = CheckpointCallback(every, str(checkpoints), name_prefix="model")
         model.learn(remaining, callback=callback, reset_num_timesteps=not saved)

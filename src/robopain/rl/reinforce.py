@@ -14,7 +14,8 @@ Recurrent networks are re-run over each whole episode from their initial memory
 when set so: ``normalize_returns`` (standardise the batch's returns, a variance
 reduction), ``entropy_coef`` (an entropy bonus), ``max_grad_norm``.
 
-Logs go through Stable-Baselines3's logger (CSV and TensorBoard) to ``out_dir``;
+Logs go through Stable-Baselines3's logger (CSV and TensorBoard), one folder per
+training session in ``out_dir/logs`` (:mod:`robopain.rl.logs`);
 ``checkpoint.pt`` holds the network, the optimiser and the counters, and a rerun
 with the same settings resumes from it (on fresh episodes: the simulators'
 mid-episode state is not saved). Nothing here reads the env's ``info`` except
@@ -32,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecEnv
 
 from robopain.atomic import write_bytes_atomic
+from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
 from robopain.rl.rewards import thesis_returns
 
@@ -105,10 +106,12 @@ class NetworkAgent:
     def __init__(self, network: PolicyNetwork, name: str, deterministic: bool = True) -> None:
         self.network, self.name, self.deterministic = network.eval(), name, deterministic
         self._state = None
+        self._batch = 0
         self._generator = torch.Generator().manual_seed(0)
 
     def attach(self, envs) -> None:
         """A learned policy ignores its envs."""
+        self._state = None
 
     def seed(self, seed: int) -> None:
         self._generator.manual_seed(seed)
@@ -116,7 +119,7 @@ class NetworkAgent:
     @torch.no_grad()
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         resets = torch.as_tensor(np.asarray(episode_starts, dtype=np.float32))[None]
-        if self._state is None or resets.shape[1] != getattr(self, "_batch", None):
+        if resets.shape[1] != self._batch:  # a round of another size: every episode starts anew
             self._state, self._batch = None, resets.shape[1]
         logits, self._state = self.network(batch_observations(observations), self._state, resets)
         if self.deterministic:
@@ -160,7 +163,9 @@ def train_reinforce(
         network.load_state_dict(saved["network"])
         optimiser.load_state_dict(saved["optimiser"])
         counters = saved["counters"]
-    logger = configure(str(out_dir), ["csv", "tensorboard"])
+    if counters["env_steps"] >= config.env_steps:
+        return network.eval()
+    logger = session_logger(out_dir)
     generator = torch.Generator().manual_seed(config.seed + 7919 * counters["updates"])
     venv.seed(config.seed + 1_000_003 * (counters["updates"] + 1))
     observations = venv.reset()
@@ -182,6 +187,7 @@ def train_reinforce(
         starts = dones.astype(np.float32)
         for i, episode in enumerate(running):
             episode.rewards.append(float(rewards[i]))
+            # the pain wrapper's verdict; under any other reward (e.g. ground-truth hits) a negative reward
             episode.pain.append(bool(infos[i].get("pain", rewards[i] < 0)))
             if dones[i]:
                 finished.append(episode)
@@ -203,17 +209,22 @@ def train_reinforce(
             logger.record("time/episodes", counters["episodes"])
             logger.record("time/steps_per_s", (counters["env_steps"] - steps_at_start) / max(elapsed, 1e-9))
             logger.dump(counters["env_steps"])
-            state_dict = {
-                "config": settings,
-                "network": network.state_dict(),
-                "optimiser": optimiser.state_dict(),
-                "counters": dict(counters),
-            }
-            write_bytes_atomic(checkpoint, lambda handle, saved=state_dict: torch.save(saved, handle))
+            _save_checkpoint(checkpoint, settings, network, optimiser, counters)
             if progress is not None:
                 progress(min(counters["env_steps"], config.env_steps), config.env_steps)
+    _save_checkpoint(checkpoint, settings, network, optimiser, counters)  # the steps after the last update
     logger.close()
     return network.eval()
+
+
+def _save_checkpoint(path: Path, settings: dict, network: PolicyNetwork, optimiser, counters: dict) -> None:
+    state = {
+        "config": settings,
+        "network": network.state_dict(),
+        "optimiser": optimiser.state_dict(),
+        "counters": dict(counters),
+    }
+    write_bytes_atomic(path, lambda handle: torch.save(state, handle))
 
 
 def _stack(episodes: list[_Episode]) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
