@@ -135,6 +135,23 @@ def test_reinforce_trains_resumes_and_never_reads_ground_truth(tmp_path):
     assert actions.shape == (2,) and set(actions) <= set(range(5))
 
 
+def test_an_interrupted_reinforce_run_resumes_from_its_checkpoint_and_keeps_both_logs(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = ReinforceConfig(network="cnn", env_steps=960, num_envs=2, episodes_per_update=2, seed=3)
+
+    def interrupt(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_reinforce(_reinforce_venv(detector, False), config, tmp_path, progress=interrupt)
+    assert not reinforce_finished(config, tmp_path)
+    train_reinforce(_reinforce_venv(detector, False), config, tmp_path)
+    assert reinforce_finished(config, tmp_path)
+    steps = read_progress(tmp_path)["time/env_steps"]
+    assert len(list((tmp_path / "logs").glob("session_*"))) == 2
+    assert len(steps) >= 2 and np.all(np.diff(steps) > 0)  # the second session goes on counting
+
+
 def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_path):
     detector = _detector(threshold=1.0)
     config = PPOConfig(env_steps=64, num_envs=2, n_steps=16, batch_size=16, n_epochs=1, checkpoint_every=32, seed=1)
