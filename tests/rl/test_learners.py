@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from robopain.data.transitions import SafeEnvConfig
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import DynamicsModel, ModelSpec
+from robopain.pipeline.rl import RLConfig, load_agent
 from robopain.rl.logs import read_progress
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.observations import PolicyObservation
@@ -150,6 +151,11 @@ def test_an_interrupted_reinforce_run_resumes_from_its_checkpoint_and_keeps_both
     steps = read_progress(tmp_path)["time/env_steps"]
     assert len(list((tmp_path / "logs").glob("session_*"))) == 2
     assert len(steps) >= 2 and np.all(np.diff(steps) > 0)  # the second session goes on counting
+    agent = load_agent("saved", tmp_path / "checkpoint.pt", RLConfig(task=ONE_BALL), BODY)  # as rl evaluate does
+    venv = make_policy_vec_env(ONE_BALL, BODY, 2, 0)
+    assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)
+    with pytest.raises(FileNotFoundError, match="no saved policy"):
+        load_agent("missing", tmp_path / "nothing.zip", RLConfig(), BODY)
 
 
 def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_path):

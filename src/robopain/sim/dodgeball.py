@@ -148,6 +148,10 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         * ``time`` (s) and ``physics_unstable`` (bool; when True, ``physics_message``
           says what MuJoCo reported).
 
+    Planners with simulator access (the oracle of :mod:`robopain.rl.oracle`) copy an
+    episode with :meth:`snapshot` and :meth:`restore` it into an env built from
+    ``physics_settings``; the copy replays the same future for the same actions.
+
     Args:
         num_balls: number of balls (>= 0; 0 gives a safe, collision-free scene).
         image_size: robot camera resolution, an int or ``(height, width)`` in pixels.
