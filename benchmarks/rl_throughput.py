@@ -3,12 +3,13 @@
     python benchmarks/rl_throughput.py [--detector runs/default/detect/detector.pt] [--steps 8192]
                                        [--task tracking] [--threads 2] [--json FILE]
 
-In one run, side by side, on the same vector env of 8 eight-ball envs with
-:mod:`robopain.rl.observations` (64x64 frames): env steps per second of (1) the
-envs alone under random actions, (2) the envs with the detector's pain reward
+In one run, side by side, on vector envs of 8 eight-ball envs with
+:mod:`robopain.rl.observations` (64x64 frames), stepped in this process (sync) and
+in one worker process each (async): env steps per second of (1) the envs alone
+under random actions, (2) the envs with the detector's pain reward
 (:class:`VecIntrinsicReward`), (3) PPO with the CNN policy training end to end
-(SB3, the stage's default settings), (4) Monte-Carlo policy gradient with the
-variant-1 CNN. Target (issue 6): (3) >= 500 env steps/s on 2 CPU cores.
+(SB3, the stage's default settings); and (4) Monte-Carlo policy gradient with the
+variant-1 CNN, sync. Target (issue 6): (3) >= 500 env steps/s on 2 CPU cores.
 """
 
 from __future__ import annotations
@@ -51,22 +52,27 @@ def main() -> None:
     detector = PerturbationDetector.load(args.detector)
     task, body, envs = TaskConfig(task=args.task), detector.env_config(), 8
 
-    def venv(pain: bool):
-        plain = make_policy_vec_env(task, body, envs, 0)
+    def venv(pain: bool, vectorization: str):
+        plain = make_policy_vec_env(task, body, envs, 0, vectorization)
         return VecIntrinsicReward(plain, detector) if pain else plain
 
-    figures = {"envs only": _stepping(venv(False), args.steps), "envs + pain reward": _stepping(venv(True), args.steps)}
+    figures = {}
     with tempfile.TemporaryDirectory() as out:
-        config = PPOConfig(env_steps=args.steps, num_envs=envs, checkpoint_every=10 * args.steps)
-        start = time.perf_counter()
-        train_ppo(venv(True), config, Path(out) / "ppo")
-        figures["PPO CNN training, end to end"] = args.steps / (time.perf_counter() - start)
+        for mode in ("sync", "async"):
+            for pain, label in ((False, "envs only"), (True, "envs + pain reward")):
+                stepped = venv(pain, mode)
+                figures[f"{label} ({mode})"] = _stepping(stepped, args.steps)
+                stepped.close()
+            config = PPOConfig(env_steps=args.steps, num_envs=envs, checkpoint_every=10 * args.steps)
+            start = time.perf_counter()
+            train_ppo(venv(True, mode), config, Path(out) / f"ppo_{mode}")
+            figures[f"PPO CNN training, end to end ({mode})"] = args.steps / (time.perf_counter() - start)
         config = ReinforceConfig(network="cnn", env_steps=args.steps, num_envs=envs)
         start = time.perf_counter()
-        train_reinforce(venv(True), config, Path(out) / "reinforce")
-        figures["policy gradient CNN training, end to end"] = args.steps / (time.perf_counter() - start)
+        train_reinforce(venv(True, "sync"), config, Path(out) / "reinforce")
+        figures["policy gradient CNN training, end to end (sync)"] = args.steps / (time.perf_counter() - start)
     for name, value in figures.items():
-        print(f"{name:44s} {value:8,.0f} env steps/s")
+        print(f"{name:52s} {value:8,.0f} env steps/s")
     print("target: PPO CNN end to end >= 500 env steps/s on 2 cores")
     report = {
         "env_steps_per_s": figures,

@@ -22,6 +22,7 @@ from tests.perception.test_ground_truth_boundary import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
 
 TASK = TaskConfig(task="tracking", image_size=16)
+ONE_BALL = TaskConfig(task="thesis", num_balls=1, image_size=16)  # short episodes: quick tests
 BODY = SafeEnvConfig()
 
 
@@ -36,6 +37,21 @@ def test_policy_observation_stacks_the_previous_and_current_frame_and_the_last_a
     assert second["last_action"].tolist() == [0, 0, 0, 0, 1]
     with pytest.raises(ValueError, match="camera"):
         PolicyObservation(TASK.make_env(BODY, camera=False))
+
+
+def test_envs_in_worker_processes_give_the_same_observations():
+    runs = {}
+    for mode in ("sync", "async"):
+        venv = make_policy_vec_env(ONE_BALL, BODY, 2, 7, mode)
+        observations = venv.reset()
+        for _ in range(4):
+            observations, *_ = venv.step(np.array([0, 4]))
+        runs[mode] = observations
+        venv.close()
+    for key in runs["sync"]:
+        np.testing.assert_array_equal(runs["sync"][key], runs["async"][key])
+    with pytest.raises(ValueError, match="vectorization"):
+        make_policy_vec_env(ONE_BALL, BODY, 1, 0, "threads")
 
 
 @pytest.mark.parametrize("name", NETWORKS)
@@ -93,9 +109,6 @@ def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends(
     assert ends >= 2
     np.testing.assert_allclose(np.array(batched), np.array(single).T, rtol=1e-5)
     assert (np.array(batched) < 0).any() and (np.array(batched) == 0).any()
-
-
-ONE_BALL = TaskConfig(task="thesis", num_balls=1, image_size=16)  # short episodes: quick tests
 
 
 def _reinforce_venv(detector, strip_ground_truth: bool):

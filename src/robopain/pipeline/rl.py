@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -65,6 +65,9 @@ class RLConfig:
     oracle_config: OracleConfig = field(default_factory=OracleConfig)
     deterministic: bool = True
     """Learned policies act greedily when graded (False: they sample)."""
+    vectorization: Literal["sync", "async"] = "sync"
+    """How the training envs run: in this process, or one worker process each
+    (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.learners if name not in LEARNERS]
@@ -142,10 +145,14 @@ def train_learner(
     write_json_atomic(record, settings)
     body = detector.env_config()
     if name == "ppo_ground_truth":
-        venv = make_policy_vec_env(config.task, body, config.ppo.num_envs, config.ppo.seed, reward="ground_truth_hits")
+        venv = make_policy_vec_env(
+            config.task, body, config.ppo.num_envs, config.ppo.seed, config.vectorization, reward="ground_truth_hits"
+        )
     else:
         learner_config = config.reinforce if name.startswith("reinforce_") else config.ppo
-        venv = make_policy_vec_env(config.task, body, learner_config.num_envs, learner_config.seed)
+        venv = make_policy_vec_env(
+            config.task, body, learner_config.num_envs, learner_config.seed, config.vectorization
+        )
         venv = VecIntrinsicReward(venv, detector, config.reward)
     try:
         if name.startswith("reinforce_"):

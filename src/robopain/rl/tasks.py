@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 from typing import Literal
 
 import gymnasium as gym
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from robopain.data.transitions import SafeEnvConfig
 from robopain.sim.launch import TRACKING_LAUNCH, BallLaunch
@@ -64,14 +64,40 @@ class TaskConfig:
         return {**asdict(self), "launch": asdict(TASK_LAUNCHES[self.task])}
 
 
-def make_policy_vec_env(task: TaskConfig, body: SafeEnvConfig, num_envs: int, seed: int, **env_kwargs) -> VecEnv:
-    """``num_envs`` envs of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
-    observations, as one SB3 ``DummyVecEnv`` (one process: the physics is cheaper than
-    a process hop), seeded ``seed, seed + 1, ...`` at its first reset."""
-    from robopain.rl.observations import PolicyObservation
+class _PolicyEnvFactory:
+    """Builds one policy-observation env (picklable, for worker processes)."""
 
+    def __init__(self, task: TaskConfig, body: SafeEnvConfig, env_kwargs: dict) -> None:
+        self.task, self.body, self.env_kwargs = task, body, env_kwargs
+
+    def __call__(self) -> gym.Env:
+        import robopain  # noqa: F401  (a fresh worker: headless GL before MuJoCo)
+        from robopain.rl.observations import PolicyObservation
+
+        return PolicyObservation(self.task.make_env(self.body, True, **self.env_kwargs))
+
+
+def make_policy_vec_env(
+    task: TaskConfig,
+    body: SafeEnvConfig,
+    num_envs: int,
+    seed: int,
+    vectorization: Literal["sync", "async"] = "sync",
+    **env_kwargs,
+) -> VecEnv:
+    """``num_envs`` envs of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
+    observations as one SB3 vector env, seeded ``seed, seed + 1, ...`` at its first reset:
+    ``"sync"`` steps them in this process (``DummyVecEnv``), ``"async"`` in one worker
+    process each (``SubprocVecEnv``, started by forkserver: safe after this process made
+    a GL context)."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    venv = DummyVecEnv([lambda: PolicyObservation(task.make_env(body, True, **env_kwargs)) for _ in range(num_envs)])
+    factories = [_PolicyEnvFactory(task, body, env_kwargs) for _ in range(num_envs)]
+    if vectorization == "sync":
+        venv = DummyVecEnv(factories)
+    elif vectorization == "async":
+        venv = SubprocVecEnv(factories, start_method="forkserver")
+    else:
+        raise ValueError(f"vectorization must be 'sync' or 'async', got {vectorization!r}")
     venv.seed(seed)
     return venv
