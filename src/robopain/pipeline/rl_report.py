@@ -76,7 +76,8 @@ def write_report(result) -> None:
     figures = out_dir / "figures"
     figures.mkdir(exist_ok=True)
     _boxplot(result.evaluations, figures / "hits_boxplot.png")
-    _training_curves(out_dir / "learners", config["learners"], figures / "training_curves.png")
+    learners = {name: out_dir / "learners" / name for name in config["learners"]}
+    plot_training_curves(learners, figures / "training_curves.png")
 
 
 def _boxplot(evaluations, path: Path) -> None:
@@ -90,19 +91,19 @@ def _boxplot(evaluations, path: Path) -> None:
     save_figure(figure, path)
 
 
-def _training_curves(learners_dir: Path, learners: list[str], path: Path) -> None:
+def plot_training_curves(runs: dict[str, Path], path: Path) -> None:
+    """Episode pain return against env steps of each learner's run directory (label -> dir)."""
     plt = pyplot()
     figure, axis = plt.subplots(figsize=(7, 4))
-    for name in learners:
-        columns = read_progress(learners_dir / name)
+    for label, run_dir in runs.items():
+        columns = read_progress(run_dir)
         steps = columns.get("time/env_steps", columns.get("time/total_timesteps"))
         returns = columns.get("rollout/ep_intrinsic_return", columns.get("rollout/ep_rew_mean"))
         if steps is None or returns is None:
             continue
-        label = name if name != "ppo_ground_truth" else "ppo_ground_truth (-hits, not pain)"
         axis.plot(steps, returns, marker=".", label=label)
     axis.set_xlabel("env steps")
-    axis.set_ylabel("episode return (pain reward)")
+    axis.set_ylabel("episode return (pain reward; -hits for ppo_ground_truth)")
     axis.set_title("Training rewards (thesis fig. 5.2)")
     if axis.get_legend_handles_labels()[0]:
         axis.legend(fontsize=8)
