@@ -12,6 +12,7 @@ Unknown keys and values of the wrong type are errors that name the key.
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 import types
 import typing
@@ -111,6 +112,12 @@ def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
 def as_dict(config: Any) -> dict[str, Any]:
     """The config as plain TOML-compatible data (tuples become lists)."""
     return dataclasses.asdict(config)
+
+
+def as_json_data(config: Any) -> Any:
+    """The config as it reads back from a JSON file (tuples become lists): compare
+    settings recorded in a file with this, not with ``asdict``."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def _convert(hint: Any, value: Any, key: str) -> Any:

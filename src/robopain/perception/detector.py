@@ -128,9 +128,14 @@ class PerturbationDetector:
                 out.append(z_squared.mean(-1).sqrt())
         return torch.cat(out).numpy() if out else np.zeros(0)
 
+    @property
+    def smooths(self) -> bool:
+        """Whether the running score differs from the raw one (normalised score with smoothing < 1)."""
+        return self.settings.score != "thesis" and self.settings.smoothing != 1
+
     def smooth(self, raw: np.ndarray, previous: float | None = None) -> np.ndarray:
         """The running score of one trajectory's raw scores (identity for the thesis score)."""
-        if self.settings.score == "thesis" or self.settings.smoothing == 1:
+        if not self.smooths:
             return np.asarray(raw, dtype=np.float64)
         alpha = self.settings.smoothing
         out = np.empty(len(raw))

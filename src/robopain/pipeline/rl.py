@@ -94,12 +94,15 @@ def load_rl_config(profile: str | None, path: str | Path | None, overrides: list
     return load_profile_config(RLConfig, PROFILES, profile, path, overrides)
 
 
+def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
+    """The learner's own settings: the stage's ``reinforce`` or ``ppo`` table, set for ``name``."""
+    if name.startswith("reinforce_"):
+        return replace(config.reinforce, network=name.removeprefix("reinforce_"))
+    return replace(config.ppo, recurrent=name == "ppo_lstm")
+
+
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides a learner's training: resuming requires the same."""
-    if name.startswith("reinforce_"):
-        learner = asdict(replace(config.reinforce, network=name.removeprefix("reinforce_")))
-    else:
-        learner = asdict(replace(config.ppo, recurrent=name == "ppo_lstm"))
     uses_detector = name != "ppo_ground_truth"
     return json.loads(
         json.dumps(
@@ -109,16 +112,16 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
                 "body": asdict(detector.env_config()),
                 "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
                 "detector": detector.fingerprint() if uses_detector else None,
-                "settings": learner,
+                "settings": asdict(_learner_config(config, name)),
             }
         )
     )
 
 
-def _finished(config: RLConfig, name: str, out_dir: Path) -> bool:
-    if name.startswith("reinforce_"):
-        return reinforce_finished(replace(config.reinforce, network=name.removeprefix("reinforce_")), out_dir)
-    return ppo_finished(replace(config.ppo, recurrent=name == "ppo_lstm"), out_dir)
+def _finished(learner: ReinforceConfig | PPOConfig, out_dir: Path) -> bool:
+    if isinstance(learner, ReinforceConfig):
+        return reinforce_finished(learner, out_dir)
+    return ppo_finished(learner, out_dir)
 
 
 def train_learner(
@@ -131,37 +134,31 @@ def train_learner(
 ):
     """Train (or resume) one learner into ``out_dir``; returns its evaluation agent.
     ``train=False`` only loads a finished learner (an error if there is none)."""
+    learner = _learner_config(config, name)
     settings = _learner_settings(config, name, detector)
     record = out_dir / "learner.json"
     if record.is_file() and json.loads(record.read_text()) != settings:
         raise ValueError(
             f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
         )
-    if not train and not (record.is_file() and _finished(config, name, out_dir)):
+    if not train and not (record.is_file() and _finished(learner, out_dir)):
         raise FileNotFoundError(
             f"no finished learner {name!r} in {out_dir}: train it first (robopain rl run, same settings and --out)"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
+    ground_truth = name == "ppo_ground_truth"
+    env_kwargs = {"reward": "ground_truth_hits"} if ground_truth else {}
     body = detector.env_config()
-    if name == "ppo_ground_truth":
-        venv = make_policy_vec_env(
-            config.task, body, config.ppo.num_envs, config.ppo.seed, config.vectorization, reward="ground_truth_hits"
-        )
-    else:
-        learner_config = config.reinforce if name.startswith("reinforce_") else config.ppo
-        venv = make_policy_vec_env(
-            config.task, body, learner_config.num_envs, learner_config.seed, config.vectorization
-        )
+    venv = make_policy_vec_env(config.task, body, learner.num_envs, learner.seed, config.vectorization, **env_kwargs)
+    if not ground_truth:
         venv = VecIntrinsicReward(venv, detector, config.reward)
     try:
-        if name.startswith("reinforce_"):
-            network_config = replace(config.reinforce, network=name.removeprefix("reinforce_"))
+        if isinstance(learner, ReinforceConfig):
             report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
-            network = train_reinforce(venv, network_config, out_dir, report)
+            network = train_reinforce(venv, learner, out_dir, report)
             return NetworkAgent(network, name, config.deterministic)
-        model = train_ppo(venv, replace(config.ppo, recurrent=name == "ppo_lstm"), out_dir)
-        return SB3Agent(model, name, config.deterministic)
+        return SB3Agent(train_ppo(venv, learner, out_dir), name, config.deterministic)
     finally:
         venv.close()
 

@@ -65,6 +65,24 @@ def mlp(sizes: list[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def frame_encoder(frame_shape: tuple[int, int, int], channels: tuple[int, ...]) -> tuple[nn.Sequential, int]:
+    """Three stride-2 convolutions on frames ``frame_shape`` = ``(C, H, W)`` and the width of
+    their flattened output (the image branch of variants 1 and 3 and of the PPO features extractor)."""
+    encoder = conv_encoder(frame_shape[0], channels)
+    return encoder, encoder(torch.zeros(1, *frame_shape)).numel()
+
+
+def variant1_body(body_size: int, hidden: int) -> nn.Sequential:
+    """Variant 1's state-and-action branch: three feed-forward layers of ``hidden`` units."""
+    return mlp([body_size, hidden, hidden, hidden])
+
+
+def encode(encoder: nn.Module, pixels: Tensor) -> Tensor:
+    """``encoder`` over images ``(..., C, H, W)`` with any leading axes, flattened: ``(..., F)``."""
+    leading = pixels.shape[:-3]
+    return encoder(pixels.reshape(-1, *pixels.shape[-3:])).reshape(*leading, -1)
+
+
 def _pixels(frames: Tensor) -> Tensor:
     return frames.to(torch.float32) / 255.0
 
@@ -103,17 +121,13 @@ class FeedForwardPolicy(PolicyNetwork):
 
 class ConvPolicy(PolicyNetwork):
     def __init__(self, frame_shape: tuple[int, int, int], state_size: int, num_actions: int, config: NetworkConfig):
-        channels, height, width = frame_shape
-        encoder = conv_encoder(channels, config.channels)
-        flat = encoder(torch.zeros(1, channels, height, width)).numel()
+        encoder, flat = frame_encoder(frame_shape, config.channels)
         super().__init__(flat + config.body_hidden, config.hidden, num_actions)
         self.encoder = encoder
-        self.body = mlp([state_size + num_actions, config.body_hidden, config.body_hidden, config.body_hidden])
+        self.body = variant1_body(state_size + num_actions, config.body_hidden)
 
     def trunk(self, observations, state, resets):
-        frames = observations["frames"]
-        leading = frames.shape[:-3]
-        pictures = self.encoder(_pixels(frames).reshape(-1, *frames.shape[-3:])).reshape(*leading, -1)
+        pictures = encode(self.encoder, _pixels(observations["frames"]))
         return torch.cat((pictures, self.body(_body(observations))), -1), None
 
 
@@ -148,8 +162,7 @@ class ConvIRNNPolicy(PolicyNetwork):
     def __init__(self, frame_shape: tuple[int, int, int], state_size: int, num_actions: int, config: NetworkConfig):
         channels, height, width = frame_shape
         rgb = channels // 2
-        encoder = conv_encoder(rgb, config.channels)
-        flat = encoder(torch.zeros(1, rgb, height, width)).numel()
+        encoder, flat = frame_encoder((rgb, height, width), config.channels)
         super().__init__(config.hidden + config.body_hidden, config.hidden, num_actions)
         self.rgb = rgb
         self.encoder = encoder
@@ -157,10 +170,7 @@ class ConvIRNNPolicy(PolicyNetwork):
         self.body = RecurrentStack([IRNN(state_size + num_actions, config.body_hidden)])
 
     def trunk(self, observations, state, resets):
-        frames = observations["frames"]
-        current = _pixels(frames[..., self.rgb :, :, :])
-        leading = current.shape[:-3]
-        pictures = self.encoder(current.reshape(-1, *current.shape[-3:])).reshape(*leading, -1)
+        pictures = encode(self.encoder, _pixels(observations["frames"][..., self.rgb :, :, :]))
         vision_state, body_state = (None, None) if state is None else state
         pictures, vision_state = self.vision(pictures, vision_state, resets)
         body, body_state = self.body(_body(observations), body_state, resets)

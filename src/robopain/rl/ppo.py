@@ -23,7 +23,7 @@ not checkpointed: a resumed run estimates them afresh.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +35,9 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_json_atomic
+from robopain.config import as_json_data
 from robopain.rl.logs import session_logger
-from robopain.rl.networks import NetworkConfig, conv_encoder, mlp
+from robopain.rl.networks import NetworkConfig, encode, frame_encoder, variant1_body
 
 
 class PainFeatures(BaseFeaturesExtractor):
@@ -46,16 +47,14 @@ class PainFeatures(BaseFeaturesExtractor):
     """
 
     def __init__(self, observation_space: spaces.Dict, channels=(16, 32, 32), body_hidden: int = 64) -> None:
-        frames = observation_space["frames"]
         body_size = observation_space["state"].shape[0] + observation_space["last_action"].shape[0]
-        encoder = conv_encoder(frames.shape[0], tuple(channels))
-        flat = encoder(torch.zeros(1, *frames.shape)).numel()
+        encoder, flat = frame_encoder(observation_space["frames"].shape, tuple(channels))
         super().__init__(observation_space, features_dim=flat + body_hidden)
         self.encoder = encoder
-        self.body = mlp([body_size, body_hidden, body_hidden, body_hidden])
+        self.body = variant1_body(body_size, body_hidden)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        pictures = self.encoder(observations["frames"]).flatten(1)
+        pictures = encode(self.encoder, observations["frames"])
         body = torch.cat((observations["state"], observations["last_action"]), -1)
         return torch.cat((pictures, self.body(body)), -1)
 
@@ -110,7 +109,7 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     """Train PPO on ``venv`` (its reward is what PPO maximises); returns the SB3 model."""
     out_dir = Path(out_dir)
     checkpoints = out_dir / "checkpoints"
-    settings = json.loads(json.dumps(asdict(config)))
+    settings = as_json_data(config)
     settings_file = out_dir / "ppo_config.json"
     if settings_file.exists() and json.loads(settings_file.read_text()) != settings:
         raise ValueError(f"{out_dir} holds a PPO run of other settings; remove it or use another --out")
@@ -163,7 +162,7 @@ def ppo_finished(config: PPOConfig, out_dir: str | Path) -> bool:
     return (
         (out_dir / "model.zip").is_file()
         and settings_file.is_file()
-        and json.loads(settings_file.read_text()) == json.loads(json.dumps(asdict(config)))
+        and json.loads(settings_file.read_text()) == as_json_data(config)
     )
 
 

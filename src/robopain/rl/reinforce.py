@@ -25,10 +25,9 @@ env reports it and never used in a loss.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +35,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv
 
 from robopain.atomic import write_bytes_atomic
+from robopain.config import as_json_data
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
 from robopain.rl.rewards import thesis_returns
@@ -87,9 +87,7 @@ def reinforce_finished(config: ReinforceConfig, out_dir: str | Path) -> bool:
     if not checkpoint.is_file():
         return False
     saved = torch.load(checkpoint, weights_only=False)
-    return (
-        saved["config"] == json.loads(json.dumps(asdict(config))) and saved["counters"]["env_steps"] >= config.env_steps
-    )
+    return saved["config"] == as_json_data(config) and saved["counters"]["env_steps"] >= config.env_steps
 
 
 def batch_observations(observations: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -155,7 +153,7 @@ def train_reinforce(
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     counters = {"env_steps": 0, "updates": 0, "episodes": 0}
     checkpoint = out_dir / "checkpoint.pt"
-    settings = json.loads(json.dumps(asdict(config)))
+    settings = as_json_data(config)
     if checkpoint.exists():
         saved = torch.load(checkpoint, weights_only=False)
         if saved["config"] != settings:

@@ -119,11 +119,11 @@ class VecIntrinsicReward(VecEnvWrapper):
         next_states = np.array(observations["state"], dtype=np.float32)
         for i in np.flatnonzero(dones):
             next_states[i] = infos[i]["terminal_observation"]["state"]
-        raw = self.detector.raw_scores(self._states, self._actions, next_states)
-        scores = np.empty(self.num_envs)
-        for i in range(self.num_envs):
-            scores[i] = self.detector.smooth(raw[i : i + 1], self._smoothed[i])[0]
-            self._smoothed[i] = None if dones[i] else float(scores[i])
+        scores = self.detector.raw_scores(self._states, self._actions, next_states)
+        if self.detector.smooths:  # one running score per env, restarted at each episode's end
+            for i in range(self.num_envs):
+                scores[i] = self.detector.smooth(scores[i : i + 1], self._smoothed[i])[0]
+                self._smoothed[i] = None if dones[i] else float(scores[i])
         flagged = scores > self.detector.threshold
         rewards = pain_reward(scores, flagged, self.config).astype(np.float32)
         for i, info in enumerate(infos):

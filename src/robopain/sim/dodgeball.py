@@ -449,7 +449,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
 
     def snapshot(self) -> DodgeBallSnapshot:
         """The current episode's full simulator state (see :class:`DodgeBallSnapshot`)."""
-        if not hasattr(self, "_np_random") or self._np_random is None:
+        if self._np_random is None:
             raise RuntimeError("call reset() before snapshot()")
         physics = np.empty(mujoco.mj_stateSize(self.model, self._PHYSICS_STATE))
         mujoco.mj_getState(self.model, self.data, physics, self._PHYSICS_STATE)
@@ -473,7 +473,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
                 "the snapshot comes from a Dodge Ball env of another configuration: "
                 f"{dict(snapshot.signature)} here {self.physics_settings}"
             )
-        if not hasattr(self, "_np_random") or self._np_random is None:
+        if self._np_random is None:
             self.reset()  # creates the generator whose state is overwritten below
         mujoco.mj_setState(self.model, self.data, snapshot.physics, self._PHYSICS_STATE)
         self.data.warning.number[:] = snapshot.warnings
