@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
+from robopain.sim.contacts import ContactTally
 from robopain.sim.dodgeball_scene import (
     CONTACT_SENSOR_DIM,
     OVERVIEW_CAMERA,
@@ -70,19 +71,6 @@ def _as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
 def _require_positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-@dataclass
-class _ContactTally:
-    """Ball-robot contact ground truth accumulated over the physics sub-steps."""
-
-    last_touch: np.ndarray  # (N,) sim time of each ball's latest contact (s), -inf if none
-    ever_hit: np.ndarray  # (N,) bool, ball has hit the robot this episode
-    step_hits: int = 0
-    step_balls: np.ndarray | None = None  # (N,) bool, touching at any sub-step of this step; None: no contact
-    step_impulse: np.ndarray | None = None  # (N,) N*s this control step; None: no contact
-    total_hits: int = 0
-    damage: float = 0.0  # N*s, whole episode
 
 
 @dataclass(frozen=True)
@@ -346,9 +334,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         pose[:2] = 0.0  # settling may creep by micrometres; start exactly at the origin
         return pose
 
-    def _new_tally(self) -> _ContactTally:
-        n = self.num_balls
-        return _ContactTally(last_touch=np.full(n, -np.inf), ever_hit=np.zeros(n, dtype=bool))
+    def _new_tally(self) -> ContactTally:
+        return ContactTally.empty(self.num_balls, HIT_SEPARATION)
 
     # --- Gymnasium API -------------------------------------------------------------
     def reset(
@@ -387,9 +374,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
 
         tally = self._tally
-        tally.step_hits = 0
-        tally.step_balls = None
-        tally.step_impulse = None
+        tally.start_step()
         if self._contact_possible:
             found = self._contact_found
             for _ in range(self.substeps):
@@ -491,29 +476,10 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
                 renderer.close()
 
     # --- internals -----------------------------------------------------------------
-    def _record_contacts(self, tally: _ContactTally) -> None:
-        """One sub-step's ball-robot contacts (rare path: some ball is touching).
-
-        A contact starts a new hit unless the same ball touched the robot less than
-        ``HIT_SEPARATION`` seconds before (a ball resting against the robot or
-        chattering on its surface is one hit, not many).
-        """
-        touching = self._contact_found > 0
-        now = self.data.time
-        onsets = touching & (now - tally.last_touch > HIT_SEPARATION)
-        tally.last_touch[touching] = now
-        count = int(np.count_nonzero(onsets))
-        tally.step_hits += count
-        tally.total_hits += count
-        tally.ever_hit |= touching
-        impulse = np.linalg.norm(self._contact_block[:, 1:4], axis=1) * self.model.opt.timestep
-        impulse[~touching] = 0.0
-        if tally.step_balls is None:
-            tally.step_balls, tally.step_impulse = touching, impulse
-        else:
-            tally.step_balls |= touching
-            tally.step_impulse += impulse
-        tally.damage += float(impulse.sum())
+    def _record_contacts(self, tally: ContactTally) -> None:
+        """One sub-step's ball-robot contacts (rare path: some ball is touching)."""
+        force = np.linalg.norm(self._contact_block[:, 1:4], axis=1)
+        tally.record(self._contact_found > 0, force, self.data.time, self.model.opt.timestep)
 
     def _launch_due_balls(self) -> None:
         while self._next_launch < self.num_balls and self._launch_times[self._next_launch] <= self.data.time + 1e-9:
@@ -608,8 +574,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         tally = self._tally
         return {
             "hits": tally.step_hits,
-            "hit_balls": np.zeros(self.num_balls, dtype=bool) if tally.step_balls is None else tally.step_balls,
-            "contact_impulse": np.zeros(self.num_balls) if tally.step_impulse is None else tally.step_impulse,
+            "hit_balls": tally.touching_this_step(),
+            "contact_impulse": tally.impulse_this_step(),
             "total_hits": tally.total_hits,
             "balls_hit": int(np.count_nonzero(tally.ever_hit)),
             "damage": tally.damage,
