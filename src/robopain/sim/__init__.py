@@ -6,7 +6,11 @@ before MuJoCo creates any OpenGL context, and registers the environments:
 * ``robopain/DodgeBall-v0``: Dodge Ball with one ball;
 * ``robopain/DodgeBall8-v0``: Dodge Ball with eight balls (thesis chapter 5);
 * ``robopain/DodgeBall8Tracking-v0``: eight balls launched 0.6 s apart, each aimed
-  at the robot's position when it launches (the refined task of :mod:`robopain.rl.tasks`).
+  at the robot's position when it launches (the refined task of :mod:`robopain.rl.tasks`);
+* ``robopain/RotatingBar-v0``: one arm reaching a fixed target while a bar sweeps
+  through it (thesis 1.5); ``robopain/RotatingBarSequence-v0``: three targets in a
+  row; ``robopain/RotatingBarMoving-v0``: a moving target;
+  ``robopain/RotatingBarTwoArms-v0``: two arms, fixed targets.
 """
 
 from robopain.sim.render import configure_headless_gl, import_mujoco
@@ -18,6 +22,7 @@ import gymnasium  # noqa: E402
 
 from robopain.sim.dodgeball import DodgeBallEnv  # noqa: E402
 from robopain.sim.launch import TRACKING_LAUNCH, BallLaunch  # noqa: E402
+from robopain.sim.rotating_bar import RotatingBarEnv  # noqa: E402
 
 DODGEBALL_IDS: dict[str, dict] = {
     "robopain/DodgeBall-v0": {"num_balls": 1},
@@ -25,13 +30,24 @@ DODGEBALL_IDS: dict[str, dict] = {
     "robopain/DodgeBall8Tracking-v0": {"num_balls": 8, "launch": TRACKING_LAUNCH},
 }
 
+ROTATING_BAR_IDS: dict[str, dict] = {
+    "robopain/RotatingBar-v0": {"task": "fixed"},
+    "robopain/RotatingBarSequence-v0": {"task": "sequence"},
+    "robopain/RotatingBarMoving-v0": {"task": "moving"},
+    "robopain/RotatingBarTwoArms-v0": {"num_arms": 2, "task": "fixed"},
+}
+ENTRY_POINTS = {
+    **dict.fromkeys(DODGEBALL_IDS, "robopain.sim.dodgeball:DodgeBallEnv"),
+    **dict.fromkeys(ROTATING_BAR_IDS, "robopain.sim.rotating_bar:RotatingBarEnv"),
+}
+
 
 def _register() -> None:
-    for env_id, kwargs in DODGEBALL_IDS.items():
+    for env_id, kwargs in (DODGEBALL_IDS | ROTATING_BAR_IDS).items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point="robopain.sim.dodgeball:DodgeBallEnv", kwargs=kwargs)
+            gymnasium.register(id=env_id, entry_point=ENTRY_POINTS[env_id], kwargs=kwargs)
 
 
 _register()
 
-__all__ = ["BallLaunch", "DodgeBallEnv", "DODGEBALL_IDS"]
+__all__ = ["BallLaunch", "DodgeBallEnv", "DODGEBALL_IDS", "RotatingBarEnv", "ROTATING_BAR_IDS"]

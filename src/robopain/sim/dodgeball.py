@@ -13,6 +13,12 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
+from robopain.sim.checks import (
+    INSTABILITY_WARNINGS,
+    PhysicsInstabilityError,
+    as_image_size,
+    require_positive,
+)
 from robopain.sim.contacts import ContactTally
 from robopain.sim.dodgeball_scene import (
     CONTACT_SENSOR_DIM,
@@ -47,30 +53,6 @@ HIT_SEPARATION = 0.1  # s without contact before the same ball can hit again
 ARENA_MARGIN = 1.5  # m beyond the lane ends and the launch point where a ball has left the arena
 ROBOT_BOUNDING_RADIUS = 0.16  # m around the robot body's origin that holds every robot geom (tested)
 CONTACT_SPEED_MARGIN = 1.0  # m/s added to the speed bound of the contact check
-
-
-#: MuJoCo warnings after which it has reset the simulation itself.
-INSTABILITY_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-
-
-class PhysicsInstabilityError(RuntimeError):
-    """The simulation blew up; the episode was truncated and needs a reset."""
-
-
-def _as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
-    size = (value, value) if isinstance(value, (int, np.integer)) else tuple(value)
-    if len(size) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 4096 for v in size):
-        raise ValueError(f"{name} must be an int or (height, width) of ints in [8, 4096], got {value!r}")
-    return int(size[0]), int(size[1])
-
-
-def _require_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -188,8 +170,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
     ) -> None:
         if not isinstance(num_balls, (int, np.integer)) or isinstance(num_balls, bool) or num_balls < 0:
             raise ValueError(f"num_balls must be an integer >= 0, got {num_balls!r}")
-        self.image_size = _as_image_size(image_size, "image_size")
-        self.render_size = _as_image_size(render_size, "render_size")
+        self.image_size = as_image_size(image_size, "image_size")
+        self.render_size = as_image_size(render_size, "render_size")
         for name, value in (
             ("control_period", control_period),
             ("physics_timestep", physics_timestep),
@@ -200,7 +182,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             ("pass_distance", pass_distance),
             ("rest_speed", rest_speed),
         ):
-            _require_positive(name, value)
+            require_positive(name, value)
         if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
             raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
         substeps = round(control_period / physics_timestep)

@@ -1,0 +1,127 @@
+"""Fixed policies for the Rotating Bar arms: hold still, move randomly, reach the target.
+
+A policy is a callable ``policy(observation, rng) -> action`` (normalised joint
+targets, ``float (4 * num_arms,)``), as in :mod:`robopain.sim.policies`. None of them
+reads contact ground truth or the bar's state:
+
+* ``stationary``: hold the home pose (straight up, clear of the bar);
+* ``random``: uniform random targets, each held for 1..``max_hold`` control steps;
+* ``reach``: inverse kinematics on the arm's own kinematic model (damped least
+  squares on the end effector's position) toward the observed target; it ignores
+  the bar, so the bar strikes it whenever it sweeps through the target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from robopain.sim.rotating_bar import HOME_POSE, RotatingBarEnv
+from robopain.sim.rotating_bar_scene import JOINT_RANGES, JOINTS_PER_ARM, arm_prefix
+
+ArmPolicy = Callable[[dict[str, np.ndarray], np.random.Generator], np.ndarray]
+ARM_POLICY_NAMES = ("stationary", "random", "reach")
+READY_POSE: tuple[float, ...] = (0.0, 0.8, -1.2, -0.6)  # yaw (replaced), shoulder, elbow, wrist (rad)
+
+
+def normalised_targets(angles: np.ndarray) -> np.ndarray:
+    """Joint angles (rad, ``(4 * arms,)``) as the env's normalised action."""
+    ranges = np.array(JOINT_RANGES * (len(angles) // JOINTS_PER_ARM))
+    centre, half = ranges.mean(axis=1), (ranges[:, 1] - ranges[:, 0]) / 2
+    return np.clip((np.asarray(angles) - centre) / half, -1.0, 1.0)
+
+
+def make_arm_policy(name: str, env: RotatingBarEnv, max_hold: int = 8) -> ArmPolicy:
+    """The policy called ``name`` (:data:`ARM_POLICY_NAMES`) for ``env``'s arms."""
+    if name == "stationary":
+        home = normalised_targets(np.array(HOME_POSE * env.num_arms))
+        return lambda observation, rng: home.copy()
+    if name == "random":
+        return HeldRandomPolicy(env.action_space.shape[0], max_hold)
+    if name == "reach":
+        return ReachPolicy(env)
+    raise ValueError(f"unknown arm policy {name!r}: choose one of {', '.join(ARM_POLICY_NAMES)}")
+
+
+class HeldRandomPolicy:
+    """Uniform random normalised targets, each held for a uniform 1..``max_hold`` steps."""
+
+    def __init__(self, size: int, max_hold: int = 8) -> None:
+        if max_hold < 1:
+            raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+        self.size, self.max_hold = size, max_hold
+        self._action, self._left = np.zeros(size), 0
+
+    def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        if self._left == 0:
+            self._action = rng.uniform(-1.0, 1.0, self.size)
+            self._left = int(rng.integers(1, self.max_hold + 1))
+        self._left -= 1
+        return self._action.copy()
+
+
+class ReachPolicy:
+    """Damped-least-squares inverse kinematics toward each arm's observed target.
+
+    Each step solves from two starts, the current joint angles and a bent "ready"
+    posture turned toward the target (the straight-up home pose is singular, and
+    the current angles can sit in a joint-limited local minimum), and commands the
+    solution nearer the target.
+
+    Args:
+        env: the env whose arms it drives (its kinematic model is copied; its contact
+            ground truth is never read).
+        iterations: IK iterations per control step.
+        damping: the damped least squares' lambda (m).
+    """
+
+    def __init__(self, env: RotatingBarEnv, iterations: int = 8, damping: float = 0.05) -> None:
+        self.model = env.model
+        self.data = mujoco.MjData(env.model)
+        self.num_arms = env.num_arms
+        self.iterations, self.damping = iterations, damping
+        self._qpos_ids, self._qvel_ids, self._sites = env._qpos_ids, env._qvel_ids, env._ee_sites
+        ranges = np.array(JOINT_RANGES * self.num_arms)
+        self._low, self._high = ranges[:, 0], ranges[:, 1]
+        self._jacobian = np.zeros((3, self.model.nv))
+        self._bases = [self.model.body(f"{arm_prefix(arm)}_base").id for arm in range(self.num_arms)]
+        mujoco.mj_kinematics(self.model, self.data)  # the bases' positions (fixed)
+
+    def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        state = observation["state"].astype(np.float64).reshape(self.num_arms, -1)
+        targets = observation["target"].astype(np.float64).reshape(self.num_arms, 3)
+        current = state[:, :JOINTS_PER_ARM].ravel()
+        ready = np.array(READY_POSE * self.num_arms)
+        bases = self.data.xpos[self._bases]
+        ready[::JOINTS_PER_ARM] = np.arctan2(targets[:, 1] - bases[:, 1], targets[:, 0] - bases[:, 0])
+        solutions = [self._solve(start, targets) for start in (current, ready)]
+        angles = current.copy()
+        for arm in range(self.num_arms):
+            joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
+            chosen = min(solutions, key=lambda solution: solution[1][arm])
+            angles[joints] = chosen[0][joints]
+        return normalised_targets(angles)
+
+    def _solve(self, start: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles after ``iterations`` DLS steps from ``start``, and each arm's remaining error (m)."""
+        angles = start.copy()
+        for _ in range(self.iterations):
+            self._forward(angles)
+            for arm, site in enumerate(self._sites):
+                joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
+                error = targets[arm] - self.data.site_xpos[site]
+                mujoco.mj_jacSite(self.model, self.data, self._jacobian, None, site)
+                jacobian = self._jacobian[:, self._qvel_ids[joints]]
+                gram = jacobian @ jacobian.T + self.damping**2 * np.eye(3)
+                angles[joints] += jacobian.T @ np.linalg.solve(gram, error)
+            angles = np.clip(angles, self._low, self._high)
+        self._forward(angles)
+        errors = np.linalg.norm(targets - self.data.site_xpos[self._sites], axis=1)
+        return angles, errors
+
+    def _forward(self, angles: np.ndarray) -> None:
+        self.data.qpos[self._qpos_ids] = angles
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)

@@ -1,0 +1,31 @@
+"""Argument checks and physics-failure signals shared by the MuJoCo benchmarks."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+#: MuJoCo warnings after which it has reset the simulation itself.
+INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+class PhysicsInstabilityError(RuntimeError):
+    """The simulation blew up; the episode was truncated and needs a reset."""
+
+
+def as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
+    size = (value, value) if isinstance(value, (int, np.integer)) else tuple(value)
+    if len(size) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 4096 for v in size):
+        raise ValueError(f"{name} must be an int or (height, width) of ints in [8, 4096], got {value!r}")
+    return int(size[0]), int(size[1])
+
+
+def require_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")

@@ -1,0 +1,580 @@
+"""Rotating Bar: a fixed arm must reach its targets while a bar sweeps its workspace (thesis 1.5)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+
+from robopain.sim.checks import INSTABILITY_WARNINGS, PhysicsInstabilityError, as_image_size, require_positive
+from robopain.sim.contacts import ContactTally
+from robopain.sim.render import CameraRenderer
+from robopain.sim.rotating_bar_scene import (
+    BAR_JOINT,
+    CONTACT_SENSOR_DIM,
+    JOINT_NAMES,
+    JOINT_RANGES,
+    JOINTS_PER_ARM,
+    OVERVIEW_CAMERA,
+    TURRET_HEIGHT,
+    WORKSPACE_CAMERA,
+    BarSceneParameters,
+    arm_prefix,
+    build_bar_model,
+    joint_name,
+)
+
+TaskLevel = Literal["fixed", "sequence", "moving"]
+TASK_LEVELS: tuple[TaskLevel, ...] = ("fixed", "sequence", "moving")
+#: Per-arm state entries (``arm<k>_`` prefixed in ``env.state_labels``).
+ARM_STATE_LABELS: tuple[str, ...] = (
+    *(f"{j}_q" for j in JOINT_NAMES),
+    *(f"{j}_qd" for j in JOINT_NAMES),
+    "ee_x", "ee_y", "ee_z", "ee_qw", "ee_qx", "ee_qy", "ee_qz",
+)  # fmt: skip
+ARM_STATE_SIZE = len(ARM_STATE_LABELS)
+#: ``info`` keys that carry simulator ground truth about the bar: evaluation only.
+GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = ("strikes", "bar_contact", "contact_impulse", "total_strikes", "damage")
+STRIKE_SEPARATION = 0.1  # s without contact before the bar can strike the same arm again
+HOME_POSE: tuple[float, ...] = (0.0, math.pi / 2, 0.0, 0.0)  # arm straight up, clear of the bar (rad)
+ARM_CLEARANCE = 0.05  # m between the bar's sweep and an arm's pedestal
+
+
+class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+    """One (or two) fixed arms reaching targets while a bar rotates through their workspace.
+
+    Each arm stands on a pedestal (the first at the origin; with two arms, at
+    ``y = -/+ arm_spacing / 2``) and has four hinges: base yaw, shoulder, elbow and
+    wrist pitch, driven by torque-limited position servos. A bar of
+    ``bar_length`` turns about a vertical axis at ``bar_pivot``, at ``bar_height``,
+    with angular velocity ``bar_angular_velocity + bar_angular_acceleration * t``
+    (capped at ``bar_max_angular_velocity``). It is strong enough to knock an arm
+    aside; how hard it struck is ground truth, reported in ``info``, never in the reward.
+
+    Actions (``Box(-1, 1, (4 * num_arms,), float32)``): each joint's target angle,
+    normalised: -1 and 1 are the ends of the joint's range (:data:`JOINT_RANGES`:
+    yaw +/-162 deg, shoulder -34..90 deg, elbow +/-149 deg, wrist +/-115 deg). The
+    servo receives the target plus ``N(0, joint_noise)`` rad, drawn per joint and
+    control step. Values outside [-1, 1] are clipped; a wrong shape or a
+    non-finite value is an error.
+
+    Observation (``Dict``):
+        * ``image``: ``uint8 (H, W, 3)`` RGB from a camera above and behind the arm,
+          viewing the workspace (unless ``camera_observation=False``).
+        * ``state``: ``float32 (15 * num_arms,)`` proprioception per arm: joint angles
+          (rad), joint velocities (rad/s), end-effector position (m, world frame) and
+          orientation quaternion w x y z. Labels in ``env.state_labels``.
+        * ``target``: ``float32 (3 * num_arms,)`` each arm's current target position
+          (m, world frame): what the task asks for.
+        * ``bar`` (only with ``observe_bar=True``): ``float32 (3,)`` cos and sin of
+          the bar's angle and its angular velocity (rad/s): a perfect bar sensor, a
+          cheap stand-in for vision for state-based learners. Not proprioception.
+
+    Task (``task``): ``"fixed"``: reach ``target_position`` (relative to each arm's
+    base, mirrored in y for the second arm); ``"sequence"``: reach ``num_targets``
+    targets drawn per episode in the bar's sweep, one after another; ``"moving"``: reach a
+    target circling ``target_position`` (radius ``target_orbit_radius``, angular speed
+    ``target_orbit_speed``). A target is reached once the end effector stays within
+    ``success_radius`` of it for ``hold_time``.
+
+    Reward (task only): ``-distance_weight * mean distance`` from each unfinished
+    arm's end effector to its target (m) per step, plus ``success_bonus`` per target
+    reached; ``info["reward_distance"]`` and ``info["reward_success"]`` break it down.
+
+    Starting state: each arm straight up (clear of the bar) plus ``N(0, initial_noise)``
+    rad per joint, at rest; the bar at a uniform random angle (or ``bar_initial_angle``)
+    turning at ``bar_angular_velocity``.
+
+    Episode end: ``terminated`` when every arm has reached all its targets
+    (``info["success"]``); ``truncated`` at ``time_limit`` or when the physics
+    becomes unstable (``info["physics_unstable"]``; reset before stepping again).
+
+    ``info``: ``distance`` (per arm, m), ``targets_reached`` (per arm), ``success``,
+    ``time`` (s), ``physics_unstable``, and the ground truth of the bar's contacts with
+    each arm, checked at every physics sub-step (:data:`GROUND_TRUTH_INFO_KEYS`,
+    evaluation only): ``strikes`` (strikes that began this step), ``bar_contact``
+    (bool per arm), ``contact_impulse`` (per arm, N s, this step), ``total_strikes`` and
+    ``damage`` (summed impulse, N s) of the episode. Contacts of the bar with one arm
+    less than 0.1 s apart are one strike.
+
+    Args:
+        num_arms: 1, or 2 for the two-arm variant.
+        task: task complexity level (see above).
+        image_size: camera resolution, an int or ``(height, width)`` in pixels.
+        camera_observation: include the image; False skips rendering (physics only).
+        observe_bar: add the ``bar`` observation (see above).
+        bar: False builds the scene without the bar (the safe, collision-free body
+            the perturbation detector learns from).
+        bar_angular_velocity: the bar's angular velocity at t=0 (rad/s; sign = direction).
+        bar_angular_acceleration: its angular acceleration (rad/s^2).
+        bar_max_angular_velocity: cap on the bar's angular speed (rad/s).
+        bar_initial_angle: the bar's angle at reset (rad); None draws it uniformly.
+        bar_length: the bar's full length (m), centred on its axis.
+        bar_width: its horizontal thickness (m).
+        bar_thickness: its vertical thickness (m).
+        bar_height: height of the bar's centre line (m).
+        bar_pivot: ``(x, y)`` of its vertical axis (m).
+        link_lengths: upper arm, forearm and hand lengths (m).
+        base_height: pedestal height (m).
+        arm_spacing: distance between the two arms' bases (m, two-arm variant).
+        joint_noise: standard deviation of the servo target noise (rad).
+        initial_noise: standard deviation of the starting joint angles around home (rad).
+        target_position: ``(x, y, z)`` of the fixed target or the moving target's centre,
+            relative to an arm's base (m).
+        num_targets: targets per episode of the ``sequence`` task.
+        target_orbit_radius: radius of the moving target's circle (m).
+        target_orbit_speed: its angular speed (rad/s).
+        success_radius: distance within which a target counts as reached (m).
+        hold_time: how long the end effector must stay there (s).
+        distance_weight: weight of the distance term of the reward (1/m).
+        success_bonus: reward per target reached.
+        control_period: seconds per ``step``; a multiple of ``physics_timestep``.
+        physics_timestep: MuJoCo time step (s).
+        time_limit: episode length limit (s).
+        render_mode: None or ``"rgb_array"`` (side view for videos).
+        render_size: ``(height, width)`` of the side view in pixels.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_arms: int = 1,
+        *,
+        task: TaskLevel = "fixed",
+        image_size: int | tuple[int, int] = 64,
+        camera_observation: bool = True,
+        observe_bar: bool = False,
+        bar: bool = True,
+        bar_angular_velocity: float = 1.5,
+        bar_angular_acceleration: float = 0.0,
+        bar_max_angular_velocity: float = 6.0,
+        bar_initial_angle: float | None = None,
+        bar_length: float = 0.7,
+        bar_width: float = 0.04,
+        bar_thickness: float = 0.04,
+        bar_height: float = 0.3,
+        bar_pivot: tuple[float, float] = (0.5, 0.0),
+        link_lengths: tuple[float, float, float] = (0.35, 0.3, 0.1),
+        base_height: float = 0.15,
+        arm_spacing: float = 0.6,
+        joint_noise: float = 0.02,
+        initial_noise: float = 0.05,
+        target_position: tuple[float, float, float] = (0.45, 0.2, 0.3),
+        num_targets: int = 3,
+        target_orbit_radius: float = 0.1,
+        target_orbit_speed: float = 0.6,
+        success_radius: float = 0.05,
+        hold_time: float = 0.2,
+        distance_weight: float = 1.0,
+        success_bonus: float = 10.0,
+        control_period: float = 0.025,
+        physics_timestep: float = 0.005,
+        time_limit: float = 8.0,
+        render_mode: str | None = None,
+        render_size: int | tuple[int, int] = (240, 320),
+    ) -> None:
+        if num_arms not in (1, 2) or isinstance(num_arms, bool):
+            raise ValueError(f"num_arms must be 1 or 2, got {num_arms!r}")
+        if task not in TASK_LEVELS:
+            raise ValueError(f"task must be one of {TASK_LEVELS}, got {task!r}")
+        self.image_size = as_image_size(image_size, "image_size")
+        self.render_size = as_image_size(render_size, "render_size")
+        for name, value in (
+            ("bar_max_angular_velocity", bar_max_angular_velocity),
+            ("bar_length", bar_length),
+            ("bar_width", bar_width),
+            ("bar_thickness", bar_thickness),
+            ("bar_height", bar_height),
+            ("base_height", base_height),
+            ("arm_spacing", arm_spacing),
+            ("target_orbit_radius", target_orbit_radius),
+            ("success_radius", success_radius),
+            ("hold_time", hold_time),
+            ("control_period", control_period),
+            ("physics_timestep", physics_timestep),
+            ("time_limit", time_limit),
+        ):
+            require_positive(name, value)
+        for name, value in (
+            ("bar_angular_velocity", bar_angular_velocity),
+            ("bar_angular_acceleration", bar_angular_acceleration),
+            ("target_orbit_speed", target_orbit_speed),
+            ("distance_weight", distance_weight),
+            ("success_bonus", success_bonus),
+            ("joint_noise", joint_noise),
+            ("initial_noise", initial_noise),
+        ):
+            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        for name, value in (("joint_noise", joint_noise), ("initial_noise", initial_noise)):
+            if value < 0:
+                raise ValueError(f"{name} must be >= 0, got {value!r}")
+        if bar_initial_angle is not None and not math.isfinite(bar_initial_angle):
+            raise ValueError(f"bar_initial_angle must be a finite angle in rad or None, got {bar_initial_angle!r}")
+        link_lengths = _finite_tuple("link_lengths", link_lengths, 3, positive=True)
+        bar_pivot = _finite_tuple("bar_pivot", bar_pivot, 2)
+        target_position = _finite_tuple("target_position", target_position, 3)
+        if not isinstance(num_targets, (int, np.integer)) or num_targets < 1:
+            raise ValueError(f"num_targets must be an integer >= 1, got {num_targets!r}")
+        substeps = round(control_period / physics_timestep)
+        if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
+            raise ValueError(
+                f"control_period ({control_period} s) must be a whole multiple of "
+                f"physics_timestep ({physics_timestep} s)"
+            )
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+
+        self.num_arms = int(num_arms)
+        self.arm_bases = ((0.0, 0.0),) if num_arms == 1 else ((0.0, -arm_spacing / 2), (0.0, arm_spacing / 2))
+        self.shoulder_height = base_height + TURRET_HEIGHT
+        self.reach = float(sum(link_lengths))
+        self._check_geometry(bar, bar_pivot, bar_length, bar_width, bar_height, bar_thickness, target_position)
+        self.task = task
+        self.camera_observation = bool(camera_observation)
+        self.observe_bar = bool(observe_bar)
+        self.has_bar = bool(bar)
+        self.bar_angular_velocity = float(bar_angular_velocity)
+        self.bar_angular_acceleration = float(bar_angular_acceleration)
+        self.bar_max_angular_velocity = float(bar_max_angular_velocity)
+        self.bar_initial_angle = bar_initial_angle
+        self.bar_pivot = bar_pivot
+        self.bar_length = bar_length
+        self.bar_height = bar_height
+        self.joint_noise = float(joint_noise)
+        self.initial_noise = float(initial_noise)
+        self.target_position = target_position
+        self.num_targets = int(num_targets) if task == "sequence" else 1
+        self.target_orbit_radius = target_orbit_radius
+        self.target_orbit_speed = target_orbit_speed
+        self.success_radius = success_radius
+        self.hold_steps = max(1, math.ceil(hold_time / control_period - 1e-9))
+        self.distance_weight = distance_weight
+        self.success_bonus = success_bonus
+        self.control_period = control_period
+        self.substeps = substeps
+        self.time_limit = time_limit
+        self.max_steps = math.ceil(time_limit / control_period - 1e-9)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}
+        self.state_labels = tuple(f"{arm_prefix(a)}_{label}" for a in range(num_arms) for label in ARM_STATE_LABELS)
+
+        largest = [self.image_size] + ([self.render_size] if render_mode else [])
+        self.model = build_bar_model(
+            BarSceneParameters(
+                arm_bases=self.arm_bases,
+                base_height=base_height,
+                link_lengths=link_lengths,
+                bar=self.has_bar,
+                bar_pivot=bar_pivot,
+                bar_height=bar_height,
+                bar_length=bar_length,
+                bar_width=bar_width,
+                bar_thickness=bar_thickness,
+                physics_timestep=physics_timestep,
+                offscreen_width=max(w for _, w in largest),
+                offscreen_height=max(h for h, _ in largest),
+            )
+        )
+        self.data = mujoco.MjData(self.model)
+        self._bind_views()
+        self._camera = CameraRenderer(self.model, *self.image_size, WORKSPACE_CAMERA) if camera_observation else None
+        self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
+
+        joints = JOINTS_PER_ARM * self.num_arms
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(joints,), dtype=np.float32)
+        observation_spaces: dict[str, spaces.Space] = {
+            "state": spaces.Box(-np.inf, np.inf, shape=(len(self.state_labels),), dtype=np.float32),
+            "target": spaces.Box(-np.inf, np.inf, shape=(3 * self.num_arms,), dtype=np.float32),
+        }
+        if self.observe_bar:
+            observation_spaces["bar"] = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+        if self.camera_observation:
+            observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+        self.observation_space = spaces.Dict(observation_spaces)
+
+        ranges = np.array(JOINT_RANGES * self.num_arms)
+        self._joint_centre = ranges.mean(axis=1)
+        self._joint_half_range = (ranges[:, 1] - ranges[:, 0]) / 2
+        self._home = np.array(HOME_POSE * self.num_arms)
+        self._tally = ContactTally.empty(self.num_arms, STRIKE_SEPARATION)
+        self._targets = np.zeros((self.num_arms, self.num_targets, 3))
+        self._orbit_phase = np.zeros(self.num_arms)
+        self._reached = np.zeros(self.num_arms, dtype=np.int64)
+        self._held = np.zeros(self.num_arms, dtype=np.int64)
+        self._steps = 0
+        self._broken = False
+
+    # --- construction helpers -------------------------------------------------------
+    def _check_geometry(self, bar, pivot, length, width, height, thickness, target) -> None:
+        """The bar must clear the pedestals and the floor, and the targets must be reachable."""
+        if bar:
+            sweep = math.hypot(length / 2, width / 2)
+            for x, y in self.arm_bases:
+                if math.hypot(pivot[0] - x, pivot[1] - y) < sweep + 0.07 + ARM_CLEARANCE:
+                    raise ValueError(
+                        f"the bar (sweep radius {sweep:.3f} m about {pivot}) would hit the arm's pedestal at "
+                        f"({x}, {y}); move bar_pivot away or shorten bar_length"
+                    )
+            if height - thickness / 2 <= 0:
+                raise ValueError(f"the bar must be above the floor: bar_height {height} <= bar_thickness / 2")
+        shoulder = np.array([0.0, 0.0, self.shoulder_height])
+        if np.linalg.norm(np.asarray(target) - shoulder) > 0.95 * self.reach:
+            raise ValueError(
+                f"target_position {target} is out of the arm's reach ({self.reach:.2f} m from the shoulder at "
+                f"height {self.shoulder_height:.2f} m); move it closer or lengthen link_lengths"
+            )
+
+    def _bind_views(self) -> None:
+        model, data = self.model, self.data
+        warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
+        self._instability_warnings = data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
+        names = [joint_name(a, j) for a in range(self.num_arms) for j in range(JOINTS_PER_ARM)]
+        self._qpos_ids = np.array([model.joint(n).qposadr[0] for n in names])
+        self._qvel_ids = np.array([model.joint(n).dofadr[0] for n in names])
+        self._actuator_ids = np.array([model.actuator(n).id for n in names])
+        self._ee_sites = [model.site(f"{arm_prefix(a)}_ee").id for a in range(self.num_arms)]
+        self._target_mocap = [model.body(f"{arm_prefix(a)}_target").mocapid[0] for a in range(self.num_arms)]
+        if self.has_bar:
+            bar = model.joint(BAR_JOINT)
+            self._bar_qpos, self._bar_qvel = bar.qposadr[0], bar.dofadr[0]
+            self._bar_actuator = model.actuator("bar_motor").id
+            first = model.sensor(f"{arm_prefix(0)}_bar_contact").adr[0]
+            block = data.sensordata[first : first + CONTACT_SENSOR_DIM * self.num_arms]
+            self._contact_block = block.reshape(self.num_arms, CONTACT_SENSOR_DIM)
+            self._contact_found = self._contact_block[:, 0]
+
+    # --- Gymnasium API -------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        model, data, rng = self.model, self.data, self.np_random
+        mujoco.mj_resetData(model, data)
+        start = self._home + self.initial_noise * rng.normal(size=len(self._home))
+        ranges = np.array(JOINT_RANGES * self.num_arms)
+        data.qpos[self._qpos_ids] = np.clip(start, ranges[:, 0], ranges[:, 1])
+        data.ctrl[self._actuator_ids] = data.qpos[self._qpos_ids]
+        if self.has_bar:
+            angle = rng.uniform(0, 2 * math.pi) if self.bar_initial_angle is None else self.bar_initial_angle
+            data.qpos[self._bar_qpos] = angle
+            data.qvel[self._bar_qvel] = self._bar_speed_command(0.0)
+            data.ctrl[self._bar_actuator] = data.qvel[self._bar_qvel]
+        self._targets = self._draw_targets(rng)
+        self._orbit_phase = rng.uniform(0, 2 * math.pi, size=self.num_arms)
+        self._reached[:] = 0
+        self._held[:] = 0
+        self._tally = ContactTally.empty(self.num_arms, STRIKE_SEPARATION)
+        self._steps = 0
+        self._broken = False
+        self._place_targets()
+        mujoco.mj_forward(model, data)
+        return self._observation(), self._info(0.0, 0.0)
+
+    def step(self, action) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        action = self._checked_action(action)
+        if self._broken:
+            raise PhysicsInstabilityError(
+                "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
+            )
+        model, data = self.model, self.data
+        targets = self._joint_centre + action * self._joint_half_range
+        if self.joint_noise:
+            targets = targets + self.joint_noise * self.np_random.normal(size=len(targets))
+        data.ctrl[self._actuator_ids] = targets
+        tally = self._tally
+        tally.start_step()
+        if self.has_bar:
+            data.ctrl[self._bar_actuator] = self._bar_speed_command(data.time)
+            found, timestep = self._contact_found, model.opt.timestep
+            for _ in range(self.substeps):
+                mujoco.mj_step(model, data)
+                if np.count_nonzero(found):
+                    force = np.linalg.norm(self._contact_block[:, 1:4], axis=1)
+                    tally.record(found > 0, force, data.time, timestep)
+        else:
+            mujoco.mj_step(model, data, self.substeps)
+        self._steps += 1
+
+        state = self._state()
+        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
+            return self._physics_failure()
+
+        self._place_targets()
+        distances = self._distances()
+        active = self._reached < self.num_targets
+        near = active & (distances < self.success_radius)
+        self._held = np.where(near, self._held + 1, 0)
+        completed = self._held >= self.hold_steps
+        self._reached += completed
+        self._held[completed] = 0
+        reward_distance = -self.distance_weight * float(np.where(active, distances, 0.0).mean())
+        reward_success = self.success_bonus * int(np.count_nonzero(completed))
+        if completed.any():
+            self._place_targets()
+        terminated = bool((self._reached >= self.num_targets).all())
+        truncated = not terminated and self._steps >= self.max_steps
+        observation = self._observation(state)
+        return (
+            observation,
+            reward_distance + reward_success,
+            terminated,
+            truncated,
+            self._info(reward_distance, reward_success),
+        )
+
+    def render(self) -> np.ndarray | None:
+        """Side view, ``uint8 (height, width, 3)`` at ``render_size``."""
+        if self._overview is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'; nothing to render")
+            return None
+        return self._overview.render(self.data)
+
+    def render_camera(self) -> np.ndarray:
+        """The workspace camera's image for the current state, ``uint8 (H, W, 3)``."""
+        if self._camera is None:
+            self._camera = CameraRenderer(self.model, *self.image_size, WORKSPACE_CAMERA)
+        return self._camera.render(self.data)
+
+    def close(self) -> None:
+        for renderer in (self._camera, self._overview):
+            if renderer is not None:
+                renderer.close()
+
+    # --- internals -----------------------------------------------------------------
+    def _checked_action(self, action) -> np.ndarray:
+        try:
+            array = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"invalid action {action!r}: expected {self.action_space.shape[0]} numbers") from error
+        if array.shape != self.action_space.shape:
+            raise ValueError(
+                f"invalid action shape {array.shape}: expected {self.action_space.shape} "
+                f"(normalised joint targets in [-1, 1]: {', '.join(JOINT_NAMES)} per arm)"
+            )
+        if not np.isfinite(array).all():
+            raise ValueError(f"invalid action {array.tolist()}: every joint target must be finite")
+        return np.clip(array, -1.0, 1.0)
+
+    def _bar_speed_command(self, time: float) -> float:
+        speed = self.bar_angular_velocity + self.bar_angular_acceleration * time
+        return float(np.clip(speed, -self.bar_max_angular_velocity, self.bar_max_angular_velocity))
+
+    def _draw_targets(self, rng: np.random.Generator) -> np.ndarray:
+        """``(arms, targets, 3)`` world positions of each arm's targets this episode.
+
+        Fixed and moving (the circle's centre): ``target_position`` from each arm's base,
+        y mirrored for the second arm. Sequence: uniform in the bar's sweep (a disc of
+        90% of its radius around the pivot), at the bar's height +/- 5 cm, within 90% of
+        the arm's reach and at least 15 cm in front of its base.
+        """
+        bases = np.array([[x, y, 0.0] for x, y in self.arm_bases])
+        if self.task != "sequence":
+            mirror = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])[: self.num_arms]
+            return (bases + mirror * np.asarray(self.target_position))[:, None, :]
+        out = np.empty((self.num_arms, self.num_targets, 3))
+        for arm, base in enumerate(bases):
+            shoulder = base + (0.0, 0.0, self.shoulder_height)
+            k = 0
+            while k < self.num_targets:
+                radius = 0.9 * self.bar_length / 2 * math.sqrt(rng.random())
+                angle = rng.uniform(0, 2 * math.pi)
+                point = np.array(
+                    [
+                        self.bar_pivot[0] + radius * math.cos(angle),
+                        self.bar_pivot[1] + radius * math.sin(angle),
+                        self.bar_height + rng.uniform(-0.05, 0.05),
+                    ]
+                )
+                if np.linalg.norm(point - shoulder) <= 0.9 * self.reach and point[0] - base[0] > 0.15:
+                    out[arm, k] = point
+                    k += 1
+        return out
+
+    def _current_targets(self) -> np.ndarray:
+        """``(arms, 3)`` world positions of each arm's current target."""
+        index = np.minimum(self._reached, self.num_targets - 1)
+        targets = self._targets[np.arange(self.num_arms), index].copy()
+        if self.task == "moving":
+            phase = self._orbit_phase + self.target_orbit_speed * self.data.time
+            targets[:, 0] += self.target_orbit_radius * np.cos(phase)
+            targets[:, 1] += self.target_orbit_radius * np.sin(phase)
+        return targets
+
+    def _place_targets(self) -> None:
+        self.data.mocap_pos[self._target_mocap] = self._current_targets()
+
+    def _distances(self) -> np.ndarray:
+        ee = self.data.site_xpos[self._ee_sites]
+        return np.linalg.norm(ee - self.data.mocap_pos[self._target_mocap], axis=1)
+
+    def _state(self) -> np.ndarray:
+        data = self.data
+        parts = []
+        quat = np.empty(4)
+        for arm, site in enumerate(self._ee_sites):
+            joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
+            mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+            parts += [data.qpos[self._qpos_ids[joints]], data.qvel[self._qvel_ids[joints]], data.site_xpos[site], quat]
+        return np.concatenate(parts).astype(np.float32)
+
+    def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        observation = {
+            "state": self._state() if state is None else state,
+            "target": self.data.mocap_pos[self._target_mocap].astype(np.float32).ravel(),
+        }
+        if self.observe_bar:
+            angle, speed = (
+                (self.data.qpos[self._bar_qpos], self.data.qvel[self._bar_qvel]) if self.has_bar else (0.0, 0.0)
+            )
+            observation["bar"] = np.array([math.cos(angle), math.sin(angle), speed], dtype=np.float32)
+        if self.camera_observation:
+            observation["image"] = self._camera.render(self.data)
+        self._last_observation = observation
+        return observation
+
+    def _info(self, reward_distance: float, reward_success: float) -> dict[str, Any]:
+        tally = self._tally
+        return {
+            "distance": self._distances(),
+            "targets_reached": self._reached.copy(),
+            "success": bool((self._reached >= self.num_targets).all()),
+            "reward_distance": reward_distance,
+            "reward_success": reward_success,
+            "strikes": tally.step_hits,
+            "bar_contact": tally.touching_this_step(),
+            "contact_impulse": tally.impulse_this_step(),
+            "total_strikes": tally.total_hits,
+            "damage": tally.damage,
+            "time": self.data.time,
+            "physics_unstable": False,
+        }
+
+    def _physics_failure(self):
+        self._broken = True
+        warnings = {w.name: int(self.data.warning[int(w)].number) for w in INSTABILITY_WARNINGS}
+        warnings = {name: count for name, count in warnings.items() if count}
+        info = self._info(0.0, 0.0)
+        info["physics_unstable"] = True
+        info["physics_message"] = (
+            f"MuJoCo reported unstable physics at step {self._steps}: {warnings or 'non-finite state'}"
+        )
+        gym.logger.warn(info["physics_message"] + "; episode truncated")
+        return self._last_observation, 0.0, False, True, info
+
+
+def _finite_tuple(name: str, value, length: int, positive: bool = False) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be {length} numbers, got {value!r}") from error
+    if len(out) != length or not all(math.isfinite(v) and (v > 0 or not positive) for v in out):
+        kind = "positive finite" if positive else "finite"
+        raise ValueError(f"{name} must be {length} {kind} numbers, got {value!r}")
+    return out
