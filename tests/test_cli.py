@@ -95,14 +95,24 @@ def test_sim_record_writes_a_gif(tmp_path, capsys):
     assert "hits/episode" in capsys.readouterr().out
 
 
+def test_sim_record_writes_a_rotating_bar_video(tmp_path, capsys):
+    out = tmp_path / "bar.gif"
+    args = ["sim", "record", "--env", "rotating-bar", "--policy", "reach", "--episodes", "1", "--out", str(out)]
+    assert main(args) == 0
+    assert out.stat().st_size > 1000
+    assert "strikes/episode" in capsys.readouterr().out
+
+
 def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert main(["sim", "bench", "--seconds", "0.15", "--rounds", "1", "--json", str(out)]) == 0
     figures = json.loads(out.read_text())["figures"]
     for name in ("physics_1ball", "camera_1ball", "floor_1ball", "overhead_1ball_pct", "async2_speedup",
-                 "hopper_render", "ratio_vs_hopper_render", "physics_8ball"):  # fmt: skip
+                 "hopper_render", "ratio_vs_hopper_render", "physics_8ball",
+                 "bar_camera", "bar_camera_2arms"):  # fmt: skip
         assert name in figures
-    assert all(figures[name] > 0 for name in ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render"))
+    measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera")
+    assert all(figures[name] > 0 for name in measured)
     printed = capsys.readouterr().out
     assert "peer: Hopper-v5" in printed and "memory" in printed
 

@@ -233,13 +233,20 @@ def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_record(args: argparse.Namespace) -> int:
+    from robopain.sim.arm_policies import make_arm_policy
     from robopain.sim.dodgeball import DodgeBallEnv
     from robopain.sim.episodes import summarise
     from robopain.sim.policies import make_policy
+    from robopain.sim.rotating_bar import RotatingBarEnv
     from robopain.sim.video import record_video
 
-    policy = make_policy(args.policy)
-    env = DodgeBallEnv(args.balls, image_size=args.image_size, render_mode="rgb_array", render_size=(256, 384))
+    view = {"image_size": args.image_size, "render_mode": "rgb_array", "render_size": (256, 384)}
+    if args.env == "rotating-bar":
+        env = RotatingBarEnv(args.arms, task=args.task, **view)
+        policy, strikers, noun = make_arm_policy(args.policy, env), args.arms, "strikes"
+    else:
+        policy = make_policy(args.policy)
+        env, strikers, noun = DodgeBallEnv(args.balls, **view), args.balls, "hits"
     seeds = list(range(args.seed, args.seed + args.episodes))
     with _progress() as progress:
         task = progress.add_task(f"recording {args.out}", total=len(seeds))
@@ -247,10 +254,11 @@ def cmd_sim_record(args: argparse.Namespace) -> int:
             env, policy, seeds, args.out, args.policy, lambda done: progress.update(task, completed=done)
         )
     env.close()
-    summary = summarise(results, args.balls)
+    summary = summarise(results, strikers)
+    struck = "of arms struck" if args.env == "rotating-bar" else "of balls hit the robot"
     console.print(
-        f"wrote {args.out}: {len(results)} episodes, {summary.mean_hits:.2f} hits/episode, "
-        f"{summary.ball_hit_rate:.0%} of balls hit the robot"
+        f"wrote {args.out}: {len(results)} episodes, {summary.mean_hits:.2f} {noun}/episode, "
+        f"{summary.ball_hit_rate:.0%} {struck}"
     )
     return 0
 
@@ -346,13 +354,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser("sim", help="the MuJoCo benchmarks")
     sim_commands = sim.add_subparsers(dest="sim_command", required=True)
 
-    record = sim_commands.add_parser("record", help="write a video of Dodge Ball episodes (MP4 or GIF)")
-    record.add_argument("--balls", type=_non_negative_int, default=8, help="number of balls (default 8)")
-    record.add_argument("--policy", default="random", help="stationary, random, or an action 0-4 (default random)")
+    record = sim_commands.add_parser("record", help="write a video of episodes of either benchmark (MP4 or GIF)")
+    record.add_argument("--env", choices=("dodgeball", "rotating-bar"), default="dodgeball")
+    record.add_argument("--balls", type=_non_negative_int, default=8, help="Dodge Ball: number of balls (default 8)")
+    record.add_argument("--arms", type=int, choices=(1, 2), default=1, help="Rotating Bar: number of arms")
+    record.add_argument("--task", choices=("fixed", "sequence", "moving"), default="fixed", help="Rotating Bar task")
+    record.add_argument(
+        "--policy",
+        default="random",
+        help="Dodge Ball: stationary, random or an action 0-4; Rotating Bar: stationary, random or reach",
+    )
     record.add_argument("--episodes", type=_positive_int, default=3)
     record.add_argument("--seed", type=int, default=0)
-    record.add_argument("--image-size", type=_positive_int, default=64, help="robot camera resolution (pixels)")
-    record.add_argument("--out", type=Path, default=Path("dodgeball.mp4"), help="output .mp4 or .gif")
+    record.add_argument("--image-size", type=_positive_int, default=64, help="camera resolution (pixels)")
+    record.add_argument("--out", type=Path, default=Path("episodes.mp4"), help="output .mp4 or .gif")
     record.set_defaults(handler=cmd_sim_record)
 
     bench = sim_commands.add_parser("bench", help="print simulation speed and memory figures")

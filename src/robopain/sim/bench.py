@@ -14,7 +14,10 @@ machine's noise hits all of them alike; the median over rounds is reported.
   (the ceiling any env of that cost reaches on this machine);
 * peer: Gymnasium's ``Hopper-v5`` with ``render_mode="rgb_array"`` at 64x64 (step +
   render) as shipped and with our fast offscreen settings, and without rendering;
-* memory: resident set size of a fresh process holding one camera env.
+* memory: resident set size of a fresh process holding one camera env;
+* Rotating Bar: physics only, the 64x64 workspace camera, and the two-arm variant's
+  camera, control steps/s over held random actions (the arm keeps moving through
+  the bar's sweep, so strikes are checked at every sub-step).
 
 Single-env figures run pinned to one CPU core where the OS allows it.
 """
@@ -38,6 +41,8 @@ import robopain  # noqa: F401  (registers the environments)
 
 ONE_BALL_ID = "robopain/DodgeBall-v0"
 EIGHT_BALL_ID = "robopain/DodgeBall8-v0"
+BAR_ID = "robopain/RotatingBar-v0"
+TWO_ARM_BAR_ID = "robopain/RotatingBarTwoArms-v0"
 
 
 @dataclass
@@ -114,6 +119,27 @@ def _record_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
             record.controls.append(core.data.ctrl.copy())
             done = terminated or truncated
             steps += 1
+        episodes.append(record)
+    env.close()
+    return episodes
+
+
+def _record_bar_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
+    """Seeds and held random arm actions for ~``seconds`` of Rotating Bar stepping."""
+    from robopain.sim.arm_policies import make_arm_policy
+
+    env = gym.make(env_id, camera_observation=False)
+    policy, rng = make_arm_policy("random", env.unwrapped), np.random.default_rng(seed)
+    episodes, start = [], time.perf_counter()
+    while time.perf_counter() - start < seconds or not episodes:
+        record = _Episode(seed + len(episodes), [], np.empty(0), np.empty(0), np.empty(0), [])
+        observation, _ = env.reset(seed=record.seed)
+        done = False
+        while not done:
+            action = policy(observation, rng)
+            observation, _, terminated, truncated, _ = env.step(action)
+            record.actions.append(action)
+            done = terminated or truncated
         episodes.append(record)
     env.close()
     return episodes
@@ -288,8 +314,17 @@ def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bo
     recorded = {
         balls: _record_episodes(env_id, seconds, seed) for balls, env_id in (("1", ONE_BALL_ID), ("8", EIGHT_BALL_ID))
     }
+    bar_episodes = {env_id: _record_bar_episodes(env_id, seconds, seed) for env_id in (BAR_ID, TWO_ARM_BAR_ID)}
     for _ in range(rounds):
         cores = _pin_to_one_core()
+        for name, env_id, camera in (
+            ("bar_physics", BAR_ID, False),
+            ("bar_camera", BAR_ID, True),
+            ("bar_camera_2arms", TWO_ARM_BAR_ID, True),
+        ):
+            env = gym.make(env_id, camera_observation=camera)
+            results.add(name, _time_env(env, bar_episodes[env_id]))
+            env.close()
         for balls, env_id in (("1", ONE_BALL_ID), ("8", EIGHT_BALL_ID)):
             episodes = recorded[balls]
             physics = gym.make(env_id, camera_observation=False)
@@ -340,6 +375,9 @@ FIGURE_LABELS: dict[str, str] = {
     "ratio_vs_hopper_render": "DodgeBall camera / Hopper rgb_array as shipped",
     "ratio_vs_hopper_render_fast": "DodgeBall camera / Hopper rgb_array with fast settings",
     "ratio_vs_hopper_physics": "DodgeBall physics / Hopper physics",
+    "bar_physics": "Rotating Bar, physics only, random arm (steps/s, one core)",
+    "bar_camera": "Rotating Bar, 64x64 workspace camera, random arm (steps/s, one core)",
+    "bar_camera_2arms": "Rotating Bar, two arms, 64x64 camera (steps/s, one core)",
 }
 
 

@@ -1,4 +1,8 @@
-"""Run Dodge Ball episodes with a fixed policy and summarise their ground-truth hits."""
+"""Run episodes with a fixed policy and summarise their ground-truth hits.
+
+Works for both benchmarks: Dodge Ball's hits are ball-robot contacts, the Rotating
+Bar's are bar strikes on the arms (:func:`episode_hits` reads either ``info``).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ import numpy as np
 
 from robopain.sim.dodgeball import DodgeBallEnv
 from robopain.sim.policies import Policy
+from robopain.sim.rotating_bar import RotatingBarEnv
 
 
 @dataclass(frozen=True)
@@ -19,8 +24,8 @@ class EpisodeResult:
     seed: int
     steps: int
     duration: float  # s of simulated time
-    hits: int  # hit events (contacts of one ball < 0.1 s apart are one event)
-    balls_hit: int  # distinct balls that touched the robot
+    hits: int  # hit events (contacts of one ball, or of the bar with one arm, < 0.1 s apart are one)
+    balls_hit: int  # distinct balls that touched the robot (Rotating Bar: arms the bar struck)
     damage: float  # summed contact impulse (N s)
     terminated: bool
     truncated: bool
@@ -35,12 +40,19 @@ class StepRecord:
     """One control step as seen by a recorder: what the robot saw and what happened."""
 
     observation: dict[str, np.ndarray]
-    action: int | None  # None for the observation returned by reset
+    action: int | np.ndarray | None  # None for the observation returned by reset
     info: dict[str, Any]
 
 
+def episode_hits(info: dict[str, Any]) -> tuple[int, int]:
+    """``(hit events, strikers that hit)`` so far in an episode, from either env's ``info``."""
+    if "total_strikes" in info:  # Rotating Bar
+        return int(info["total_strikes"]), int(info["arms_struck"])
+    return int(info["total_hits"]), int(info["balls_hit"])
+
+
 def run_episode(
-    env: DodgeBallEnv,
+    env: DodgeBallEnv | RotatingBarEnv,
     policy: Policy,
     seed: int,
     on_step: Callable[[StepRecord], None] | None = None,
@@ -57,12 +69,13 @@ def run_episode(
         steps += 1
         if on_step is not None:
             on_step(StepRecord(observation, action, info))
+    hits, struck = episode_hits(info)
     return EpisodeResult(
         seed=seed,
         steps=steps,
         duration=float(info["time"]),
-        hits=int(info["total_hits"]),
-        balls_hit=int(info["balls_hit"]),
+        hits=hits,
+        balls_hit=struck,
         damage=float(info["damage"]),
         terminated=bool(terminated),
         truncated=bool(truncated),

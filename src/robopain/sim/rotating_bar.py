@@ -39,7 +39,9 @@ ARM_STATE_LABELS: tuple[str, ...] = (
 )  # fmt: skip
 ARM_STATE_SIZE = len(ARM_STATE_LABELS)
 #: ``info`` keys that carry simulator ground truth about the bar: evaluation only.
-GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = ("strikes", "bar_contact", "contact_impulse", "total_strikes", "damage")
+GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
+    "strikes", "bar_contact", "contact_impulse", "total_strikes", "arms_struck", "damage",
+)  # fmt: skip
 STRIKE_SEPARATION = 0.1  # s without contact before the bar can strike the same arm again
 HOME_POSE: tuple[float, ...] = (0.0, math.pi / 2, 0.0, 0.0)  # arm straight up, clear of the bar (rad)
 ARM_CLEARANCE = 0.05  # m between the bar's sweep and an arm's pedestal
@@ -98,8 +100,8 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     ``time`` (s), ``physics_unstable``, and the ground truth of the bar's contacts with
     each arm, checked at every physics sub-step (:data:`GROUND_TRUTH_INFO_KEYS`,
     evaluation only): ``strikes`` (strikes that began this step), ``bar_contact``
-    (bool per arm), ``contact_impulse`` (per arm, N s, this step), ``total_strikes`` and
-    ``damage`` (summed impulse, N s) of the episode. Contacts of the bar with one arm
+    (bool per arm), ``contact_impulse`` (per arm, N s, this step), ``total_strikes``,
+    ``arms_struck`` and ``damage`` (summed impulse, N s) of the episode. Contacts of the bar with one arm
     less than 0.1 s apart are one strike.
 
     Args:
@@ -551,6 +553,7 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "bar_contact": tally.touching_this_step(),
             "contact_impulse": tally.impulse_this_step(),
             "total_strikes": tally.total_hits,
+            "arms_struck": int(np.count_nonzero(tally.ever_hit)),
             "damage": tally.damage,
             "time": self.data.time,
             "physics_unstable": False,

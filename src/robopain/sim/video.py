@@ -1,8 +1,9 @@
-"""Videos of Dodge Ball episodes: third-person view and robot camera side by side.
+"""Videos of episodes of either benchmark: third-person view and camera side by side.
 
 Each frame shows the third-person view (left) and the robot's camera scaled up
-(right); while a ball touches the robot both panels get a red border and a HIT
-label. Hits here are simulator ground truth, shown for people, never for learning.
+(right); while a ball touches the robot (or the bar an arm) both panels get a red
+border and a HIT label. Hits here are simulator ground truth, shown for people,
+never for learning.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from robopain.sim.dodgeball import ACTION_NAMES, DodgeBallEnv
-from robopain.sim.episodes import EpisodeResult, StepRecord, run_episode
+from robopain.sim.episodes import EpisodeResult, StepRecord, episode_hits, run_episode
 from robopain.sim.policies import Policy
+from robopain.sim.rotating_bar import RotatingBarEnv
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 HIT_COLOUR = (230, 30, 30)
@@ -88,8 +90,19 @@ class _FrameSink:
         os.replace(self._tmp, self.path)  # atomic: a half-written video never has the final name
 
 
+def _step_caption(env: DodgeBallEnv | RotatingBarEnv, record: StepRecord) -> tuple[str, bool]:
+    """What the step did, in words, and whether something touches the robot now (ground truth)."""
+    hits, _ = episode_hits(record.info)
+    if isinstance(env, RotatingBarEnv):
+        reached = int(record.info["targets_reached"].sum())
+        text = f"targets {reached}/{env.num_targets * env.num_arms}  strikes {hits}"
+        return text, bool(np.any(record.info["bar_contact"]))
+    action = "reset" if record.action is None else ACTION_NAMES[record.action]
+    return f"{action}  hits {hits}", bool(np.any(record.info["hit_balls"]))
+
+
 def record_video(
-    env: DodgeBallEnv,
+    env: DodgeBallEnv | RotatingBarEnv,
     policy: Policy,
     seeds: list[int],
     path: str | Path,
@@ -102,24 +115,17 @@ def record_video(
     Returns the ground-truth result of each episode.
     """
     if env.render_mode != "rgb_array" or not env.camera_observation:
-        raise ValueError("record_video needs DodgeBallEnv(render_mode='rgb_array', camera_observation=True)")
+        raise ValueError("record_video needs an env with render_mode='rgb_array' and camera_observation=True")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     sink = _FrameSink(path, fps=env.metadata["render_fps"])
     results: list[EpisodeResult] = []
     try:
         for episode, seed in enumerate(seeds):
-            hits_so_far = 0
 
             def on_step(record: StepRecord, episode: int = episode, seed: int = seed) -> None:
-                nonlocal hits_so_far
-                hits_so_far = record.info["total_hits"]
-                action = "reset" if record.action is None else ACTION_NAMES[record.action]
-                caption = (
-                    f"{policy_name} ep {episode} (seed {seed})  t={record.info['time']:.2f}s  "
-                    f"{action}  hits {hits_so_far}"
-                )
-                hit = bool(np.any(record.info["hit_balls"]))
+                text, hit = _step_caption(env, record)
+                caption = f"{policy_name} ep {episode} (seed {seed})  t={record.info['time']:.2f}s  {text}"
                 sink.add(compose_frame(env.render(), record.observation["image"], caption, hit))
 
             results.append(run_episode(env, policy, seed, on_step))
