@@ -86,7 +86,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _print_detect(result) -> None:
     from robopain.pipeline.detect_report import TABLE_COLUMNS, table_rows
 
-    title = "Perturbation detection: one-ball episodes graded against ground truth (FP/FN: trajectories)"
+    episodes = result.body.evaluation_episodes
+    title = f"Perturbation detection: {episodes} graded against ground truth (FP/FN: trajectories)"
     console.print(_table(title, TABLE_COLUMNS, table_rows(result.rows)))
     console.print(f"detector handed on: {result.out_dir / 'detector.pt'} ({' '.join(result.selected)})")
     console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
@@ -99,11 +100,14 @@ def detect_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_detect_run(args: argparse.Namespace) -> int:
+    from robopain.pipeline.bar_detect import load_bar_detect_config
     from robopain.pipeline.detect import load_detect_config, run_detect
 
     profile = None if args.config else args.profile
-    config = load_detect_config(profile, args.config, detect_overrides(args))
-    out = args.out or Path("runs") / f"detect-{profile or args.config.stem}"
+    arm = args.body == "rotating-bar"
+    load = load_bar_detect_config if arm else load_detect_config
+    config = load(profile, args.config, detect_overrides(args))
+    out = args.out or Path("runs") / f"{'bar-' if arm else ''}detect-{profile or args.config.stem}"
     start = time.perf_counter()
     with _progress() as progress:
         result = run_detect(config, out, _TaskProgress(progress))
@@ -123,7 +127,8 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
             f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
             f"{len(env.state_labels)}-D; it was not made by robopain detect run"
         )
-    config = EvalConfig(simulations=args.simulations, policies=tuple(args.policies), seed=args.seed)
+    policies = args.policies or (["random", "reach"] if env.body == "rotating_bar" else ["stationary", "random"])
+    config = EvalConfig(simulations=args.simulations, policies=tuple(policies), seed=args.seed)
     with _progress() as progress:
         trajectories = simulate_evaluation(config, env, progress=_TaskProgress(progress))
     scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
@@ -392,12 +397,24 @@ def build_parser() -> argparse.ArgumentParser:
         detect_run, "default", "models.ensemble=5", "detect", "train the models on Ray (models.executor=ray)"
     )
     detect_run.add_argument("--address", help="train the models on this Ray cluster (implies --ray)")
+    detect_run.add_argument(
+        "--body",
+        choices=("dodgeball", "rotating-bar"),
+        default="dodgeball",
+        help="the robot: Dodge Ball's wheeled robot (one ball) or the Rotating Bar's arm (the bar turning)",
+    )
     detect_run.set_defaults(handler=cmd_detect_run)
-    evaluate = detect_commands.add_parser("evaluate", help="grade a saved detector on fresh one-ball episodes")
+    evaluate = detect_commands.add_parser(
+        "evaluate", help="grade a saved detector on fresh episodes of its body (one ball, or the bar turning)"
+    )
     evaluate.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
     evaluate.add_argument("--simulations", type=_positive_int, default=150, help="episodes per policy (default 150)")
     evaluate.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
-    evaluate.add_argument("--policies", nargs="+", default=["stationary", "random"])
+    evaluate.add_argument(
+        "--policies",
+        nargs="+",
+        help="Dodge Ball: stationary random (default) or 0-4; the arm: random reach (default) or stationary",
+    )
     evaluate.set_defaults(handler=cmd_detect_evaluate)
 
     anticipate = commands.add_parser("anticipate", help="stateful collision anticipation (thesis chapter 4)")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from robopain.perception.evaluation import EvalConfig, EvalTrajectory, auroc, grade, simulate_evaluation
+from robopain.pipeline.detect import DetectConfig
 
 
 def _trajectory(contact_steps, length=10, policy="random"):
@@ -53,5 +54,5 @@ def test_evaluation_episodes_are_seeded_and_carry_contacts():
 def test_invalid_evaluation_config_is_rejected():
     with pytest.raises(ValueError, match="simulations"):
         EvalConfig(simulations=0)
-    with pytest.raises(ValueError, match="unknown policy"):
-        EvalConfig(policies=("dance",))
+    with pytest.raises(ValueError, match="unknown policy 'dance'"):
+        DetectConfig(evaluate=EvalConfig(policies=("dance",)))

@@ -1,14 +1,17 @@
 """Safe transitions ``(s_t, a_t, s_{t+1})``: collected with random actions, stored in HDF5.
 
 The perturbation detector learns what the robot's body does when nothing hits it,
-so its data come from Dodge Ball with **no balls** (thesis 3.3.2): random actions,
-no contact ground truth anywhere (the collector never reads ``info``).
+so its data come from Dodge Ball with **no balls** (thesis 3.3.2), or from the
+Rotating Bar with the bar removed (:mod:`robopain.data.bar_body`): random actions,
+no contact ground truth anywhere (the collector never reads ``info``). The body is
+``CollectConfig.env``: anything with the interface of :class:`SafeEnvConfig`.
 
 Collection runs ``num_envs`` environments as a Gymnasium vector env, in rounds:
 every round resets each env with its own seed, runs one full safe episode
 (``time_limit / control_period`` steps; with no balls an episode only ends at the
 time limit) and appends the round to the file. Actions are uniform over the
-action space and each is held for a uniform 1..``max_action_hold`` control steps,
+action space (discrete: uniform over the actions; continuous: uniform in the box)
+and each is held for a uniform 1..``max_action_hold`` control steps,
 so the data hold both quick reversals and long runs at one speed (and rests).
 Round ``r`` draws everything from ``seed`` and ``r``, so an interrupted collection
 resumes where it stopped and gives the same file as an uninterrupted one.
@@ -16,12 +19,14 @@ resumes where it stopped and gives the same file as an uninterrupted one.
 File layout (one row per transition, rows of an episode in time order)::
 
     state       float32 (N, S)   s_t
-    action      int64   (N,)     a_t (index into the discrete action space)
+    action      int64   (N,)     a_t (index into the discrete action space), or
+                float32 (N, A)   a_t (a continuous action, e.g. the arm's joint targets)
     next_state  float32 (N, S)   s_{t+1}
     episode     int32   (N,)     episode index (round * num_envs + env)
     split       uint8   (N,)     0 train, 1 validation, 2 test (per episode)
     attrs: format, robopain_version, seed, config (JSON of CollectConfig),
-           env (JSON of the env's arguments), state_labels, num_actions,
+           env (JSON of the env's arguments), state_labels, num_actions (0 when
+           continuous), action_size (0 when discrete),
            rounds and rows written so far, complete
 
 The 80/10/10 split is drawn per episode, not per transition, so that validation
@@ -46,6 +51,7 @@ import robopain
 from robopain.data.header import check_settings, read_header
 
 FORMAT = "robopain.safe_transitions/1"
+
 SPLITS = ("train", "validation", "test")
 COLUMNS = ("state", "action", "next_state", "episode", "split")
 Progress = Callable[[str, int, int], None]  # (task, done, total)
@@ -57,7 +63,24 @@ class TransitionDataError(ValueError):
 
 @dataclass(frozen=True)
 class SafeEnvConfig:
-    """The collision-free Dodge Ball the safe data come from (arguments of ``DodgeBallEnv``)."""
+    """The collision-free Dodge Ball the safe data come from (arguments of ``DodgeBallEnv``).
+
+    The interface every body of the detection study has (:mod:`robopain.data.bar_body`
+    has the arm's): ``make_env()`` the safe env, ``make_perturbed_env()`` the one the
+    detector is graded on, ``make_policy(name)`` the evaluation policies,
+    ``state_labels``, ``num_actions`` / ``action_size``, ``env_arguments()``.
+    """
+
+    body = "dodgeball"
+    """Which body this is (saved in a detector's metadata)."""
+    striker = "ball"
+    """What perturbs the body in the evaluation episodes (for reports)."""
+    evaluation_episodes = "one-ball episodes"
+    """The evaluation episodes, in words (for reports)."""
+    num_actions = 5
+    """Discrete actions (Dodge Ball's five wheel speeds)."""
+    action_size = 0
+    """Continuous action dimensions (none)."""
 
     time_limit: float = 6.0
     """Episode length (s); with no balls every episode runs to this limit."""
@@ -81,6 +104,27 @@ class SafeEnvConfig:
         from robopain.sim.dodgeball import DodgeBallEnv
 
         return DodgeBallEnv(num_balls, camera_observation=camera, **asdict(self), **kwargs)
+
+    def make_perturbed_env(self):
+        """The detector's evaluation env: one ball, state only."""
+        return self.make_env(num_balls=1)
+
+    @property
+    def policy_names(self) -> tuple[str, ...]:
+        """Evaluation policies :meth:`make_policy` knows."""
+        from robopain.sim.policies import POLICY_NAMES
+
+        return POLICY_NAMES
+
+    def make_policy(self, name: str, env=None):
+        """Evaluation policy ``name`` (:data:`robopain.sim.policies.POLICY_NAMES`)."""
+        from robopain.sim.policies import make_policy
+
+        return make_policy(name)
+
+    def env_arguments(self) -> dict[str, Any]:
+        """The safe env's constructor arguments (recorded in the transition file)."""
+        return {"num_balls": 0, "camera_observation": False, **asdict(self)}
 
 
 @dataclass(frozen=True)
@@ -131,7 +175,7 @@ class TransitionSplit:
     """One split of a transition file, in memory."""
 
     state: np.ndarray  # float32 (N, S)
-    action: np.ndarray  # int64 (N,)
+    action: np.ndarray  # int64 (N,) discrete, or float32 (N, A) continuous
     next_state: np.ndarray  # float32 (N, S)
     episode: np.ndarray  # int32 (N,)
 
@@ -165,14 +209,13 @@ class TransitionData:
 
 
 def _file_attrs(config: CollectConfig) -> dict[str, Any]:
-    from robopain.sim.dodgeball import ACTION_NAMES
-
     return {
         "format": FORMAT,
         "config": json.dumps(asdict(config), sort_keys=True),
         "seed": config.seed,
         "state_labels": json.dumps(config.env.state_labels),
-        "num_actions": len(ACTION_NAMES),
+        "num_actions": config.env.num_actions,
+        "action_size": config.env.action_size,
     }
 
 
@@ -183,16 +226,24 @@ def _episode_splits(config: CollectConfig, episodes: np.ndarray) -> np.ndarray:
     return np.where(draws < validation, 1, np.where(draws < validation + test, 2, 0)).astype(np.uint8)
 
 
-def _round_actions(config: CollectConfig, round_index: int, num_actions: int) -> np.ndarray:
-    """Held random actions of one round, ``int64 (episode_steps, num_envs)``."""
+def _round_actions(config: CollectConfig, round_index: int, action_space: gym.Space) -> np.ndarray:
+    """Held random actions of one round: ``int64 (episode_steps, num_envs)`` for a discrete
+    action space, ``float32 (episode_steps, num_envs, A)`` for a box."""
     rng = np.random.default_rng([config.seed, 0, round_index])
     steps, envs = config.episode_steps, config.num_envs
-    actions = np.empty((steps, envs), dtype=np.int64)
+    discrete = isinstance(action_space, gym.spaces.Discrete)
+    if discrete:
+        actions = np.empty((steps, envs), dtype=np.int64)
+    else:
+        actions = np.empty((steps, envs, *action_space.shape), dtype=np.float32)
     for env in range(envs):
         t = 0
         while t < steps:
             hold = int(rng.integers(1, config.max_action_hold + 1))
-            actions[t : t + hold, env] = rng.integers(num_actions)
+            if discrete:
+                actions[t : t + hold, env] = rng.integers(int(action_space.n))
+            else:
+                actions[t : t + hold, env] = rng.uniform(action_space.low, action_space.high)
             t += hold
     return actions
 
@@ -209,7 +260,7 @@ def _collect_round(envs, config: CollectConfig, round_index: int) -> dict[str, n
     num_envs, steps = config.num_envs, config.episode_steps
     seeds = [config.seed * 1_000_003 + round_index * num_envs + i for i in range(num_envs)]
     observation, _ = envs.reset(seed=seeds)
-    actions = _round_actions(config, round_index, int(envs.single_action_space.n))
+    actions = _round_actions(config, round_index, envs.single_action_space)
     states = np.empty((steps + 1, num_envs, observation["state"].shape[1]), dtype=np.float32)
     states[0] = observation["state"]
     valid = np.ones((steps, num_envs), dtype=bool)
@@ -217,8 +268,8 @@ def _collect_round(envs, config: CollectConfig, round_index: int) -> dict[str, n
     for t in range(steps):
         observation, _, terminated, truncated, _ = envs.step(actions[t])
         states[t + 1] = observation["state"]
-        # with no balls an episode ends only at the time limit; an earlier end is
-        # unstable physics, whose step returns the last valid state: drop it and the rest
+        # a safe episode ends only at the time limit; an earlier end is unstable
+        # physics, whose step returns the last valid state: drop it and the rest
         ended_early = (terminated | truncated) & (t < steps - 1)
         valid[t] = alive & ~ended_early & np.isfinite(states[t + 1]).all(axis=1)
         alive &= valid[t]
@@ -248,7 +299,7 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(path, "a") as handle:
         if "state" not in handle:
-            _create_datasets(handle, attrs, state_size=len(json.loads(attrs["state_labels"])))
+            _create_datasets(handle, attrs, len(json.loads(attrs["state_labels"])), config.env.action_size)
         done_rounds = int(handle.attrs["rounds"])
         rows = int(handle.attrs["rows"])
         for name in COLUMNS:
@@ -257,8 +308,7 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
             envs = _make_vector_env(config)
             try:
                 handle.attrs["robopain_version"] = robopain.__version__
-                env_arguments = {"num_balls": 0, "camera_observation": False, **asdict(config.env)}
-                handle.attrs["env"] = json.dumps(env_arguments)
+                handle.attrs["env"] = json.dumps(config.env.env_arguments())
                 for round_index in range(done_rounds, config.rounds):
                     chunk = _collect_round(envs, config, round_index)
                     chunk["split"] = _episode_splits(config, chunk["episode"])
@@ -278,10 +328,11 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
     return load_transitions(path, config)
 
 
-def _create_datasets(handle, attrs: dict[str, Any], state_size: int) -> None:
+def _create_datasets(handle, attrs: dict[str, Any], state_size: int, action_size: int) -> None:
+    """Empty resizable columns; ``action_size`` 0: discrete actions (int64), else float32 vectors."""
     for name, dtype, shape in (
         ("state", np.float32, (state_size,)),
-        ("action", np.int64, ()),
+        ("action", np.float32, (action_size,)) if action_size else ("action", np.int64, ()),
         ("next_state", np.float32, (state_size,)),
         ("episode", np.int32, ()),
         ("split", np.uint8, ()),
@@ -334,7 +385,10 @@ def _verify_columns(path: Path, columns: dict[str, np.ndarray], attrs: dict[str,
     for name in ("state", "next_state"):
         if not np.isfinite(columns[name]).all():
             raise TransitionDataError(f"{path} is corrupt: {name} holds NaN or infinite values")
-    if columns["action"].min() < 0 or columns["action"].max() >= attrs["num_actions"]:
+    if attrs.get("action_size", 0):
+        if not np.isfinite(columns["action"]).all():
+            raise TransitionDataError(f"{path} is corrupt: actions hold NaN or infinite values")
+    elif columns["action"].min() < 0 or columns["action"].max() >= attrs["num_actions"]:
         raise TransitionDataError(f"{path} is corrupt: actions outside [0, {attrs['num_actions'] - 1}]")
     if not set(np.unique(columns["split"]).tolist()) <= {0, 1, 2}:
         raise TransitionDataError(f"{path} is corrupt: split codes other than 0, 1, 2")

@@ -85,7 +85,8 @@ class PerturbationDetector:
         self.noise_model: NoiseModel | None = None  # n_i(s, a), see fit_noise
         self.threshold: float = math.inf
         self.threshold_info: dict[str, Any] = {}
-        #: What the detector was built for, e.g. ``{"env": <SafeEnvConfig as a dict>}`` (saved with it).
+        #: What the detector was built for, e.g. ``{"body": "dodgeball", "env": <SafeEnvConfig
+        #: as a dict>}`` (saved with it; a detector saved without ``body`` is Dodge Ball's).
         self.metadata: dict[str, Any] = {}
         self._smoothed: float | None = None
 
@@ -172,9 +173,14 @@ class PerturbationDetector:
         self._smoothed = float(self.smooth(raw, self._smoothed)[0])
         return self._smoothed, self._smoothed > self.threshold
 
-    def env_config(self) -> SafeEnvConfig:
-        """The body the detector was calibrated on (its ``metadata["env"]``; the default
-        settings for a detector saved without it)."""
+    def env_config(self):
+        """The body the detector was calibrated on: a :class:`SafeEnvConfig` (Dodge Ball) or a
+        :class:`robopain.data.bar_body.BarBodyConfig`, from ``metadata`` (Dodge Ball's
+        defaults for a detector saved without it)."""
+        if self.metadata.get("body", "dodgeball") == "rotating_bar":
+            from robopain.data.bar_body import BarBodyConfig
+
+            return BarBodyConfig.from_dict(self.metadata.get("env", {}))
         return SafeEnvConfig(**self.metadata.get("env", {}))
 
     # --- calibration helpers ---------------------------------------------------------

@@ -5,13 +5,14 @@ truth, and it only grades: nothing computed here feeds training or calibration
 (the thesis' threshold rule, which does use ground truth, is reported for
 comparison).
 
-Protocol: ``simulations`` seeded one-ball episodes per policy (robot stationary,
-robot moving randomly). Definitions:
+Protocol: ``simulations`` seeded episodes of the body's perturbed env per policy
+(Dodge Ball: one ball, the robot stationary or moving randomly; Rotating Bar: the
+bar turning, the arm moving randomly or reaching its target). Definitions:
 
-* trajectory level (thesis): a *hit* trajectory is one in which the ball touched
-  the robot; a false positive is a trajectory without a hit whose score crossed
-  the threshold; a false negative is a hit trajectory whose score never did.
-* step level: a step is positive when the ball touched the robot during it
+* trajectory level (thesis): a *hit* trajectory is one in which the ball (bar)
+  touched the robot; a false positive is a trajectory without a hit whose score
+  crossed the threshold; a false negative is a hit trajectory whose score never did.
+* step level: a step is positive when the ball (bar) touched the robot during it
   (``info["contact_impulse"] > 0``); precision and recall of the flags; AUROC of
   the running score (and, per trajectory, of its largest score against "hit").
 * detection delay: control steps from the first contact to the first flag at or
@@ -26,7 +27,6 @@ from typing import Any
 import numpy as np
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.sim.policies import make_policy
 
 
 @dataclass(frozen=True)
@@ -34,9 +34,10 @@ class EvalConfig:
     """Which ground-truth simulations grade the detector."""
 
     simulations: int = 150
-    """One-ball episodes per policy (the thesis: 150)."""
+    """Evaluation episodes per policy (the thesis: 150 one-ball episodes)."""
     policies: tuple[str, ...] = ("stationary", "random")
-    """Robot policies: stationary, random, or an action index."""
+    """Robot policies, names the body knows (Dodge Ball: stationary, random, or an
+    action index; Rotating Bar: stationary, random, reach)."""
     seed: int = 10_000
     """Seed of the first episode (away from the safe data's seeds)."""
 
@@ -45,8 +46,15 @@ class EvalConfig:
             raise ValueError(f"evaluate.simulations must be >= 1, got {self.simulations}")
         if not self.policies:
             raise ValueError("evaluate.policies must not be empty")
-        for name in self.policies:
-            make_policy(name)
+
+    def check_policies(self, body) -> None:
+        """Every policy must be one ``body`` (a :class:`SafeEnvConfig`-like config) knows."""
+        unknown = [name for name in self.policies if name not in body.policy_names]
+        if unknown:
+            raise ValueError(
+                f"evaluate.policies: unknown policy {unknown[0]!r} for the {body.body} body; "
+                f"choose from {', '.join(body.policy_names)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -56,8 +64,8 @@ class EvalTrajectory:
     policy: str
     seed: int
     states: np.ndarray  # float32 (T+1, S)
-    actions: np.ndarray  # int64 (T,)
-    contact_impulse: np.ndarray  # float64 (T,) ball-robot contact impulse per step (N s), ground truth
+    actions: np.ndarray  # int64 (T,) discrete, float (T, A) continuous
+    contact_impulse: np.ndarray  # float64 (T,) contact impulse on the robot per step (N s), ground truth
 
     @property
     def contact(self) -> np.ndarray:
@@ -71,12 +79,14 @@ class EvalTrajectory:
 def simulate_evaluation(
     config: EvalConfig, env_config: SafeEnvConfig | None = None, progress=None
 ) -> list[EvalTrajectory]:
-    """Run the seeded one-ball episodes of every policy and keep their ground truth."""
-    env = (env_config or SafeEnvConfig()).make_env(num_balls=1)
+    """Run the seeded evaluation episodes of every policy and keep their ground truth."""
+    env_config = env_config or SafeEnvConfig()
+    config.check_policies(env_config)
+    env = env_config.make_perturbed_env()
     out = []
     try:
         for policy_name in config.policies:
-            policy = make_policy(policy_name)
+            policy = env_config.make_policy(policy_name, env)
             for k in range(config.simulations):
                 seed = config.seed + k
                 rng = np.random.default_rng(seed)
@@ -92,11 +102,7 @@ def simulate_evaluation(
                     states.append(observation["state"])
                     actions.append(action)
                     impulses.append(float(np.sum(info["contact_impulse"])))
-                out.append(
-                    EvalTrajectory(
-                        policy_name, seed, np.array(states), np.array(actions, dtype=np.int64), np.array(impulses)
-                    )
-                )
+                out.append(EvalTrajectory(policy_name, seed, np.array(states), np.array(actions), np.array(impulses)))
                 if progress:
                     progress(f"evaluation episodes ({policy_name})", k + 1, config.simulations)
     finally:

@@ -120,6 +120,7 @@ class DetectConfig:
 
     def __post_init__(self) -> None:
         DetectorSettings(passes=self.passes, smoothing=self.smoothing)  # validates both
+        self.evaluate.check_policies(self.collect.env)
         if not 0 < self.false_alarm_rate < 1:
             raise ValueError(f"false_alarm_rate must be in (0, 1), got {self.false_alarm_rate}")
 
@@ -131,6 +132,7 @@ class DetectResult:
     selected: tuple[str, str]  # (belief, score) of the detector handed on (detector.pt)
     models: list[dict[str, Any]]
     data: dict[str, Any]
+    body: Any  # the body's config (``config.collect.env``), for the report's wording
 
 
 def load_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> DetectConfig:
@@ -213,7 +215,7 @@ def calibrate_and_grade(
     torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
     settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
     detector = PerturbationDetector.from_models([m.model for m in members], settings)
-    detector.metadata = {"env": asdict(config.collect.env)}
+    detector.metadata = {"body": config.collect.env.body, "env": asdict(config.collect.env)}
     start = time.perf_counter()
     if score == "normalised":
         detector.fit_noise(data.splits["train"], config.noise)
@@ -275,7 +277,7 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     selected = (best, "normalised")
     shutil.copyfile(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
     models = [{"name": n, **model_summary(m)} for n, ms in beliefs.items() for m in ms]
-    result = DetectResult(out_dir, rows, selected, models, describe(data))
+    result = DetectResult(out_dir, rows, selected, models, describe(data), config.collect.env)
     write_json_atomic(
         out_dir / "evaluation.json",
         {

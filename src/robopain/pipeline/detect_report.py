@@ -44,17 +44,24 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
     policies = sorted({t.policy for t in trajectories})
     hits = {p: sum(t.hit for t in trajectories if t.policy == p) for p in policies}
     counts = ", ".join(f"{p}: {sum(t.policy == p for t in trajectories)} episodes, {hits[p]} hit" for p in policies)
+    body = result.body
+    thesis = (
+        ["The thesis (model 17, its threshold chosen with ground truth): 0 FP and 10 FN over 150 simulations."]
+        if body.body == "dodgeball"
+        else []
+    )
     text = [
-        "# Perturbation detection (thesis chapter 3)",
+        f"# Perturbation detection (thesis chapter 3): the {body.body.replace('_', ' ')} body",
         "",
         f"Safe data: {result.data['train']['transitions']} / {result.data['validation']['transitions']} / "
         f"{result.data['test']['transitions']} transitions (train / validation / test).",
-        f"Evaluation: one-ball episodes, {counts}.",
+        f"Evaluation: {body.evaluation_episodes}, {counts}.",
         f"Detector handed on (chosen without ground truth): `{' '.join(result.selected)}`.",
-        "The thesis (model 17, its threshold chosen with ground truth): 0 FP and 10 FN over 150 simulations.",
+        *thesis,
         "",
         "FP and FN count trajectories; precision, recall and AUROC count steps (a step is positive",
-        "when the ball touched the robot during it); delay is in control steps (25 ms) from the first contact.",
+        f"when the {body.striker} touched the robot during it); delay is in control steps "
+        f"({body.control_period * 1000:g} ms) from the first contact.",
         "",
         markdown_table(result.rows),
         "",
@@ -90,21 +97,25 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
         None,
     )
     figures = [
-        _histogram(out / "figures" / "max_score_histogram.png", trajectories, scores, threshold, thesis_row, name),
-        _time_series(out / "figures" / "score_examples.png", trajectories, scores, threshold, name),
+        _histogram(
+            out / "figures" / "max_score_histogram.png", trajectories, scores, threshold, thesis_row, name, body.striker
+        ),
+        _time_series(
+            out / "figures" / "score_examples.png", trajectories, scores, threshold, name, body.control_period
+        ),
         _loss_curves(out / "figures" / "loss_curves.png", beliefs),
     ]
     return figures
 
 
-def _histogram(path, trajectories, scores, threshold, thesis_row, name) -> Path:
+def _histogram(path, trajectories, scores, threshold, thesis_row, name, striker: str) -> Path:
     plt = pyplot()
     maxima = np.array([s.max() for s in scores])
     hit = np.array([t.hit for t in trajectories])
     figure, axis = plt.subplots(figsize=(7, 3.8))
     bins = np.geomspace(max(maxima.min(), 1e-6), maxima.max() * 1.01, 40)
     axis.hist(maxima[~hit], bins=bins, color="tab:blue", alpha=0.7, label=f"no contact ({(~hit).sum()})")
-    axis.hist(maxima[hit], bins=bins, color="tab:red", alpha=0.7, label=f"ball hit the robot ({hit.sum()})")
+    axis.hist(maxima[hit], bins=bins, color="tab:red", alpha=0.7, label=f"{striker} hit the robot ({hit.sum()})")
     axis.axvline(threshold, color="k", linestyle="--", label=f"ours, safe data only ({threshold:.3g})")
     if thesis_row is not None:
         theirs = thesis_row["threshold"]
@@ -117,7 +128,7 @@ def _histogram(path, trajectories, scores, threshold, thesis_row, name) -> Path:
     return save_figure(figure, path)
 
 
-def _time_series(path, trajectories, scores, threshold, name) -> Path:
+def _time_series(path, trajectories, scores, threshold, name, control_period: float) -> Path:
     """Example hits, misses and the worst errors: score against scaled ground truth over time."""
     plt = pyplot()
     maxima = np.array([s.max() for s in scores])
@@ -131,7 +142,7 @@ def _time_series(path, trajectories, scores, threshold, name) -> Path:
     figure, axes = plt.subplots(len(picks), 1, figsize=(7, 2.0 * len(picks)), squeeze=False)
     for axis, (label, index) in zip(axes[:, 0], picks, strict=True):
         trajectory, score = trajectories[index], scores[index]
-        t = np.arange(len(score)) * 0.025
+        t = np.arange(len(score)) * control_period
         axis.plot(t, score, color="tab:blue", label="score")
         impulse = trajectory.contact_impulse
         if impulse.max() > 0:  # ground truth scaled to the score's range, as in the thesis' figures

@@ -1,17 +1,21 @@
 """The thesis' intrinsic reward: pain from the perturbation detector, nothing hand-designed.
 
-:class:`IntrinsicReward` wraps a Dodge Ball env and replaces its reward. At every
-step the detector scores the transition ``(s_t, a_t, s_{t+1})`` from proprioception
-(``observation["state"]``) and the action alone; the reward is
+:class:`IntrinsicReward` wraps an env (Dodge Ball, or the Rotating Bar's arm) and
+replaces its reward. At every step the detector scores the transition
+``(s_t, a_t, s_{t+1})`` from proprioception (``observation["state"]``) and the action
+(discrete or continuous) alone; the reward is
 
     r_t = -scale * score_t   if score_t > threshold (the robot felt pain)
     r_t = 0                  otherwise
     (+ alive_bonus every step, an optional variant; 0 in the thesis)
+    (+ task_weight * the env's own task reward: 0 for Dodge Ball, whose env rewards
+       nothing; 1 for a task-plus-pain learner on the Rotating Bar)
 
 The thesis' rule that a trajectory without pain earns +1 at every step applies when
 returns are computed, after the episode: :func:`thesis_returns`. The wrappers never
-read ``info`` (where the simulator's contact ground truth lives) and discard the
-wrapped env's reward; they add ``info["pain_score"]`` and ``info["pain"]`` for logs.
+read ``info`` (where the simulator's contact ground truth lives) and keep the wrapped
+env's reward only as the task term; they add ``info["pain_score"]`` and
+``info["pain"]`` for logs.
 
 Two wrappers, one rule (:func:`pain_reward`): :class:`IntrinsicReward` for one
 Gymnasium env, :class:`VecIntrinsicReward` for a Stable-Baselines3 vector env, which
@@ -40,17 +44,21 @@ class IntrinsicRewardConfig:
     """Added to every step's reward (0: the thesis)."""
     pain_free_bonus: float = 1.0
     """:func:`thesis_returns`: the reward of every step of a trajectory with no pain (the thesis: +1)."""
+    task_weight: float = 0.0
+    """Weight of the wrapped env's own (extrinsic, task) reward (0: pain alone, the thesis)."""
 
     def __post_init__(self) -> None:
         if not self.scale > 0:
             raise ValueError(f"scale must be > 0, got {self.scale}")
-        if not (np.isfinite(self.alive_bonus) and np.isfinite(self.pain_free_bonus)):
-            raise ValueError("alive_bonus and pain_free_bonus must be finite numbers")
+        if not all(np.isfinite(v) for v in (self.alive_bonus, self.pain_free_bonus, self.task_weight)):
+            raise ValueError("alive_bonus, pain_free_bonus and task_weight must be finite numbers")
 
 
-def pain_reward(score, flagged, config: IntrinsicRewardConfig):
-    """The step reward of detector ``score`` (scalar or array) and its ``flagged`` verdict."""
-    return np.where(flagged, -config.scale * np.asarray(score), 0.0) + config.alive_bonus
+def pain_reward(score, flagged, config: IntrinsicRewardConfig, task_reward=0.0):
+    """The step reward of detector ``score`` (scalar or array), its ``flagged`` verdict and
+    the env's own ``task_reward`` (weighted by ``config.task_weight``)."""
+    pain = np.where(flagged, -config.scale * np.asarray(score), 0.0)
+    return pain + config.alive_bonus + config.task_weight * np.asarray(task_reward, dtype=np.float64)
 
 
 def _require_calibrated(detector: PerturbationDetector) -> None:
@@ -77,11 +85,11 @@ class IntrinsicReward(gym.Wrapper):
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        observation, _, terminated, truncated, info = self.env.step(action)
+        observation, task_reward, terminated, truncated, info = self.env.step(action)
         state = np.asarray(observation["state"])
-        score, flagged = self.detector.step(self._state, int(action), state)
+        score, flagged = self.detector.step(self._state, _as_detector_action(self.action_space, action), state)
         self._state = state
-        reward = float(pain_reward(score, flagged, self.config))
+        reward = float(pain_reward(score, flagged, self.config, task_reward))
         return observation, reward, terminated, truncated, {**info, "pain_score": score, "pain": flagged}
 
 
@@ -109,13 +117,13 @@ class VecIntrinsicReward(VecEnvWrapper):
         return observations
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs)
+        self._actions = _as_detector_action(self.action_space, actions, self.num_envs)
         self.venv.step_async(actions)
 
     def step_wait(self):
         if self._states is None or self._actions is None:
             raise RuntimeError("call reset() before step()")
-        observations, _, dones, infos = self.venv.step_wait()
+        observations, task_rewards, dones, infos = self.venv.step_wait()
         next_states = np.array(observations["state"], dtype=np.float32)
         for i in np.flatnonzero(dones):
             next_states[i] = infos[i]["terminal_observation"]["state"]
@@ -125,11 +133,21 @@ class VecIntrinsicReward(VecEnvWrapper):
                 scores[i] = self.detector.smooth(scores[i : i + 1], self._smoothed[i])[0]
                 self._smoothed[i] = None if dones[i] else float(scores[i])
         flagged = scores > self.detector.threshold
-        rewards = pain_reward(scores, flagged, self.config).astype(np.float32)
+        rewards = pain_reward(scores, flagged, self.config, task_rewards).astype(np.float32)
         for i, info in enumerate(infos):
             info["pain_score"], info["pain"] = float(scores[i]), bool(flagged[i])
         self._states = np.array(observations["state"], dtype=np.float32)
         return observations, rewards, dones, infos
+
+
+def _as_detector_action(space: gym.Space, action, num_envs: int | None = None) -> np.ndarray | int:
+    """An action as the detector takes it: an int (discrete) or a float vector, batched
+    ``(num_envs,)`` / ``(num_envs, A)`` when ``num_envs`` is given."""
+    if isinstance(space, gym.spaces.Discrete):
+        return int(action) if num_envs is None else np.asarray(action).reshape(num_envs)
+    # continuous: what the env executes (SB3 clips to the box before stepping)
+    array = np.clip(np.asarray(action, dtype=np.float32), space.low, space.high)
+    return array if num_envs is None else array.reshape(num_envs, -1)
 
 
 def thesis_returns(rewards: np.ndarray, pain: np.ndarray, gamma: float, pain_free_bonus: float = 1.0) -> np.ndarray:

@@ -29,8 +29,8 @@ from robopain.sim.rotating_bar_scene import (
     joint_name,
 )
 
-TaskLevel = Literal["fixed", "sequence", "moving"]
-TASK_LEVELS: tuple[TaskLevel, ...] = ("fixed", "sequence", "moving")
+TaskLevel = Literal["fixed", "sequence", "moving", "none"]
+TASK_LEVELS: tuple[TaskLevel, ...] = ("fixed", "sequence", "moving", "none")
 #: Per-arm state entries (``arm<k>_`` prefixed in ``env.state_labels``).
 ARM_STATE_LABELS: tuple[str, ...] = (
     *(f"{j}_q" for j in JOINT_NAMES),
@@ -82,7 +82,9 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     targets drawn per episode in the bar's sweep, one after another; ``"moving"``: reach a
     target circling ``target_position`` (radius ``target_orbit_radius``, angular speed
     ``target_orbit_speed``). A target is reached once the end effector stays within
-    ``success_radius`` of it for ``hold_time``.
+    ``success_radius`` of it for ``hold_time``. ``"none"``: no task (the target is
+    hidden under the floor, the reward is 0 and episodes end at the time limit only):
+    the body alone, for collecting safe data.
 
     Reward (task only): ``-distance_weight * mean distance`` from each unfinished
     arm's end effector to its target (m) per step, plus ``success_bonus`` per target
@@ -409,6 +411,8 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             return self._physics_failure()
 
         self._place_targets()
+        if self.task == "none":
+            return self._observation(state), 0.0, False, self._steps >= self.max_steps, self._info(0.0, 0.0)
         distances = self._distances()
         active = self._reached < self.num_targets
         near = active & (distances < self.success_radius)
@@ -477,6 +481,8 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         the arm's reach and at least 15 cm in front of its base.
         """
         bases = np.array([[x, y, 0.0] for x, y in self.arm_bases])
+        if self.task == "none":  # hidden under the floor
+            return (bases + (0.0, 0.0, -1.0))[:, None, :]
         if self.task != "sequence":
             mirror = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])[: self.num_arms]
             return (bases + mirror * np.asarray(self.target_position))[:, None, :]
@@ -546,7 +552,7 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return {
             "distance": self._distances(),
             "targets_reached": self._reached.copy(),
-            "success": bool((self._reached >= self.num_targets).all()),
+            "success": self.task != "none" and bool((self._reached >= self.num_targets).all()),
             "reward_distance": reward_distance,
             "reward_success": reward_success,
             "strikes": tally.step_hits,

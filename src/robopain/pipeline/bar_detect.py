@@ -1,0 +1,51 @@
+"""Pain on an arm: the perturbation-detection study on the Rotating Bar's arm (issue 7).
+
+The same stages as Dodge Ball's (:mod:`robopain.pipeline.detect`), on the arm's body
+(:class:`robopain.data.bar_body.BarBodyConfig`): safe transitions from the scene
+without the bar (random joint targets held 1-8 steps), dynamics models of the arm's
+15-D proprioception (joint angles and velocities, end-effector pose) given its
+continuous joint targets, calibration on held-out safe episodes only, and grading
+against the bar's contacts on episodes with the bar turning (the arm moving
+randomly, or reaching a target in the bar's sweep).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from robopain.data.bar_body import BarBodyConfig
+from robopain.data.transitions import CollectConfig
+from robopain.perception.evaluation import EvalConfig
+from robopain.pipeline.detect import DetectConfig
+
+PROFILES = {"default": None, "paper": "bar-detect-paper.toml"}
+
+
+@dataclass(frozen=True)
+class BarCollectConfig(CollectConfig):
+    """Safe data of the arm: the Rotating Bar without its bar."""
+
+    transitions: int = 60_000
+    """Transitions to collect (rounded up to whole rounds of ``num_envs`` episodes)."""
+    env: BarBodyConfig = field(default_factory=BarBodyConfig)
+    """The arm."""
+
+
+@dataclass(frozen=True)
+class BarDetectConfig(DetectConfig):
+    """The perturbation-detection study on the arm."""
+
+    collect: BarCollectConfig = field(default_factory=BarCollectConfig)
+    """Safe data."""
+    evaluate: EvalConfig = field(
+        default_factory=lambda: EvalConfig(simulations=50, policies=("random", "reach"), seed=10_000)
+    )
+    """Ground-truth evaluation episodes (the bar turning)."""
+
+
+def load_bar_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarDetectConfig:
+    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
+    from robopain.config import load_profile_config
+
+    return load_profile_config(BarDetectConfig, PROFILES, profile, path, overrides)
