@@ -222,6 +222,26 @@ def cmd_rl_evaluate(args: argparse.Namespace) -> int:
     return _rl(args, train=False)
 
 
+def cmd_rl_bar(args: argparse.Namespace) -> int:
+    from robopain.perception.detector import PerturbationDetector
+    from robopain.pipeline.bar_rl import load_bar_rl_config, run_bar_rl
+
+    config = load_bar_rl_config(None if args.config else args.profile, args.config, args.set)
+    if not args.detector.is_file():
+        raise FileNotFoundError(
+            f"detector {args.detector} not found; calibrate one on the arm first "
+            "(robopain detect run --body rotating-bar)"
+        )
+    detector = PerturbationDetector.load(args.detector)
+    out = args.out or Path("runs") / "rl-bar"
+    start = time.perf_counter()
+    with _progress() as progress:
+        result = run_bar_rl(config, detector, out, _TaskProgress(progress))
+    console.print((out / "evaluation.md").read_text())
+    console.print(f"report: {result.out_dir / 'evaluation.md'} ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
 def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
     from robopain.perception.anticipation import load_anticipator
     from robopain.perception.anticipation_speed import compare_modes, format_comparison
@@ -457,6 +477,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=FILE",
         help="also grade a saved policy (SB3 .zip or policy-gradient checkpoint.pt); with --set learners=[] alone",
     )
+    rl_bar = rl_commands.add_parser(
+        "bar", help="Rotating Bar: PPO on the task reward against task reward + pain; strikes and success"
+    )
+    _add_profile_arguments(rl_bar, "default", "ppo.env_steps=300000", "rl-bar")
+    rl_bar.add_argument(
+        "--detector",
+        type=Path,
+        default=Path("runs/bar-detect-default/detector.pt"),
+        help="the arm's detector (robopain detect run --body rotating-bar)",
+    )
+    rl_bar.set_defaults(handler=cmd_rl_bar)
     return parser
 
 

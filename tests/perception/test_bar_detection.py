@@ -33,7 +33,7 @@ class WithoutGroundTruth(gym.Wrapper):
 def test_arm_safe_data_hold_continuous_joint_targets_and_need_no_ground_truth(tmp_path, monkeypatch):
     data = collect_transitions(SMALL_ARM, tmp_path / "arm.h5")
     train = data.splits["train"]
-    assert train.state.shape[1] == 15 and data.state_labels[0] == "arm0_yaw_q"
+    assert train.state.shape[1] == 17 and data.state_labels[0] == "arm0_yaw_q"
     assert train.action.dtype == np.float32 and train.action.shape[1] == 4
     assert np.abs(train.action).max() <= 1.0
     repeats = np.mean(np.all(train.action[1:] == train.action[:-1], axis=1))
@@ -73,6 +73,6 @@ def test_detect_run_on_the_arm_flags_bar_strikes(tmp_path, capsys):
     assert "bar touched the robot" in (out / "evaluation.md").read_text()
     detector = PerturbationDetector.load(out / "detector.pt")
     assert isinstance(detector.env_config(), BarBodyConfig)
-    assert detector.belief.state_size == 15
+    assert detector.belief.state_size == 17
     assert main(["detect", "evaluate", "--detector", str(out / "detector.pt"), "--simulations", "2"]) == 0
     assert "reach: 2 episodes" in capsys.readouterr().out

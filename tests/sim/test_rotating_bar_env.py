@@ -48,10 +48,12 @@ def test_state_holds_joints_and_the_end_effector_and_the_camera_sees_the_arm():
     env = RotatingBarEnv()
     observation, _ = env.reset(seed=0)
     state = observation["state"]
-    assert len(env.state_labels) == len(state) == 15
+    assert len(env.state_labels) == len(state) == 17
     # home pose: straight up, the end effector above the shoulder by the arm's length
     np.testing.assert_allclose(state[env.state_labels.index("arm0_ee_z")], env.shoulder_height + env.reach, atol=0.05)
-    assert abs(np.linalg.norm(state[11:15]) - 1) < 1e-5  # a unit quaternion
+    a, b = state[11:14], state[14:17]  # two orthonormal columns of the hand's rotation matrix
+    assert abs(np.linalg.norm(a) - 1) < 1e-5 and abs(np.linalg.norm(b) - 1) < 1e-5 and abs(a @ b) < 1e-5
+    np.testing.assert_allclose(a, [0, 0, 1], atol=0.1)  # home: the hand points up
     image = observation["image"]
     assert image.shape == (64, 64, 3) and image.std() > 5
     yellow = (image[..., 0] > 150) & (image[..., 1] > 130) & (image[..., 2] < 80)
@@ -146,3 +148,12 @@ def test_sync_vector_env_steps_both_arms_envs():
         observations, *_, infos = envs.step(np.zeros((2, 4), dtype=np.float32))
     assert observations["image"].shape == (2, 64, 64, 3) and infos["contact_impulse"].shape == (2, 1)
     envs.close()
+
+
+def test_without_the_bar_the_arm_touches_nothing_even_moving_randomly():
+    env = RotatingBarEnv(2, bar=False, camera_observation=False)
+    policy, rng = make_arm_policy("random", env), np.random.default_rng(0)
+    observation, _ = env.reset(seed=0)
+    for _ in range(400):
+        observation, *_ = env.step(policy(observation, rng))
+        assert env.data.ncon == 0  # no floor, pedestal or self contacts: safe data are contact-free

@@ -3,7 +3,7 @@
 The same stages as Dodge Ball's (:mod:`robopain.pipeline.detect`), on the arm's body
 (:class:`robopain.data.bar_body.BarBodyConfig`): safe transitions from the scene
 without the bar (random joint targets held 1-8 steps), dynamics models of the arm's
-15-D proprioception (joint angles and velocities, end-effector pose) given its
+17-D proprioception (joint angles and velocities, end-effector position and axes) given its
 continuous joint targets, calibration on held-out safe episodes only, and grading
 against the bar's contacts on episodes with the bar turning (the arm moving
 randomly, or reaching a target in the bar's sweep).

@@ -54,3 +54,32 @@ class FixedAgent:
 
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         return np.array([self._policy(None, self._rng) for _ in range(len(episode_starts))], dtype=np.int64)
+
+
+class ArmPolicyAgent:
+    """A fixed Rotating Bar policy of :mod:`robopain.sim.arm_policies` (``stationary``,
+    ``random``, ``reach``), one instance per env (the random one holds its targets)."""
+
+    needs_camera = False
+
+    def __init__(self, policy: str) -> None:
+        self.name = policy
+        self._policies: list = []
+        self._rng = np.random.default_rng(0)
+
+    def attach(self, envs: Sequence[gym.Env]) -> None:
+        """Builds one policy per env (``reach`` uses the arm's kinematic model, never contacts)."""
+        from robopain.sim.arm_policies import make_arm_policy
+
+        self._policies = [make_arm_policy(self.name, env.unwrapped) for env in envs]
+
+    def seed(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return np.stack(
+            [
+                policy({key: value[i] for key, value in observations.items()}, self._rng)
+                for i, policy in enumerate(self._policies[: len(episode_starts)])
+            ]
+        )

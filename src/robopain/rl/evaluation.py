@@ -3,8 +3,9 @@
 Every agent plays the same episodes: simulation ``k`` of seed ``s`` resets its env
 with ``config.seed + s * config.simulations + k``, and the agent is seeded with
 ``config.seed + s`` before seed ``s``'s simulations. Hits are the simulator's
-ground truth (``info["total_hits"]`` at the episode's end): this module grades,
-it never trains.
+ground truth at the episode's end (Dodge Ball: ``info["total_hits"]``; Rotating
+Bar: ``info["total_strikes"]``, with the task's ``info["success"]``): this module
+grades, it never trains.
 
 Episodes run in rounds of ``num_envs``, one per env; an env whose episode has
 ended waits for the round's others (its actions are ignored).
@@ -19,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from robopain.rl.agents import Agent
+from robopain.sim.episodes import episode_hits
 
 
 @dataclass(frozen=True)
@@ -46,12 +48,14 @@ class EvaluationConfig:
 @dataclass(frozen=True)
 class AgentEvaluation:
     """One agent's results: ``hits`` and ``damage`` (summed contact impulse, N s), ``(seeds, simulations)``;
-    ``steps`` the episode lengths in control steps, same shape."""
+    ``steps`` the episode lengths in control steps, and ``success`` whether the episode's
+    task was completed (always False for Dodge Ball, which has no task), same shape."""
 
     name: str
     hits: np.ndarray
     damage: np.ndarray
     steps: np.ndarray
+    success: np.ndarray
 
     def seed_means(self) -> np.ndarray:
         """Mean hits per simulation of each seed ``(seeds,)`` (the box plot's samples)."""
@@ -77,6 +81,7 @@ def evaluate_agent(
         agent.attach(envs)
         shape = (config.seeds, config.simulations)
         hits, damage, steps = np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape, dtype=np.int64)
+        success = np.zeros(shape, dtype=bool)
         total, done = config.seeds * config.simulations, 0
         for seed in range(config.seeds):
             agent.seed(config.seed + seed)
@@ -85,34 +90,36 @@ def evaluate_agent(
                 results = _play_round(
                     agent, envs[: len(simulations)], [config.episode_seed(seed, k) for k in simulations]
                 )
-                for k, (episode_hits, episode_damage, episode_steps) in zip(simulations, results, strict=True):
-                    hits[seed, k], damage[seed, k], steps[seed, k] = episode_hits, episode_damage, episode_steps
+                for k, result in zip(simulations, results, strict=True):
+                    hits[seed, k], damage[seed, k], steps[seed, k], success[seed, k] = result
                 done += len(simulations)
                 if progress is not None:
                     progress(done, total)
-        return AgentEvaluation(agent.name, hits, damage, steps)
+        return AgentEvaluation(agent.name, hits, damage, steps, success)
     finally:
         for env in envs:
             env.close()
 
 
-def _play_round(agent: Agent, envs: Sequence[gym.Env], seeds: list[int]) -> list[tuple[int, float, int]]:
-    """One episode per env from ``seeds``: ``(total hits, damage, steps)`` each."""
+def _play_round(agent: Agent, envs: Sequence[gym.Env], seeds: list[int]) -> list[tuple[int, float, int, bool]]:
+    """One episode per env from ``seeds``: ``(total hits, damage, steps, task success)`` each."""
     first = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
     observations = {key: np.stack([o[key] for o in first]) for key in first[0]}
     running = np.ones(len(envs), dtype=bool)
     starts = np.ones(len(envs), dtype=bool)
-    results: list[tuple[int, float, int]] = [(0, 0.0, 0)] * len(envs)
+    results: list[tuple[int, float, int, bool]] = [(0, 0.0, 0, False)] * len(envs)
+    discrete = isinstance(envs[0].action_space, gym.spaces.Discrete)
     step = 0
     while running.any():
         actions = np.asarray(agent.act(observations, starts))
         starts[:] = False
         step += 1
         for i in np.flatnonzero(running):
-            observation, _, terminated, truncated, info = envs[i].step(int(actions[i]))
+            observation, _, terminated, truncated, info = envs[i].step(int(actions[i]) if discrete else actions[i])
             for key in observations:
                 observations[key][i] = observation[key]
             if terminated or truncated:
                 running[i] = False
-                results[i] = (int(info["total_hits"]), float(info["damage"]), step)
+                hits, _ = episode_hits(info)
+                results[i] = (hits, float(info["damage"]), step, bool(info.get("success", False)))
     return results

@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
@@ -65,6 +66,11 @@ class PPOConfig:
 
     recurrent: bool = False
     """sb3-contrib ``RecurrentPPO`` with an LSTM (True) or SB3 ``PPO`` (False)."""
+    extractor: Literal["variant1", "combined"] = "variant1"
+    """``variant1``: :class:`PainFeatures` on Dodge Ball's policy observation (frames, state,
+    last action); ``combined``: SB3's own extractor (vector observations concatenated, an
+    image through its NatureCNN) with two hidden layers of ``widths.hidden`` - for other
+    observations, e.g. the Rotating Bar's."""
     widths: NetworkConfig = field(default_factory=NetworkConfig)
     env_steps: int = 100_000
     """Training length in env steps (``total_timesteps``)."""
@@ -91,10 +97,25 @@ class PPOConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.learning_rate > 0 or not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("learning_rate must be > 0 and gamma, gae_lambda in [0, 1]")
+        if self.extractor not in ("variant1", "combined"):
+            raise ValueError(f"extractor must be 'variant1' or 'combined', got {self.extractor!r}")
 
     @property
     def name(self) -> str:
+        if self.extractor == "combined":
+            return "ppo_lstm_mlp" if self.recurrent else "ppo_mlp"
         return "ppo_lstm" if self.recurrent else "ppo_cnn"
+
+    def policy_kwargs(self) -> dict:
+        """The policy network's settings for SB3."""
+        widths = self.widths
+        if self.extractor == "combined":
+            return {"net_arch": [widths.hidden, widths.hidden]}
+        return {
+            "features_extractor_class": PainFeatures,
+            "features_extractor_kwargs": {"channels": widths.channels, "body_hidden": widths.body_hidden},
+            "net_arch": [widths.hidden],
+        }
 
 
 def _algorithm(config: PPOConfig):
@@ -125,7 +146,6 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     if saved:
         model = algorithm.load(saved[-1], env=venv, device="cpu")
     else:
-        widths = config.widths
         model = algorithm(
             policy,
             venv,
@@ -139,11 +159,7 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
             ent_coef=config.ent_coef,
             seed=config.seed,
             device="cpu",
-            policy_kwargs={
-                "features_extractor_class": PainFeatures,
-                "features_extractor_kwargs": {"channels": widths.channels, "body_hidden": widths.body_hidden},
-                "net_arch": [widths.hidden],
-            },
+            policy_kwargs=config.policy_kwargs(),
         )
     remaining = config.env_steps - model.num_timesteps
     if remaining > 0:
@@ -188,4 +204,5 @@ class SB3Agent:
         actions, self._state = self.model.predict(
             observations, state=self._state, episode_start=episode_starts, deterministic=self.deterministic
         )
-        return np.asarray(actions, dtype=np.int64)
+        actions = np.asarray(actions)
+        return actions if actions.dtype.kind == "f" else actions.astype(np.int64)

@@ -35,7 +35,8 @@ TASK_LEVELS: tuple[TaskLevel, ...] = ("fixed", "sequence", "moving", "none")
 ARM_STATE_LABELS: tuple[str, ...] = (
     *(f"{j}_q" for j in JOINT_NAMES),
     *(f"{j}_qd" for j in JOINT_NAMES),
-    "ee_x", "ee_y", "ee_z", "ee_qw", "ee_qx", "ee_qy", "ee_qz",
+    "ee_x", "ee_y", "ee_z",
+    "ee_ax", "ee_ay", "ee_az", "ee_bx", "ee_by", "ee_bz",
 )  # fmt: skip
 ARM_STATE_SIZE = len(ARM_STATE_LABELS)
 #: ``info`` keys that carry simulator ground truth about the bar: evaluation only.
@@ -68,9 +69,12 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     Observation (``Dict``):
         * ``image``: ``uint8 (H, W, 3)`` RGB from a camera above and behind the arm,
           viewing the workspace (unless ``camera_observation=False``).
-        * ``state``: ``float32 (15 * num_arms,)`` proprioception per arm: joint angles
+        * ``state``: ``float32 (17 * num_arms,)`` proprioception per arm: joint angles
           (rad), joint velocities (rad/s), end-effector position (m, world frame) and
-          orientation quaternion w x y z. Labels in ``env.state_labels``.
+          orientation as the first two columns of its rotation matrix (``a``: the
+          hand's pointing direction, ``b``: its sideways axis; a continuous encoding,
+          unlike a quaternion, whose sign flips would look like strikes to a
+          dynamics model). Labels in ``env.state_labels``.
         * ``target``: ``float32 (3 * num_arms,)`` each arm's current target position
           (m, world frame): what the task asks for.
         * ``bar`` (only with ``observe_bar=True``): ``float32 (3,)`` cos and sin of
@@ -525,11 +529,10 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def _state(self) -> np.ndarray:
         data = self.data
         parts = []
-        quat = np.empty(4)
         for arm, site in enumerate(self._ee_sites):
             joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
-            mujoco.mju_mat2Quat(quat, data.site_xmat[site])
-            parts += [data.qpos[self._qpos_ids[joints]], data.qvel[self._qvel_ids[joints]], data.site_xpos[site], quat]
+            axes = data.site_xmat[site].reshape(3, 3)[:, :2].T.ravel()  # columns a, b of the rotation matrix
+            parts += [data.qpos[self._qpos_ids[joints]], data.qvel[self._qvel_ids[joints]], data.site_xpos[site], axes]
         return np.concatenate(parts).astype(np.float32)
 
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:

@@ -9,7 +9,10 @@ joints with limited torque, and the links are gravity-compensated (as an arm
 controller would do), so a bar strike knocks an arm off its commanded pose.
 
 The bar is a box on a vertical hinge at ``bar_pivot``, at ``bar_height``, driven by
-a velocity servo strong enough to sweep through an arm. A contact sensor per arm
+a velocity servo strong enough to sweep through an arm. Collision filtering makes
+the bar the only thing an arm can touch: the arms' links pass through the floor,
+the pedestals and each other (a safe episode, without the bar, is then free of
+contacts; the scene is a benchmark of one noxious stimulus, not of self-collision). A contact sensor per arm
 reports the net force between the bar and that arm's moving links at every
 physics step (ground truth). Each arm's target is a mocap body with a visual-only
 sphere.
@@ -49,6 +52,9 @@ BAR_DENSITY = 700.0  # kg/m^3
 BAR_MOTOR_GAIN = 40.0  # N m s / rad
 BAR_MOTOR_TORQUE = 150.0  # N m
 CONTACT_SENSOR_DIM = 4  # found, fx, fy, fz
+# Collision bits: geoms a and b collide when (a.contype & b.conaffinity) or (b.contype & a.conaffinity).
+ARM_CONTYPE, ARM_CONAFFINITY = 2, 0  # arm links: touch nothing but the bar
+BAR_CONTYPE, BAR_CONAFFINITY = 0, 2  # the bar: touches the arms only
 # MuJoCo's intprm for mjSENS_CONTACT: data bits found=1 | force=2, reduce 3 = net force, one slot.
 _CONTACT_SENSOR_INTPRM = [1 | 2, 3, 1]
 
@@ -121,6 +127,8 @@ def _add_arm(spec: mujoco.MjSpec, arm: int, base: tuple[float, float], params: B
         pos=[0, 0, TURRET_HEIGHT / 2],
         material="joint",
         mass=0.3,
+        contype=ARM_CONTYPE,
+        conaffinity=ARM_CONAFFINITY,
     )
     _add_joint(spec, parent, arm, 0, axis=[0, 0, 1])
     position = [0, 0, TURRET_HEIGHT]
@@ -134,6 +142,8 @@ def _add_arm(spec: mujoco.MjSpec, arm: int, base: tuple[float, float], params: B
             size=[radius, 0, 0],
             material="arm",
             density=LINK_DENSITY,
+            contype=ARM_CONTYPE,
+            conaffinity=ARM_CONAFFINITY,
         )
         parent, position = body, [length, 0, 0]
     parent.add_geom(
@@ -143,6 +153,8 @@ def _add_arm(spec: mujoco.MjSpec, arm: int, base: tuple[float, float], params: B
         pos=position,
         material="hand",
         density=LINK_DENSITY,
+        contype=ARM_CONTYPE,
+        conaffinity=ARM_CONAFFINITY,
     )
     parent.add_site(name=f"{prefix}_ee", pos=position, size=[0.01, 0, 0])
     # Net force between the bar and this arm's moving links (turret and below).
@@ -195,6 +207,8 @@ def _add_bar(spec: mujoco.MjSpec, params: BarSceneParameters) -> None:
         size=[params.bar_length / 2, params.bar_width / 2, params.bar_thickness / 2],
         material="bar",
         density=BAR_DENSITY,
+        contype=BAR_CONTYPE,
+        conaffinity=BAR_CONAFFINITY,
     )
     motor = spec.add_actuator(name="bar_motor", target=BAR_JOINT, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     motor.set_to_velocity(kv=BAR_MOTOR_GAIN)
