@@ -53,7 +53,7 @@ class BarRLConfig:
     ppo: PPOConfig = field(
         default_factory=lambda: PPOConfig(
             extractor="combined",
-            env_steps=150_000,
+            env_steps=500_000,
             num_envs=8,
             n_steps=256,
             batch_size=512,
@@ -66,7 +66,7 @@ class BarRLConfig:
     pain: IntrinsicRewardConfig = field(default_factory=lambda: IntrinsicRewardConfig(scale=1.0, task_weight=1.0))
     """The ``task_pain`` reward: ``task_weight`` x task reward + pain."""
     evaluation: EvaluationConfig = field(
-        default_factory=lambda: EvaluationConfig(seeds=1, simulations=50, num_envs=5, seed=50_000)
+        default_factory=lambda: EvaluationConfig(seeds=1, simulations=100, num_envs=5, seed=50_000)
     )
     """Episodes every trained policy plays (the same for every policy)."""
     baselines: tuple[str, ...] = BAR_BASELINES

@@ -40,6 +40,11 @@ class BarTaskConfig:
     """``state`` (proprioception, target, bar sensor) or ``image`` (camera, proprioception, target)."""
     image_size: int = 64
     """Camera resolution with ``observation="image"`` (pixels, square)."""
+    hold_time: float = 1.0
+    """How long the end effector must stay at the target (s). The env's default (0.2 s)
+    leaves a policy blind to the bar struck in ~0.5 of its episodes, too few to
+    compare; holding 1 s at a point the bar sweeps every ~2 s makes timing matter
+    (the blind inverse-kinematics reach: ~0.9 strikes per episode)."""
 
     def __post_init__(self) -> None:
         if self.task not in ("fixed", "sequence", "moving"):
@@ -48,6 +53,8 @@ class BarTaskConfig:
             raise ValueError(f"observation must be 'state' or 'image', got {self.observation!r}")
         if self.image_size < 8:
             raise ValueError(f"image_size must be >= 8 pixels, got {self.image_size}")
+        if not self.hold_time > 0:
+            raise ValueError(f"hold_time must be > 0 s, got {self.hold_time}")
 
     @property
     def camera(self) -> bool:
@@ -57,7 +64,12 @@ class BarTaskConfig:
         """One env of this task with ``body``'s physics and the bar turning."""
         camera = self.camera if camera is None else camera
         return body.make_env(
-            bar=True, camera=camera, task=self.task, observe_bar=not self.camera, image_size=self.image_size
+            bar=True,
+            camera=camera,
+            task=self.task,
+            observe_bar=not self.camera,
+            image_size=self.image_size,
+            hold_time=self.hold_time,
         )
 
 
