@@ -43,6 +43,9 @@ def table(results: dict) -> str:
          f"{m['rss_one_env_mb']:.0f} MB ({m['rss_after_import_mb']:.0f} MB after `import robopain`)", "<= 150 MB"),
         ("of which anonymous / file-backed (shared-library code)",
          f"{m['rss_one_env_anonymous_mb']:.0f} MB / {m['rss_one_env_file_backed_mb']:.0f} MB", ""),
+        ("Rotating Bar, 64x64 workspace camera, random arm", f"{f['bar_camera']:,.0f} steps/s", ">= 800"),
+        ("Rotating Bar, two arms, 64x64 camera", f"{f['bar_camera_2arms']:,.0f} steps/s", ""),
+        ("Rotating Bar, physics only", f"{f['bar_physics']:,.0f} steps/s", ""),
     ]  # fmt: skip
     lines = [
         f"MuJoCo {results['mujoco']}, Gymnasium {results['gymnasium']}; medians of {results['rounds']} interleaved "

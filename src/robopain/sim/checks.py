@@ -29,3 +29,15 @@ def as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
 def require_positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def substeps_of(control_period: float, physics_timestep: float) -> int:
+    """Physics steps per control step; the control period must be a whole multiple of the time step."""
+    require_positive("control_period", control_period)
+    require_positive("physics_timestep", physics_timestep)
+    substeps = round(control_period / physics_timestep)
+    if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
+        raise ValueError(
+            f"control_period ({control_period} s) must be a whole multiple of physics_timestep ({physics_timestep} s)"
+        )
+    return substeps

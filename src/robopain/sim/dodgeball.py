@@ -7,17 +7,18 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
+from robopain.sim.camera_env import CameraEnv
 from robopain.sim.checks import (
     INSTABILITY_WARNINGS,
     PhysicsInstabilityError,
     as_image_size,
     require_positive,
+    substeps_of,
 )
 from robopain.sim.contacts import ContactTally
 from robopain.sim.dodgeball_scene import (
@@ -29,7 +30,6 @@ from robopain.sim.dodgeball_scene import (
     build_model,
 )
 from robopain.sim.launch import BallLaunch, aimed_velocities, draw_launch
-from robopain.sim.render import CameraRenderer
 
 RewardMode = Literal["none", "ground_truth_hits"]
 
@@ -73,7 +73,7 @@ class DodgeBallSnapshot:
     episode: dict[str, Any]
 
 
-class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
+class DodgeBallEnv(CameraEnv):
     """A small differential-drive robot on a bounded lane, with balls fired at it.
 
     The robot (two driven wheels and a caster, in the spirit of V-REP's Linetracer)
@@ -146,6 +146,8 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    camera_name = ROBOT_CAMERA
+    overview_name = OVERVIEW_CAMERA
 
     def __init__(
         self,
@@ -185,12 +187,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             require_positive(name, value)
         if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
             raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
-        substeps = round(control_period / physics_timestep)
-        if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
-            raise ValueError(
-                f"control_period ({control_period} s) must be a whole multiple of "
-                f"physics_timestep ({physics_timestep} s)"
-            )
+        substeps = substeps_of(control_period, physics_timestep)
         if reward not in ("none", "ground_truth_hits"):
             raise ValueError(f"reward must be 'none' or 'ground_truth_hits', got {reward!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -253,8 +250,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         """The constructor arguments that decide the physics: ``DodgeBallEnv(**physics_settings)``
         simulates the same world (without camera, rendering or reward)."""
 
-        self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA) if camera_observation else None
-        self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
+        self._make_cameras(camera_observation, render_mode)
 
         state_space = spaces.Box(-np.inf, np.inf, shape=(len(self.state_labels),), dtype=np.float32)
         observation_spaces: dict[str, spaces.Space] = {"state": state_space}
@@ -370,7 +366,7 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
         # MuJoCo resets the data when it meets a bad qpos/qvel/qacc and counts a warning.
         state = self._state()
         if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
-            return self._physics_failure()
+            return self._physics_failure(self._info())
 
         self._launch_due_balls()
         terminated = self._update_balls()
@@ -381,19 +377,6 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             reward = -float(tally.step_hits)
             info["reward_ground_truth_hits"] = reward
         return self._observation(state), reward, terminated, truncated, info
-
-    def render(self) -> np.ndarray | None:
-        """Third-person RGB view, ``uint8 (height, width, 3)`` at ``render_size``."""
-        if self._overview is None:
-            gym.logger.warn("render() called without render_mode='rgb_array'; nothing to render")
-            return None
-        return self._overview.render(self.data)
-
-    def render_camera(self) -> np.ndarray:
-        """The robot's body-camera image for the current state, ``uint8 (H, W, 3)``."""
-        if self._camera is None:
-            self._camera = CameraRenderer(self.model, *self.image_size, ROBOT_CAMERA)
-        return self._camera.render(self.data)
 
     # --- simulator copies (planners with ground-truth access only) ------------------
     _EPISODE_FIELDS = (
@@ -451,11 +434,6 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             setattr(self, name, copy.deepcopy(value))
         mujoco.mj_forward(self.model, self.data)
         self._last_observation = self._observation()
-
-    def close(self) -> None:
-        for renderer in (self._camera, self._overview):
-            if renderer is not None:
-                renderer.close()
 
     # --- internals -----------------------------------------------------------------
     def _record_contacts(self, tally: ContactTally) -> None:
@@ -526,18 +504,6 @@ class DodgeBallEnv(gym.Env[dict[str, np.ndarray], int]):
             self._noise_index = 0
         self._noise_index += 1
         return self._noise[self._noise_index - 1]
-
-    def _physics_failure(self):
-        self._broken = True
-        warnings = {w.name: int(self.data.warning[int(w)].number) for w in INSTABILITY_WARNINGS}
-        warnings = {name: count for name, count in warnings.items() if count}
-        info = self._info()
-        info["physics_unstable"] = True
-        info["physics_message"] = (
-            f"MuJoCo reported unstable physics at step {self._steps}: {warnings or 'non-finite state'}"
-        )
-        gym.logger.warn(info["physics_message"] + "; episode truncated")
-        return self._last_observation, 0.0, False, True, info
 
     def _state(self) -> np.ndarray:
         if self.wheel_encoders:

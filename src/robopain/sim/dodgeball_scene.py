@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import colorsys
 from dataclasses import dataclass
-from importlib import resources
 
 import mujoco
+
+from robopain.sim.assets import load_spec
 
 ROBOT_BODY = "robot"
 ROBOT_CAMERA = "robot_camera"
@@ -61,11 +62,7 @@ def ball_name(index: int) -> str:
 
 def build_model(params: SceneParameters) -> mujoco.MjModel:
     """Compile the Dodge Ball model for ``params``."""
-    xml = resources.files("robopain.sim.assets").joinpath("dodgeball.xml").read_text()
-    spec = mujoco.MjSpec.from_string(xml)
-    spec.option.timestep = params.physics_timestep
-    spec.visual.global_.offwidth = params.offscreen_width
-    spec.visual.global_.offheight = params.offscreen_height
+    spec = load_spec("dodgeball.xml", params.physics_timestep, params.offscreen_width, params.offscreen_height)
 
     floor = spec.geom("floor")
     floor.friction = [params.floor_friction, *floor.friction[1:]]

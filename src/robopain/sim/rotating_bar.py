@@ -5,15 +5,20 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from robopain.sim.checks import INSTABILITY_WARNINGS, PhysicsInstabilityError, as_image_size, require_positive
+from robopain.sim.camera_env import CameraEnv
+from robopain.sim.checks import (
+    INSTABILITY_WARNINGS,
+    PhysicsInstabilityError,
+    as_image_size,
+    require_positive,
+    substeps_of,
+)
 from robopain.sim.contacts import ContactTally
-from robopain.sim.render import CameraRenderer
 from robopain.sim.rotating_bar_scene import (
     BAR_JOINT,
     CONTACT_SENSOR_DIM,
@@ -48,7 +53,7 @@ HOME_POSE: tuple[float, ...] = (0.0, math.pi / 2, 0.0, 0.0)  # arm straight up, 
 ARM_CLEARANCE = 0.05  # m between the bar's sweep and an arm's pedestal
 
 
-class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+class RotatingBarEnv(CameraEnv):
     """One (or two) fixed arms reaching targets while a bar rotates through their workspace.
 
     Each arm stands on a pedestal (the first at the origin; with two arms, at
@@ -149,6 +154,8 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    camera_name = WORKSPACE_CAMERA
+    overview_name = OVERVIEW_CAMERA
 
     def __init__(
         self,
@@ -230,12 +237,7 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         target_position = _finite_tuple("target_position", target_position, 3)
         if not isinstance(num_targets, (int, np.integer)) or num_targets < 1:
             raise ValueError(f"num_targets must be an integer >= 1, got {num_targets!r}")
-        substeps = round(control_period / physics_timestep)
-        if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
-            raise ValueError(
-                f"control_period ({control_period} s) must be a whole multiple of "
-                f"physics_timestep ({physics_timestep} s)"
-            )
+        substeps = substeps_of(control_period, physics_timestep)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
 
@@ -292,8 +294,7 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         )
         self.data = mujoco.MjData(self.model)
         self._bind_views()
-        self._camera = CameraRenderer(self.model, *self.image_size, WORKSPACE_CAMERA) if camera_observation else None
-        self._overview = CameraRenderer(self.model, *self.render_size, OVERVIEW_CAMERA) if render_mode else None
+        self._make_cameras(camera_observation, render_mode)
 
         joints = JOINTS_PER_ARM * self.num_arms
         self.action_space = spaces.Box(-1.0, 1.0, shape=(joints,), dtype=np.float32)
@@ -412,7 +413,7 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
         state = self._state()
         if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
-            return self._physics_failure()
+            return self._physics_failure(self._info(0.0, 0.0))
 
         self._place_targets()
         if self.task == "none":
@@ -438,24 +439,6 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             truncated,
             self._info(reward_distance, reward_success),
         )
-
-    def render(self) -> np.ndarray | None:
-        """Side view, ``uint8 (height, width, 3)`` at ``render_size``."""
-        if self._overview is None:
-            gym.logger.warn("render() called without render_mode='rgb_array'; nothing to render")
-            return None
-        return self._overview.render(self.data)
-
-    def render_camera(self) -> np.ndarray:
-        """The workspace camera's image for the current state, ``uint8 (H, W, 3)``."""
-        if self._camera is None:
-            self._camera = CameraRenderer(self.model, *self.image_size, WORKSPACE_CAMERA)
-        return self._camera.render(self.data)
-
-    def close(self) -> None:
-        for renderer in (self._camera, self._overview):
-            if renderer is not None:
-                renderer.close()
 
     # --- internals -----------------------------------------------------------------
     def _checked_action(self, action) -> np.ndarray:
@@ -567,18 +550,6 @@ class RotatingBarEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "time": self.data.time,
             "physics_unstable": False,
         }
-
-    def _physics_failure(self):
-        self._broken = True
-        warnings = {w.name: int(self.data.warning[int(w)].number) for w in INSTABILITY_WARNINGS}
-        warnings = {name: count for name, count in warnings.items() if count}
-        info = self._info(0.0, 0.0)
-        info["physics_unstable"] = True
-        info["physics_message"] = (
-            f"MuJoCo reported unstable physics at step {self._steps}: {warnings or 'non-finite state'}"
-        )
-        gym.logger.warn(info["physics_message"] + "; episode truncated")
-        return self._last_observation, 0.0, False, True, info
 
 
 def _finite_tuple(name: str, value, length: int, positive: bool = False) -> tuple[float, ...]:

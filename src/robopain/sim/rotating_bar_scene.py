@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from importlib import resources
 
 import mujoco
+
+from robopain.sim.assets import load_spec
 
 WORKSPACE_CAMERA = "workspace"
 OVERVIEW_CAMERA = "overview"
@@ -87,11 +88,7 @@ def joint_name(arm: int, joint: int) -> str:
 
 def build_bar_model(params: BarSceneParameters) -> mujoco.MjModel:
     """Compile the Rotating Bar model for ``params``."""
-    xml = resources.files("robopain.sim.assets").joinpath("rotating_bar.xml").read_text()
-    spec = mujoco.MjSpec.from_string(xml)
-    spec.option.timestep = params.physics_timestep
-    spec.visual.global_.offwidth = params.offscreen_width
-    spec.visual.global_.offheight = params.offscreen_height
+    spec = load_spec("rotating_bar.xml", params.physics_timestep, params.offscreen_width, params.offscreen_height)
     for arm, base in enumerate(params.arm_bases):
         _add_arm(spec, arm, base, params)
         target = spec.worldbody.add_body(name=f"{arm_prefix(arm)}_target", mocap=True, pos=[0.3, 0.0, 0.3])

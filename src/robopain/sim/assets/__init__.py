@@ -1,0 +1,12 @@
+def load_spec(name: str, physics_timestep: float, offscreen_width: int, offscreen_height: int):
+    """The ``mujoco.MjSpec`` of scene ``name`` (an XML file here) with its time step and
+    offscreen buffer set (the buffer no larger than the largest image rendered: fast on llvmpipe)."""
+    from importlib import resources
+
+    import mujoco
+
+    spec = mujoco.MjSpec.from_string(resources.files(__name__).joinpath(name).read_text())
+    spec.option.timestep = physics_timestep
+    spec.visual.global_.offwidth = offscreen_width
+    spec.visual.global_.offheight = offscreen_height
+    return spec

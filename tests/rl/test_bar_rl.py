@@ -1,0 +1,107 @@
+"""Task against pain on the Rotating Bar: the task-plus-pain reward, the learners, the grading."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+import torch
+
+from robopain.config import load_config
+from robopain.data.bar_body import BarBodyConfig
+from robopain.perception.detector import DetectorSettings, PerturbationDetector
+from robopain.perception.dynamics import DynamicsModel, ModelSpec
+from robopain.pipeline.bar_rl import BarRLConfig, run_bar_rl
+from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
+from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
+from tests.perception.test_bar_detection import WithoutGroundTruth
+from tests.rl.test_rewards import _detector
+
+BODY = BarBodyConfig()
+TASK = BarTaskConfig()
+TINY = [
+    "seeds=[0]",
+    "ppo.env_steps=256",
+    "ppo.num_envs=2",
+    "ppo.n_steps=64",
+    "ppo.batch_size=64",
+    "ppo.n_epochs=1",
+    "evaluation.simulations=2",
+    "evaluation.num_envs=2",
+]
+
+
+def arm_detector(threshold: float = 1.0) -> PerturbationDetector:
+    """An untrained (but calibrated-looking) detector of the arm's 17-D state and 4 joint targets."""
+    torch.manual_seed(0)
+    model = DynamicsModel(17, 0, ModelSpec((16, 16, 16, 16, 16), "tanh", 0.2), action_size=4)
+    detector = PerturbationDetector.from_models([model], DetectorSettings("thesis", passes=4))
+    detector.set_threshold(threshold)
+    detector.metadata = {"body": "rotating_bar", "env": asdict(BODY)}
+    return detector
+
+
+def _rollout(venv, steps: int = 40):
+    rng = np.random.default_rng(0)
+    observations = venv.reset()
+    out = []
+    for t in range(steps):
+        actions = rng.uniform(-1, 1, (venv.num_envs, 4)).astype(np.float32)
+        torch.manual_seed(t)
+        next_observations, rewards, dones, infos = venv.step(actions)
+        out.append((observations["state"].copy(), actions, next_observations["state"].copy(), rewards, dones, infos))
+        observations = next_observations
+    return out
+
+
+def test_task_plus_pain_reward_is_the_task_reward_plus_the_detectors_pain_and_reads_no_ground_truth():
+    detector = arm_detector()
+    config = IntrinsicRewardConfig(scale=0.5, task_weight=1.0)
+    plain = _rollout(make_bar_vec_env(TASK, BODY, 2, seed=4))
+    with_pain = _rollout(VecIntrinsicReward(make_bar_vec_env(TASK, BODY, 2, seed=4), detector, config))
+    flagged_any = False
+    for t, (step, wrapped) in enumerate(zip(plain, with_pain, strict=True)):
+        s, a, s_next, task, dones, _ = step
+        rewards, infos = wrapped[3], wrapped[5]
+        if dones.any():
+            continue  # the next state of an ended episode is in terminal_observation
+        torch.manual_seed(t)
+        scores = detector.raw_scores(s, a, s_next)
+        flagged = scores > detector.threshold
+        flagged_any |= bool(flagged.any())
+        np.testing.assert_allclose(rewards, task + np.where(flagged, -0.5 * scores, 0.0), rtol=1e-5)
+        assert [i["pain"] for i in infos] == flagged.tolist()
+    assert flagged_any
+
+    class StrippedTask(BarTaskConfig):
+        def make_env(self, body, camera=None):
+            return WithoutGroundTruth(super().make_env(body, camera))
+
+    stripped = _rollout(VecIntrinsicReward(make_bar_vec_env(StrippedTask(), BODY, 2, seed=4), detector, config))
+    for a, b in zip(with_pain, stripped, strict=True):
+        np.testing.assert_array_equal(a[3], b[3])
+
+
+def test_run_bar_rl_trains_both_learners_grades_them_and_reuses_finished_runs(tmp_path):
+    config = load_config(BarRLConfig, None, TINY)
+    detector = arm_detector()
+    result = run_bar_rl(config, detector, tmp_path)
+    agents = result.summary["agents"]
+    assert set(agents) == {"task", "task_pain", "reach", "stationary"}
+    assert agents["reach"]["success"] > 0 and agents["stationary"]["strikes"] == 0
+    assert "strike_reduction" in result.summary["comparison"]
+    assert "| task_pain |" in (tmp_path / "evaluation.md").read_text()
+    model = tmp_path / "task_pain" / "seed_0" / "model.zip"
+    stamp = model.stat().st_mtime_ns
+    run_bar_rl(config, detector, tmp_path)
+    assert model.stat().st_mtime_ns == stamp  # finished: loaded, not trained again
+
+
+def test_a_detector_of_another_body_or_a_bad_config_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="another body"):
+        run_bar_rl(load_config(BarRLConfig, None, TINY), _detector(1.0), tmp_path)
+    with pytest.raises(ValueError, match="learners"):
+        BarRLConfig(learners=("dance",))
+    with pytest.raises(ValueError, match="task_weight"):
+        BarRLConfig(pain=IntrinsicRewardConfig(task_weight=0.0))
