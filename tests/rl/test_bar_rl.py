@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from robopain.cli import main
 from robopain.config import load_config
 from robopain.data.bar_body import BarBodyConfig
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
@@ -83,22 +84,28 @@ def test_task_plus_pain_reward_is_the_task_reward_plus_the_detectors_pain_and_re
         np.testing.assert_array_equal(a[3], b[3])
 
 
-def test_run_bar_rl_trains_both_learners_grades_them_and_reuses_finished_runs(tmp_path):
-    config = load_config(BarRLConfig, None, TINY)
+def test_rl_bar_trains_both_learners_grades_them_and_reuses_finished_runs(tmp_path, capsys):
     detector = arm_detector()
-    result = run_bar_rl(config, detector, tmp_path)
+    detector.save(tmp_path / "arm_detector.pt")
+    out = tmp_path / "rl-bar"
+    args = ["rl", "bar", "--detector", str(tmp_path / "arm_detector.pt"), "--out", str(out)]
+    assert main([*args, *(a for o in TINY for a in ("--set", o))]) == 0
+    assert "task_pain against task" in capsys.readouterr().out
+    model = out / "task_pain" / "seed_0" / "model.zip"
+    stamp = model.stat().st_mtime_ns
+    reloaded = PerturbationDetector.load(tmp_path / "arm_detector.pt")
+    result = run_bar_rl(load_config(BarRLConfig, None, TINY), reloaded, out)
+    assert model.stat().st_mtime_ns == stamp  # finished: loaded, not trained again
     agents = result.summary["agents"]
     assert set(agents) == {"task", "task_pain", "reach", "stationary"}
     assert agents["reach"]["success"] > 0 and agents["stationary"]["strikes"] == 0
     assert "strike_reduction" in result.summary["comparison"]
-    assert "| task_pain |" in (tmp_path / "evaluation.md").read_text()
-    model = tmp_path / "task_pain" / "seed_0" / "model.zip"
-    stamp = model.stat().st_mtime_ns
-    run_bar_rl(config, detector, tmp_path)
-    assert model.stat().st_mtime_ns == stamp  # finished: loaded, not trained again
+    assert "| task_pain |" in (out / "evaluation.md").read_text()
 
 
-def test_a_detector_of_another_body_or_a_bad_config_is_refused(tmp_path):
+def test_a_detector_of_another_body_a_missing_one_or_a_bad_config_is_refused(tmp_path, capsys):
+    assert main(["rl", "bar", "--detector", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
+    assert "detect run --body rotating-bar" in capsys.readouterr().out
     with pytest.raises(ValueError, match="another body"):
         run_bar_rl(load_config(BarRLConfig, None, TINY), _detector(1.0), tmp_path)
     with pytest.raises(ValueError, match="learners"):
