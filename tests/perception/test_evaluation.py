@@ -39,6 +39,19 @@ def test_grade_counts_trajectories_steps_and_delays():
     assert metrics.step_precision == pytest.approx(0.5) and metrics.step_recall == pytest.approx(1 / 3)
     assert metrics.per_policy["stationary"] == {"trajectories": 1, "hits": 0, "FP": 0, "FN": 0}
     assert metrics.as_row()["FN %"] == pytest.approx(50.0)
+    assert metrics.event_recall == pytest.approx(0.5)  # [3, 4] felt at 4, [5] missed
+
+
+def test_event_recall_splits_contact_events_by_impulse_and_allows_a_short_grace():
+    impulse = np.zeros(40)
+    for start, size in ((2, 0.1), (8, 0.2), (14, 1.0), (20, 2.0), (26, 5.0), (32, 9.0)):
+        impulse[start : start + 2] = size / 2  # six two-step events, lightest first
+    trajectory = EvalTrajectory("random", 0, np.zeros((41, 13)), np.zeros(40, dtype=np.int64), impulse)
+    score = np.zeros(40)
+    score[[5, 16, 23, 29, 38]] = 9.0  # flags 2 steps after events 0 and 2-4; 3 steps after event 5: too late
+    metrics = grade([trajectory], [score], threshold=1.0)
+    assert metrics.event_recall == pytest.approx(4 / 6)
+    assert metrics.event_recall_by_impulse == [0.5, 1.0, 0.5]
 
 
 def test_evaluation_episodes_are_seeded_and_carry_contacts():

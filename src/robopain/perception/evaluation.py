@@ -17,6 +17,10 @@ bar turning, the arm moving randomly or reaching its target). Definitions:
   the running score (and, per trajectory, of its largest score against "hit").
 * detection delay: control steps from the first contact to the first flag at or
   after it (hit trajectories that were flagged).
+* contact events: each run of consecutive contact steps is one event; it is *felt*
+  when a step from its first to ``EVENT_GRACE_STEPS`` after its last is flagged.
+  Event recall overall and per third of the events' summed impulse (light, middle,
+  heavy) says which contacts the detector feels.
 """
 
 from __future__ import annotations
@@ -127,6 +131,20 @@ def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
 
 
+EVENT_GRACE_STEPS = 2  # control steps after a contact event in which a flag still counts as feeling it
+
+
+def contact_events(trajectory: EvalTrajectory, flags: np.ndarray) -> list[tuple[float, bool]]:
+    """``(summed impulse in N s, felt)`` of every run of consecutive contact steps."""
+    contact = trajectory.contact
+    starts = np.flatnonzero(contact & ~np.concatenate([[False], contact[:-1]]))
+    ends = np.flatnonzero(contact & ~np.concatenate([contact[1:], [False]])) + 1
+    return [
+        (float(trajectory.contact_impulse[a:b].sum()), bool(flags[a : b + EVENT_GRACE_STEPS].any()))
+        for a, b in zip(starts, ends, strict=True)
+    ]
+
+
 @dataclass
 class DetectionMetrics:
     """Grades of one detector (one threshold) on a set of trajectories."""
@@ -140,6 +158,8 @@ class DetectionMetrics:
     step_auroc: float
     trajectory_auroc: float  # largest score of a trajectory against "the ball hit it"
     median_delay_steps: float
+    event_recall: float = float("nan")  # contact events felt, of all
+    event_recall_by_impulse: list[float] = field(default_factory=list)  # light, middle, heavy third
     delays: list[int] = field(default_factory=list)
     per_policy: dict[str, dict[str, int]] = field(default_factory=dict)
 
@@ -155,6 +175,8 @@ class DetectionMetrics:
             "AUROC": self.step_auroc,
             "trajectory AUROC": self.trajectory_auroc,
             "median delay": self.median_delay_steps,
+            "event recall": self.event_recall,
+            "event recall light/middle/heavy": "/".join(f"{r:.2f}" for r in self.event_recall_by_impulse) or "-",
         }
 
 
@@ -182,6 +204,14 @@ def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshol
         elif flags.any():
             fp += 1
             counts["FP"] += 1
+    events = [e for trajectory, score in zip(trajectories, scores, strict=True)
+              for e in contact_events(trajectory, score > threshold)]  # fmt: skip
+    impulse = np.array([e[0] for e in events])
+    felt = np.array([e[1] for e in events], dtype=bool)
+    by_impulse = []
+    if len(events) >= 3:
+        order = np.argsort(impulse, kind="mergesort")
+        by_impulse = [float(felt[part].mean()) for part in np.array_split(order, 3)]
     all_scores = np.concatenate(scores)
     labels = np.concatenate([t.contact for t in trajectories])
     flags = all_scores > threshold
@@ -196,6 +226,8 @@ def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshol
         step_auroc=auroc(all_scores, labels),
         trajectory_auroc=auroc(np.array([s.max() for s in scores]), np.array([t.hit for t in trajectories])),
         median_delay_steps=float(np.median(delays)) if delays else float("nan"),
+        event_recall=float(felt.mean()) if len(events) else float("nan"),
+        event_recall_by_impulse=by_impulse,
         delays=delays,
         per_policy=per_policy,
     )

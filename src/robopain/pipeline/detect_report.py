@@ -16,7 +16,8 @@ from robopain.plotting import pyplot, save_figure
 
 TABLE_COLUMNS = (
     "belief", "score", "threshold rule", "threshold", "FP", "FN", "FN %",
-    "precision", "recall", "AUROC", "trajectory AUROC", "median delay",
+    "precision", "recall", "AUROC", "trajectory AUROC", "median delay", "event recall",
+    "event recall light/middle/heavy",
 )  # fmt: skip
 
 
@@ -61,7 +62,8 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
         "",
         "FP and FN count trajectories; precision, recall and AUROC count steps (a step is positive",
         f"when the {body.striker} touched the robot during it); delay is in control steps "
-        f"({body.control_period * 1000:g} ms) from the first contact.",
+        f"({body.control_period * 1000:g} ms) from the first contact; event recall: runs of contact steps flagged",
+        "during or up to 2 steps after them, overall and for the lightest, middle and heaviest third by impulse.",
         "",
         markdown_table(result.rows),
         "",
