@@ -15,6 +15,7 @@ from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import DynamicsModel, ModelSpec
 from robopain.pipeline.bar_rl import BarRLConfig, run_bar_rl
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
+from robopain.rl.ppo import train_ppo
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from tests.perception.test_bar_detection import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
@@ -112,3 +113,14 @@ def test_a_detector_of_another_body_a_missing_one_or_a_bad_config_is_refused(tmp
         BarRLConfig(learners=("dance",))
     with pytest.raises(ValueError, match="task_weight"):
         BarRLConfig(pain=IntrinsicRewardConfig(task_weight=0.0))
+
+
+def test_the_image_observation_trains_ppo_through_sb3s_own_extractor(tmp_path):
+    task = BarTaskConfig(observation="image", image_size=40)
+    venv = make_bar_vec_env(task, BODY, 2, seed=1)
+    observations = venv.reset()
+    assert set(observations) == {"image", "state", "target"} and observations["image"].shape == (2, 40, 40, 3)
+    config = load_config(BarRLConfig, None, TINY).ppo
+    model = train_ppo(venv, config, tmp_path)
+    assert model.num_timesteps >= config.env_steps
+    assert "NatureCNN" in type(model.policy.features_extractor.extractors["image"]).__name__
