@@ -113,6 +113,8 @@ def test_invalid_arguments_and_actions_are_rejected_with_clear_messages():
         RotatingBarEnv(bar_pivot=(0.2, 0.0))
     with pytest.raises(ValueError, match="reach"):
         RotatingBarEnv(target_position=(2.0, 0.0, 0.3))
+    with pytest.raises(ValueError, match="sweep is within the arm's reach"):
+        RotatingBarEnv(task="sequence", bar_pivot=(1.4, 0.0), bar_length=0.3)
     with pytest.raises(ValueError, match="bar_length"):
         RotatingBarEnv(bar_length=-1.0)
     with pytest.raises(ValueError, match="link_lengths"):

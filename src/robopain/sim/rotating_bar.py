@@ -26,6 +26,7 @@ from robopain.sim.rotating_bar_scene import (
     JOINT_RANGES,
     JOINTS_PER_ARM,
     OVERVIEW_CAMERA,
+    PEDESTAL_RADIUS,
     TURRET_HEIGHT,
     WORKSPACE_CAMERA,
     BarSceneParameters,
@@ -319,6 +320,8 @@ class RotatingBarEnv(CameraEnv):
         self._held = np.zeros(self.num_arms, dtype=np.int64)
         self._steps = 0
         self._broken = False
+        if task == "sequence":
+            self._draw_targets(np.random.default_rng(0))  # refuses a sweep the arm cannot reach
 
     # --- construction helpers -------------------------------------------------------
     def _check_geometry(self, bar, pivot, length, width, height, thickness, target) -> None:
@@ -326,7 +329,7 @@ class RotatingBarEnv(CameraEnv):
         if bar:
             sweep = math.hypot(length / 2, width / 2)
             for x, y in self.arm_bases:
-                if math.hypot(pivot[0] - x, pivot[1] - y) < sweep + 0.07 + ARM_CLEARANCE:
+                if math.hypot(pivot[0] - x, pivot[1] - y) < sweep + PEDESTAL_RADIUS + ARM_CLEARANCE:
                     raise ValueError(
                         f"the bar (sweep radius {sweep:.3f} m about {pivot}) would hit the arm's pedestal at "
                         f"({x}, {y}); move bar_pivot away or shorten bar_length"
@@ -476,8 +479,14 @@ class RotatingBarEnv(CameraEnv):
         out = np.empty((self.num_arms, self.num_targets, 3))
         for arm, base in enumerate(bases):
             shoulder = base + (0.0, 0.0, self.shoulder_height)
-            k = 0
+            k, attempts = 0, 0
             while k < self.num_targets:
+                attempts += 1
+                if attempts > 10_000:
+                    raise ValueError(
+                        "no point of the bar's sweep is within the arm's reach and in front of it: move bar_pivot "
+                        "closer to the arm, or lengthen link_lengths (the sequence task draws its targets there)"
+                    )
                 radius = 0.9 * self.bar_length / 2 * math.sqrt(rng.random())
                 angle = rng.uniform(0, 2 * math.pi)
                 point = np.array(
