@@ -51,7 +51,6 @@ import robopain
 from robopain.data.header import check_settings, read_header
 
 FORMAT = "robopain.safe_transitions/1"
-
 SPLITS = ("train", "validation", "test")
 COLUMNS = ("state", "action", "next_state", "episode", "split")
 Progress = Callable[[str, int, int], None]  # (task, done, total)

@@ -12,7 +12,8 @@ What the policies see (``observation``):
   sin of the bar's angle, its angular velocity), a cheap stand-in for vision that
   lets an MLP policy learn in minutes on a CPU;
 * ``"image"``: the 64x64 workspace camera, proprioception and target (SB3's
-  NatureCNN over the image): what the thesis asks for, ~5x slower to train.
+  NatureCNN over the image): what the thesis asks for; slower to train (every step
+  renders), and not yet measured against the state observation.
 
 The body (link lengths, joint noise, control period, bar speed) is the one the
 detector was calibrated on (``detector.env_config()``, a
