@@ -58,8 +58,9 @@ class ContactTally:
         """One physics sub-step's contacts.
 
         Args:
-            touching: ``(N,)`` bool, the striker touches the robot now.
-            force: ``(N,)`` magnitude of its net contact force now (N).
+            touching: ``(N,)`` bool, the striker touches the robot now (a fresh array: the
+                tally may keep it).
+            force: ``(N,)`` magnitude of its net contact force now (N); a fresh array too.
             now: simulation time (s).
             timestep: physics time step (s); impulse = force * timestep.
         """
@@ -69,9 +70,11 @@ class ContactTally:
         self.step_hits += count
         self.total_hits += count
         self.ever_hit |= touching
-        impulse = np.where(touching, force * timestep, 0.0)
+        impulse = force
+        impulse *= timestep
+        impulse[~touching] = 0.0
         if self.step_touching is None:
-            self.step_touching, self.step_impulse = touching.copy(), impulse
+            self.step_touching, self.step_impulse = touching, impulse
         else:
             self.step_touching |= touching
             self.step_impulse += impulse
