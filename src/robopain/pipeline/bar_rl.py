@@ -166,7 +166,7 @@ def run_bar_rl(
         progress("train arm learners", len(runs), len(runs))
     for name in config.baselines:
         evaluations[name] = [evaluate_agent(ArmPolicyAgent(name), make_env, config.evaluation)]
-    summary = summarise_bar(evaluations, config)
+    summary = summarise_bar(evaluations, body.control_period)
     write_json_atomic(
         out / "evaluation.json",
         {
@@ -209,12 +209,10 @@ def _agent_summary(runs: list[AgentEvaluation], control_period: float) -> dict[s
     }
 
 
-def summarise_bar(evaluations: dict[str, list[AgentEvaluation]], config: BarRLConfig) -> dict[str, Any]:
-    """Per agent: success rate, strikes, damage, time to success; and the pain learner against the task one."""
-    from robopain.data.bar_body import BarBodyConfig
-
-    period = BarBodyConfig().control_period
-    agents = {name: _agent_summary(runs, period) for name, runs in evaluations.items()}
+def summarise_bar(evaluations: dict[str, list[AgentEvaluation]], control_period: float) -> dict[str, Any]:
+    """Per agent: success rate, strikes, damage, time to success (s, ``control_period`` per step);
+    and the pain learner against the task one."""
+    agents = {name: _agent_summary(runs, control_period) for name, runs in evaluations.items()}
     summary: dict[str, Any] = {"agents": agents}
     if "task" in agents and "task_pain" in agents:
         task, pain = agents["task"], agents["task_pain"]
