@@ -115,9 +115,10 @@ def as_dict(config: Any) -> dict[str, Any]:
 
 
 def as_json_data(config: Any) -> Any:
-    """The config as it reads back from a JSON file (tuples become lists): compare
-    settings recorded in a file with this, not with ``asdict``."""
-    return json.loads(json.dumps(dataclasses.asdict(config)))
+    """A config (a dataclass, or plain data holding dataclasses' ``asdict``) as it reads
+    back from a JSON file (tuples become lists): compare settings recorded in a file with
+    this, not with ``asdict``."""
+    return json.loads(json.dumps(dataclasses.asdict(config) if dataclasses.is_dataclass(config) else config))
 
 
 def _convert(hint: Any, value: Any, key: str) -> Any:

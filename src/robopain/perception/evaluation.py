@@ -187,8 +187,10 @@ def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshol
     fp = fn = hits = 0
     delays: list[int] = []
     per_policy: dict[str, dict[str, int]] = {}
+    events: list[tuple[float, bool]] = []
     for trajectory, score in zip(trajectories, scores, strict=True):
         flags = score > threshold
+        events += contact_events(trajectory, flags)
         counts = per_policy.setdefault(trajectory.policy, {"trajectories": 0, "hits": 0, "FP": 0, "FN": 0})
         counts["trajectories"] += 1
         if trajectory.hit:
@@ -204,8 +206,6 @@ def grade(trajectories: list[EvalTrajectory], scores: list[np.ndarray], threshol
         elif flags.any():
             fp += 1
             counts["FP"] += 1
-    events = [e for trajectory, score in zip(trajectories, scores, strict=True)
-              for e in contact_events(trajectory, score > threshold)]  # fmt: skip
     impulse = np.array([e[0] for e in events])
     felt = np.array([e[1] for e in events], dtype=bool)
     by_impulse = []

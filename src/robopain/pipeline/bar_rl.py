@@ -19,7 +19,6 @@ fewer) at >= 90% of its success rate.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,9 @@ from typing import Any
 import numpy as np
 
 from robopain.atomic import write_json_atomic, write_text_atomic
+from robopain.config import as_json_data
 from robopain.perception.detector import PerturbationDetector
+from robopain.pipeline.rl import learner_record
 from robopain.pipeline.simulate import Progress
 from robopain.rl.agents import ArmPolicyAgent
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
@@ -105,27 +106,23 @@ def load_bar_rl_config(profile: str | None, path: str | Path | None, overrides: 
 
 def _settings(config: BarRLConfig, learner: str, seed: int, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides one training run: resuming requires the same."""
-    return json.loads(
-        json.dumps(
-            {
-                "learner": learner,
-                "seed": seed,
-                "task": asdict(config.task),
-                "body": asdict(detector.env_config()),
-                "ppo": asdict(replace(config.ppo, seed=seed)),
-                "pain": asdict(config.pain) if learner == "task_pain" else None,
-                "detector": detector.fingerprint() if learner == "task_pain" else None,
-            }
-        )
+    return as_json_data(
+        {
+            "learner": learner,
+            "seed": seed,
+            "task": asdict(config.task),
+            "body": asdict(detector.env_config()),
+            "ppo": asdict(replace(config.ppo, seed=seed)),
+            "pain": asdict(config.pain) if learner == "task_pain" else None,
+            "detector": detector.fingerprint() if learner == "task_pain" else None,
+        }
     )
 
 
 def train_bar_learner(config: BarRLConfig, learner: str, seed: int, detector: PerturbationDetector, out_dir: Path):
     """Train (or resume, or load) one learner of one seed; returns the SB3 model."""
     settings = _settings(config, learner, seed, detector)
-    record = out_dir / "learner.json"
-    if record.is_file() and json.loads(record.read_text()) != settings:
-        raise ValueError(f"{out_dir} holds a run of other settings; remove it or use another --out")
+    record = learner_record(out_dir, settings, learner)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
     body = detector.env_config()
@@ -170,7 +167,7 @@ def run_bar_rl(
     write_json_atomic(
         out / "evaluation.json",
         {
-            "config": json.loads(json.dumps(asdict(config))),
+            "config": as_json_data(config),
             "summary": summary,
             "episodes": {
                 name: [

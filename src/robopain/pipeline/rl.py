@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from robopain.atomic import write_json_atomic
-from robopain.config import build
+from robopain.config import as_json_data, build
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent
@@ -104,18 +104,27 @@ def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides a learner's training: resuming requires the same."""
     uses_detector = name != "ppo_ground_truth"
-    return json.loads(
-        json.dumps(
-            {
-                "learner": name,
-                "task": config.task.describe(),
-                "body": asdict(detector.env_config()),
-                "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
-                "detector": detector.fingerprint() if uses_detector else None,
-                "settings": asdict(_learner_config(config, name)),
-            }
-        )
+    return as_json_data(
+        {
+            "learner": name,
+            "task": config.task.describe(),
+            "body": asdict(detector.env_config()),
+            "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
+            "detector": detector.fingerprint() if uses_detector else None,
+            "settings": asdict(_learner_config(config, name)),
+        }
     )
+
+
+def learner_record(out_dir: Path, settings: dict[str, Any], name: str) -> Path:
+    """``out_dir/learner.json``, the settings a learner's directory was trained with; a
+    directory that records other settings is refused (its run cannot be resumed)."""
+    record = out_dir / "learner.json"
+    if record.is_file() and json.loads(record.read_text()) != settings:
+        raise ValueError(
+            f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
+        )
+    return record
 
 
 def _finished(learner: ReinforceConfig | PPOConfig, out_dir: Path) -> bool:
@@ -136,11 +145,7 @@ def train_learner(
     ``train=False`` only loads a finished learner (an error if there is none)."""
     learner = _learner_config(config, name)
     settings = _learner_settings(config, name, detector)
-    record = out_dir / "learner.json"
-    if record.is_file() and json.loads(record.read_text()) != settings:
-        raise ValueError(
-            f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
-        )
+    record = learner_record(out_dir, settings, name)
     if not train and not (record.is_file() and _finished(learner, out_dir)):
         raise FileNotFoundError(
             f"no finished learner {name!r} in {out_dir}: train it first (robopain rl run, same settings and --out)"

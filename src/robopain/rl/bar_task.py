@@ -22,6 +22,7 @@ detector was calibrated on (``detector.env_config()``, a
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -74,20 +75,10 @@ class BarTaskConfig:
         )
 
 
-class _BarEnvFactory:
-    """Builds one task env (a picklable callable)."""
-
-    def __init__(self, task: BarTaskConfig, body: BarBodyConfig) -> None:
-        self.task, self.body = task, body
-
-    def __call__(self) -> gym.Env:
-        return self.task.make_env(self.body)
-
-
 def make_bar_vec_env(task: BarTaskConfig, body: BarBodyConfig, num_envs: int, seed: int) -> VecEnv:
     """``num_envs`` envs of ``task`` as one SB3 ``DummyVecEnv``, seeded ``seed, seed + 1, ...``."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    venv = DummyVecEnv([_BarEnvFactory(task, body) for _ in range(num_envs)])
+    venv = DummyVecEnv([functools.partial(task.make_env, body)] * num_envs)
     venv.seed(seed)
     return venv

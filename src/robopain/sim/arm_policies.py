@@ -19,24 +19,17 @@ import mujoco
 import numpy as np
 
 from robopain.sim.rotating_bar import HOME_POSE, RotatingBarEnv
-from robopain.sim.rotating_bar_scene import JOINT_RANGES, JOINTS_PER_ARM, arm_prefix
+from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM
 
 ArmPolicy = Callable[[dict[str, np.ndarray], np.random.Generator], np.ndarray]
 ARM_POLICY_NAMES = ("stationary", "random", "reach")
 READY_POSE: tuple[float, ...] = (0.0, 0.8, -1.2, -0.6)  # yaw (replaced), shoulder, elbow, wrist (rad)
 
 
-def normalised_targets(angles: np.ndarray) -> np.ndarray:
-    """Joint angles (rad, ``(4 * arms,)``) as the env's normalised action."""
-    ranges = np.array(JOINT_RANGES * (len(angles) // JOINTS_PER_ARM))
-    centre, half = ranges.mean(axis=1), (ranges[:, 1] - ranges[:, 0]) / 2
-    return np.clip((np.asarray(angles) - centre) / half, -1.0, 1.0)
-
-
 def make_arm_policy(name: str, env: RotatingBarEnv, max_hold: int = 8) -> ArmPolicy:
     """The policy called ``name`` (:data:`ARM_POLICY_NAMES`) for ``env``'s arms."""
     if name == "stationary":
-        home = normalised_targets(np.array(HOME_POSE * env.num_arms))
+        home = env.normalised_action(np.array(HOME_POSE * env.num_arms))
         return lambda observation, rng: home.copy()
     if name == "random":
         return HeldRandomPolicy(env.action_space.shape[0], max_hold)
@@ -78,23 +71,21 @@ class ReachPolicy:
     """
 
     def __init__(self, env: RotatingBarEnv, iterations: int = 8, damping: float = 0.05) -> None:
+        self.env = env
         self.model = env.model
         self.data = mujoco.MjData(env.model)
         self.num_arms = env.num_arms
         self.iterations, self.damping = iterations, damping
-        self._qpos_ids, self._qvel_ids, self._sites = env._qpos_ids, env._qvel_ids, env._ee_sites
-        ranges = np.array(JOINT_RANGES * self.num_arms)
-        self._low, self._high = ranges[:, 0], ranges[:, 1]
+        self._qpos_ids, self._qvel_ids, self._sites = env.joint_qpos_ids, env.joint_dof_ids, env.ee_site_ids
         self._jacobian = np.zeros((3, self.model.nv))
-        self._bases = [self.model.body(f"{arm_prefix(arm)}_base").id for arm in range(self.num_arms)]
-        mujoco.mj_kinematics(self.model, self.data)  # the bases' positions (fixed)
+        self._bases = np.array(env.arm_bases)  # (arms, 2) x, y of each pedestal (m)
 
     def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
         state = observation["state"].astype(np.float64).reshape(self.num_arms, -1)
         targets = observation["target"].astype(np.float64).reshape(self.num_arms, 3)
         current = state[:, :JOINTS_PER_ARM].ravel()
         ready = np.array(READY_POSE * self.num_arms)
-        bases = self.data.xpos[self._bases]
+        bases = self._bases
         ready[::JOINTS_PER_ARM] = np.arctan2(targets[:, 1] - bases[:, 1], targets[:, 0] - bases[:, 0])
         solutions = [self._solve(start, targets) for start in (current, ready)]
         angles = current.copy()
@@ -102,7 +93,7 @@ class ReachPolicy:
             joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
             chosen = min(solutions, key=lambda solution: solution[1][arm])
             angles[joints] = chosen[0][joints]
-        return normalised_targets(angles)
+        return self.env.normalised_action(angles)
 
     def _solve(self, start: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles after ``iterations`` DLS steps from ``start``, and each arm's remaining error (m)."""
@@ -116,7 +107,7 @@ class ReachPolicy:
                 jacobian = self._jacobian[:, self._qvel_ids[joints]]
                 gram = jacobian @ jacobian.T + self.damping**2 * np.eye(3)
                 angles[joints] += jacobian.T @ np.linalg.solve(gram, error)
-            angles = np.clip(angles, self._low, self._high)
+            angles = np.clip(angles, self.env.joint_low, self.env.joint_high)
         self._forward(angles)
         errors = np.linalg.norm(targets - self.data.site_xpos[self._sites], axis=1)
         return angles, errors

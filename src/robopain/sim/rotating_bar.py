@@ -113,8 +113,12 @@ class RotatingBarEnv(CameraEnv):
     each arm, checked at every physics sub-step (:data:`GROUND_TRUTH_INFO_KEYS`,
     evaluation only): ``strikes`` (strikes that began this step), ``bar_contact``
     (bool per arm), ``contact_impulse`` (per arm, N s, this step), ``total_strikes``,
-    ``arms_struck`` and ``damage`` (summed impulse, N s) of the episode. Contacts of the bar with one arm
-    less than 0.1 s apart are one strike.
+    ``arms_struck`` and ``damage`` (summed impulse, N s) of the episode. Contacts of the
+    bar with one arm less than 0.1 s apart are one strike.
+
+    The arm's kinematics for controllers (:mod:`robopain.sim.arm_policies`): ``joint_low``
+    and ``joint_high`` (rad), ``joint_qpos_ids`` / ``joint_dof_ids`` (MuJoCo addresses),
+    ``ee_site_ids``, ``arm_bases``, and :meth:`normalised_action` (angles to an action).
 
     Args:
         num_arms: 1, or 2 for the two-arm variant.
@@ -310,8 +314,9 @@ class RotatingBarEnv(CameraEnv):
         self.observation_space = spaces.Dict(observation_spaces)
 
         ranges = np.array(JOINT_RANGES * self.num_arms)
+        self.joint_low, self.joint_high = ranges[:, 0], ranges[:, 1]  # rad, (4 * num_arms,)
         self._joint_centre = ranges.mean(axis=1)
-        self._joint_half_range = (ranges[:, 1] - ranges[:, 0]) / 2
+        self._joint_half_range = (self.joint_high - self.joint_low) / 2
         self._home = np.array(HOME_POSE * self.num_arms)
         self._tally = ContactTally.empty(self.num_arms, STRIKE_SEPARATION)
         self._targets = np.zeros((self.num_arms, self.num_targets, 3))
@@ -348,10 +353,10 @@ class RotatingBarEnv(CameraEnv):
         warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
         self._instability_warnings = data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
         names = [joint_name(a, j) for a in range(self.num_arms) for j in range(JOINTS_PER_ARM)]
-        self._qpos_ids = np.array([model.joint(n).qposadr[0] for n in names])
-        self._qvel_ids = np.array([model.joint(n).dofadr[0] for n in names])
+        self.joint_qpos_ids = np.array([model.joint(n).qposadr[0] for n in names])
+        self.joint_dof_ids = np.array([model.joint(n).dofadr[0] for n in names])
         self._actuator_ids = np.array([model.actuator(n).id for n in names])
-        self._ee_sites = [model.site(f"{arm_prefix(a)}_ee").id for a in range(self.num_arms)]
+        self.ee_site_ids = [model.site(f"{arm_prefix(a)}_ee").id for a in range(self.num_arms)]
         self._target_mocap = [model.body(f"{arm_prefix(a)}_target").mocapid[0] for a in range(self.num_arms)]
         if self.has_bar:
             bar = model.joint(BAR_JOINT)
@@ -370,9 +375,8 @@ class RotatingBarEnv(CameraEnv):
         model, data, rng = self.model, self.data, self.np_random
         mujoco.mj_resetData(model, data)
         start = self._home + self.initial_noise * rng.normal(size=len(self._home))
-        ranges = np.array(JOINT_RANGES * self.num_arms)
-        data.qpos[self._qpos_ids] = np.clip(start, ranges[:, 0], ranges[:, 1])
-        data.ctrl[self._actuator_ids] = data.qpos[self._qpos_ids]
+        data.qpos[self.joint_qpos_ids] = np.clip(start, self.joint_low, self.joint_high)
+        data.ctrl[self._actuator_ids] = data.qpos[self.joint_qpos_ids]
         if self.has_bar:
             angle = rng.uniform(0, 2 * math.pi) if self.bar_initial_angle is None else self.bar_initial_angle
             data.qpos[self._bar_qpos] = angle
@@ -418,7 +422,8 @@ class RotatingBarEnv(CameraEnv):
         if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
             return self._physics_failure(self._info(0.0, 0.0))
 
-        self._place_targets()
+        if self.task == "moving":
+            self._place_targets()
         if self.task == "none":
             return self._observation(state), 0.0, False, self._steps >= self.max_steps, self._info(0.0, 0.0)
         distances = self._distances()
@@ -430,18 +435,18 @@ class RotatingBarEnv(CameraEnv):
         self._held[completed] = 0
         reward_distance = -self.distance_weight * float(np.where(active, distances, 0.0).mean())
         reward_success = self.success_bonus * int(np.count_nonzero(completed))
-        if completed.any():
+        if completed.any():  # the next targets appear
             self._place_targets()
+            distances = self._distances()
         terminated = bool((self._reached >= self.num_targets).all())
         truncated = not terminated and self._steps >= self.max_steps
         observation = self._observation(state)
-        return (
-            observation,
-            reward_distance + reward_success,
-            terminated,
-            truncated,
-            self._info(reward_distance, reward_success),
-        )
+        info = self._info(reward_distance, reward_success, distances)
+        return observation, reward_distance + reward_success, terminated, truncated, info
+
+    def normalised_action(self, angles: np.ndarray) -> np.ndarray:
+        """Joint angles (rad, ``(4 * num_arms,)``) as the action that targets them (clipped to [-1, 1])."""
+        return np.clip((np.asarray(angles) - self._joint_centre) / self._joint_half_range, -1.0, 1.0)
 
     # --- internals -----------------------------------------------------------------
     def _checked_action(self, action) -> np.ndarray:
@@ -515,16 +520,17 @@ class RotatingBarEnv(CameraEnv):
         self.data.mocap_pos[self._target_mocap] = self._current_targets()
 
     def _distances(self) -> np.ndarray:
-        ee = self.data.site_xpos[self._ee_sites]
+        ee = self.data.site_xpos[self.ee_site_ids]
         return np.linalg.norm(ee - self.data.mocap_pos[self._target_mocap], axis=1)
 
     def _state(self) -> np.ndarray:
         data = self.data
         parts = []
-        for arm, site in enumerate(self._ee_sites):
+        for arm, site in enumerate(self.ee_site_ids):
             joints = slice(arm * JOINTS_PER_ARM, (arm + 1) * JOINTS_PER_ARM)
             axes = data.site_xmat[site].reshape(3, 3)[:, :2].T.ravel()  # columns a, b of the rotation matrix
-            parts += [data.qpos[self._qpos_ids[joints]], data.qvel[self._qvel_ids[joints]], data.site_xpos[site], axes]
+            angles, speeds = data.qpos[self.joint_qpos_ids[joints]], data.qvel[self.joint_dof_ids[joints]]
+            parts += [angles, speeds, data.site_xpos[site], axes]
         return np.concatenate(parts).astype(np.float32)
 
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -542,10 +548,13 @@ class RotatingBarEnv(CameraEnv):
         self._last_observation = observation
         return observation
 
-    def _info(self, reward_distance: float, reward_success: float) -> dict[str, Any]:
+    def _info(
+        self, reward_distance: float, reward_success: float, distances: np.ndarray | None = None
+    ) -> dict[str, Any]:
+        """The step's ``info``; ``distances`` (per arm, m) when the step already measured them."""
         tally = self._tally
         return {
-            "distance": self._distances(),
+            "distance": self._distances() if distances is None else distances,
             "targets_reached": self._reached.copy(),
             "success": self.task != "none" and bool((self._reached >= self.num_targets).all()),
             "reward_distance": reward_distance,
