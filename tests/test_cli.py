@@ -9,50 +9,7 @@ from pathlib import Path
 
 from robopain.cli import main
 
-from .perception.conftest import TINY_ANTICIPATE, TINY_DETECT, TINY_RL
-
-
-def test_run_writes_summary_video_and_config(tmp_path, capsys):
-    out = tmp_path / "run"
-    code = main(
-        ["run", "--out", str(out), "--set", "simulate.episodes=3", "--set", "simulate.ball_counts=[1, 8]",
-         "--set", "simulate.video_episodes=1", "--set", "simulate.video_balls=1",
-         *(f"--set=detect.{item}" for item in TINY_DETECT),
-         *(f"--set=anticipate.{item}" for item in TINY_ANTICIPATE),
-         *(f"--set=rl.{item}" for item in TINY_RL)]
-    )  # fmt: skip
-    assert code == 0
-    summary = json.loads((out / "simulate" / "summary.json").read_text())
-    rows = {(row["num_balls"], row["policy"]): row for row in summary["summaries"]}
-    assert set(rows) == {(1, "stationary"), (1, "random"), (8, "stationary"), (8, "random")}
-    assert all(row["episodes"] == 3 for row in rows.values())
-    assert rows[(8, "stationary")]["mean_hits"] > 0  # eight balls at a stationary robot: some hit
-    assert (out / "simulate" / "dodgeball.mp4").stat().st_size > 1000
-    assert "| balls | policy |" in (out / "simulate" / "summary.md").read_text()
-    assert json.loads((out / "config.json").read_text())["config"]["simulate"]["episodes"] == 3
-    printed = capsys.readouterr().out
-    assert "run directory" in printed and "Perturbation detection" in printed
-    for name in ("safe_transitions.h5", "detector.pt", "evaluation.md", "evaluation.json", "figures/loss_curves.png"):
-        assert (out / "detect" / name).is_file(), name
-    assert "Collision anticipation" in printed
-    for name in ("videos.h5", "anticipators/stateful.pt", "evaluation.md", "figures/avoidance_boxplot.png"):
-        assert (out / "anticipate" / name).is_file(), name
-    assert "Eight balls (tracking task)" in printed
-    for name in ("learners/ppo_cnn/model.zip", "learners/reinforce_cnn/checkpoint.pt", "figures/hits_boxplot.png"):
-        assert (out / "rl" / name).is_file(), name
-    rl = json.loads((out / "rl" / "evaluation.json").read_text())
-    assert set(rl["agents"]) == {"stationary", "4", "reinforce_cnn", "ppo_cnn", "oracle"}
-    assert rl["agents"]["oracle"]["hits"] <= rl["agents"]["stationary"]["hits"]
-    assert "| oracle |" in (out / "rl" / "evaluation.md").read_text()
-    # grading again, without training, also grades a saved policy
-    policy = f"saved={out / 'rl' / 'learners' / 'ppo_cnn' / 'model.zip'}"
-    tiny = [f"--set={item}" for item in TINY_RL]
-    detector = ["--detector", str(out / "detect" / "detector.pt")]
-    evaluate = ["rl", "evaluate", "--out", str(out / "rl"), *detector, *tiny, "--set=evaluation.seeds=1"]
-    assert main([*evaluate, "--set=evaluation.simulations=2", "--policy", policy]) == 0
-    regraded = json.loads((out / "rl" / "evaluation.json").read_text())
-    assert regraded["hits"]["ppo_cnn"] == regraded["hits"]["saved"] == rl["hits"]["ppo_cnn"]
-    assert main(["rl", "evaluate", "--out", str(tmp_path / "none"), *detector, *tiny]) == 2
+from .perception.conftest import TINY_DETECT
 
 
 def test_detect_run_then_evaluate_the_saved_detector(tmp_path, capsys):

@@ -1,6 +1,7 @@
 """The ``robopain`` command.
 
-robopain run [--config FILE] [--out DIR] [--set KEY=VALUE ...]
+robopain run [--profile small|paper] [--config FILE] [--out DIR] [--set KEY=VALUE ...] [--force STAGE ...]
+robopain report DIR
 robopain sim record [--balls N] [--policy NAME] [--episodes K] [--seed S] [--out FILE]
 robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
 robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
@@ -16,6 +17,7 @@ robopain rl evaluate [--profile default|paper] [--config FILE] [--set ...] [--de
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -60,26 +62,71 @@ def _table(title: str, columns: tuple[str, ...], rows: list[tuple[str, ...]]) ->
     return table
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from robopain.config import load_config
-    from robopain.pipeline.run import RunConfig, run_study
-    from robopain.pipeline.simulate import SUMMARY_COLUMNS, summary_rows
+class _StageProgress:
+    """One progress line per stage: its current task's bar and time left, then done or cached."""
 
-    config = load_config(RunConfig, args.config, args.set)
+    def __init__(self, progress: Progress) -> None:
+        self._progress = progress
+        self._line: int | None = None
+        self._label = ""
+        self._task = ""
+        self._started = 0.0
+
+    def announce(self, index: int, count: int, stage, event: str) -> None:
+        label = f"[{index}/{count}] {stage.name}"
+        if event == "cached":
+            self._progress.add_task(f"{label}: cached", total=1, completed=1)
+        elif event == "start":
+            self._label, self._task, self._started = label, "", time.perf_counter()
+            self._line = self._progress.add_task(f"{label}: {stage.description}", total=None)
+        else:
+            seconds = time.perf_counter() - self._started
+            self._progress.update(self._line, description=f"{label}: done in {seconds:.0f} s", total=1, completed=1)
+
+    def __call__(self, task: str, done: int, total: int) -> None:
+        if self._line is None:
+            return
+        if task != self._task:
+            self._task = task
+            self._progress.reset(self._line, total=total, description=f"{self._label}: {task}")
+        self._progress.update(self._line, completed=done, total=total)
+
+
+def run_directory(args: argparse.Namespace) -> Path:
+    """``--out``, else runs/default (small), runs/paper, or runs/<config file's stem>."""
+    if args.out:
+        return args.out
+    if args.config:
+        return Path("runs") / args.config.stem
+    return Path("runs") / ("default" if args.profile == "small" else args.profile)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from robopain.pipeline.report import anticipation_rows, detection_rows
+    from robopain.pipeline.run import load_run_config, run_study
+
+    config = load_run_config(None if args.config else args.profile, args.config, args.set)
+    out = run_directory(args)
     start = time.perf_counter()
     with _progress() as progress:
-        result = run_study(config, args.out, _TaskProgress(progress))
-    console.print(
-        _table(
-            "Dodge Ball: ground-truth hits of fixed policies", SUMMARY_COLUMNS, summary_rows(result.simulate.summaries)
-        )
-    )
-    if result.simulate.video:
-        console.print(f"video: {result.simulate.video}")
-    _print_detect(result.detect)
-    _print_anticipate(result.anticipate)
-    _print_rl(result.rl)
-    console.print(f"run directory: {result.out_dir}  ({time.perf_counter() - start:.0f} s)")
+        stages = _StageProgress(progress)
+        outcomes = run_study(config, out, stages, tuple(args.force), stages.announce)
+    detect = json.loads((out / "detect" / "evaluation.json").read_text())
+    anticipate = json.loads((out / "anticipate" / "evaluation.json").read_text())
+    rows = detection_rows(detect) + anticipation_rows(anticipate)
+    console.print(_table("This run beside the thesis", ("result", "thesis", "this run"), rows))
+    ran = sum(outcome.status == "ran" for outcome in outcomes)
+    console.print(f"{ran} of {len(outcomes)} stages ran, {len(outcomes) - ran} cached")
+    console.print(f"report: {out / 'report.html'} and {out / 'report.md'}")
+    console.print(f"run directory: {out}  ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from robopain.pipeline.report import write_study_report
+
+    markdown, page = write_study_report(args.run_dir)
+    console.print(f"wrote {page} and {markdown}")
     return 0
 
 
@@ -361,12 +408,19 @@ def _add_profile_arguments(
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from robopain.pipeline.run import STAGE_NAMES
+
     parser = argparse.ArgumentParser(prog="robopain", description="Learned robotic pain: benchmarks and experiments.")
     commands = parser.add_subparsers(dest="command", required=True)
 
-    run = commands.add_parser("run", help="run the main job (small embedded default)")
-    run.add_argument("--config", type=Path, help="TOML file with the run configuration")
-    run.add_argument("--out", type=Path, default=Path("runs/default"), help="run directory (default: runs/default)")
+    run = commands.add_parser("run", help="run the whole study, stage by stage (small embedded default)")
+    run.add_argument(
+        "--profile", choices=("small", "paper"), default="small", help="small (minutes, default) or paper (CPU-days)"
+    )
+    run.add_argument("--config", type=Path, help="TOML file with the run configuration (instead of a profile)")
+    run.add_argument(
+        "--out", type=Path, help="run directory (default runs/default, runs/paper or runs/<config file's name>)"
+    )
     run.add_argument(
         "--set",
         action="append",
@@ -374,7 +428,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a config value, e.g. simulate.episodes=5",
     )
+    run.add_argument(
+        "--force",
+        action="append",
+        default=[],
+        metavar="STAGE",
+        help=f"redo this stage and the stages that depend on it ({', '.join(STAGE_NAMES)})",
+    )
     run.set_defaults(handler=cmd_run)
+
+    report = commands.add_parser("report", help="rebuild report.html and report.md of a run directory")
+    report.add_argument("run_dir", type=Path, metavar="DIR", help="a run directory of robopain run")
+    report.set_defaults(handler=cmd_report)
 
     sim = commands.add_parser("sim", help="the MuJoCo benchmarks")
     sim_commands = sim.add_subparsers(dest="sim_command", required=True)

@@ -28,21 +28,36 @@ class ConfigError(ValueError):
 
 def load_config(cls: type[T], path: str | Path | None = None, overrides: list[str] | None = None) -> T:
     """Build ``cls`` from an optional TOML file and ``key=value`` overrides."""
-    values: dict[str, Any] = {}
-    if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"config file {path} does not exist")
-        try:
-            values = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as error:
-            raise ConfigError(f"config file {path} is not valid TOML: {error}") from error
-    for item in overrides or []:
+    values = read_toml(path) if path is not None else {}
+    return build(cls, apply_overrides(values, overrides or []))
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML config file as nested dicts; a missing or invalid file is a :class:`ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {path} does not exist")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"config file {path} is not valid TOML: {error}") from error
+
+
+def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """``values`` with each ``key=value`` override set (dotted keys reach nested tables)."""
+    for item in overrides:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"override {item!r} must look like key=value (e.g. simulate.episodes=5)")
         _set_dotted(values, key.strip(), _parse_value(raw.strip()))
-    return build(cls, values)
+    return values
+
+
+def profile_path(name: str, package: str = "robopain.pipeline") -> Path:
+    """The TOML file ``name`` in ``package``'s ``profiles/`` folder."""
+    from importlib import resources
+
+    return Path(str(resources.files(package).joinpath("profiles", name)))
 
 
 def load_profile_config(
@@ -58,15 +73,13 @@ def load_profile_config(
     ``profiles`` maps each profile name to a TOML file in ``package``'s ``profiles/``
     folder, or to None for the dataclass defaults.
     """
-    from importlib import resources
-
     if profile and path:
         raise ConfigError("give either --profile or --config, not both")
     if profile:
         if profile not in profiles:
             raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(profiles)} or pass --config FILE")
         if profiles[profile] is not None:
-            path = Path(str(resources.files(package).joinpath("profiles", profiles[profile])))
+            path = profile_path(profiles[profile], package)
     return load_config(cls, path, overrides)
 
 
@@ -115,10 +128,16 @@ def as_dict(config: Any) -> dict[str, Any]:
 
 
 def as_json_data(config: Any) -> Any:
-    """A config (a dataclass, or plain data holding dataclasses' ``asdict``) as it reads
-    back from a JSON file (tuples become lists): compare settings recorded in a file with
-    this, not with ``asdict``."""
-    return json.loads(json.dumps(dataclasses.asdict(config) if dataclasses.is_dataclass(config) else config))
+    """A config (a dataclass, or plain data holding dataclasses) as it reads back from a
+    JSON file (tuples become lists): compare settings recorded in a file with this, not
+    with ``asdict``."""
+    return json.loads(json.dumps(config, default=_dataclass_as_dict))
+
+
+def _dataclass_as_dict(value: Any) -> dict[str, Any]:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    raise TypeError(f"{type(value).__name__} is not a config value")
 
 
 def _convert(hint: Any, value: Any, key: str) -> Any:

@@ -293,8 +293,8 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
     """
     path = Path(path)
     attrs = _file_attrs(config)
-    if path.exists():
-        _check_header(path, config)
+    if path.exists() and _check_header(path, config).get("complete"):
+        return load_transitions(path, config)  # read-only: the file's bytes stay as they are
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(path, "a") as handle:
         if "state" not in handle:

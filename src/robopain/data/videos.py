@@ -272,8 +272,8 @@ def collect_videos(
     path = Path(path)
     env = detector.env_config()
     attrs = _file_attrs(config, env, detector)
-    if path.exists():
-        _check_header(path, config, detector)
+    if path.exists() and _check_header(path, config, detector).get("complete"):
+        return load_videos(path, config, detector)  # read-only: the file's bytes stay as they are
     path.parent.mkdir(parents=True, exist_ok=True)
     splits = episode_splits(config)
     with h5py.File(path, "a") as handle:

@@ -128,6 +128,28 @@ def _train_or_reuse(
     return trained.model, info
 
 
+def record_videos(
+    config: AnticipateConfig, detector: PerturbationDetector, out_dir: Path, progress: Progress | None = None
+) -> tuple[VideoData, VideoData]:
+    """The stationary robot's videos (``videos.h5``) and the moving robot's (``moving_videos.h5``),
+    labelled by ``detector``; complete files of the same settings are reused."""
+    data = collect_videos(config.videos, detector, out_dir / "videos.h5", progress)
+    moving = collect_videos(config.moving_videos, detector, out_dir / "moving_videos.h5", progress)
+    return data, moving
+
+
+def train_anticipators(
+    config: AnticipateConfig, data: VideoData, out_dir: Path, progress: Progress | None = None
+) -> tuple[dict[Mode, CollisionAnticipator], dict[Mode, dict[str, Any]]]:
+    """Train (or reuse) one anticipator per mode into ``anticipators/<mode>.pt``; models and their infos."""
+    models, infos = {}, {}
+    for mode in config.modes:
+        models[mode], infos[mode] = _train_or_reuse(
+            config, mode, data, out_dir / "anticipators" / f"{mode}.pt", progress
+        )
+    return models, infos
+
+
 def run_anticipate(
     config: AnticipateConfig, detector_path: str | Path, out_dir: str | Path, progress: Progress | None = None
 ) -> AnticipateResult:
@@ -137,14 +159,8 @@ def run_anticipate(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     detector = PerturbationDetector.load(detector_path)
-    data = collect_videos(config.videos, detector, out_dir / "videos.h5", progress)
-    moving = collect_videos(config.moving_videos, detector, out_dir / "moving_videos.h5", progress)
-
-    models, infos = {}, {}
-    for mode in config.modes:
-        models[mode], infos[mode] = _train_or_reuse(
-            config, mode, data, out_dir / "anticipators" / f"{mode}.pt", progress
-        )
+    data, moving = record_videos(config, detector, out_dir, progress)
+    models, infos = train_anticipators(config, data, out_dir, progress)
 
     # grading: from here on, ground truth
     horizon = config.train.horizon

@@ -1,28 +1,55 @@
-"""``robopain run``: the main job, stage by stage, into one run directory.
+"""``robopain run``: the whole Dodge Ball study, stage by stage, into one run directory.
 
-Stages so far: ``simulate`` (Dodge Ball episodes, hit summary and video),
-``detect`` (safe data, dynamics models, calibrated perturbation detectors and their
-evaluation; :mod:`robopain.pipeline.detect`) and ``anticipate`` (videos labelled by
-that detector, the stateful and sliding-window anticipators, their evaluation and
-the one-ball task; :mod:`robopain.pipeline.anticipate`) and ``rl`` (intrinsic-reward
-learners on eight balls, graded with baselines and an oracle; :mod:`robopain.pipeline.rl`).
-The run directory holds the resolved
-config (``config.json``) and one sub-directory per stage.
+The stages (:func:`study_stages`), each cached by a hash of its config and inputs
+(:mod:`robopain.pipeline.stages`):
+
+=================  ==========================================================  =================================
+stage              what it does                                                 writes (in the run directory)
+=================  ==========================================================  =================================
+``simulate``       ground-truth hits of fixed policies, a video, the scene      ``simulate/``
+``safe_data``      safe transitions (no balls, random actions)                 ``detect/safe_transitions.h5``
+``dynamics``       the dynamics models                                          ``detect/models/``
+``detector``       noise model, threshold from safe data, graded detectors      ``detect/detector.pt``, tables, figures
+``videos``         one-ball videos labelled by that detector                    ``anticipate/*videos.h5``
+``anticipators``   the stateful and sliding-window anticipators                 ``anticipate/anticipators/``
+``anticipation``   their evaluation, the one-ball task, the benchmark           ``anticipate/evaluation.*``, figures
+``rl_train``       intrinsic-reward learners on eight balls                    ``rl/learners/``
+``rl_evaluation``  the learners, six baselines and the oracle, graded          ``rl/evaluation.*``, figures
+``report``         the study's report                                           ``report.md``, ``report.html``
+=================  ==========================================================  =================================
+
+The run directory also holds ``config.json`` (the resolved config, the seeds, the
+package and dependency versions and the git revision) and ``stages/`` (one record
+per stage, see :mod:`robopain.pipeline.stages`).
 """
 
 from __future__ import annotations
 
-import platform
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
-import robopain
 from robopain.atomic import write_json_atomic
-from robopain.config import as_dict
-from robopain.pipeline.anticipate import AnticipateConfig, AnticipateResult, run_anticipate
-from robopain.pipeline.detect import DetectConfig, DetectResult, run_detect
-from robopain.pipeline.rl import RLConfig, RLResult, run_rl
-from robopain.pipeline.simulate import Progress, SimulateConfig, SimulateResult, run_simulate
+from robopain.config import ConfigError, apply_overrides, as_json_data, build, profile_path, read_toml
+from robopain.data.transitions import collect_transitions
+from robopain.perception.detector import PerturbationDetector
+from robopain.pipeline.anticipate import AnticipateConfig, record_videos, run_anticipate, train_anticipators
+from robopain.pipeline.detect import DetectConfig, run_detect, train_models
+from robopain.pipeline.rl import RLConfig, run_rl, train_learner
+from robopain.pipeline.simulate import Progress, SimulateConfig, run_simulate
+from robopain.pipeline.stages import Announce, Stage, StageOutcome, run_stages
+from robopain.provenance import provenance, seeds
+
+PROFILES: dict[str, dict[str, str] | None] = {
+    "small": None,
+    "paper": {
+        "simulate": "simulate-paper.toml",
+        "detect": "detect-paper.toml",
+        "anticipate": "anticipate-paper.toml",
+        "rl": "rl-paper.toml",
+    },
+}
+"""``small``: the embedded defaults (minutes); ``paper``: every section's thesis protocol (CPU-days)."""
 
 
 @dataclass(frozen=True)
@@ -32,35 +59,150 @@ class RunConfig:
     simulate: SimulateConfig = field(default_factory=SimulateConfig)
     """The simulate stage."""
     detect: DetectConfig = field(default_factory=DetectConfig)
-    """The perturbation-detection stages (collect, train, calibrate, evaluate)."""
+    """The perturbation-detection stages (safe data, dynamics, detector)."""
     anticipate: AnticipateConfig = field(default_factory=AnticipateConfig)
-    """The collision-anticipation stages (record, train, evaluate), labelled by the detect stage's detector."""
+    """The collision-anticipation stages (videos, anticipators, anticipation), labelled by the detector."""
     rl: RLConfig = field(default_factory=RLConfig)
-    """The intrinsic-reward RL stage (train, grade), rewarded by the detect stage's detector."""
+    """The intrinsic-reward RL stages (rl_train, rl_evaluation), rewarded by the detector."""
 
 
-@dataclass(frozen=True)
-class RunResult:
-    out_dir: Path
-    simulate: SimulateResult
-    detect: DetectResult
-    anticipate: AnticipateResult
-    rl: RLResult
+def load_run_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RunConfig:
+    """A profile (``small`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
+    if profile and path:
+        raise ConfigError("give either --profile or --config, not both")
+    if path is not None:
+        values = read_toml(path)
+    elif profile in (None, *PROFILES):
+        sections = PROFILES[profile or "small"] or {}
+        values = {section: read_toml(profile_path(name)) for section, name in sections.items()}
+    else:
+        raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
+    return build(RunConfig, apply_overrides(values, overrides))
 
 
-def run_study(config: RunConfig, out_dir: str | Path, progress: Progress | None = None) -> RunResult:
+DETECTOR = "detect/detector.pt"
+VIDEOS = "anticipate/videos.h5"
+MOVING_VIDEOS = "anticipate/moving_videos.h5"
+
+
+def study_stages(config: RunConfig, progress: Progress | None = None) -> list[Stage]:
+    """The study's stages, in order, for ``config``."""
+    detect, anticipate, rl = config.detect, config.anticipate, config.rl
+
+    def simulate(run_dir: Path) -> None:
+        run_simulate(config.simulate, run_dir / "simulate", progress)
+
+    def safe_data(run_dir: Path) -> None:
+        collect_transitions(detect.collect, run_dir / "detect" / "safe_transitions.h5", progress)
+
+    def dynamics(run_dir: Path) -> None:
+        data = collect_transitions(detect.collect, run_dir / "detect" / "safe_transitions.h5")
+        train_models(detect, data, run_dir / "detect", progress)
+
+    def detector(run_dir: Path) -> None:
+        run_detect(detect, run_dir / "detect", progress)  # reuses the safe data and the models
+
+    def videos(run_dir: Path) -> None:
+        record_videos(anticipate, PerturbationDetector.load(run_dir / DETECTOR), run_dir / "anticipate", progress)
+
+    def anticipators(run_dir: Path) -> None:
+        data, _ = record_videos(anticipate, PerturbationDetector.load(run_dir / DETECTOR), run_dir / "anticipate")
+        train_anticipators(anticipate, data, run_dir / "anticipate", progress)
+
+    def anticipation(run_dir: Path) -> None:
+        run_anticipate(anticipate, run_dir / DETECTOR, run_dir / "anticipate", progress)  # reuses videos, models
+
+    def rl_train(run_dir: Path) -> None:
+        rewarding = PerturbationDetector.load(run_dir / DETECTOR)
+        for name in rl.learners:
+            train_learner(rl, name, rewarding, run_dir / "rl" / "learners" / name, progress)
+
+    def rl_evaluation(run_dir: Path) -> None:
+        run_rl(rl, run_dir / DETECTOR, run_dir / "rl", progress, train=False)
+
+    def report(run_dir: Path) -> None:
+        from robopain.pipeline.report import write_study_report
+
+        write_study_report(run_dir)
+
+    # what decides each stage; how it runs (executors, cluster addresses, vectorisation) stays out
+    models = replace(detect.models, executor="sequential", address=None)
+    rl_training = {key: asdict(rl)[key] for key in ("task", "learners", "reward", "reinforce", "ppo")}
+    rl_grading = {key: asdict(rl)[key] for key in ("evaluation", "baselines", "oracle", "oracle_config")}
+    detect_outputs = ("detect/detectors", DETECTOR, "detect/evaluation.json", "detect/evaluation.md")
+    return [
+        Stage("simulate", "ground-truth hits of fixed policies, video", simulate, config.simulate, (), ("simulate",)),
+        Stage(
+            "safe_data", "safe transitions", safe_data, detect.collect, (), ("detect/safe_transitions.h5",)
+        ),
+        Stage(
+            "dynamics", "dynamics models", dynamics, models,
+            ("detect/safe_transitions.h5",), ("detect/models",), ("safe_data",),
+        ),
+        Stage(
+            "detector", "calibrate and grade the perturbation detectors", detector,
+            {key: asdict(detect)[key] for key in ("noise", "passes", "smoothing", "false_alarm_rate", "evaluate")},
+            ("detect/safe_transitions.h5", "detect/models"),
+            (*detect_outputs, "detect/evaluation.csv", "detect/figures"), ("safe_data", "dynamics"),
+        ),
+        Stage(
+            "videos", "detector-labelled one-ball videos", videos,
+            {"videos": anticipate.videos, "moving_videos": anticipate.moving_videos},
+            (DETECTOR,), (VIDEOS, MOVING_VIDEOS), ("detector",),
+        ),
+        Stage(
+            "anticipators", "train the collision anticipators", anticipators,
+            {"model": anticipate.model, "train": anticipate.train, "modes": anticipate.modes},
+            (VIDEOS,), ("anticipate/anticipators",), ("videos",),
+        ),
+        Stage(
+            "anticipation", "grade the anticipators, the one-ball task, inference benchmark", anticipation,
+            {key: asdict(anticipate)[key] for key in ("avoidance", "avoidance_modes", "activation_frame",
+                                                       "benchmark_steps")},
+            (DETECTOR, VIDEOS, MOVING_VIDEOS, "anticipate/anticipators"),
+            ("anticipate/evaluation.json", "anticipate/evaluation.md", "anticipate/avoidance.csv",
+             "anticipate/figures"),
+            ("anticipators",),
+        ),
+        Stage(
+            "rl_train", "intrinsic-reward learners on eight balls", rl_train, rl_training,
+            (DETECTOR,), ("rl/learners",), ("detector",),
+        ),
+        Stage(
+            "rl_evaluation", "grade learners, baselines and the oracle", rl_evaluation, rl_grading,
+            (DETECTOR, "rl/learners"), ("rl/evaluation.json", "rl/evaluation.md", "rl/evaluation.csv", "rl/figures"),
+            ("rl_train",),
+        ),
+        Stage(
+            "report", "the study's report", report, None,
+            ("simulate", "detect/evaluation.json", "detect/figures", "anticipate/evaluation.json",
+             "anticipate/figures", "rl/evaluation.json", "rl/figures"),
+            ("report.md", "report.html"), ("simulate", "detector", "anticipation", "rl_evaluation"),
+        ),
+    ]  # fmt: skip
+
+
+STAGE_NAMES = tuple(stage.name for stage in study_stages(RunConfig()))
+
+
+def run_config_record(config: RunConfig) -> dict[str, Any]:
+    """``config.json``: the resolved config, its seeds and what code ran it."""
+    data = as_json_data(config)
+    return {"config": data, "seeds": seeds(data), "provenance": provenance()}
+
+
+def run_study(
+    config: RunConfig,
+    out_dir: str | Path,
+    progress: Progress | None = None,
+    force: tuple[str, ...] = (),
+    announce: Announce | None = None,
+) -> list[StageOutcome]:
+    """Run every stage of the study into ``out_dir`` (finished ones are skipped; ``force``
+    redoes the named stages and those depending on them)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(
-        out_dir / "config.json",
-        {
-            "robopain_version": robopain.__version__,
-            "python": platform.python_version(),
-            "config": as_dict(config),
-        },
-    )
-    simulate = run_simulate(config.simulate, out_dir / "simulate", progress)
-    detect = run_detect(config.detect, out_dir / "detect", progress)
-    anticipate = run_anticipate(config.anticipate, detect.out_dir / "detector.pt", out_dir / "anticipate", progress)
-    rl = run_rl(config.rl, detect.out_dir / "detector.pt", out_dir / "rl", progress)
-    return RunResult(out_dir=out_dir, simulate=simulate, detect=detect, anticipate=anticipate, rl=rl)
+    stages = study_stages(config, progress)
+    record = run_config_record(config)
+    return run_stages(stages, out_dir, force, announce, note=record["provenance"],
+                      before=lambda: write_json_atomic(out_dir / "config.json", record))  # fmt: skip

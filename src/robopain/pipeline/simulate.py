@@ -20,6 +20,8 @@ from robopain.sim.policies import make_policy
 from robopain.sim.video import VIDEO_SUFFIXES, record_video
 
 Progress = Callable[[str, int, int], None]  # (task, done, total)
+SCENE = "scene.png"
+"""A frame of the video (the first showing a hit): the thesis' figure 3.1."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,7 @@ class SimulateResult:
 
 
 def run_simulate(config: SimulateConfig, out_dir: Path, progress: Progress | None = None) -> SimulateResult:
-    """Run the stage into ``out_dir``: ``summary.json``, ``summary.md`` and the video."""
+    """Run the stage into ``out_dir``: ``summary.json``, ``summary.md``, the video and its still (``scene.png``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = list(range(config.seed, config.seed + config.episodes))
     summaries: list[tuple[str, HitSummary]] = []
@@ -93,6 +95,7 @@ def run_simulate(config: SimulateConfig, out_dir: Path, progress: Progress | Non
             out_dir / config.video_name,
             policy_name=config.video_policy,
             progress=(lambda done: progress(task, done, len(video_seeds))) if progress else None,
+            still=out_dir / SCENE,
         )
         env.close()
         video = out_dir / config.video_name

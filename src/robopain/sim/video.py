@@ -17,6 +17,7 @@ import imageio.v2 as imageio
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from robopain.atomic import write_bytes_atomic
 from robopain.sim.dodgeball import ACTION_NAMES, DodgeBallEnv
 from robopain.sim.episodes import EpisodeResult, StepRecord, episode_hits, run_episode
 from robopain.sim.policies import Policy
@@ -108,11 +109,13 @@ def record_video(
     path: str | Path,
     policy_name: str = "",
     progress: Callable[[int], None] | None = None,
+    still: str | Path | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode per seed and write them, one after another, to ``path``.
 
     ``env`` must have ``render_mode="rgb_array"`` and a camera observation.
-    Returns the ground-truth result of each episode.
+    ``still``: also save one frame as a PNG there, the first in which something
+    touches the robot (else the last). Returns the ground-truth result of each episode.
     """
     if env.render_mode != "rgb_array" or not env.camera_observation:
         raise ValueError("record_video needs an env with render_mode='rgb_array' and camera_observation=True")
@@ -120,13 +123,18 @@ def record_video(
     path.parent.mkdir(parents=True, exist_ok=True)
     sink = _FrameSink(path, fps=env.metadata["render_fps"])
     results: list[EpisodeResult] = []
+    frames: dict[str, np.ndarray | None] = {"hit": None, "last": None}  # candidates for the still
     try:
         for episode, seed in enumerate(seeds):
 
             def on_step(record: StepRecord, episode: int = episode, seed: int = seed) -> None:
                 text, hit = _step_caption(env, record)
                 caption = f"{policy_name} ep {episode} (seed {seed})  t={record.info['time']:.2f}s  {text}"
-                sink.add(compose_frame(env.render(), record.observation["image"], caption, hit))
+                frame = compose_frame(env.render(), record.observation["image"], caption, hit)
+                sink.add(frame)
+                frames["last"] = frame
+                if hit and frames["hit"] is None:
+                    frames["hit"] = frame
 
             results.append(run_episode(env, policy, seed, on_step))
             if progress is not None:
@@ -135,4 +143,7 @@ def record_video(
         sink.abort()
         raise
     sink.close()
+    frame = frames["hit"] if frames["hit"] is not None else frames["last"]
+    if still is not None and frame is not None:
+        write_bytes_atomic(still, lambda handle: Image.fromarray(frame).save(handle, format="PNG"))
     return results
