@@ -2,6 +2,8 @@
 
 robopain run [--profile small|paper] [--config FILE] [--out DIR] [--set KEY=VALUE ...] [--force STAGE ...]
 robopain report DIR
+robopain sweep (--profile dynamics18|rnn-paper|rl-ppo | --config FILE) [--set ...] [--base KEY=VALUE ...]
+               [--executor auto|ray|sequential] [--address A] [--out DIR]
 robopain sim record [--balls N] [--policy NAME] [--episodes K] [--seed S] [--out FILE]
 robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
 robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
@@ -119,6 +121,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     console.print(f"{ran} of {len(outcomes)} stages ran, {len(outcomes) - ran} cached")
     console.print(f"report: {out / 'report.html'} and {out / 'report.md'}")
     console.print(f"run directory: {out}  ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from robopain.pipeline.sweep import load_sweep_config, resolve_executor, run_sweep
+
+    sweep = load_sweep_config(None if args.config else args.profile, args.config, args.set)
+    sweep = replace(sweep, base=(*sweep.base, *args.base))
+    if args.executor or args.address:
+        sweep = replace(sweep, executor=args.executor or "ray", address=args.address)
+    out = args.out or Path("runs") / f"sweep-{args.profile or args.config.stem}"
+    start = time.perf_counter()
+    with _progress() as progress:
+        task = progress.add_task(f"trials ({resolve_executor(sweep)})", total=None)
+        records = run_sweep(sweep, out, lambda done, total, _what: progress.update(task, completed=done, total=total))
+    console.print((out / "sweep.md").read_text())
+    console.print(f"{len(records)} trials: {out / 'sweep.csv'} ({time.perf_counter() - start:.0f} s)")
     return 0
 
 
@@ -437,6 +458,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.set_defaults(handler=cmd_run)
 
+    sweep = commands.add_parser("sweep", help="a grid of a study's settings, one trial per point, on Ray Tune")
+    sweep.add_argument("--profile", choices=("dynamics18", "rnn-paper", "rl-ppo"), help="a built-in sweep")
+    sweep.add_argument("--config", type=Path, help="a sweep TOML file (study, profile, base, split, grid, until)")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. until=dynamics")
+    sweep.add_argument(
+        "--base", action="append", default=[], metavar="KEY=VALUE", help="override the base config of every trial"
+    )
+    sweep.add_argument(
+        "--executor", choices=("auto", "ray", "sequential"), help="auto (default): Ray Tune if installed"
+    )
+    sweep.add_argument("--address", help="run the trials on this Ray cluster (implies --executor ray)")
+    sweep.add_argument("--out", type=Path, help="sweep directory (default runs/sweep-NAME)")
+    sweep.set_defaults(handler=cmd_sweep)
+
     report = commands.add_parser("report", help="rebuild report.html and report.md of a run directory")
     report.add_argument("run_dir", type=Path, metavar="DIR", help="a run directory of robopain run")
     report.set_defaults(handler=cmd_report)
@@ -565,7 +600,10 @@ def main(argv: list[str] | None = None) -> int:
         console.print(f"[bold red]error:[/] {error}")
         return 2
     except KeyboardInterrupt:
-        console.print("[yellow]interrupted[/]: finished files are kept; partial files were not renamed into place")
+        console.print(
+            "[yellow]interrupted[/]: finished files are kept, partial files were not renamed into place; "
+            "the same command resumes"
+        )
         return 130
 
 

@@ -49,7 +49,7 @@ def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, A
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"override {item!r} must look like key=value (e.g. simulate.episodes=5)")
-        _set_dotted(values, key.strip(), _parse_value(raw.strip()))
+        set_dotted(values, key.strip(), _parse_value(raw.strip()))
     return values
 
 
@@ -189,7 +189,8 @@ def _parse_value(raw: str) -> Any:
         return raw
 
 
-def _set_dotted(values: dict[str, Any], key: str, value: Any) -> None:
+def set_dotted(values: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``values[a][b][c] = value`` for ``key`` ``a.b.c`` (making missing tables)."""
     *parents, leaf = key.split(".")
     node = values
     for part in parents:

@@ -161,6 +161,8 @@ def _stage_rows(run_dir: Path) -> list[tuple[str, ...]]:
     rows = []
     for path in sorted((run_dir / RECORDS).glob("*.json"), key=lambda p: (order.get(p.stem, len(order)), p.stem)):
         record = _json(path) or {}
+        if record.get("stage") == "report":
+            continue  # it is being written: this document
         seconds = record.get("seconds")
         rows.append(
             (
@@ -206,7 +208,10 @@ def study_markdown(run_dir: Path) -> str:
             *_table(("agent", "hits/sim", "baselines beaten", "x best constant"), eight),
             "",
         ]
-    lines += ["## Stages", "", *_table(("stage", "status", "seconds", "finished (UTC)"), _stage_rows(run_dir)), ""]
+    stages = _stage_rows(run_dir)
+    total = sum(float(row[2]) for row in stages if row[2] != "-")
+    lines += ["## Stages", "", f"{total:.0f} s in the stages below, as each last ran.", ""]
+    lines += [*_table(("stage", "status", "seconds", "finished (UTC)"), stages), ""]
     for title, stage, report in SECTIONS:
         lines += [f"## {title}", ""]
         if (run_dir / report).is_file():

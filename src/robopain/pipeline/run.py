@@ -197,12 +197,17 @@ def run_study(
     progress: Progress | None = None,
     force: tuple[str, ...] = (),
     announce: Announce | None = None,
+    until: str | None = None,
 ) -> list[StageOutcome]:
     """Run every stage of the study into ``out_dir`` (finished ones are skipped; ``force``
-    redoes the named stages and those depending on them)."""
+    redoes the named stages and those depending on them; ``until`` stops after that stage)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stages = study_stages(config, progress)
+    if until is not None:
+        if until not in STAGE_NAMES:
+            raise ConfigError(f"until: no stage {until!r}; the stages are {', '.join(STAGE_NAMES)}")
+        stages = stages[: STAGE_NAMES.index(until) + 1]
     record = run_config_record(config)
     return run_stages(stages, out_dir, force, announce, note=record["provenance"],
                       before=lambda: write_json_atomic(out_dir / "config.json", record))  # fmt: skip
