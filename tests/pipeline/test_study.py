@@ -84,6 +84,11 @@ def test_every_stage_writes_its_part_of_the_run_directory(tiny_run):
     assert record["config"]["simulate"]["episodes"] == 3
     assert record["seeds"]["detect.collect.seed"] == record["config"]["detect"]["collect"]["seed"]
     assert record["provenance"]["dependencies"]["mujoco"] and record["provenance"]["robopain"]
+    for curves in ("dynamics/w128-128-128-128-128_tanh_p0.1", "anticipators/stateful", "learners/ppo_cnn",
+                   "learners/reinforce_cnn"):  # fmt: skip
+        header, *epochs = (tiny_run / "metrics" / f"{curves}.csv").read_text().splitlines()
+        assert epochs and ("loss" in header or "timesteps" in header), curves
+        assert list((tiny_run / "metrics" / "tensorboard" / curves).glob("events.out.tfevents.*")), curves
     rl = json.loads((tiny_run / "rl" / "evaluation.json").read_text())
     assert set(rl["agents"]) == {"stationary", "4", "reinforce_cnn", "ppo_cnn", "oracle"}
     assert rl["agents"]["oracle"]["hits"] <= rl["agents"]["stationary"]["hits"]

@@ -15,7 +15,7 @@ stage              what it does                                                 
 ``anticipation``   their evaluation, the one-ball task, the benchmark           ``anticipate/evaluation.*``, figures
 ``rl_train``       intrinsic-reward learners on eight balls                    ``rl/learners/``
 ``rl_evaluation``  the learners, six baselines and the oracle, graded          ``rl/evaluation.*``, figures
-``report``         the study's report                                           ``report.md``, ``report.html``
+``report``         the study's report, every training curve as CSV + TensorBoard  ``report.*``, ``metrics/``
 =================  ==========================================================  =================================
 
 The run directory also holds ``config.json`` (the resolved config, the seeds, the
@@ -121,8 +121,10 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         run_rl(rl, run_dir / DETECTOR, run_dir / "rl", progress, train=False)
 
     def report(run_dir: Path) -> None:
+        from robopain.pipeline.metrics import export_training_metrics
         from robopain.pipeline.report import write_study_report
 
+        export_training_metrics(run_dir)
         write_study_report(run_dir)
 
     # what decides each stage; how it runs (executors, cluster addresses, vectorisation) stays out
@@ -175,9 +177,9 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         ),
         Stage(
             "report", "the study's report", report, None,
-            ("simulate", "detect/evaluation.json", "detect/figures", "anticipate/evaluation.json",
-             "anticipate/figures", "rl/evaluation.json", "rl/figures"),
-            ("report.md", "report.html"), ("simulate", "detector", "anticipation", "rl_evaluation"),
+            ("simulate", "detect/models", "detect/evaluation.json", "detect/figures", "anticipate/evaluation.json",
+             "anticipate/figures", "rl/learners", "rl/evaluation.json", "rl/figures"),
+            ("report.md", "report.html", "metrics"), ("simulate", "detector", "anticipation", "rl_evaluation"),
         ),
     ]  # fmt: skip
 
