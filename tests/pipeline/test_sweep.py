@@ -50,7 +50,7 @@ def test_the_paper_dynamics_sweep_is_the_thesis_18_models():
     assert touched_stages(base_config(sweep), configs[0]) == {"dynamics"}
 
 
-def test_bad_sweeps_are_refused_with_the_reason():
+def test_bad_sweeps_are_refused_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="needs split keys or a grid"):
         SweepConfig()
     with pytest.raises(ValueError, match="both in split and in grid"):
@@ -66,6 +66,9 @@ def test_bad_sweeps_are_refused_with_the_reason():
         trial_config(trials(sweep, RunConfig())[0], RunConfig(), "run")
     with pytest.raises(ConfigError, match="give a sweep"):
         load_sweep_config(None, None, [])
+    with pytest.raises(ConfigError, match="no stage 'detectr'; the stages are simulate, safe_data"):
+        run_sweep(SweepConfig(grid={"detect.passes": [8]}, until="detectr"), tmp_path / "sweep")
+    assert not (tmp_path / "sweep").exists()  # refused before anything is written
 
 
 def test_touched_stages_are_those_whose_settings_change():
@@ -86,7 +89,8 @@ def test_a_run_sweep_shares_its_base_stages_and_never_reruns_a_trial(tmp_path, c
         rows = list(csv.DictReader(handle))
     assert [row["detect.passes"] for row in rows] == ["8", "16"] and all(row["FN"] != "" for row in rows)
     base_finished = read_record(out / "base", "safe_data")["finished"]
-    assert read_record(out / "base", "detector") is None  # the base stops before the touched stage
+    assert read_record(out / "base", "detector") is None  # the stage every trial changes
+    assert read_record(out / "base", "simulate") is None  # not needed for the detector
     results = sorted((out / "trials").glob("*/result.json"))
     assert len(results) == 2
     for result in results:

@@ -25,6 +25,7 @@ per stage, see :mod:`robopain.pipeline.stages`).
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ from robopain.pipeline.anticipate import AnticipateConfig, record_videos, run_an
 from robopain.pipeline.detect import DetectConfig, run_detect, train_models
 from robopain.pipeline.rl import RLConfig, run_rl, train_learner
 from robopain.pipeline.simulate import Progress, SimulateConfig, run_simulate
-from robopain.pipeline.stages import Announce, Stage, StageOutcome, run_stages
+from robopain.pipeline.stages import Announce, Stage, StageOutcome, ancestors, run_stages
 from robopain.provenance import provenance, seeds
 
 PROFILES: dict[str, dict[str, str] | None] = {
@@ -187,6 +188,14 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
 STAGE_NAMES = tuple(stage.name for stage in study_stages(RunConfig()))
 
 
+def needed_for(name: str) -> set[str]:
+    """Stage ``name`` and every stage it depends on, directly or not."""
+    stages = {stage.name: stage for stage in study_stages(RunConfig())}
+    if name not in stages:
+        raise ConfigError(f"no stage {name!r}; the stages are {', '.join(STAGE_NAMES)}")
+    return {name} | ancestors(stages[name], stages)
+
+
 def run_config_record(config: RunConfig) -> dict[str, Any]:
     """``config.json``: the resolved config, its seeds and what code ran it."""
     data = as_json_data(config)
@@ -199,17 +208,19 @@ def run_study(
     progress: Progress | None = None,
     force: tuple[str, ...] = (),
     announce: Announce | None = None,
-    until: str | None = None,
+    only: Collection[str] | None = None,
 ) -> list[StageOutcome]:
     """Run every stage of the study into ``out_dir`` (finished ones are skipped; ``force``
-    redoes the named stages and those depending on them; ``until`` stops after that stage)."""
+    redoes the named stages and those depending on them; ``only``: just these stages,
+    with every stage they depend on among them, e.g. :func:`needed_for`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stages = study_stages(config, progress)
-    if until is not None:
-        if until not in STAGE_NAMES:
-            raise ConfigError(f"until: no stage {until!r}; the stages are {', '.join(STAGE_NAMES)}")
-        stages = stages[: STAGE_NAMES.index(until) + 1]
+    if only is not None:
+        unknown = sorted(set(only) - set(STAGE_NAMES))
+        if unknown:
+            raise ConfigError(f"no stage {unknown[0]!r}; the stages are {', '.join(STAGE_NAMES)}")
+        stages = [stage for stage in stages if stage.name in only]
     record = run_config_record(config)
     return run_stages(stages, out_dir, force, announce, note=record["provenance"],
                       before=lambda: write_json_atomic(out_dir / "config.json", record))  # fmt: skip

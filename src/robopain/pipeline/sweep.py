@@ -1,8 +1,8 @@
 """``robopain sweep``: grids of a study's settings, one trial per point, on Ray Tune or in-process.
 
-A sweep takes a base config of one study - ``run`` (the whole study, up to the stage
-``until``) or ``bench-rnn`` (the recurrent-cell sequence benchmark) - and makes one
-trial per point of
+A sweep takes a base config of one study - ``run`` (the stage ``until`` of the whole
+study, and every stage it depends on) or ``bench-rnn`` (the recurrent-cell sequence
+benchmark) - and makes one trial per point of
 
 - ``split``: list-valued keys of the base, one trial per element (e.g. the paper's
   three widths x two activations x three dropouts: its 18 dynamics models), times
@@ -11,9 +11,9 @@ trial per point of
 Each trial runs in ``trials/<id>/`` (``id``: a digest of the trial's settings) and
 ends by writing ``result.json``; a trial with one is never run again, and an
 interrupted one resumes (its stages are cached like any run's). ``run`` trials
-share the work no trial changes: the stages before the first one any trial's
-settings touch run once in ``base/``, and each trial starts as a hard-linked copy
-of it with the touched stages and their dependents cleared. The rows of every
+share the work no trial changes: the stages they need whose settings (and those of
+the stages they depend on) no trial changes run once in ``base/``, and each trial
+starts as a hard-linked copy of it. The rows of every
 trial are gathered in ``sweep.csv`` / ``sweep.md`` (``sweep.json``).
 
 Trials run as Ray Tune trials (``executor = "ray"``: a local Ray instance, or the
@@ -65,7 +65,7 @@ class SweepConfig:
     grid: Any = None
     """A table ``KEY = [values]``: one trial per value of each (their product, times ``split``'s)."""
     until: str = "report"
-    """``run``: the last stage each trial runs."""
+    """``run``: the stage each trial is for; it runs that stage and those it depends on."""
     cpus_per_trial: int = 1
     """CPUs Ray gives each trial (torch uses as many threads)."""
     executor: SweepExecutor = "auto"
@@ -241,7 +241,7 @@ def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: in
     config = trial_config(trial, base, sweep.study)
     start = time.perf_counter()
     if sweep.study == "run":
-        from robopain.pipeline.run import run_study, study_stages
+        from robopain.pipeline.run import needed_for, run_study, study_stages
         from robopain.pipeline.stages import clear, dependents
 
         if not (trial_dir / "run").exists() and (out_dir / "base").is_dir():
@@ -254,7 +254,7 @@ def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: in
                 if stage.name in redo:
                     clear(stage, partial)
             partial.rename(trial_dir / "run")
-        run_study(config, trial_dir / "run", until=sweep.until)
+        run_study(config, trial_dir / "run", only=needed_for(sweep.until))
         rows = [run_metrics(trial_dir / "run")]
     else:
         from robopain.bench.harness import run_grid
@@ -273,21 +273,21 @@ def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
 # --- the sweep ------------------------------------------------------------------------------------
 
 
-def prepare_base(sweep: SweepConfig, all_trials: list[Trial], out_dir: Path) -> str | None:
-    """``run`` sweeps: run the stages before the first one any trial touches once, in ``base/``;
-    the last stage run there (None: no shared stage)."""
+def prepare_base(sweep: SweepConfig, all_trials: list[Trial], out_dir: Path) -> list[str]:
+    """``run`` sweeps: run once, in ``base/``, the stages the trials need (``until`` and what it
+    depends on) that no trial's settings change, directly or through a stage it depends on;
+    returns their names (none: nothing shared)."""
     if sweep.study != "run":
-        return None
-    from robopain.pipeline.run import STAGE_NAMES, run_study
+        return []
+    from robopain.pipeline.run import STAGE_NAMES, needed_for, run_study, study_stages
+    from robopain.pipeline.stages import dependents
 
     base = base_config(sweep)
     touched = set().union(*(touched_stages(base, trial_config(t, base, "run")) for t in all_trials))
-    first = min((STAGE_NAMES.index(name) for name in touched), default=len(STAGE_NAMES))
-    last = min(first, STAGE_NAMES.index(sweep.until) + 1) - 1
-    if last < 0:
-        return None
-    run_study(base, out_dir / "base", until=STAGE_NAMES[last])
-    return STAGE_NAMES[last]
+    shared = needed_for(sweep.until) - dependents(study_stages(base), touched)
+    if shared:
+        run_study(base, out_dir / "base", only=shared)
+    return [name for name in STAGE_NAMES if name in shared]
 
 
 def resolve_executor(sweep: SweepConfig) -> str:
@@ -307,10 +307,14 @@ def run_sweep(
 ) -> list[dict[str, Any]]:
     """Run every unfinished trial, then gather every trial's rows; the trial records in grid order."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     all_trials = trials(sweep, base_config(sweep))
+    if sweep.study == "run":
+        from robopain.pipeline.run import needed_for
+
+        needed_for(sweep.until)  # a stage of the study
     for trial in all_trials:
         trial_config(trial, base_config(sweep), sweep.study)  # every point valid before anything runs
+    out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / "sweep_config.json", as_json_data(sweep))
     records = {trial.id: finished_trial(out_dir, trial) for trial in all_trials}
     todo = [trial for trial in all_trials if records[trial.id] is None]
