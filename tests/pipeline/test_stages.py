@@ -114,3 +114,16 @@ def test_stage_definitions_are_checked():
     stray = Stage("s", "reads what nobody writes", lambda run_dir: None, None, ("elsewhere.txt",), (), ("a",))
     with pytest.raises(ValueError, match="reads 'elsewhere.txt', which no stage it depends on writes"):
         check_stages([a, stray])
+
+
+def test_one_run_at_a_time_per_run_directory(tmp_path):
+    import fcntl
+
+    counter = Counter()
+    (tmp_path / "stages").mkdir()
+    with open(tmp_path / "stages" / ".lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as another run's process holds it
+        with pytest.raises(StageError, match="another robopain run is using"):
+            run_stages(chain(counter), tmp_path)
+    assert counter.runs == []
+    assert [o.status for o in run_stages(chain(counter), tmp_path)] == ["ran"] * 3

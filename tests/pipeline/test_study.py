@@ -148,7 +148,7 @@ def test_the_report_has_every_thesis_figure_and_the_comparison(tiny_run):
     assert "91.183 %" in text and "66 Hz / 5 Hz" in text and "| oracle |" in text
     for figure in ("3.1", "3.2", "3.3", "4.1", "4.2", "4.3", "4.4", "4.5", "5.2"):
         assert f"Fig. {figure}:" in text, figure
-    assert "Figs. 5.1 and 5.3" in text
+    assert "Figs. 3.4-3.8:" in text and "Figs. 5.1 and 5.3" in text
     page = (tiny_run / "report.html").read_text()
     assert page.count("<img ") == text.count("![") > 10
     assert page.count('src="data:image/png;base64,') == page.count("<img ")  # self-contained

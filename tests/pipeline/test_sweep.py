@@ -98,6 +98,7 @@ def test_a_run_sweep_shares_its_base_stages_and_never_reruns_a_trial(tmp_path, c
         assert read_record(run, "safe_data")["finished"] == base_finished  # shared, not recomputed
         assert read_record(run, "detector")["status"] == "done" and read_record(run, "videos") is None
         assert (run / "detect" / "safe_transitions.h5").stat().st_nlink >= 2  # hard-linked to the base's
+        assert (run / "stages" / ".lock").stat().st_nlink == 1  # its own lock, not the base's
     stamps = [result.stat().st_mtime_ns for result in results]
     capsys.readouterr()
     assert main(["sweep", "--config", str(config), "--out", str(out)]) == 0

@@ -28,6 +28,7 @@ THESIS_FIGURES = (
     ("simulate/scene.png", "Fig. 3.1: the Dodge Ball task (third-person view, the robot's camera)"),
     ("detect/figures/loss_curves.png", "Fig. 3.2: training and validation error of the dynamics models"),
     ("detect/figures/max_score_histogram.png", "Fig. 3.3: the largest score of each graded episode"),
+    ("detect/figures/score_examples.png", "Figs. 3.4-3.8: the score against scaled ground truth over time"),
     ("anticipate/figures/training_curves.png", "Fig. 4.1: per-frame training loss and validation accuracy"),
     ("anticipate/figures/activations_layer0_hidden.png", "Fig. 4.2: hidden activations of layer 0"),
     ("anticipate/figures/activations_layer0_cell.png", "Fig. 4.3: cell state of layer 0"),

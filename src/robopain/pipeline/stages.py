@@ -20,11 +20,13 @@ earlier stages) and the files it writes, all relative to the run directory.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -197,6 +199,32 @@ def run_stages(
     """
     check_stages(stages)
     run_dir = Path(run_dir)
+    with _exclusive(run_dir):
+        return _run_locked(stages, run_dir, force, announce, note, before)
+
+
+@contextlib.contextmanager
+def _exclusive(run_dir: Path) -> Iterator[None]:
+    """Hold ``stages/.lock``: one run at a time per run directory (released when the process ends)."""
+    (run_dir / RECORDS).mkdir(parents=True, exist_ok=True)
+    with open(run_dir / RECORDS / ".lock", "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise StageError(
+                f"another robopain run is using {run_dir}; wait for it to finish or use another --out"
+            ) from None
+        yield
+
+
+def _run_locked(
+    stages: list[Stage],
+    run_dir: Path,
+    force: tuple[str, ...],
+    announce: Announce | None,
+    note: dict[str, Any] | None,
+    before: Callable[[], Any] | None,
+) -> list[StageOutcome]:
     names = [stage.name for stage in stages]
     unknown = [name for name in force if name not in names]
     if unknown:

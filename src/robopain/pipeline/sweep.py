@@ -226,7 +226,7 @@ def _link_copy(source: Path, target: Path) -> None:
         except OSError:
             shutil.copy2(src, dst)
 
-    shutil.copytree(source, target, copy_function=link)
+    shutil.copytree(source, target, copy_function=link, ignore=shutil.ignore_patterns(".lock"))  # a lock each
 
 
 def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: int | None = None) -> dict[str, Any]:
