@@ -215,3 +215,23 @@ def test_the_report_renders_in_headless_chromium(tiny_run, tmp_path):
     screenshot = Image.open(shot).convert("RGB")
     assert screenshot.height > 5000  # the whole page: tables and thirteen figures
     assert len(screenshot.getcolors(maxcolors=1 << 20) or range(1 << 20)) > 1000  # figures drawn, not blank
+
+
+def test_the_paper_profile_composes_every_section_of_the_thesis_protocol():
+    from robopain.pipeline.run import load_run_config, study_stages
+
+    config = load_run_config("paper", None, [])
+    assert config.simulate.episodes == 200
+    assert len(config.detect.models.specs()) == 19 and config.detect.models.train.epochs == 250
+    assert config.anticipate.videos.videos == 2800 and len(config.rl.learners) == 7
+    assert config.rl.evaluation.seeds == 10 and config.rl.evaluation.simulations == 50
+    assert [stage.name for stage in study_stages(config)] == list(STAGE_NAMES)
+    with pytest.raises(ValueError, match="unknown profile 'huge'"):
+        load_run_config("huge", None, [])
+
+
+def test_run_refuses_an_unknown_stage_to_force(tmp_path, capsys):
+    assert main(["run", "--out", str(tmp_path / "run"), "--force", "dynamic"]) == 2
+    printed = capsys.readouterr().out
+    assert "--force dynamic: no such stage; the stages are simulate, safe_data, dynamics" in printed
+    assert not (tmp_path / "run" / "config.json").exists()
