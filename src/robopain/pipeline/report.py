@@ -204,7 +204,8 @@ def study_markdown(run_dir: Path) -> str:
     if eight:
         lines += [
             "Eight balls: hits per simulation of each learner and of the oracle planner (ground-truth lookahead), "
-            "how many of the six baselines it beats, and its hits over those of the best constant action.",
+            "how many of the graded baselines (the thesis: six) it beats, and its hits over the best constant "
+            "action's.",
             "",
             *_table(("agent", "hits/sim", "baselines beaten", "x best constant"), eight),
             "",

@@ -184,12 +184,11 @@ def run_metrics(run_dir: Path) -> dict[str, Any]:
     row: dict[str, Any] = {}
     detect = _read(run_dir / "detect" / "evaluation.json")
     if detect:
-        for graded in detect["rows"]:
-            if f"{graded['belief']}_{graded['score']}" == detect["selected"] and graded["threshold rule"].startswith(
-                "ours"
-            ):
-                row |= {key: graded[key] for key in ("FP", "FN", "hits", "AUROC", "trajectory AUROC")}
-                row["validation loss"] = graded["validation loss"]
+        for graded in detect["rows"]:  # the handed-on detector, with our threshold (no ground truth)
+            selected = f"{graded['belief']}_{graded['score']}" == detect["selected"]
+            if selected and graded["threshold rule"].startswith("ours"):
+                keys = ("FP", "FN", "hits", "AUROC", "trajectory AUROC", "validation loss")
+                row |= {key: graded[key] for key in keys}
     anticipate = _read(run_dir / "anticipate" / "evaluation.json")
     if anticipate:
         for mode, grades in anticipate["grades"].items():
