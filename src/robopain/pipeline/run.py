@@ -3,20 +3,20 @@
 The stages (:func:`study_stages`), each cached by a hash of its config and inputs
 (:mod:`robopain.pipeline.stages`):
 
-=================  ==========================================================  =================================
-stage              what it does                                                 writes (in the run directory)
-=================  ==========================================================  =================================
-``simulate``       ground-truth hits of fixed policies, a video, the scene      ``simulate/``
-``safe_data``      safe transitions (no balls, random actions)                 ``detect/safe_transitions.h5``
-``dynamics``       the dynamics models                                          ``detect/models/``
-``detector``       noise model, threshold from safe data, graded detectors      ``detect/detector.pt``, tables, figures
-``videos``         one-ball videos labelled by that detector                    ``anticipate/*videos.h5``
-``anticipators``   the stateful and sliding-window anticipators                 ``anticipate/anticipators/``
-``anticipation``   their evaluation, the one-ball task, the benchmark           ``anticipate/evaluation.*``, figures
-``rl_train``       intrinsic-reward learners on eight balls                    ``rl/learners/``
-``rl_evaluation``  the learners, six baselines and the oracle, graded          ``rl/evaluation.*``, figures
-``report``         the study's report, every training curve as CSV + TensorBoard  ``report.*``, ``metrics/``
-=================  ==========================================================  =================================
+=================  =======================================================  =======================================
+stage              what it does                                             writes (in the run directory)
+=================  =======================================================  =======================================
+``simulate``       ground-truth hits of fixed policies, a video, the scene  ``simulate/``
+``safe_data``      safe transitions (no balls, random actions)              ``detect/safe_transitions.h5``
+``dynamics``       the dynamics models                                      ``detect/models/``
+``detector``       noise model, threshold from safe data, graded detectors  ``detect/detector.pt``, tables, figures
+``videos``         one-ball videos labelled by that detector                ``anticipate/*videos.h5``
+``anticipators``   the stateful and sliding-window anticipators             ``anticipate/anticipators/``
+``anticipation``   their evaluation, the one-ball task, the benchmark       ``anticipate/evaluation.*``, figures
+``rl_train``       intrinsic-reward learners on eight balls                 ``rl/learners/``
+``rl_evaluation``  the learners, six baselines and the oracle, graded       ``rl/evaluation.*``, figures
+``report``         the report; every training curve as CSV + TensorBoard    ``report.*``, ``metrics/``
+=================  =======================================================  =======================================
 
 The run directory also holds ``config.json`` (the resolved config, the seeds, the
 package and dependency versions and the git revision) and ``stages/`` (one record
