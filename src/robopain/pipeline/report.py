@@ -80,15 +80,18 @@ def _percent(value: float | None, digits: int = 2) -> str:
     return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{100 * value:.{digits}f} %"
 
 
+def selected_rows(detect: dict[str, Any]) -> list[dict[str, Any]]:
+    """The graded rows (one per threshold rule) of the detector ``detect/evaluation.json`` handed on."""
+    return [row for row in detect["rows"] if f"{row['belief']}_{row['score']}" == detect["selected"]]
+
+
 def detection_rows(detect: dict[str, Any] | None) -> list[tuple[str, str, str]]:
     """(result, thesis, this run) rows of the handed-on detector under both threshold rules."""
     if detect is None:
         return [("perturbation detection", "0 FP / 10 FN of 150", "not run yet")]
     thesis = detect["thesis"]
     rows = []
-    for row in detect["rows"]:
-        if f"{row['belief']}_{row['score']}" != detect["selected"]:
-            continue
+    for row in selected_rows(detect):
         ours = row["threshold rule"].startswith("ours")
         rule = "threshold from safe data only" if ours else "the thesis' rule (threshold set with ground truth)"
         rows.append(

@@ -243,6 +243,8 @@ def _run_locked(
         before()
 
     outcomes = []
+    # an input several stages read is hashed once: only its writer, which ran before them all, changes it
+    digests: dict[str, str] = {}
     for index, stage in enumerate(stages, start=1):
 
         def event(what: str, index=index, stage=stage) -> None:
@@ -257,7 +259,10 @@ def _run_locked(
                     f"stage {stage.name!r} needs {run_dir / path}, which stage {writer.name!r} did not write; "
                     f"rerun with --force {writer.name}"
                 )
-        inputs = {path: digest(run_dir / path) for path in stage.inputs}
+        for path in stage.inputs:
+            if path not in digests:
+                digests[path] = digest(run_dir / path)
+        inputs = {path: digests[path] for path in stage.inputs}
         record = read_record(run_dir, stage.name)
         if record is not None:
             reason = _conflict(stage, run_dir, record, config, inputs)

@@ -181,12 +181,13 @@ def touched_stages(base: Any, config: Any) -> set[str]:
 
 def run_metrics(run_dir: Path) -> dict[str, Any]:
     """One row of a study run's headline numbers (the parts it has run)."""
+    from robopain.pipeline.report import selected_rows
+
     row: dict[str, Any] = {}
     detect = _read(run_dir / "detect" / "evaluation.json")
     if detect:
-        for graded in detect["rows"]:  # the handed-on detector, with our threshold (no ground truth)
-            selected = f"{graded['belief']}_{graded['score']}" == detect["selected"]
-            if selected and graded["threshold rule"].startswith("ours"):
+        for graded in selected_rows(detect):  # the handed-on detector, with our threshold (no ground truth)
+            if graded["threshold rule"].startswith("ours"):
                 keys = ("FP", "FN", "hits", "AUROC", "trajectory AUROC", "validation loss")
                 row |= {key: graded[key] for key in keys}
     anticipate = _read(run_dir / "anticipate" / "evaluation.json")
@@ -272,7 +273,7 @@ def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
 # --- the sweep ------------------------------------------------------------------------------------
 
 
-def prepare_base(sweep: SweepConfig, all_trials: list[Trial], out_dir: Path) -> list[str]:
+def prepare_base(sweep: SweepConfig, base: Any, all_trials: list[Trial], out_dir: Path) -> list[str]:
     """``run`` sweeps: run once, in ``base/``, the stages the trials need (``until`` and what it
     depends on) that no trial's settings change, directly or through a stage it depends on;
     returns their names (none: nothing shared)."""
@@ -281,7 +282,6 @@ def prepare_base(sweep: SweepConfig, all_trials: list[Trial], out_dir: Path) -> 
     from robopain.pipeline.run import STAGE_NAMES, needed_for, run_study, study_stages
     from robopain.pipeline.stages import dependents
 
-    base = base_config(sweep)
     touched = set().union(*(touched_stages(base, trial_config(t, base, "run")) for t in all_trials))
     shared = needed_for(sweep.until) - dependents(study_stages(base), touched)
     if shared:
@@ -306,13 +306,14 @@ def run_sweep(
 ) -> list[dict[str, Any]]:
     """Run every unfinished trial, then gather every trial's rows; the trial records in grid order."""
     out_dir = Path(out_dir)
-    all_trials = trials(sweep, base_config(sweep))
+    base = base_config(sweep)
+    all_trials = trials(sweep, base)
     if sweep.study == "run":
         from robopain.pipeline.run import needed_for
 
         needed_for(sweep.until)  # a stage of the study
     for trial in all_trials:
-        trial_config(trial, base_config(sweep), sweep.study)  # every point valid before anything runs
+        trial_config(trial, base, sweep.study)  # every point valid before anything runs
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / "sweep_config.json", as_json_data(sweep))
     records = {trial.id: finished_trial(out_dir, trial) for trial in all_trials}
@@ -321,7 +322,7 @@ def run_sweep(
     if progress:
         progress(done, len(all_trials), f"{done} finished trials reused")
     if todo:
-        prepare_base(sweep, todo, out_dir)
+        prepare_base(sweep, base, todo, out_dir)
     executor = resolve_executor(sweep)
     failures: list[str] = []
     if executor == "sequential":
