@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.rl.agents import FixedAgent
+from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.tasks import TaskConfig
@@ -46,3 +46,24 @@ def test_the_oracle_beats_every_constant_action_on_the_tracking_task():
         OracleConfig(horizon=10, switch_steps=(12,))
     with pytest.raises(TypeError, match="Dodge Ball"):
         OracleAgent().attach([object()])
+
+
+def test_the_weave_reads_only_the_robots_position_and_turns_back_near_the_ends():
+    weave = WeaveAgent(turn_at=0.8)
+    weave.attach([None, None])
+    xs = [(0.0, 0.0), (0.5, 0.9), (0.9, 0.1), (-0.5, -0.9), (0.0, 0.0)]
+    starts = [True, False, False, False, True]
+    actions = []
+    for (a, b), start in zip(xs, starts, strict=True):
+        state = np.zeros((2, 15), np.float32)
+        state[:, 0], state[:, 3] = (a, b), 1.0  # x, and qw: heading +x
+        actions.append(weave.act({"state": state}, np.array([start, start])).tolist())
+    assert actions == [[0, 0], [0, 4], [4, 4], [4, 0], [0, 0]]  # 0 full right, 4 full left
+    with pytest.raises(ValueError, match="turn_at"):
+        WeaveAgent(turn_at=0)
+
+
+def test_the_blind_weave_beats_every_constant_action_on_the_tracking_task():
+    config = EvaluationConfig(seeds=1, simulations=24, num_envs=4, seed=7)
+    constants = [evaluate_agent(FixedAgent(a), make_env, config).hits.mean() for a in ("1", "3")]  # the best two
+    assert evaluate_agent(WeaveAgent(), make_env, config).hits.mean() < 0.75 * min(constants)

@@ -26,7 +26,7 @@ from robopain.atomic import write_json_atomic
 from robopain.config import as_json_data, build
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
-from robopain.rl.agents import FixedAgent
+from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.observations import PolicyObservation
@@ -40,6 +40,9 @@ PROFILES = {"default": None, "paper": "rl-paper.toml"}
 LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_ground_truth")
 BASELINES = ("stationary", "random", "0", "1", "3", "4")
 """The thesis' six baselines: the five constant actions (2 is ``stationary``) and uniform random."""
+REFERENCES = ("weave",)
+"""Scripted references beyond the thesis' (:class:`robopain.rl.agents.WeaveAgent`: blind,
+full speed, turning back near the lane's ends)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class RLConfig:
     evaluation: EvaluationConfig = field(default_factory=lambda: EvaluationConfig(seeds=2, simulations=10))
     """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
     baselines: tuple[str, ...] = BASELINES
-    """Fixed policies graded beside the learners."""
+    """Fixed policies graded beside the learners (:data:`BASELINES`, :data:`REFERENCES`)."""
     oracle: bool = True
     """Grade the oracle planner too."""
     oracle_config: OracleConfig = field(default_factory=OracleConfig)
@@ -75,9 +78,9 @@ class RLConfig:
             raise ValueError(f"unknown learners {unknown}; choose from {', '.join(LEARNERS)}")
         if len(set(self.learners)) != len(self.learners):
             raise ValueError(f"learners must not repeat, got {self.learners}")
-        bad = [name for name in self.baselines if name not in BASELINES]
+        bad = [name for name in self.baselines if name not in (*BASELINES, *REFERENCES)]
         if bad:
-            raise ValueError(f"unknown baselines {bad}; choose from {', '.join(BASELINES)}")
+            raise ValueError(f"unknown baselines {bad}; choose from {', '.join((*BASELINES, *REFERENCES))}")
 
 
 @dataclass
@@ -220,7 +223,7 @@ def run_rl(
         return PolicyObservation(env) if camera else env
 
     agents += [load_agent(name, path, config, body) for name, path in (saved_policies or {}).items()]
-    contenders = [FixedAgent(name) for name in config.baselines] + agents
+    contenders = [WeaveAgent() if name == "weave" else FixedAgent(name) for name in config.baselines] + agents
     if config.oracle:
         contenders.append(OracleAgent(config.oracle_config))
     evaluations: dict[str, AgentEvaluation] = {}

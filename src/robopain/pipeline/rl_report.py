@@ -18,6 +18,7 @@ AGENT_LABELS = {
     "1": "constant 1 (half right)",
     "3": "constant 3 (half left)",
     "4": "constant 4 (full left)",
+    "weave": "weave (scripted, blind)",
 }
 
 

@@ -16,6 +16,7 @@ from typing import Protocol
 import gymnasium as gym
 import numpy as np
 
+from robopain.sim.dodgeball import ACTION_NAMES, STATE_LABELS
 from robopain.sim.policies import make_policy
 
 
@@ -54,6 +55,44 @@ class FixedAgent:
 
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         return np.array([self._policy(None, self._rng) for _ in range(len(episode_starts))], dtype=np.int64)
+
+
+class WeaveAgent:
+    """A scripted, blind reference for the eight-ball tasks: drive at full speed along
+    the lane and turn back once the robot is more than ``turn_at`` metres from its centre.
+
+    It reads only the robot's own pose (``state`` entries ``x`` and the orientation
+    quaternion, proprioception) and never the camera or the balls: what a policy can
+    reach on the ``tracking`` task without seeing anything, against which a learner's
+    use of its eyes is measured. Directions are in the world: a hit that spins the
+    robot round does not reverse its weave. The first leg is toward +x.
+    """
+
+    needs_camera = False
+
+    def __init__(self, turn_at: float = 1.2) -> None:
+        if not (np.isfinite(turn_at) and turn_at > 0):
+            raise ValueError(f"turn_at must be a distance > 0 m, got {turn_at!r}")
+        self.name, self.turn_at = "weave", float(turn_at)
+        self._toward_minus_x = np.zeros(0, dtype=bool)
+
+    def attach(self, envs: Sequence[gym.Env]) -> None:
+        self._toward_minus_x = np.zeros(len(envs), dtype=bool)
+
+    def seed(self, seed: int) -> None:
+        """The weave is deterministic."""
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        state = np.asarray(observations["state"], dtype=np.float64)
+        x = state[:, STATE_LABELS.index("x")]
+        qw, qz = state[:, STATE_LABELS.index("qw")], state[:, STATE_LABELS.index("qz")]
+        heading_x = np.cos(2.0 * np.arctan2(qz, qw))  # the body's forward axis along world x (yaw only)
+        backward = self._toward_minus_x[: len(x)]
+        backward[np.asarray(episode_starts, dtype=bool)] = False
+        backward[x > self.turn_at] = True
+        backward[x < -self.turn_at] = False
+        forward = np.where(backward, -heading_x, heading_x) >= 0
+        return np.where(forward, ACTION_NAMES.index("full right"), ACTION_NAMES.index("full left")).astype(np.int64)
 
 
 class ArmPolicyAgent:

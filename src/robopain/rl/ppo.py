@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_json_atomic
 from robopain.config import as_json_data
+from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NetworkConfig, encode, frame_encoder, variant1_body
 
@@ -73,7 +74,12 @@ class PPOConfig:
     observations, e.g. the Rotating Bar's."""
     widths: NetworkConfig = field(default_factory=NetworkConfig)
     env_steps: int = 100_000
-    """Training length in env steps (``total_timesteps``)."""
+    """Training length in env (control) steps; PPO makes ``env_steps / action_repeat``
+    decisions (SB3's ``total_timesteps``)."""
+    action_repeat: int = 1
+    """Control steps each decision is held for (:mod:`robopain.rl.action_repeat`); 1 is
+    the thesis' one decision per step. ``n_steps`` and ``gamma`` count decisions (and
+    checkpoint names, SB3's ``num_timesteps``)."""
     num_envs: int = 8
     n_steps: int = 128
     """Steps per env per rollout."""
@@ -95,6 +101,7 @@ class PPOConfig:
         for name in ("env_steps", "num_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_action_repeat(self.action_repeat)
         if not self.learning_rate > 0 or not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("learning_rate must be > 0 and gamma, gae_lambda in [0, 1]")
         if self.extractor not in ("variant1", "combined"):
@@ -136,6 +143,8 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
         raise ValueError(f"{out_dir} holds a PPO run of other settings; remove it or use another --out")
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(settings_file, settings)
+    if config.action_repeat > 1:
+        venv = VecActionRepeat(venv, config.action_repeat)
     venv = VecMonitor(venv)
     if config.normalize_reward:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=config.gamma)
@@ -161,10 +170,11 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
             device="cpu",
             policy_kwargs=config.policy_kwargs(),
         )
-    remaining = config.env_steps - model.num_timesteps
+    model.action_repeat = config.action_repeat  # saved with the model: SB3Agent holds its decisions as trained
+    remaining = -(-config.env_steps // config.action_repeat) - model.num_timesteps
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
-        every = max(config.checkpoint_every // venv.num_envs, 1)
+        every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
         callback = CheckpointCallback(every, str(checkpoints), name_prefix="model")
         model.learn(remaining, callback=callback, reset_num_timesteps=not saved)
         model.save(final)
@@ -183,22 +193,31 @@ def ppo_finished(config: PPOConfig, out_dir: str | Path) -> bool:
 
 
 class SB3Agent:
-    """An SB3 (or sb3-contrib recurrent) model as an evaluation agent (:class:`robopain.rl.agents.Agent`)."""
+    """An SB3 (or sb3-contrib recurrent) model as an evaluation agent (:class:`robopain.rl.agents.Agent`).
+
+    A model trained with an action repeat (its ``action_repeat`` attribute, saved with it
+    by :func:`train_ppo`) holds each decision for as many steps as it was trained to.
+    """
 
     needs_camera = True
 
     def __init__(self, model, name: str, deterministic: bool = True) -> None:
         self.model, self.name, self.deterministic = model, name, deterministic
         self._state = None
+        self._repeat = RepeatedActions(getattr(model, "action_repeat", 1))
 
     def attach(self, envs) -> None:
         """A learned policy ignores its envs."""
         self._state = None
+        self._repeat.reset()
 
     def seed(self, seed: int) -> None:
         self.model.set_random_seed(seed)
 
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return self._repeat.act(self._decide, observations, episode_starts)
+
+    def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         if self._state is not None and len(self._state[0][0]) != len(episode_starts):
             self._state = None
         actions, self._state = self.model.predict(

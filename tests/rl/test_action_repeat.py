@@ -1,0 +1,94 @@
+"""Action repeat: decisions held for k control steps, in training and in grading."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from robopain.pipeline.rl import RLConfig, load_agent
+from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
+from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
+from tests.rl.test_learners import BODY, _reinforce_venv
+from tests.rl.test_rewards import _detector
+
+
+class CountingEnv(gym.Env):
+    """Reward = the action taken; the observation counts the steps of the episode."""
+
+    observation_space = gym.spaces.Box(0, np.inf, (1,), np.float32)
+    action_space = gym.spaces.Discrete(5)
+
+    def __init__(self, episode_length: int) -> None:
+        self.episode_length = episode_length
+        self.steps_taken = 0  # over all episodes
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        self._t += 1
+        self.steps_taken += 1
+        return np.array([self._t], np.float32), float(action), self._t >= self.episode_length, False, {}
+
+
+def test_a_decision_is_held_for_k_steps_with_their_rewards_summed_and_ends_with_any_episode():
+    short, long = CountingEnv(4), CountingEnv(100)
+    venv = VecActionRepeat(DummyVecEnv([lambda: short, lambda: long]), 3)
+    venv.reset()
+    observations, rewards, dones, infos = venv.step(np.array([1, 2]))
+    assert short.steps_taken == long.steps_taken == 3
+    np.testing.assert_array_equal(rewards, [3, 6])
+    np.testing.assert_array_equal(observations[:, 0], [3, 3])
+    assert not dones.any() and [i["control_steps"] for i in infos] == [3, 3]
+    # the short episode ends one step into the next decision: it ends there for both envs
+    observations, rewards, dones, infos = venv.step(np.array([2, 1]))
+    np.testing.assert_array_equal(rewards, [2, 1])
+    np.testing.assert_array_equal(dones, [True, False])
+    assert [i["control_steps"] for i in infos] == [1, 1]
+    assert infos[0]["terminal_observation"][0] == 4 and observations[0, 0] == 0  # reset by the vector env
+    assert long.steps_taken == 4
+
+
+def test_a_repeating_agent_decides_every_k_steps_and_afresh_at_an_episode_start():
+    decisions = []
+
+    def decide(observations, starts):
+        decisions.append(len(decisions))
+        return np.full(len(starts), len(decisions) - 1)
+
+    repeat = RepeatedActions(3)
+    starts = [[True, True], *[[False, False]] * 4, [False, True], [False, False]]
+    actions = [int(repeat.act(decide, {}, np.array(s))[0]) for s in starts]
+    assert actions == [0, 0, 0, 1, 1, 2, 2]
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_an_action_repeat_that_is_not_a_positive_integer_is_refused(bad):
+    with pytest.raises(ValueError, match="action_repeat"):
+        PPOConfig(action_repeat=bad)
+    with pytest.raises(ValueError, match="action_repeat"):
+        RepeatedActions(bad)
+
+
+def test_ppo_trained_with_a_repeat_counts_env_steps_and_its_saved_policy_holds_decisions(tmp_path, monkeypatch):
+    detector = _detector(threshold=1.0)
+    config = PPOConfig(env_steps=64, action_repeat=2, num_envs=2, n_steps=8, batch_size=16, n_epochs=1, seed=1)
+    model = train_ppo(_reinforce_venv(detector, False), config, tmp_path)
+    assert model.num_timesteps == 32  # decisions: 64 env steps / 2
+    agent = load_agent("ppo_cnn", tmp_path / "model.zip", RLConfig(), BODY)
+    assert isinstance(agent, SB3Agent) and agent.model.action_repeat == 2
+    calls = []
+    predict = agent.model.predict
+    monkeypatch.setattr(agent.model, "predict", lambda *a, **k: calls.append(1) or predict(*a, **k))
+    venv = _reinforce_venv(detector, False)
+    observations = venv.reset()
+    starts = np.ones(2, dtype=bool)
+    for _ in range(6):  # one-ball episodes last longer than 6 steps
+        actions = agent.act(observations, starts)
+        observations, _, starts, _ = venv.step(actions)
+        assert not starts.any()
+    assert len(calls) == 3  # a decision every other step
