@@ -125,6 +125,8 @@ def test_numpy_integer_actions_are_accepted():
         ({"floor_friction": -1.0}, "floor_friction"),
         ({"time_limit": 0}, "time_limit"),
         ({"reward": "pain"}, "reward"),
+        ({"start_x_spread": -0.1}, "start_x_spread"),
+        ({"start_x_spread": 1.4}, "start_x_spread"),  # within 0.2 m of the wall at x = 1.5
         ({"render_mode": "human"}, "render_mode"),
     ],
 )
@@ -224,3 +226,17 @@ def test_wheel_encoders_add_the_wheel_rim_speeds_to_the_state():
     for _ in range(20):
         plain_observation, *_ = plain.step(0)
     np.testing.assert_array_equal(plain_observation["state"], observation["state"][:13])  # same physics
+
+
+def test_exploring_starts_draw_the_robots_start_from_the_episode_seed_and_aim_the_volley_there():
+    plain = DodgeBallEnv(8, camera_observation=False)
+    spread = DodgeBallEnv(8, camera_observation=False, start_x_spread=1.0)
+    starts = []
+    for seed in range(6):
+        assert plain.reset(seed=seed)[0]["state"][0] == 0.0
+        starts.append(spread.reset(seed=seed)[0]["state"][0])
+        np.testing.assert_array_equal(spread.reset(seed=seed)[0]["state"], spread.reset(seed=seed)[0]["state"])
+    assert all(-1.0 <= x <= 1.0 for x in starts) and np.ptp(starts) > 0.5
+    # the volley's launch points centre on the start, wherever it is (sd 0.4 m per ball: 0.14 m for 8)
+    spread.reset(seed=0)
+    assert abs(spread._launch_positions[:, 0].mean() - starts[0]) < 0.5

@@ -61,13 +61,19 @@ class RLConfig:
     """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner)."""
     evaluation: EvaluationConfig = field(default_factory=lambda: EvaluationConfig(seeds=2, simulations=10))
     """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
-    baselines: tuple[str, ...] = BASELINES
-    """Fixed policies graded beside the learners (:data:`BASELINES`, :data:`REFERENCES`)."""
+    baselines: tuple[str, ...] = (*BASELINES, *REFERENCES)
+    """Fixed policies graded beside the learners: the thesis' :data:`BASELINES` and the
+    scripted :data:`REFERENCES`."""
     oracle: bool = True
     """Grade the oracle planner too."""
     oracle_config: OracleConfig = field(default_factory=OracleConfig)
     deterministic: bool = True
     """Learned policies act greedily when graded (False: they sample)."""
+    training_start_spread: float = 0.0
+    """Exploring starts: each training episode starts the robot at an x drawn uniformly
+    from +-this (m; ``DodgeBallEnv(start_x_spread=...)``), so that a learner meets every
+    part of the lane, walls included, early on. Grading always starts at the origin, as
+    the task is defined. 0: training starts at the origin too."""
     vectorization: Literal["sync", "async"] = "sync"
     """How the training envs run: in this process, or one worker process each
     (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
@@ -78,6 +84,8 @@ class RLConfig:
             raise ValueError(f"unknown learners {unknown}; choose from {', '.join(LEARNERS)}")
         if len(set(self.learners)) != len(self.learners):
             raise ValueError(f"learners must not repeat, got {self.learners}")
+        if not (np.isfinite(self.training_start_spread) and self.training_start_spread >= 0):
+            raise ValueError(f"training_start_spread must be a distance >= 0 m, got {self.training_start_spread!r}")
         bad = [name for name in self.baselines if name not in (*BASELINES, *REFERENCES)]
         if bad:
             raise ValueError(f"unknown baselines {bad}; choose from {', '.join((*BASELINES, *REFERENCES))}")
@@ -107,10 +115,13 @@ def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides a learner's training: resuming requires the same."""
     uses_detector = name != "ppo_ground_truth"
+    task = config.task.describe()
+    if config.training_start_spread:  # recorded only when used: learners trained before it existed still resume
+        task["training_start_spread"] = config.training_start_spread
     return as_json_data(
         {
             "learner": name,
-            "task": config.task.describe(),
+            "task": task,
             "body": asdict(detector.env_config()),
             "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
             "detector": detector.fingerprint() if uses_detector else None,
@@ -157,6 +168,8 @@ def train_learner(
     write_json_atomic(record, settings)
     ground_truth = name == "ppo_ground_truth"
     env_kwargs = {"reward": "ground_truth_hits"} if ground_truth else {}
+    if config.training_start_spread:
+        env_kwargs["start_x_spread"] = config.training_start_spread
     body = detector.env_config()
     venv = make_policy_vec_env(config.task, body, learner.num_envs, learner.seed, config.vectorization, **env_kwargs)
     if not ground_truth:

@@ -14,7 +14,7 @@ stage              what it does                                             writ
 ``anticipators``   the stateful and sliding-window anticipators             ``anticipate/anticipators/``
 ``anticipation``   their evaluation, the one-ball task, the benchmark       ``anticipate/evaluation.*``, figures
 ``rl_train``       intrinsic-reward learners on eight balls                 ``rl/learners/``
-``rl_evaluation``  the learners, six baselines and the oracle, graded       ``rl/evaluation.*``, figures
+``rl_evaluation``  the learners, six baselines, the weave, the oracle       ``rl/evaluation.*``, figures
 ``report``         the report; every training curve as CSV + TensorBoard    ``report.*``, ``metrics/``
 =================  =======================================================  =======================================
 

@@ -51,6 +51,7 @@ SETTLE_TIME = 0.5  # s the robot rests on the floor once, at construction
 MIN_FLIGHT_BEFORE_REST = 0.5  # s after launch before a slow ball counts as at rest
 HIT_SEPARATION = 0.1  # s without contact before the same ball can hit again
 ARENA_MARGIN = 1.5  # m beyond the lane ends and the launch point where a ball has left the arena
+START_WALL_CLEARANCE = 0.2  # m: the farthest start (start_x_spread) keeps this far from an end wall
 ROBOT_BOUNDING_RADIUS = 0.16  # m around the robot body's origin that holds every robot geom (tested)
 CONTACT_SPEED_MARGIN = 1.0  # m/s added to the speed bound of the contact check
 
@@ -135,6 +136,10 @@ class DodgeBallEnv(CameraEnv):
         wheel_speed_noise: standard deviation of the multiplicative wheel-speed noise.
         floor_friction: sliding friction coefficient of the floor (finite: wheels slip).
         lane_half_width: distance from the lane centre to each end wall (m).
+        start_x_spread: the robot starts at an x drawn uniformly from
+            ``[-start_x_spread, start_x_spread]`` (m) at each reset, from the episode's
+            generator; 0 (the benchmark) starts it at the origin. Less than
+            ``lane_half_width - 0.2``. Balls aimed at the robot's start aim there.
         launch: the ball launch schedule; the default :class:`BallLaunch` if None.
         time_limit: episode length limit (s).
         pass_distance: how far behind the robot (along -y) a ball counts as passed (m).
@@ -162,6 +167,7 @@ class DodgeBallEnv(CameraEnv):
         wheel_speed_noise: float = 0.2,
         floor_friction: float = 0.8,
         lane_half_width: float = 1.5,
+        start_x_spread: float = 0.0,
         launch: BallLaunch | None = None,
         time_limit: float = 6.0,
         pass_distance: float = 2.5,
@@ -185,6 +191,11 @@ class DodgeBallEnv(CameraEnv):
             ("rest_speed", rest_speed),
         ):
             require_positive(name, value)
+        if not (math.isfinite(start_x_spread) and 0 <= start_x_spread < lane_half_width - START_WALL_CLEARANCE):
+            raise ValueError(
+                f"start_x_spread must be >= 0 m and less than lane_half_width - {START_WALL_CLEARANCE} "
+                f"= {lane_half_width - START_WALL_CLEARANCE:g} m, got {start_x_spread!r}"
+            )
         if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
             raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
         substeps = substeps_of(control_period, physics_timestep)
@@ -206,6 +217,7 @@ class DodgeBallEnv(CameraEnv):
         self.max_wheel_speed = max_wheel_speed
         self.wheel_speed_noise = wheel_speed_noise
         self.lane_half_width = lane_half_width
+        self.start_x_spread = float(start_x_spread)
         self.launch = launch
         self.time_limit = time_limit
         self.max_steps = math.ceil(time_limit / control_period - 1e-9)
@@ -323,8 +335,11 @@ class DodgeBallEnv(CameraEnv):
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)  # zero velocities, parked balls, no warnings
         self._robot_qpos[:] = self._rest_pose
+        if self.start_x_spread > 0:
+            self._robot_qpos[0] = self.np_random.uniform(-self.start_x_spread, self.start_x_spread)
         model.body_gravcomp[self._ball_body_ids] = 1.0  # parked balls hover
-        draw = draw_launch(self.launch, self.num_balls, (0.0, 0.0), self.np_random)
+        start_xy = (float(self._robot_qpos[0]), 0.0)
+        draw = draw_launch(self.launch, self.num_balls, start_xy, self.np_random)
         self._launch_positions, self._launch_velocities = draw.positions, draw.velocities
         self._launch_velocity_offsets = draw.velocity_offsets
         self._next_launch = 0

@@ -1,4 +1,5 @@
-"""Action repeat: decisions held for k control steps, in training and in grading."""
+"""Exploration aids: action repeat (decisions held for k control steps, in training and in
+grading) and exploring starts (training episodes starting anywhere on the lane)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from robopain.pipeline.rl import RLConfig, load_agent
+from robopain.pipeline.rl import RLConfig, _learner_settings, load_agent
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
 from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
 from tests.rl.test_learners import BODY, _reinforce_venv
@@ -92,3 +93,13 @@ def test_ppo_trained_with_a_repeat_counts_env_steps_and_its_saved_policy_holds_d
         observations, _, starts, _ = venv.step(actions)
         assert not starts.any()
     assert len(calls) == 3  # a decision every other step
+
+
+def test_exploring_starts_are_recorded_with_a_learner_only_when_used_and_checked():
+    detector = _detector(threshold=1.0)
+    plain = _learner_settings(RLConfig(), "ppo_cnn", detector)
+    assert "training_start_spread" not in plain["task"]  # learners trained before the option still resume
+    spread = _learner_settings(RLConfig(training_start_spread=1.0), "ppo_cnn", detector)
+    assert spread["task"]["training_start_spread"] == 1.0
+    with pytest.raises(ValueError, match="training_start_spread"):
+        RLConfig(training_start_spread=-1.0)
