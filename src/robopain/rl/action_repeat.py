@@ -51,9 +51,11 @@ class VecActionRepeat(VecEnvWrapper):
         if self._actions is None:
             raise RuntimeError("call step_async() before step_wait()")
         total = np.zeros(self.num_envs, dtype=np.float32)
-        for taken in range(1, self.action_repeat + 1):
+        taken = 0
+        while taken < self.action_repeat:
             observations, rewards, dones, infos = self.venv.step(self._actions)
             total += rewards
+            taken += 1
             if np.any(dones):
                 break
         for info in infos:
