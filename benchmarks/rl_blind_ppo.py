@@ -26,7 +26,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 import robopain  # noqa: F401  (headless GL before MuJoCo)
@@ -34,7 +33,7 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.rl.action_repeat import VecActionRepeat
 from robopain.rl.agents import WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
-from robopain.rl.ppo import SB3Agent
+from robopain.rl.ppo import AnnealEntropy, SB3Agent
 from robopain.rl.rewards import VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig
 from robopain.sim.dodgeball import ACTION_NAMES
@@ -62,18 +61,6 @@ class BlindObservation(gym.Wrapper):
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
         return self._observe(observation, int(action)), reward, terminated, truncated, info
-
-
-class AnnealEntropy(BaseCallback):
-    """Entropy bonus from its start value linearly to 0 over the first ``fraction`` of training."""
-
-    def __init__(self, start: float, decisions: int, fraction: float = 0.7) -> None:
-        super().__init__()
-        self.start, self.span = start, max(fraction * decisions, 1.0)
-
-    def _on_step(self) -> bool:
-        self.model.ent_coef = self.start * max(0.0, 1.0 - self.model.num_timesteps / self.span)
-        return True
 
 
 def action_mix(model, make_env, episodes: int = 20) -> dict[str, list[float]]:
@@ -126,7 +113,7 @@ def main() -> None:
     model.action_repeat = args.action_repeat
     decisions = -(-args.env_steps // args.action_repeat)
     started = time.perf_counter()
-    model.learn(decisions, callback=AnnealEntropy(args.ent_coef, decisions) if args.anneal else None)
+    model.learn(decisions, callback=AnnealEntropy(args.ent_coef, 0.7 * decisions) if args.anneal else None)
     seconds = time.perf_counter() - started
     if args.save:
         model.save(args.save)

@@ -10,7 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.pipeline.rl import RLConfig, _learner_settings, load_agent
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
-from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
+from robopain.rl.ppo import AnnealEntropy, PPOConfig, SB3Agent, train_ppo
 from tests.rl.test_learners import BODY, _reinforce_venv
 from tests.rl.test_rewards import _detector
 
@@ -103,3 +103,16 @@ def test_exploring_starts_are_recorded_with_a_learner_only_when_used_and_checked
     assert spread["task"]["training_start_spread"] == 1.0
     with pytest.raises(ValueError, match="training_start_spread"):
         RLConfig(training_start_spread=-1.0)
+
+
+def test_an_annealed_entropy_bonus_falls_to_zero_over_its_fraction_of_training(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = PPOConfig(env_steps=64, num_envs=2, n_steps=8, batch_size=16, n_epochs=1, ent_coef=0.05, ent_anneal=0.5)
+    model = train_ppo(_reinforce_venv(detector, False), config, tmp_path)
+    assert model.ent_coef == 0.0  # reached at 32 of 64 steps
+    halfway = AnnealEntropy(0.05, 100)
+    halfway.model = type("Model", (), {"num_timesteps": 50, "ent_coef": 0.05})()
+    halfway._on_step()
+    assert halfway.model.ent_coef == pytest.approx(0.025)
+    with pytest.raises(ValueError, match="ent_anneal"):
+        PPOConfig(ent_anneal=1.5)

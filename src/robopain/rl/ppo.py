@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -90,6 +90,11 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.01
+    ent_anneal: float = 0.0
+    """Anneal the entropy bonus linearly from ``ent_coef`` to 0 over this fraction of
+    training (e.g. 0.7); 0 keeps it constant. A strong early bonus keeps every action
+    sampled while the value function learns where each pays (see the README's
+    exploration results)."""
     normalize_reward: bool = True
     """Scale rewards by a running estimate of the returns' spread (SB3's ``VecNormalize``,
     observations untouched): pain scores span two orders of magnitude."""
@@ -102,6 +107,8 @@ class PPOConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         require_action_repeat(self.action_repeat)
+        if not 0 <= self.ent_anneal <= 1:
+            raise ValueError(f"ent_anneal must be a fraction of training in [0, 1], got {self.ent_anneal!r}")
         if not self.learning_rate > 0 or not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("learning_rate must be > 0 and gamma, gae_lambda in [0, 1]")
         if self.extractor not in ("variant1", "combined"):
@@ -175,10 +182,26 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
-        callback = CheckpointCallback(every, str(checkpoints), name_prefix="model")
-        model.learn(remaining, callback=callback, reset_num_timesteps=not saved)
+        callbacks = [CheckpointCallback(every, str(checkpoints), name_prefix="model")]
+        if config.ent_anneal > 0:
+            decisions = -(-config.env_steps // config.action_repeat)
+            callbacks.append(AnnealEntropy(config.ent_coef, config.ent_anneal * decisions))
+        model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not saved)
         model.save(final)
     return model
+
+
+class AnnealEntropy(BaseCallback):
+    """Sets the entropy bonus to ``start x (1 - t / span)``, floored at 0, at every step
+    ``t`` (SB3's ``num_timesteps``, so a resumed run continues the schedule)."""
+
+    def __init__(self, start: float, span: float) -> None:
+        super().__init__()
+        self.start, self.span = float(start), max(float(span), 1.0)
+
+    def _on_step(self) -> bool:
+        self.model.ent_coef = self.start * max(0.0, 1.0 - self.model.num_timesteps / self.span)
+        return True
 
 
 def ppo_finished(config: PPOConfig, out_dir: str | Path) -> bool:
