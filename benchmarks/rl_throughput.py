@@ -8,8 +8,9 @@ In one run, side by side, on vector envs of 8 eight-ball envs with
 in one worker process each (async): env steps per second of (1) the envs alone
 under random actions, (2) the envs with the detector's pain reward
 (:class:`VecIntrinsicReward`), (3) PPO with the CNN policy training end to end
-(SB3, the stage's default settings); and (4) Monte-Carlo policy gradient with the
-variant-1 CNN, sync. Target (issue 6): (3) >= 500 env steps/s on 2 CPU cores.
+(SB3, the stage's default settings), and sync also with an action repeat of 4
+(:mod:`robopain.rl.action_repeat`; env steps counted below the repeat); and (4)
+Monte-Carlo policy gradient with the variant-1 CNN, sync. Target (issue 6): (3) >= 500 env steps/s on 2 CPU cores.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ import argparse
 import platform
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from robopain.atomic import write_json_atomic
 from robopain.perception.detector import PerturbationDetector
@@ -38,6 +41,25 @@ def _stepping(venv, steps: int) -> float:
     for _ in range(steps // venv.num_envs):
         venv.step(rng.integers(5, size=venv.num_envs))
     return steps / (time.perf_counter() - start)
+
+
+ACTION_REPEAT = 4
+
+
+class CountSteps(VecEnvWrapper):
+    """Counts the env (control) steps taken, whatever steps it from above."""
+
+    def __init__(self, venv) -> None:
+        super().__init__(venv)
+        self.steps = 0
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        result = self.venv.step_wait()
+        self.steps += self.num_envs
+        return result
 
 
 def main() -> None:
@@ -67,6 +89,13 @@ def main() -> None:
             start = time.perf_counter()
             train_ppo(venv(True, mode), config, Path(out) / f"ppo_{mode}")
             figures[f"PPO CNN training, end to end ({mode})"] = args.steps / (time.perf_counter() - start)
+            if mode == "sync":  # decisions held for 4 control steps (the pain reward still scores every step)
+                config = replace(config, action_repeat=ACTION_REPEAT)
+                counted = CountSteps(venv(True, mode))
+                start = time.perf_counter()
+                train_ppo(counted, config, Path(out) / "ppo_repeat")
+                label = f"PPO CNN training, action repeat {ACTION_REPEAT}, end to end (sync)"
+                figures[label] = counted.steps / (time.perf_counter() - start)
         config = ReinforceConfig(network="cnn", env_steps=args.steps, num_envs=envs)
         start = time.perf_counter()
         train_reinforce(venv(True, "sync"), config, Path(out) / "reinforce")
