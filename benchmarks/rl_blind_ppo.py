@@ -22,9 +22,7 @@ import argparse
 import json
 import time
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
@@ -33,34 +31,11 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.rl.action_repeat import VecActionRepeat
 from robopain.rl.agents import WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
+from robopain.rl.observations import PolicyObservation
 from robopain.rl.ppo import AnnealEntropy, SB3Agent
 from robopain.rl.rewards import VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig
 from robopain.sim.dodgeball import ACTION_NAMES
-
-
-class BlindObservation(gym.Wrapper):
-    """Proprioception and the one-hot last action of a state-only Dodge Ball env."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.observation_space = spaces.Dict(
-            {"state": env.observation_space["state"], "last_action": spaces.Box(0.0, 1.0, (5,), np.float32)}
-        )
-
-    def _observe(self, observation, action):
-        last_action = np.zeros(5, np.float32)
-        if action is not None:
-            last_action[action] = 1.0
-        return {"state": observation["state"], "last_action": last_action}
-
-    def reset(self, **kwargs):
-        observation, info = self.env.reset(**kwargs)
-        return self._observe(observation, None), info
-
-    def step(self, action):
-        observation, reward, terminated, truncated, info = self.env.step(action)
-        return self._observe(observation, int(action)), reward, terminated, truncated, info
 
 
 def action_mix(model, make_env, episodes: int = 20) -> dict[str, list[float]]:
@@ -100,7 +75,7 @@ def main() -> None:
     task, body = TaskConfig(), detector.env_config()
 
     def training_env():
-        return BlindObservation(task.make_env(body, False, start_x_spread=args.start_spread))
+        return PolicyObservation(task.make_env(body, False, start_x_spread=args.start_spread), frames=False)
 
     venv = DummyVecEnv([training_env] * 8)
     venv.seed(args.seed)
@@ -119,7 +94,7 @@ def main() -> None:
         model.save(args.save)
 
     def grading_env(camera: bool = False):
-        return BlindObservation(task.make_env(body, False))
+        return PolicyObservation(task.make_env(body, False), frames=False)
 
     protocol = EvaluationConfig(seeds=args.seeds, simulations=50)
     hits = {

@@ -57,6 +57,9 @@ class FixedAgent:
         return np.array([self._policy(None, self._rng) for _ in range(len(episode_starts))], dtype=np.int64)
 
 
+_POSE_INDICES = tuple(STATE_LABELS.index(label) for label in ("x", "qw", "qz"))
+
+
 class WeaveAgent:
     """A scripted, blind reference for the eight-ball tasks: drive at full speed along
     the lane and turn back once the robot is more than ``turn_at`` metres from its centre.
@@ -84,8 +87,7 @@ class WeaveAgent:
 
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         state = np.asarray(observations["state"], dtype=np.float64)
-        x = state[:, STATE_LABELS.index("x")]
-        qw, qz = state[:, STATE_LABELS.index("qw")], state[:, STATE_LABELS.index("qz")]
+        x, qw, qz = (state[:, index] for index in _POSE_INDICES)
         heading_x = np.cos(2.0 * np.arctan2(qz, qw))  # the body's forward axis along world x (yaw only)
         backward = self._toward_minus_x[: len(x)]
         backward[np.asarray(episode_starts, dtype=bool)] = False

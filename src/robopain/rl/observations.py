@@ -9,7 +9,8 @@ on) and returns
 * ``state``: ``float32 (S,)``, the env's proprioceptive state;
 * ``last_action``: ``float32 (5,)``, one-hot of the previous action (zeros at the start).
 
-Nothing from ``info`` enters the observation.
+``PolicyObservation(env, frames=False)`` leaves the frames out (a blind policy, on a
+state-only env). Nothing from ``info`` enters the observation.
 """
 
 from __future__ import annotations
@@ -24,34 +25,35 @@ from gymnasium import spaces
 class PolicyObservation(gym.Wrapper):
     """See the module docstring."""
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, frames: bool = True) -> None:
         super().__init__(env)
         inner = env.observation_space
-        if not isinstance(inner, spaces.Dict) or "image" not in inner.spaces:
+        self.frames = frames
+        if frames and (not isinstance(inner, spaces.Dict) or "image" not in inner.spaces):
             raise ValueError("PolicyObservation needs an env with a camera image (camera_observation=True)")
-        height, width, channels = inner["image"].shape
         self.num_actions = int(env.action_space.n)
-        self.observation_space = spaces.Dict(
-            {
-                "frames": spaces.Box(0, 255, (2 * channels, height, width), np.uint8),
-                "state": inner["state"],
-                "last_action": spaces.Box(0.0, 1.0, (self.num_actions,), np.float32),
-            }
-        )
+        observed: dict[str, spaces.Space] = {}
+        if frames:
+            height, width, channels = inner["image"].shape
+            observed["frames"] = spaces.Box(0, 255, (2 * channels, height, width), np.uint8)
+        observed["state"] = inner["state"]
+        observed["last_action"] = spaces.Box(0.0, 1.0, (self.num_actions,), np.float32)
+        self.observation_space = spaces.Dict(observed)
         self._previous: np.ndarray | None = None
 
     def _observe(self, observation: dict[str, np.ndarray], action: int | None) -> dict[str, np.ndarray]:
-        frame = np.transpose(observation["image"], (2, 0, 1))
-        previous = frame if self._previous is None else self._previous
-        self._previous = frame
+        observed = {}
+        if self.frames:
+            frame = np.transpose(observation["image"], (2, 0, 1))
+            previous = frame if self._previous is None else self._previous
+            self._previous = frame
+            observed["frames"] = np.concatenate((previous, frame))
         last_action = np.zeros(self.num_actions, dtype=np.float32)
         if action is not None:
             last_action[action] = 1.0
-        return {
-            "frames": np.concatenate((previous, frame)),
-            "state": np.asarray(observation["state"], dtype=np.float32),
-            "last_action": last_action,
-        }
+        observed["state"] = np.asarray(observation["state"], dtype=np.float32)
+        observed["last_action"] = last_action
+        return observed
 
     def reset(self, **kwargs) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)

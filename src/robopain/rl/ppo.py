@@ -115,6 +115,11 @@ class PPOConfig:
             raise ValueError(f"extractor must be 'variant1' or 'combined', got {self.extractor!r}")
 
     @property
+    def decisions(self) -> int:
+        """Policy decisions in ``env_steps`` (SB3's ``total_timesteps``): ``env_steps / action_repeat``, rounded up."""
+        return -(-self.env_steps // self.action_repeat)
+
+    @property
     def name(self) -> str:
         if self.extractor == "combined":
             return "ppo_lstm_mlp" if self.recurrent else "ppo_mlp"
@@ -178,14 +183,13 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
             policy_kwargs=config.policy_kwargs(),
         )
     model.action_repeat = config.action_repeat  # saved with the model: SB3Agent holds its decisions as trained
-    remaining = -(-config.env_steps // config.action_repeat) - model.num_timesteps
+    remaining = config.decisions - model.num_timesteps
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
         callbacks = [CheckpointCallback(every, str(checkpoints), name_prefix="model")]
         if config.ent_anneal > 0:
-            decisions = -(-config.env_steps // config.action_repeat)
-            callbacks.append(AnnealEntropy(config.ent_coef, config.ent_anneal * decisions))
+            callbacks.append(AnnealEntropy(config.ent_coef, config.ent_anneal * config.decisions))
         model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not saved)
         model.save(final)
     return model
