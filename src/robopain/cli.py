@@ -11,8 +11,8 @@ robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE .
 robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
 robopain anticipate run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
 robopain anticipate benchmark [--anticipator FILE] [--steps N] [--threads N] [--json FILE]
-robopain rl run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
-robopain rl evaluate [--profile default|paper] [--config FILE] [--set ...] [--detector FILE] [--out DIR]
+robopain rl run [--profile default|paper|blind] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
+robopain rl evaluate [--profile default|paper|blind] [--config FILE] [--set ...] [--detector FILE] [--out DIR]
                      [--policy NAME=FILE ...]
 """
 
@@ -415,12 +415,16 @@ def _non_negative_int(text: str) -> int:
 
 
 def _add_profile_arguments(
-    parser, default_profile: str, example: str, out_prefix: str, ray_help: str | None = None
+    parser,
+    default_profile: str,
+    example: str,
+    out_prefix: str,
+    ray_help: str | None = None,
+    others: str = "paper (the thesis protocol)",
 ) -> None:
-    """--profile/--config/--set/--out (and --ray, given its help) of a configured command."""
-    parser.add_argument(
-        "--profile", default=default_profile, help=f"{default_profile} (minutes) or paper (the thesis protocol)"
-    )
+    """--profile/--config/--set/--out (and --ray, given its help) of a configured command;
+    ``others`` describes the profiles besides the default."""
+    parser.add_argument("--profile", default=default_profile, help=f"{default_profile} (minutes) or {others}")
     parser.add_argument("--config", type=Path, help="a TOML config instead of a profile")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=f"override, e.g. {example}")
     parser.add_argument("--out", type=Path, help=f"output directory (default runs/{out_prefix}-PROFILE)")
@@ -565,7 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
         "10 seeds x 50 simulations unless --set says otherwise",
     )
     for command, handler in ((rl_run, cmd_rl_run), (rl_evaluate, cmd_rl_evaluate)):
-        _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl")
+        others = "paper (the thesis protocol) or blind (the recipe that meets the target, see the README)"
+        _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl", others=others)
         command.add_argument(
             "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the rewarding detector"
         )

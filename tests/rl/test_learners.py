@@ -111,10 +111,10 @@ def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends(
     assert (np.array(batched) < 0).any() and (np.array(batched) == 0).any()
 
 
-def _reinforce_venv(detector, strip_ground_truth: bool):
+def _reinforce_venv(detector, strip_ground_truth: bool, camera: bool = True):
     def make():
-        env = ONE_BALL.make_env(BODY)
-        return PolicyObservation(WithoutGroundTruth(env) if strip_ground_truth else env)
+        env = ONE_BALL.make_env(BODY, camera)
+        return PolicyObservation(WithoutGroundTruth(env) if strip_ground_truth else env, frames=camera)
 
     venv = DummyVecEnv([make, make])
     return VecIntrinsicReward(venv, detector)

@@ -157,7 +157,6 @@ def run_bar_rl(
             progress("train arm learners", done, len(runs))
         model = train_bar_learner(config, learner, seed, detector, out / learner / f"seed_{seed}")
         agent = SB3Agent(model, learner, config.deterministic)
-        agent.needs_camera = config.task.camera
         evaluations.setdefault(learner, []).append(evaluate_agent(agent, make_env, config.evaluation))
     if progress:
         progress("train arm learners", len(runs), len(runs))

@@ -4,8 +4,10 @@
    (``learners/<name>/``: logs as CSV and TensorBoard, checkpoints; a rerun resumes):
    ``reinforce_<network>`` (Monte-Carlo policy gradient, eq. 5.4, with one of the
    four networks of section 5.3), ``ppo_cnn`` and ``ppo_lstm`` (Stable-Baselines3 /
-   sb3-contrib PPO), and ``ppo_ground_truth``: PPO on the simulator's hit count, the
-   upper bound for learning (the one learner that reads ground truth, by design).
+   sb3-contrib PPO), ``ppo_blind`` (PPO with an MLP on proprioception and the last
+   action only: no camera, no rendering, about eight times the camera learners' rate),
+   and ``ppo_ground_truth``: PPO on the simulator's hit count, the upper bound for
+   learning (the one learner that reads ground truth, by design).
 2. **evaluate** every learner, the baselines (the five constant actions and the
    uniform random policy) and the oracle planner on the same ``seeds x simulations``
    episodes; ``evaluation.md``/``.csv``/``.json`` and ``figures/`` (box plot of
@@ -36,8 +38,10 @@ from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finis
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 
-PROFILES = {"default": None, "paper": "rl-paper.toml"}
-LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_ground_truth")
+PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml"}
+LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_blind", "ppo_ground_truth")
+BLIND_LEARNERS = ("ppo_blind",)
+"""Learners that see no camera frames (state and last action only)."""
 BASELINES = ("stationary", "random", "0", "1", "3", "4")
 """The thesis' six baselines: the five constant actions (2 is ``stationary``) and uniform random."""
 REFERENCES = ("weave",)
@@ -58,7 +62,8 @@ class RLConfig:
     reinforce: ReinforceConfig = field(default_factory=lambda: ReinforceConfig(env_steps=10_000))
     """Monte-Carlo policy gradient (its ``network`` is set by each ``reinforce_<network>`` learner)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000))
-    """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner)."""
+    """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner; ``ppo_blind``
+    uses the ``combined`` extractor: an MLP of two layers of ``widths.hidden``)."""
     evaluation: EvaluationConfig = field(default_factory=lambda: EvaluationConfig(seeds=2, simulations=10))
     """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
     baselines: tuple[str, ...] = (*BASELINES, *REFERENCES)
@@ -109,7 +114,8 @@ def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
     """The learner's own settings: the stage's ``reinforce`` or ``ppo`` table, set for ``name``."""
     if name.startswith("reinforce_"):
         return replace(config.reinforce, network=name.removeprefix("reinforce_"))
-    return replace(config.ppo, recurrent=name == "ppo_lstm")
+    ppo = replace(config.ppo, recurrent=name == "ppo_lstm")
+    return replace(ppo, extractor="combined") if name in BLIND_LEARNERS else ppo  # the trunk needs frames
 
 
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
@@ -171,7 +177,10 @@ def train_learner(
     if config.training_start_spread:
         env_kwargs["start_x_spread"] = config.training_start_spread
     body = detector.env_config()
-    venv = make_policy_vec_env(config.task, body, learner.num_envs, learner.seed, config.vectorization, **env_kwargs)
+    camera = name not in BLIND_LEARNERS
+    venv = make_policy_vec_env(
+        config.task, body, learner.num_envs, learner.seed, config.vectorization, camera, **env_kwargs
+    )
     if not ground_truth:
         venv = VecIntrinsicReward(venv, detector, config.reward)
     try:
@@ -232,8 +241,7 @@ def run_rl(
 
     # grading: from here on, ground truth
     def make_env(camera: bool):
-        env = config.task.make_env(body, camera)
-        return PolicyObservation(env) if camera else env
+        return PolicyObservation(config.task.make_env(body, camera), frames=camera)
 
     agents += [load_agent(name, path, config, body) for name, path in (saved_policies or {}).items()]
     contenders = [WeaveAgent() if name == "weave" else FixedAgent(name) for name in config.baselines] + agents

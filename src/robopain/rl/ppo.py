@@ -224,12 +224,14 @@ class SB3Agent:
 
     A model trained with an action repeat (its ``action_repeat`` attribute, saved with it
     by :func:`train_ppo`) holds each decision for as many steps as it was trained to.
+    It asks for rendered envs only if its observations hold pictures (a ``frames`` or
+    ``image`` entry): a blind policy is graded without rendering.
     """
-
-    needs_camera = True
 
     def __init__(self, model, name: str, deterministic: bool = True) -> None:
         self.model, self.name, self.deterministic = model, name, deterministic
+        observed = getattr(model.observation_space, "spaces", {})
+        self.needs_camera = "frames" in observed or "image" in observed
         self._state = None
         self._repeat = RepeatedActions(getattr(model, "action_repeat", 1))
 

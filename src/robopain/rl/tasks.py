@@ -67,14 +67,15 @@ class TaskConfig:
 class _PolicyEnvFactory:
     """Builds one policy-observation env (picklable, for worker processes)."""
 
-    def __init__(self, task: TaskConfig, body: SafeEnvConfig, env_kwargs: dict) -> None:
-        self.task, self.body, self.env_kwargs = task, body, env_kwargs
+    def __init__(self, task: TaskConfig, body: SafeEnvConfig, camera: bool, env_kwargs: dict) -> None:
+        self.task, self.body, self.camera, self.env_kwargs = task, body, camera, env_kwargs
 
     def __call__(self) -> gym.Env:
         import robopain  # noqa: F401  (a fresh worker: headless GL before MuJoCo)
         from robopain.rl.observations import PolicyObservation
 
-        return PolicyObservation(self.task.make_env(self.body, True, **self.env_kwargs))
+        env = self.task.make_env(self.body, self.camera, **self.env_kwargs)
+        return PolicyObservation(env, frames=self.camera)
 
 
 def make_policy_vec_env(
@@ -83,16 +84,18 @@ def make_policy_vec_env(
     num_envs: int,
     seed: int,
     vectorization: Literal["sync", "async"] = "sync",
+    camera: bool = True,
     **env_kwargs,
 ) -> VecEnv:
     """``num_envs`` envs of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
-    observations as one SB3 vector env, seeded ``seed, seed + 1, ...`` at its first reset:
+    observations (without frames, and without rendering, unless ``camera``) as one SB3
+    vector env, seeded ``seed, seed + 1, ...`` at its first reset:
     ``"sync"`` steps them in this process (``DummyVecEnv``), ``"async"`` in one worker
     process each (``SubprocVecEnv``, started by forkserver: safe after this process made
     a GL context)."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    factories = [_PolicyEnvFactory(task, body, env_kwargs) for _ in range(num_envs)]
+    factories = [_PolicyEnvFactory(task, body, camera, env_kwargs) for _ in range(num_envs)]
     if vectorization == "sync":
         venv = DummyVecEnv(factories)
     elif vectorization == "async":
