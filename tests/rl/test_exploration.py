@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.pipeline.rl import RLConfig, _learner_settings, load_agent
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
+from robopain.rl.logs import env_steps, read_progress
 from robopain.rl.ppo import AnnealEntropy, PPOConfig, SB3Agent, train_ppo
 from tests.rl.test_learners import BODY, _reinforce_venv
 from tests.rl.test_rewards import _detector
@@ -80,6 +81,7 @@ def test_ppo_trained_with_a_repeat_counts_env_steps_and_its_saved_policy_holds_d
     config = PPOConfig(env_steps=64, action_repeat=2, num_envs=2, n_steps=8, batch_size=16, n_epochs=1, seed=1)
     model = train_ppo(_reinforce_venv(detector, False), config, tmp_path)
     assert model.num_timesteps == 32  # decisions: 64 env steps / 2
+    assert env_steps(tmp_path, read_progress(tmp_path))[-1] == 64  # what the training curves plot
     agent = load_agent("ppo_cnn", tmp_path / "model.zip", RLConfig(), BODY)
     assert isinstance(agent, SB3Agent) and agent.model.action_repeat == 2
     calls = []

@@ -18,9 +18,6 @@ import numpy as np
 
 from robopain.atomic import write_text_atomic
 
-LEARNER_STEPS = ("time/total_timesteps", "time/env_steps")
-"""The env-step column of an SB3 learner's log and of a Monte-Carlo policy-gradient learner's."""
-
 
 def _write(out_dir: Path, kind: str, name: str, columns: dict[str, list[float]], step: str) -> None:
     """One curve set: ``columns`` (equal lengths; ``step`` names the x axis) as CSV and TensorBoard."""
@@ -43,7 +40,7 @@ def _write(out_dir: Path, kind: str, name: str, columns: dict[str, list[float]],
 def export_training_metrics(run_dir: str | Path) -> Path:
     """Write ``run_dir/metrics/`` from whatever the run has trained so far; returns it."""
     from robopain.perception.dynamics import load_model
-    from robopain.rl.logs import read_progress
+    from robopain.rl.logs import env_steps, read_progress
 
     run_dir = Path(run_dir)
     out_dir = run_dir / "metrics"
@@ -58,7 +55,8 @@ def export_training_metrics(run_dir: str | Path) -> Path:
             _write(out_dir, "anticipators", mode, columns, "epoch")
     for learner in sorted(p for p in (run_dir / "rl" / "learners").glob("*") if p.is_dir()):
         progress = read_progress(learner)
-        steps = next((key for key in LEARNER_STEPS if key in progress), None)  # PPO's or policy gradient's
-        if steps:
-            _write(out_dir, "learners", learner.name, {k: list(v) for k, v in progress.items()}, steps)
+        steps = env_steps(learner, progress)
+        if steps is not None:
+            columns = {"time/env_steps": list(steps), **{k: list(v) for k, v in progress.items()}}
+            _write(out_dir, "learners", learner.name, columns, "time/env_steps")
     return out_dir

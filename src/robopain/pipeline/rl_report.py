@@ -8,7 +8,7 @@ from pathlib import Path
 
 from robopain.atomic import write_text_atomic
 from robopain.plotting import pyplot, save_figure
-from robopain.rl.logs import read_progress
+from robopain.rl.logs import env_steps, read_progress
 
 COLUMNS = ("agent", "hits/sim", "s.d. over seeds", "hit-free sims", "damage (N s)", "x best constant", "steps")
 CONSTANT_ACTIONS = ("0", "1", "stationary", "3", "4")
@@ -98,7 +98,7 @@ def plot_training_curves(runs: dict[str, Path], path: Path) -> None:
     figure, axis = plt.subplots(figsize=(7, 4))
     for label, run_dir in runs.items():
         columns = read_progress(run_dir)
-        steps = columns.get("time/env_steps", columns.get("time/total_timesteps"))
+        steps = env_steps(run_dir, columns)
         returns = columns.get("rollout/ep_intrinsic_return", columns.get("rollout/ep_rew_mean"))
         if steps is None or returns is None:
             continue

@@ -3,12 +3,14 @@
 Stable-Baselines3's CSV logger truncates ``progress.csv`` when it opens it, so a
 resumed run writing to the same file would erase the log of the first session.
 Each session therefore logs (CSV and TensorBoard) to ``<run>/logs/session_<k>``;
-:func:`read_progress` joins the sessions' CSV files in order.
+:func:`read_progress` joins the sessions' CSV files in order, and :func:`env_steps`
+gives the env (control) steps of each logged row.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -40,3 +42,17 @@ def read_progress(run_dir: str | Path) -> dict[str, np.ndarray]:
     return {
         key: np.array([float(row[key]) if row.get(key) not in ("", None) else np.nan for row in rows]) for key in keys
     }
+
+
+def env_steps(run_dir: str | Path, progress: dict[str, np.ndarray]) -> np.ndarray | None:
+    """Env (control) steps at each row of ``progress`` (:func:`read_progress` of ``run_dir``),
+    or None if it logs no step count. Monte-Carlo policy gradient logs ``time/env_steps``;
+    SB3's ``time/total_timesteps`` counts decisions, each held for the ``action_repeat``
+    steps of the run's ``ppo_config.json``."""
+    if "time/env_steps" in progress:
+        return progress["time/env_steps"]
+    if "time/total_timesteps" not in progress:
+        return None
+    settings = Path(run_dir) / "ppo_config.json"
+    repeat = json.loads(settings.read_text()).get("action_repeat", 1) if settings.is_file() else 1
+    return progress["time/total_timesteps"] * repeat
