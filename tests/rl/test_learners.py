@@ -187,3 +187,14 @@ def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_
     agent = SB3Agent(plain, "ppo_cnn")
     venv = make_policy_vec_env(TASK, BODY, 2, 0)
     assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)
+
+
+def test_a_killed_sessions_steps_that_the_resumed_session_trains_again_are_dropped(tmp_path):
+    for number, steps in ((0, [100, 200, 300]), (1, [250, 350])):  # killed at 300, resumed from 200
+        session = tmp_path / "logs" / f"session_{number}"
+        session.mkdir(parents=True)
+        rows = "".join(f"{step},{-step}\n" for step in steps)
+        (session / "progress.csv").write_text("time/total_timesteps,rollout/ep_rew_mean\n" + rows)
+    logged = read_progress(tmp_path)
+    assert logged["time/total_timesteps"].tolist() == [100, 200, 250, 350]
+    assert logged["rollout/ep_rew_mean"].tolist() == [-100, -200, -250, -350]

@@ -30,14 +30,31 @@ def session_logger(run_dir: str | Path) -> Logger:
     return configure(str(run_dir / "logs" / f"session_{number}"), ["csv", "tensorboard"])
 
 
+STEP_COLUMNS = ("time/env_steps", "time/total_timesteps")
+"""The step count of a Monte-Carlo policy-gradient log and of an SB3 log."""
+
+
+def _step(row: dict[str, str]) -> float | None:
+    value = next((row[key] for key in STEP_COLUMNS if row.get(key) not in ("", None)), None)
+    return None if value is None else float(value)
+
+
 def read_progress(run_dir: str | Path) -> dict[str, np.ndarray]:
-    """Every session's ``progress.csv`` of ``run_dir``, in order, as columns (missing cells NaN)."""
-    rows: list[dict[str, str]] = []
+    """Every session's ``progress.csv`` of ``run_dir``, in order, as columns (missing cells NaN).
+
+    A session killed after its last checkpoint logged steps that the next session, resumed
+    from that checkpoint, trains again: its rows from the next session's first logged step
+    on are dropped, so the steps keep increasing."""
+    sessions: list[list[dict[str, str]]] = []
     for session in _sessions(Path(run_dir)):
         path = session / "progress.csv"
         if path.is_file():
             with open(path, newline="") as handle:
-                rows += list(csv.DictReader(handle))
+                sessions.append(list(csv.DictReader(handle)))
+    rows: list[dict[str, str]] = []
+    for session, following in zip(sessions, [*sessions[1:], []], strict=True):
+        resumed_at = _step(following[0]) if following else None
+        rows += [row for row in session if resumed_at is None or (_step(row) or 0.0) < resumed_at]
     keys = {key for row in rows for key in row}
     return {
         key: np.array([float(row[key]) if row.get(key) not in ("", None) else np.nan for row in rows]) for key in keys
