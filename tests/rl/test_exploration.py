@@ -6,13 +6,15 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.pipeline.rl import RLConfig, _learner_settings, load_agent
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
 from robopain.rl.logs import env_steps, read_progress
 from robopain.rl.ppo import AnnealEntropy, PPOConfig, SB3Agent, train_ppo
-from tests.rl.test_learners import BODY, _reinforce_venv
+from robopain.rl.reinforce import ReinforceConfig, train_reinforce
+from tests.rl.test_learners import BODY, ONE_BALL, _reinforce_venv
 from tests.rl.test_rewards import _detector
 
 
@@ -53,6 +55,45 @@ def test_a_decision_is_held_for_k_steps_with_their_rewards_summed_and_ends_with_
     assert [i["control_steps"] for i in infos] == [1, 1]
     assert infos[0]["terminal_observation"][0] == 4 and observations[0, 0] == 0  # reset by the vector env
     assert long.steps_taken == 4
+
+
+class HurtOnceEnv(CountingEnv):
+    """Reports ``info["pain"]`` like the reward wrapper: True at the second step only."""
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = super().step(action)
+        return observation, reward, terminated, truncated, {"pain": self._t == 2}
+
+
+def test_a_decision_hurts_if_any_of_its_steps_did():
+    venv = VecActionRepeat(DummyVecEnv([lambda: HurtOnceEnv(100), lambda: CountingEnv(100)]), 3)
+    venv.reset()
+    _, _, _, infos = venv.step(np.array([0, 0]))  # steps 1-3: the second hurt
+    assert infos[0]["pain"] is True and "pain" not in infos[1]  # no key where the env reports none
+    _, _, _, infos = venv.step(np.array([0, 0]))  # steps 4-6
+    assert infos[0]["pain"] is False
+
+
+def test_policy_gradient_with_a_repeat_counts_env_steps_and_its_agent_holds_decisions(tmp_path, monkeypatch):
+    detector = _detector(threshold=1.0)
+    config = ReinforceConfig(network="cnn", env_steps=480, num_envs=2, episodes_per_update=2, action_repeat=2)
+    venv = _reinforce_venv(detector, False)
+    control_steps, step_wait = [], venv.venv.step_wait  # the vector env under the pain reward
+    monkeypatch.setattr(venv.venv, "step_wait", lambda: control_steps.append(1) or step_wait())
+    train_reinforce(venv, config, tmp_path)
+    counters = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["counters"]
+    assert counters["env_steps"] == 2 * len(control_steps) >= 480  # 2 envs: control steps, not decisions
+    agent = load_agent("reinforce_cnn", tmp_path / "checkpoint.pt", RLConfig(task=ONE_BALL), BODY)
+    calls = []
+    forward = agent.network.forward
+    monkeypatch.setattr(agent.network, "forward", lambda *a, **k: calls.append(1) or forward(*a, **k))
+    venv = _reinforce_venv(detector, False)
+    observations, starts = venv.reset(), np.ones(2, dtype=bool)
+    for _ in range(6):
+        observations, _, starts, _ = venv.step(agent.act(observations, starts))
+    assert len(calls) == 3
+    with pytest.raises(ValueError, match="action_repeat"):
+        ReinforceConfig(action_repeat=0)
 
 
 def test_a_repeating_agent_decides_every_k_steps_and_afresh_at_an_episode_start():

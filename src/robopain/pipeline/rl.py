@@ -187,7 +187,7 @@ def train_learner(
         if isinstance(learner, ReinforceConfig):
             report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
             network = train_reinforce(venv, learner, out_dir, report)
-            return NetworkAgent(network, name, config.deterministic)
+            return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
         return SB3Agent(train_ppo(venv, learner, out_dir), name, config.deterministic)
     finally:
         venv.close()
@@ -215,7 +215,7 @@ def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfi
     size = config.task.image_size
     network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)
     network.load_state_dict(saved["network"])
-    return NetworkAgent(network, name, config.deterministic)
+    return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
 
 
 def run_rl(

@@ -31,9 +31,10 @@ def require_action_repeat(action_repeat: int) -> int:
 class VecActionRepeat(VecEnvWrapper):
     """Step ``venv`` with each action for ``action_repeat`` control steps; rewards summed.
 
-    The returned observation, done flags and infos are those of the last step taken.
-    ``info["control_steps"]`` is how many steps the decision lasted (``action_repeat``,
-    or fewer when an episode of the batch ended).
+    The returned observation, done flags and infos are those of the last step taken,
+    except ``info["pain"]`` (where the reward wrapper reports it): whether any step of
+    the decision hurt. ``info["control_steps"]`` is how many steps the decision lasted
+    (``action_repeat``, or fewer when an episode of the batch ended).
     """
 
     def __init__(self, venv: VecEnv, action_repeat: int) -> None:
@@ -51,15 +52,19 @@ class VecActionRepeat(VecEnvWrapper):
         if self._actions is None:
             raise RuntimeError("call step_async() before step_wait()")
         total = np.zeros(self.num_envs, dtype=np.float32)
+        hurt = np.zeros(self.num_envs, dtype=bool)
         taken = 0
         while taken < self.action_repeat:
             observations, rewards, dones, infos = self.venv.step(self._actions)
             total += rewards
+            hurt |= [bool(info.get("pain", False)) for info in infos]
             taken += 1
             if np.any(dones):
                 break
-        for info in infos:
+        for info, pain in zip(infos, hurt, strict=True):
             info["control_steps"] = taken
+            if "pain" in info:
+                info["pain"] = bool(pain)
         self._actions = None
         return observations, total, dones, infos
 

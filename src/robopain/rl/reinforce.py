@@ -12,7 +12,8 @@ taken:
 Recurrent networks are re-run over each whole episode from their initial memory
 (backpropagation through time). Options beyond the thesis, each off or neutral
 when set so: ``normalize_returns`` (standardise the batch's returns, a variance
-reduction), ``entropy_coef`` (an entropy bonus), ``max_grad_norm``.
+reduction), ``entropy_coef`` (an entropy bonus), ``max_grad_norm``, and
+``action_repeat`` (each decision held for k control steps, as PPO's).
 
 Logs go through Stable-Baselines3's logger (CSV and TensorBoard), one folder per
 training session in ``out_dir/logs`` (:mod:`robopain.rl.logs`);
@@ -36,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from robopain.atomic import write_bytes_atomic
 from robopain.config import as_json_data
+from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
 from robopain.rl.rewards import thesis_returns
@@ -68,8 +70,13 @@ class ReinforceConfig:
     """Gradient clipping norm (0: none)."""
     seed: int = 0
     """Seed of the network, the action sampling and the episodes."""
+    action_repeat: int = 1
+    """Control steps each decision is held for (:mod:`robopain.rl.action_repeat`); 1 is
+    the thesis' one decision per step. A decision's reward is the sum of its steps', it
+    hurt if any of its steps did, and the pain-free bonus and ``gamma`` count decisions."""
 
     def __post_init__(self) -> None:
+        require_action_repeat(self.action_repeat)
         if self.network not in NETWORKS:
             raise ValueError(f"unknown network {self.network!r}; choose one of {', '.join(NETWORKS)}")
         for name in ("env_steps", "num_envs", "episodes_per_update"):
@@ -97,25 +104,31 @@ def batch_observations(observations: dict[str, np.ndarray]) -> dict[str, torch.T
 
 class NetworkAgent:
     """A policy network as an evaluation agent (:class:`robopain.rl.agents.Agent`):
-    greedy (``deterministic``) or sampling, its memory carried between steps."""
+    greedy (``deterministic``) or sampling, its memory carried between decisions, each
+    held for ``action_repeat`` steps as it was trained."""
 
     needs_camera = True
 
-    def __init__(self, network: PolicyNetwork, name: str, deterministic: bool = True) -> None:
+    def __init__(self, network: PolicyNetwork, name: str, deterministic: bool = True, action_repeat: int = 1) -> None:
         self.network, self.name, self.deterministic = network.eval(), name, deterministic
         self._state = None
         self._batch = 0
         self._generator = torch.Generator().manual_seed(0)
+        self._repeat = RepeatedActions(action_repeat)
 
     def attach(self, envs) -> None:
         """A learned policy ignores its envs."""
         self._state = None
+        self._repeat.reset()
 
     def seed(self, seed: int) -> None:
         self._generator.manual_seed(seed)
 
-    @torch.no_grad()
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return self._repeat.act(self._decide, observations, episode_starts)
+
+    @torch.no_grad()
+    def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         resets = torch.as_tensor(np.asarray(episode_starts, dtype=np.float32))[None]
         if resets.shape[1] != self._batch:  # a round of another size: every episode starts anew
             self._state, self._batch = None, resets.shape[1]
@@ -163,6 +176,8 @@ def train_reinforce(
         counters = saved["counters"]
     if counters["env_steps"] >= config.env_steps:
         return network.eval()
+    if config.action_repeat > 1:
+        venv = VecActionRepeat(venv, config.action_repeat)
     logger = session_logger(out_dir)
     generator = torch.Generator().manual_seed(config.seed + 7919 * counters["updates"])
     venv.seed(config.seed + 1_000_003 * (counters["updates"] + 1))
@@ -181,7 +196,7 @@ def train_reinforce(
             episode.observations.append({key: np.array(value[i]) for key, value in observations.items()})
             episode.actions.append(int(actions[i]))
         observations, rewards, dones, infos = venv.step(actions)
-        counters["env_steps"] += venv.num_envs
+        counters["env_steps"] += venv.num_envs * infos[0].get("control_steps", 1)
         starts = dones.astype(np.float32)
         for i, episode in enumerate(running):
             episode.rewards.append(float(rewards[i]))
