@@ -33,8 +33,8 @@ from robopain.pipeline.rl import RLConfig, train_learner
 from robopain.rl.agents import WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
 from robopain.rl.networks import NetworkConfig
-from robopain.rl.observations import PolicyObservation
 from robopain.rl.ppo import PPOConfig, SB3Agent
+from robopain.rl.tasks import make_policy_env
 from robopain.sim.dodgeball import ACTION_NAMES
 
 
@@ -102,7 +102,7 @@ def grade(model, config: RLConfig, detector: PerturbationDetector, seeds: int) -
     body = detector.env_config()
 
     def grading_env(camera: bool = False):
-        return PolicyObservation(config.task.make_env(body, False), frames=False)
+        return make_policy_env(config.task, body, camera=False)
 
     protocol = EvaluationConfig(seeds=seeds, simulations=50)
     hits = {

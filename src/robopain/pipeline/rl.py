@@ -31,12 +31,11 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.networks import NETWORKS, make_network
-from robopain.rl.observations import PolicyObservation
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
 from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
-from robopain.rl.tasks import TaskConfig, make_policy_vec_env
+from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 
 PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml"}
 LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_blind", "ppo_ground_truth")
@@ -241,7 +240,7 @@ def run_rl(
 
     # grading: from here on, ground truth
     def make_env(camera: bool):
-        return PolicyObservation(config.task.make_env(body, camera), frames=camera)
+        return make_policy_env(config.task, body, camera)
 
     agents += [load_agent(name, path, config, body) for name, path in (saved_policies or {}).items()]
     contenders = [WeaveAgent() if name == "weave" else FixedAgent(name) for name in config.baselines] + agents

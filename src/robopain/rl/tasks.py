@@ -64,6 +64,14 @@ class TaskConfig:
         return {**asdict(self), "launch": asdict(TASK_LAUNCHES[self.task])}
 
 
+def make_policy_env(task: TaskConfig, body: SafeEnvConfig, camera: bool = True, **env_kwargs) -> gym.Env:
+    """One env of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
+    observations (frames only, and rendering only, if ``camera``)."""
+    from robopain.rl.observations import PolicyObservation
+
+    return PolicyObservation(task.make_env(body, camera, **env_kwargs), frames=camera)
+
+
 class _PolicyEnvFactory:
     """Builds one policy-observation env (picklable, for worker processes)."""
 
@@ -72,10 +80,8 @@ class _PolicyEnvFactory:
 
     def __call__(self) -> gym.Env:
         import robopain  # noqa: F401  (a fresh worker: headless GL before MuJoCo)
-        from robopain.rl.observations import PolicyObservation
 
-        env = self.task.make_env(self.body, self.camera, **self.env_kwargs)
-        return PolicyObservation(env, frames=self.camera)
+        return make_policy_env(self.task, self.body, self.camera, **self.env_kwargs)
 
 
 def make_policy_vec_env(
