@@ -46,6 +46,17 @@ def test_reward_is_minus_the_scaled_score_when_it_hurts_and_replaces_the_envs_ow
     np.testing.assert_array_equal(pain, score > detector.threshold)
 
 
+def test_the_flag_form_costs_the_same_on_every_flagged_step_and_bad_forms_are_refused():
+    env = SafeEnvConfig().make_env(num_balls=1, reward="ground_truth_hits")
+    detector = _detector(threshold=float(np.median(_scores(env))))
+    rewards, infos = _episode(IntrinsicReward(env, detector, IntrinsicRewardConfig(scale=2.0, form="flag")))
+    pain = np.array([i["pain"] for i in infos])
+    assert pain.any() and not pain.all()
+    np.testing.assert_array_equal(rewards, np.where(pain, -2.0, 0.0))
+    with pytest.raises(ValueError, match="form must be 'score' or 'flag'"):
+        IntrinsicRewardConfig(form="binary")
+
+
 def _scores(env) -> list[float]:
     _, infos = _episode(IntrinsicReward(env, _detector(threshold=1e300)))
     return [i["pain_score"] for i in infos]

@@ -78,9 +78,13 @@ def variant1_body(body_size: int, hidden: int) -> nn.Sequential:
 
 
 def encode(encoder: nn.Module, pixels: Tensor) -> Tensor:
-    """``encoder`` over images ``(..., C, H, W)`` with any leading axes, flattened: ``(..., F)``."""
+    """``encoder`` over images ``(..., C, H, W)`` with any leading axes, flattened: ``(..., F)``.
+
+    The images go in channels-last (NHWC) memory: oneDNN's convolutions then run about
+    twice as fast on the CPU, forward and backward (``benchmarks/rl_throughput.py``)."""
     leading = pixels.shape[:-3]
-    return encoder(pixels.reshape(-1, *pixels.shape[-3:])).reshape(*leading, -1)
+    images = pixels.reshape(-1, *pixels.shape[-3:]).contiguous(memory_format=torch.channels_last)
+    return encoder(images).reshape(*leading, -1)
 
 
 def _pixels(frames: Tensor) -> Tensor:

@@ -7,6 +7,7 @@ replaces its reward. At every step the detector scores the transition
 
     r_t = -scale * score_t   if score_t > threshold (the robot felt pain)
     r_t = 0                  otherwise
+    (form="flag": r_t = -scale on every flagged step, whatever its score, a variant)
     (+ alive_bonus every step, an optional variant; 0 in the thesis)
     (+ task_weight * the env's own task reward: 0 for Dodge Ball, whose env rewards
        nothing; 1 for a task-plus-pain learner on the Rotating Bar)
@@ -25,7 +26,7 @@ scores the whole batch of transitions in one detector pass (the learners use it)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +41,11 @@ class IntrinsicRewardConfig:
 
     scale: float = 1.0
     """Pain reward = -scale * detector score (the thesis' "scaled" output)."""
+    form: Literal["score", "flag"] = "score"
+    """``score``: a flagged step costs ``scale x`` its score (the thesis: a hard knock hurts
+    more than a light touch). ``flag``: every flagged step costs ``scale``, however high
+    its score (a variant: the detector's score grows with the impulse, so under
+    ``score`` a learner may trade many light strikes for one hard one)."""
     alive_bonus: float = 0.0
     """Added to every step's reward (0: the thesis)."""
     pain_free_bonus: float = 1.0
@@ -50,6 +56,8 @@ class IntrinsicRewardConfig:
     def __post_init__(self) -> None:
         if not self.scale > 0:
             raise ValueError(f"scale must be > 0, got {self.scale}")
+        if self.form not in ("score", "flag"):
+            raise ValueError(f"form must be 'score' or 'flag', got {self.form!r}")
         if not all(np.isfinite(v) for v in (self.alive_bonus, self.pain_free_bonus, self.task_weight)):
             raise ValueError("alive_bonus, pain_free_bonus and task_weight must be finite numbers")
 
@@ -57,7 +65,8 @@ class IntrinsicRewardConfig:
 def pain_reward(score, flagged, config: IntrinsicRewardConfig, task_reward=0.0):
     """The step reward of detector ``score`` (scalar or array), its ``flagged`` verdict and
     the env's own ``task_reward`` (weighted by ``config.task_weight``)."""
-    pain = np.where(flagged, -config.scale * np.asarray(score), 0.0)
+    magnitude = np.asarray(score) if config.form == "score" else 1.0
+    pain = np.where(flagged, -config.scale * magnitude, 0.0)
     return pain + config.alive_bonus + config.task_weight * np.asarray(task_reward, dtype=np.float64)
 
 
