@@ -12,7 +12,7 @@ from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import DynamicsModel, ModelSpec
 from robopain.pipeline.rl import RLConfig, load_agent
 from robopain.rl.logs import read_progress
-from robopain.rl.networks import NETWORKS, make_network
+from robopain.rl.networks import NETWORKS, encode, frame_encoder, make_network
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
 from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
@@ -73,6 +73,18 @@ def test_networks_give_action_logits_and_recurrent_ones_forget_at_a_reset(name):
     torch.testing.assert_close(logits[3:, :1], fresh)
     with pytest.raises(ValueError, match="unknown policy network"):
         make_network("transformer", (6, 16, 16), 15)
+
+
+def test_the_frame_encoder_gives_the_features_of_each_frame_whatever_the_leading_axes():
+    """``encode`` runs the CNN on channels-last copies; each frame's features are the plain
+    (NCHW) forward pass of that frame alone, in order."""
+    torch.manual_seed(0)
+    encoder, width = frame_encoder((6, 16, 16), (4, 8, 8))
+    frames = torch.rand(3, 2, 6, 16, 16)
+    features = encode(encoder, frames)
+    assert features.shape == (3, 2, width)
+    for t, e in np.ndindex(3, 2):
+        torch.testing.assert_close(features[t, e], encoder(frames[t, e : e + 1].contiguous()).flatten())
 
 
 def _deterministic_detector(threshold: float) -> PerturbationDetector:
