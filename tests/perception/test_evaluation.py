@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import itertools
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from robopain.perception.evaluation import EvalConfig, EvalTrajectory, auroc, grade, simulate_evaluation
-from robopain.pipeline.detect import DetectConfig
+from robopain.pipeline.detect import DetectConfig, handed_on
 
 
 def _trajectory(contact_steps, length=10, policy="random"):
@@ -69,3 +70,12 @@ def test_invalid_evaluation_config_is_rejected():
         EvalConfig(simulations=0)
     with pytest.raises(ValueError, match="unknown policy 'dance'"):
         DetectConfig(evaluate=EvalConfig(policies=("dance",)))
+
+
+def test_the_detector_handed_on_is_the_ensemble_when_trained_else_the_best_validated_model():
+    def model(loss):
+        return SimpleNamespace(best_validation_loss=loss)
+
+    singles = {"a": [model(0.3)], "b": [model(0.2)], "c": [model(0.4)]}
+    assert handed_on(singles) == "b"
+    assert handed_on({**singles, "ensemble2_c": [model(0.5), model(0.4)]}) == "ensemble2_c"

@@ -88,6 +88,8 @@ def test_training_and_calibration_do_not_depend_on_ground_truth(tmp_path, monkey
 
     assert ours(true_result.rows) == ours(fake_result.rows)
     assert true_result.selected == fake_result.selected
+    assert true_result.selected[0].startswith("ensemble2_")  # the ensemble is handed on when trained
+    assert len(PerturbationDetector.load(tmp_path / "true" / "detector.pt").belief.models()) == 2
     assert {row["belief"] for row in true_result.rows if row["ensemble"]}  # the ensemble was checked too
     graded = [(r["FN"], r["FP"], r["hits"]) for r in true_result.rows]
     assert graded != [(r["FN"], r["FP"], r["hits"]) for r in fake_result.rows]  # the grading did see the change

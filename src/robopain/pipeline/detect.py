@@ -11,7 +11,10 @@
    threshold and with the thesis' rule; tables and figures.
 
 The detector handed to later stages (``detector.pt``) is chosen without ground
-truth: the normalised score of the model with the lowest validation loss.
+truth: the normalised score of the deep ensemble when one was trained (on both
+bodies and at every size measured it ranked hits better than any single model, and
+it scores in ``members`` forward passes instead of 64), else of the model with the
+lowest validation loss.
 """
 
 from __future__ import annotations
@@ -248,6 +251,14 @@ def calibrate_and_grade(
     return rows, scores, ours["threshold"]
 
 
+def handed_on(beliefs: dict[str, list[TrainedModel]]) -> str:
+    """The belief whose normalised detector becomes ``detector.pt`` (no ground truth): the
+    ensemble if one was trained, else the single model of lowest validation loss."""
+    ensembles = [n for n, members in beliefs.items() if len(members) > 1]
+    candidates = ensembles or list(beliefs)
+    return min(candidates, key=lambda n: float(np.mean([m.best_validation_loss for m in beliefs[n]])))
+
+
 def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | None = None) -> DetectResult:
     """Run every stage into ``out_dir`` (resuming finished collection and training)."""
     from robopain.pipeline.detect_report import write_report
@@ -272,8 +283,7 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
         if progress:
             progress("calibrate and evaluate detectors", done, len(jobs))
 
-    single = [n for n, m in beliefs.items() if len(m) == 1]
-    best = min(single, key=lambda n: beliefs[n][0].best_validation_loss)
+    best = handed_on(beliefs)
     selected = (best, "normalised")
     shutil.copyfile(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
     models = [{"name": n, **model_summary(m)} for n, ms in beliefs.items() for m in ms]
