@@ -11,10 +11,10 @@
    threshold and with the thesis' rule; tables and figures.
 
 The detector handed to later stages (``detector.pt``) is chosen without ground
-truth: the normalised score of the deep ensemble when one was trained (on both
-bodies and at every size measured it ranked hits better than any single model, and
-it scores in ``members`` forward passes instead of 64), else of the model with the
-lowest validation loss.
+truth: the normalised score of the deep ensemble when one was trained (in every run
+measured, on both bodies, it missed as few hits or fewer and had a higher per-step
+AUROC than the single model beside it - see the README - and it scores in one forward
+pass per member instead of 64), else of the model with the lowest validation loss.
 """
 
 from __future__ import annotations
