@@ -80,8 +80,8 @@ def variant1_body(body_size: int, hidden: int) -> nn.Sequential:
 def encode(encoder: nn.Module, pixels: Tensor) -> Tensor:
     """``encoder`` over images ``(..., C, H, W)`` with any leading axes, flattened: ``(..., F)``.
 
-    The images go in channels-last (NHWC) memory: oneDNN's convolutions then run about
-    twice as fast on the CPU, forward and backward (``benchmarks/rl_throughput.py``)."""
+    The images go in channels-last (NHWC) memory: oneDNN's convolutions then run 1.5-1.7x
+    as fast on the CPU, forward and backward (``benchmarks/cnn_layout.py``)."""
     leading = pixels.shape[:-3]
     images = pixels.reshape(-1, *pixels.shape[-3:]).contiguous(memory_format=torch.channels_last)
     return encoder(images).reshape(*leading, -1)
