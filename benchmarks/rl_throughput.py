@@ -33,8 +33,17 @@ from robopain.rl.reinforce import ReinforceConfig, train_reinforce
 from robopain.rl.rewards import VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 
+ENVS = 8
 
-def _stepping(venv, steps: int) -> float:
+
+def pain_venv(detector: PerturbationDetector, task: TaskConfig, vectorization: str = "sync", pain: bool = True):
+    """The benchmark's vector env: ``ENVS`` policy-observation envs of ``task`` (64x64 frames), with the
+    detector's pain reward unless ``pain`` is False."""
+    plain = make_policy_vec_env(task, detector.env_config(), ENVS, 0, vectorization)
+    return VecIntrinsicReward(plain, detector) if pain else plain
+
+
+def steps_per_second(venv, steps: int) -> float:
     venv.reset()
     rng = np.random.default_rng(0)
     start = time.perf_counter()
@@ -72,33 +81,29 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     detector = PerturbationDetector.load(args.detector)
-    task, body, envs = TaskConfig(task=args.task), detector.env_config(), 8
-
-    def venv(pain: bool, vectorization: str):
-        plain = make_policy_vec_env(task, body, envs, 0, vectorization)
-        return VecIntrinsicReward(plain, detector) if pain else plain
+    task = TaskConfig(task=args.task)
 
     figures = {}
     with tempfile.TemporaryDirectory() as out:
         for mode in ("sync", "async"):
             for pain, label in ((False, "envs only"), (True, "envs + pain reward")):
-                stepped = venv(pain, mode)
-                figures[f"{label} ({mode})"] = _stepping(stepped, args.steps)
+                stepped = pain_venv(detector, task, mode, pain)
+                figures[f"{label} ({mode})"] = steps_per_second(stepped, args.steps)
                 stepped.close()
-            config = PPOConfig(env_steps=args.steps, num_envs=envs, checkpoint_every=10 * args.steps)
+            config = PPOConfig(env_steps=args.steps, num_envs=ENVS, checkpoint_every=10 * args.steps)
             start = time.perf_counter()
-            train_ppo(venv(True, mode), config, Path(out) / f"ppo_{mode}")
+            train_ppo(pain_venv(detector, task, mode), config, Path(out) / f"ppo_{mode}")
             figures[f"PPO CNN training, end to end ({mode})"] = args.steps / (time.perf_counter() - start)
             if mode == "sync":  # decisions held for 4 control steps (the pain reward still scores every step)
                 config = replace(config, action_repeat=ACTION_REPEAT)
-                counted = CountSteps(venv(True, mode))
+                counted = CountSteps(pain_venv(detector, task, mode))
                 start = time.perf_counter()
                 train_ppo(counted, config, Path(out) / "ppo_repeat")
                 label = f"PPO CNN training, action repeat {ACTION_REPEAT}, end to end (sync)"
                 figures[label] = counted.steps / (time.perf_counter() - start)
-        config = ReinforceConfig(network="cnn", env_steps=args.steps, num_envs=envs)
+        config = ReinforceConfig(network="cnn", env_steps=args.steps, num_envs=ENVS)
         start = time.perf_counter()
-        train_reinforce(venv(True, "sync"), config, Path(out) / "reinforce")
+        train_reinforce(pain_venv(detector, task), config, Path(out) / "reinforce")
         figures["policy gradient CNN training, end to end (sync)"] = args.steps / (time.perf_counter() - start)
     for name, value in figures.items():
         print(f"{name:52s} {value:8,.0f} env steps/s")

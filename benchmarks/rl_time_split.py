@@ -3,10 +3,11 @@
     python benchmarks/rl_time_split.py [--detector runs/default/detect/detector.pt] [--steps 8192]
                                        [--threads 2] [--task tracking]
 
-8 eight-ball envs with 64x64 frames, stepped in this process (as ``rl_throughput.py``'s
-sync rows). (1) cProfile of the envs with the detector's pain reward under random
-actions: milliseconds per env step in MuJoCo's renderer (``mjr_render`` +
-``mjr_readPixels``), in ``mj_step``, and in the detector's batched scoring. (2) PPO with
+The envs of ``rl_throughput.py``'s sync rows (its ``pain_venv``: 8 eight-ball envs, 64x64
+frames, stepped in this process). (1) cProfile of the envs with the detector's pain
+reward under its random-action loop (``steps_per_second``): milliseconds per env step in
+MuJoCo's renderer (``mjr_render`` + ``mjr_readPixels``), in ``mj_step``, and in the
+detector's batched scoring. (2) PPO with
 the CNN policy, one decision per step (the stage's defaults): seconds in SB3's
 ``collect_rollouts`` (envs, pain, policy forward, buffer) and ``train`` (the minibatch
 updates), per env step.
@@ -21,14 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from stable_baselines3 import PPO
 
+from rl_throughput import pain_venv, steps_per_second  # this folder (the script's own) is on sys.path
 from robopain.perception.detector import PerturbationDetector
 from robopain.rl.ppo import PPOConfig, train_ppo
-from robopain.rl.rewards import VecIntrinsicReward
-from robopain.rl.tasks import TaskConfig, make_policy_vec_env
+from robopain.rl.tasks import TaskConfig
 
 PROFILED = {  # label: function names in cProfile's table (cumulative time)
     "rendering (mjr_render + mjr_readPixels)": ("mjr_render", "mjr_readPixels"),
@@ -38,15 +38,8 @@ PROFILED = {  # label: function names in cProfile's table (cumulative time)
 
 
 def _profile_envs(venv, steps: int) -> dict[str, float]:
-    venv.reset()
-    rng = np.random.default_rng(0)
     profile = cProfile.Profile()
-    start = time.perf_counter()
-    profile.enable()
-    for _ in range(steps // venv.num_envs):
-        venv.step(rng.integers(5, size=venv.num_envs))
-    profile.disable()
-    per_step = {"envs + pain reward, all": (time.perf_counter() - start) / steps * 1e3}
+    per_step = {"envs + pain reward, all": 1e3 / profile.runcall(steps_per_second, venv, steps)}
     stats = pstats.Stats(profile).stats  # {(file, line, name): (calls, primitive, tottime, cumtime, callers)}
     for label, names in PROFILED.items():
         # a built-in's name reads "<built-in method mujoco._render.mjr_render>"
@@ -94,13 +87,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     detector = PerturbationDetector.load(args.detector)
 
-    def venv():
-        plain = make_policy_vec_env(TaskConfig(task=args.task), detector.env_config(), 8, 0)
-        return VecIntrinsicReward(plain, detector)
-
-    figures = _profile_envs(venv(), min(args.steps, 4096))  # cProfile's own overhead inflates the total a little
+    task = TaskConfig(task=args.task)
+    figures = _profile_envs(pain_venv(detector, task), min(args.steps, 4096))  # cProfile's overhead inflates the total
     with tempfile.TemporaryDirectory() as out:
-        figures.update(_split_ppo(venv(), args.steps, Path(out)))
+        figures.update(_split_ppo(pain_venv(detector, task), args.steps, Path(out)))
     for label, value in figures.items():
         print(f"{label:42s} {value:6.3f} ms per env step")
 
