@@ -124,3 +124,26 @@ def test_the_image_observation_trains_ppo_through_sb3s_own_extractor(tmp_path):
     model = train_ppo(venv, config, tmp_path)
     assert model.num_timesteps >= config.env_steps
     assert "NatureCNN" in type(model.policy.features_extractor.extractors["image"]).__name__
+
+
+def test_the_pain_warm_up_fades_the_pain_in_and_a_resumed_learner_continues_it(tmp_path):
+    detector = arm_detector(threshold=1e-6)  # every transition hurts
+    config = IntrinsicRewardConfig(scale=0.5, task_weight=1.0, warmup_steps=40)
+    plain = _rollout(make_bar_vec_env(TASK, BODY, 2, seed=4), steps=30)
+    venv = VecIntrinsicReward(make_bar_vec_env(TASK, BODY, 2, seed=4), detector, config)
+    with_pain = _rollout(venv, steps=30)
+    for t, (step, wrapped) in enumerate(zip(plain, with_pain, strict=True)):
+        task, rewards, infos = step[3], wrapped[3], wrapped[5]
+        pain = np.array([i["pain_score"] for i in infos])
+        assert all(i["pain"] for i in infos)
+        weight = min(1.0, 2 * t / 40)  # two envs: 2 env steps per vector step
+        np.testing.assert_allclose(rewards, task - weight * 0.5 * pain, rtol=1e-5, atol=1e-6)
+    assert venv.env_steps == 60 and config.pain_weight(60) == 1.0 and config.pain_weight(10) == 0.25
+    ppo = load_config(BarRLConfig, None, TINY).ppo
+    train_ppo(VecIntrinsicReward(make_bar_vec_env(TASK, BODY, 2, seed=1), detector, config), ppo, tmp_path)
+    resumed = VecIntrinsicReward(make_bar_vec_env(TASK, BODY, 2, seed=1), detector, config)
+    model = train_ppo(resumed, ppo, tmp_path)  # finished: loaded, its clock set to the steps trained
+    assert resumed.env_steps == model.num_timesteps >= ppo.env_steps
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="warmup_steps"):
+            IntrinsicRewardConfig(warmup_steps=bad)

@@ -11,6 +11,8 @@ replaces its reward. At every step the detector scores the transition
     (+ alive_bonus every step, an optional variant; 0 in the thesis)
     (+ task_weight * the env's own task reward: 0 for Dodge Ball, whose env rewards
        nothing; 1 for a task-plus-pain learner on the Rotating Bar)
+    (the pain term faded in over the first warmup_steps env steps, an optional variant;
+       0, full pain from the start, in the thesis)
 
 The thesis' rule that a trajectory without pain earns +1 at every step applies when
 returns are computed, after the episode: :func:`thesis_returns`. The wrappers never
@@ -52,6 +54,10 @@ class IntrinsicRewardConfig:
     """:func:`thesis_returns`: the reward of every step of a trajectory with no pain (the thesis: +1)."""
     task_weight: float = 0.0
     """Weight of the wrapped env's own (extrinsic, task) reward (0: pain alone, the thesis)."""
+    warmup_steps: int = 0
+    """Env steps over which the pain is faded in, linearly from 0 to full, counted by the
+    wrapper over all its envs (0: full pain from the first step, the thesis). With a task
+    reward, a learner first learns the task, then to do it without getting hurt."""
 
     def __post_init__(self) -> None:
         if not self.scale > 0:
@@ -60,13 +66,20 @@ class IntrinsicRewardConfig:
             raise ValueError(f"form must be 'score' or 'flag', got {self.form!r}")
         if not all(np.isfinite(v) for v in (self.alive_bonus, self.pain_free_bonus, self.task_weight)):
             raise ValueError("alive_bonus, pain_free_bonus and task_weight must be finite numbers")
+        if isinstance(self.warmup_steps, bool) or not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps must be a whole number of env steps >= 0, got {self.warmup_steps!r}")
+
+    def pain_weight(self, env_steps: int) -> float:
+        """How much of the pain counts after ``env_steps`` env steps: 1 once the warm-up is over."""
+        return min(1.0, env_steps / self.warmup_steps) if self.warmup_steps else 1.0
 
 
-def pain_reward(score, flagged, config: IntrinsicRewardConfig, task_reward=0.0):
+def pain_reward(score, flagged, config: IntrinsicRewardConfig, task_reward=0.0, pain_weight: float = 1.0):
     """The step reward of detector ``score`` (scalar or array), its ``flagged`` verdict and
-    the env's own ``task_reward`` (weighted by ``config.task_weight``)."""
+    the env's own ``task_reward`` (weighted by ``config.task_weight``); the pain term is
+    multiplied by ``pain_weight`` (:meth:`IntrinsicRewardConfig.pain_weight`)."""
     magnitude = np.asarray(score) if config.form == "score" else 1.0
-    pain = np.where(flagged, -config.scale * magnitude, 0.0)
+    pain = np.where(flagged, -pain_weight * config.scale * magnitude, 0.0)
     return pain + config.alive_bonus + config.task_weight * np.asarray(task_reward, dtype=np.float64)
 
 
@@ -83,6 +96,8 @@ class IntrinsicReward(gym.Wrapper):
         _require_calibrated(detector)
         self.detector = detector
         self.config = config or IntrinsicRewardConfig()
+        self.env_steps = 0
+        """Steps taken so far (the pain warm-up's clock)."""
         self._state: np.ndarray | None = None
 
     def reset(self, **kwargs) -> tuple[Any, dict[str, Any]]:
@@ -98,7 +113,8 @@ class IntrinsicReward(gym.Wrapper):
         state = np.asarray(observation["state"])
         score, flagged = self.detector.step(self._state, _as_detector_action(self.action_space, action), state)
         self._state = state
-        reward = float(pain_reward(score, flagged, self.config, task_reward))
+        reward = float(pain_reward(score, flagged, self.config, task_reward, self.config.pain_weight(self.env_steps)))
+        self.env_steps += 1
         return observation, reward, terminated, truncated, {**info, "pain_score": score, "pain": flagged}
 
 
@@ -118,6 +134,9 @@ class VecIntrinsicReward(VecEnvWrapper):
         self._states: np.ndarray | None = None
         self._actions: np.ndarray | None = None
         self._smoothed: list[float | None] = [None] * self.num_envs
+        self.env_steps = 0
+        """Env steps taken so far over all envs (the pain warm-up's clock; a resumed
+        learner sets it to the steps already trained, :func:`robopain.rl.ppo.train_ppo`)."""
 
     def reset(self):
         observations = self.venv.reset()
@@ -142,7 +161,9 @@ class VecIntrinsicReward(VecEnvWrapper):
                 scores[i] = self.detector.smooth(scores[i : i + 1], self._smoothed[i])[0]
                 self._smoothed[i] = None if dones[i] else float(scores[i])
         flagged = scores > self.detector.threshold
-        rewards = pain_reward(scores, flagged, self.config, task_rewards).astype(np.float32)
+        weight = self.config.pain_weight(self.env_steps)
+        rewards = pain_reward(scores, flagged, self.config, task_rewards, weight).astype(np.float32)
+        self.env_steps += self.num_envs
         for i, info in enumerate(infos):
             info["pain_score"], info["pain"] = float(scores[i]), bool(flagged[i])
         self._states = np.array(observations["state"], dtype=np.float32)
