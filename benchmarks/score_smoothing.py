@@ -1,0 +1,81 @@
+"""How the exponential smoothing of the normalised score changes the per-step AUROC.
+
+    python benchmarks/score_smoothing.py --detector runs/bar-detect-ens5-100ep/detector.pt \
+        [--seed 20000] [--simulations 50] [--alphas 1 0.9 0.8 0.7 0.5 0.3] [--json FILE]
+
+Simulates ``simulations`` ground-truth episodes per evaluation policy of the detector's
+body (Rotating Bar: random, reach; Dodge Ball: stationary, random) from ``seed`` on,
+scores them once (raw normalised scores) and prints, for every smoothing ``alpha``
+(``e_t = alpha d_t + (1 - alpha) e_{t-1}``; 1 = none), the step AUROC against the
+contacts. The default seed, 20,000, keeps these *validation* episodes apart from the
+ones ``robopain detect run`` grades (from 10,000 on): a smoothing chosen here is
+chosen with ground truth, but not on the episodes that report it. The threshold is
+not involved (AUROC ranks every step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robopain.perception.detector import PerturbationDetector
+from robopain.perception.evaluation import EvalConfig, auroc, simulate_evaluation
+from robopain.pipeline.bar_detect import BarDetectConfig
+from robopain.pipeline.detect import DetectConfig
+
+
+def default_policies(body) -> tuple[str, ...]:
+    """The evaluation policies ``robopain detect run`` grades this body with."""
+    config = BarDetectConfig() if getattr(body, "body", "") == "rotating_bar" else DetectConfig()
+    return config.evaluate.policies
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--detector", type=Path, required=True, help="a saved detector (normalised score)")
+    parser.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
+    parser.add_argument("--simulations", type=int, default=50, help="episodes per policy (default 50)")
+    parser.add_argument("--alphas", type=float, nargs="+", default=[1, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3])
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    detector = PerturbationDetector.load(args.detector)
+    if detector.settings.score != "normalised":
+        raise SystemExit(f"{args.detector} uses the {detector.settings.score} score; smoothing applies to 'normalised'")
+    body = detector.env_config()
+    policies = default_policies(body)
+    trajectories = simulate_evaluation(EvalConfig(args.simulations, policies, args.seed), body)
+    raw = [detector.raw_scores(t.states[:-1], t.actions, t.states[1:]) for t in trajectories]
+    contact = np.concatenate([t.contact for t in trajectories])
+    print(
+        f"{len(trajectories)} episodes ({', '.join(policies)}; seeds from {args.seed}), "
+        f"{sum(t.hit for t in trajectories)} hit, {int(contact.sum())} of {contact.size} steps in contact"
+    )
+    rows = []
+    for alpha in args.alphas:
+        smoothed = replace(detector.settings, smoothing=alpha)
+        scorer = PerturbationDetector(detector.belief, smoothed)
+        step_auroc = auroc(np.concatenate([scorer.smooth(r) for r in raw]), contact)
+        rows.append({"alpha": alpha, "step_auroc": step_auroc})
+        print(f"alpha {alpha:<4}  step AUROC {step_auroc:.4f}")
+    if args.json:
+        record = {
+            "detector": str(args.detector),
+            "policies": list(policies),
+            "seed": args.seed,
+            "simulations": args.simulations,
+            "hit_episodes": sum(t.hit for t in trajectories),
+            "contact_steps": int(contact.sum()),
+            "steps": int(contact.size),
+            "rows": rows,
+        }
+        args.json.write_text(json.dumps(record, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
