@@ -7,8 +7,10 @@ Simulates ``simulations`` ground-truth episodes per evaluation policy of the det
 body (Rotating Bar: random, reach; Dodge Ball: stationary, random) from ``seed`` on,
 scores them once (raw normalised scores) and prints, for every smoothing ``alpha``
 (``e_t = alpha d_t + (1 - alpha) e_{t-1}``; 1 = none), the step AUROC against the
-contacts. The default seed, 20,000, keeps these *validation* episodes apart from the
-ones ``robopain detect run`` grades (from 10,000 on): a smoothing chosen here is
+contacts; beside it the AUROC with only the first step of each contact as positives
+(the impact) and with only the later ones (the robot pushed, dragged or leant on).
+The default seed, 20,000, keeps these *validation* episodes apart from the ones
+``robopain detect run`` grades (from 10,000 on): a smoothing chosen here is
 chosen with ground truth, but not on the episodes that report it. The threshold is
 not involved (AUROC ranks every step).
 """
@@ -44,6 +46,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    torch.manual_seed(0)  # Monte-Carlo dropout draws
     detector = PerturbationDetector.load(args.detector)
     if detector.settings.score != "normalised":
         raise SystemExit(f"{args.detector} uses the {detector.settings.score} score; smoothing applies to 'normalised'")
@@ -52,17 +55,31 @@ def main() -> None:
     trajectories = simulate_evaluation(EvalConfig(args.simulations, policies, args.seed), body)
     raw = [detector.raw_scores(t.states[:-1], t.actions, t.states[1:]) for t in trajectories]
     contact = np.concatenate([t.contact for t in trajectories])
+    first = np.concatenate([t.contact & ~np.r_[False, t.contact[:-1]] for t in trajectories])
+    impulse = np.concatenate([t.contact_impulse for t in trajectories])
     print(
         f"{len(trajectories)} episodes ({', '.join(policies)}; seeds from {args.seed}), "
-        f"{sum(t.hit for t in trajectories)} hit, {int(contact.sum())} of {contact.size} steps in contact"
+        f"{sum(t.hit for t in trajectories)} hit, {int(contact.sum())} of {contact.size} steps in contact, "
+        f"{int(first.sum())} of them a contact's first step; median impulse of the first steps "
+        f"{np.median(impulse[first]):.3g} N s, of the later ones {np.median(impulse[contact & ~first]):.3g} N s"
     )
     rows = []
     for alpha in args.alphas:
         smoothed = replace(detector.settings, smoothing=alpha)
         scorer = PerturbationDetector(detector.belief, smoothed)
-        step_auroc = auroc(np.concatenate([scorer.smooth(r) for r in raw]), contact)
-        rows.append({"alpha": alpha, "step_auroc": step_auroc})
-        print(f"alpha {alpha:<4}  step AUROC {step_auroc:.4f}")
+        scores = np.concatenate([scorer.smooth(r) for r in raw])
+        later = contact & ~first
+        row = {
+            "alpha": alpha,
+            "step_auroc": auroc(scores, contact),
+            "first_steps_auroc": auroc(scores[~later], contact[~later]),
+            "later_steps_auroc": auroc(scores[~first], contact[~first]),
+        }
+        rows.append(row)
+        print(
+            f"alpha {alpha:<4}  step AUROC {row['step_auroc']:.4f}  first steps {row['first_steps_auroc']:.4f}  "
+            f"later steps {row['later_steps_auroc']:.4f}"
+        )
     if args.json:
         record = {
             "detector": str(args.detector),
