@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from robopain.perception.anticipation import flag_onsets
 from robopain.perception.detector import PerturbationDetector
 from robopain.perception.evaluation import EvalConfig, auroc, simulate_evaluation
 from robopain.pipeline.bar_detect import BarDetectConfig
@@ -55,20 +56,21 @@ def main() -> None:
     trajectories = simulate_evaluation(EvalConfig(args.simulations, policies, args.seed), body)
     raw = [detector.raw_scores(t.states[:-1], t.actions, t.states[1:]) for t in trajectories]
     contact = np.concatenate([t.contact for t in trajectories])
-    first = np.concatenate([t.contact & ~np.r_[False, t.contact[:-1]] for t in trajectories])
+    first = np.concatenate([flag_onsets(t.contact) for t in trajectories])  # each contact's first step
+    later = contact & ~first
     impulse = np.concatenate([t.contact_impulse for t in trajectories])
+    hit = sum(t.hit for t in trajectories)
     print(
         f"{len(trajectories)} episodes ({', '.join(policies)}; seeds from {args.seed}), "
-        f"{sum(t.hit for t in trajectories)} hit, {int(contact.sum())} of {contact.size} steps in contact, "
+        f"{hit} hit, {int(contact.sum())} of {contact.size} steps in contact, "
         f"{int(first.sum())} of them a contact's first step; median impulse of the first steps "
-        f"{np.median(impulse[first]):.3g} N s, of the later ones {np.median(impulse[contact & ~first]):.3g} N s"
+        f"{np.median(impulse[first]):.3g} N s, of the later ones {np.median(impulse[later]):.3g} N s"
     )
     rows = []
     for alpha in args.alphas:
         smoothed = replace(detector.settings, smoothing=alpha)
         scorer = PerturbationDetector(detector.belief, smoothed)
         scores = np.concatenate([scorer.smooth(r) for r in raw])
-        later = contact & ~first
         row = {
             "alpha": alpha,
             "step_auroc": auroc(scores, contact),
@@ -86,7 +88,7 @@ def main() -> None:
             "policies": list(policies),
             "seed": args.seed,
             "simulations": args.simulations,
-            "hit_episodes": sum(t.hit for t in trajectories),
+            "hit_episodes": hit,
             "contact_steps": int(contact.sum()),
             "steps": int(contact.size),
             "rows": rows,

@@ -96,8 +96,8 @@ class IntrinsicReward(gym.Wrapper):
         _require_calibrated(detector)
         self.detector = detector
         self.config = config or IntrinsicRewardConfig()
+        #: Steps taken so far (the pain warm-up's clock).
         self.env_steps = 0
-        """Steps taken so far (the pain warm-up's clock)."""
         self._state: np.ndarray | None = None
 
     def reset(self, **kwargs) -> tuple[Any, dict[str, Any]]:
@@ -134,9 +134,9 @@ class VecIntrinsicReward(VecEnvWrapper):
         self._states: np.ndarray | None = None
         self._actions: np.ndarray | None = None
         self._smoothed: list[float | None] = [None] * self.num_envs
+        #: Env steps taken so far over all envs (the pain warm-up's clock; a resumed
+        #: learner sets it to the steps already trained, :func:`robopain.rl.ppo.train_ppo`).
         self.env_steps = 0
-        """Env steps taken so far over all envs (the pain warm-up's clock; a resumed
-        learner sets it to the steps already trained, :func:`robopain.rl.ppo.train_ppo`)."""
 
     def reset(self):
         observations = self.venv.reset()
