@@ -16,7 +16,7 @@ from robopain.rl.networks import NETWORKS, encode, frame_encoder, make_network
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
 from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
-from robopain.rl.rewards import IntrinsicReward, VecIntrinsicReward
+from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 from tests.perception.test_ground_truth_boundary import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
@@ -181,6 +181,17 @@ def test_an_interrupted_reinforce_run_resumes_from_its_checkpoint_and_keeps_both
     assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)
     with pytest.raises(FileNotFoundError, match="no saved policy"):
         load_agent("missing", tmp_path / "nothing.zip", RLConfig(), BODY)
+
+
+def test_a_resumed_reinforce_run_continues_the_pain_warm_up(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = ReinforceConfig(network="cnn", env_steps=480, num_envs=2, episodes_per_update=2, seed=3)
+    warming = IntrinsicRewardConfig(warmup_steps=10_000)
+    train_reinforce(VecIntrinsicReward(_reinforce_venv(detector, False).venv, detector, warming), config, tmp_path)
+    resumed = VecIntrinsicReward(_reinforce_venv(detector, False).venv, detector, warming)
+    train_reinforce(resumed, config, tmp_path)  # finished: loaded, its clock set to the steps trained
+    trained = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["counters"]["env_steps"]
+    assert resumed.env_steps == trained >= config.env_steps
 
 
 def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_path):

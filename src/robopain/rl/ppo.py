@@ -33,14 +33,14 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_json_atomic
 from robopain.config import as_json_data
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NetworkConfig, encode, frame_encoder, variant1_body
-from robopain.rl.rewards import VecIntrinsicReward
+from robopain.rl.rewards import resume_pain_clock
 
 
 class PainFeatures(BaseFeaturesExtractor):
@@ -184,7 +184,7 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
             policy_kwargs=config.policy_kwargs(),
         )
     model.action_repeat = config.action_repeat  # saved with the model: SB3Agent holds its decisions as trained
-    _resume_pain_clock(venv, model.num_timesteps * config.action_repeat)
+    resume_pain_clock(venv, model.num_timesteps * config.action_repeat)
     remaining = config.decisions - model.num_timesteps
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
@@ -195,15 +195,6 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
         model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not saved)
         model.save(final)
     return model
-
-
-def _resume_pain_clock(venv: VecEnv, env_steps: int) -> None:
-    """Tell a pain reward in ``venv``'s wrapper chain how many env steps were already trained
-    (its warm-up continues where a resumed run left off)."""
-    while isinstance(venv, VecEnvWrapper):
-        if isinstance(venv, VecIntrinsicReward):
-            venv.env_steps = env_steps
-        venv = venv.venv
 
 
 class AnnealEntropy(BaseCallback):

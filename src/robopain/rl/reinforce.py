@@ -40,7 +40,7 @@ from robopain.config import as_json_data
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
-from robopain.rl.rewards import thesis_returns
+from robopain.rl.rewards import resume_pain_clock, thesis_returns
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,7 @@ def train_reinforce(
         network.load_state_dict(saved["network"])
         optimiser.load_state_dict(saved["optimiser"])
         counters = saved["counters"]
+    resume_pain_clock(venv, counters["env_steps"])
     if counters["env_steps"] >= config.env_steps:
         return network.eval()
     if config.action_repeat > 1:

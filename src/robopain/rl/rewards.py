@@ -135,7 +135,7 @@ class VecIntrinsicReward(VecEnvWrapper):
         self._actions: np.ndarray | None = None
         self._smoothed: list[float | None] = [None] * self.num_envs
         #: Env steps taken so far over all envs (the pain warm-up's clock; a resumed
-        #: learner sets it to the steps already trained, :func:`robopain.rl.ppo.train_ppo`).
+        #: learner sets it to the steps already trained, :func:`resume_pain_clock`).
         self.env_steps = 0
 
     def reset(self):
@@ -168,6 +168,17 @@ class VecIntrinsicReward(VecEnvWrapper):
             info["pain_score"], info["pain"] = float(scores[i]), bool(flagged[i])
         self._states = np.array(observations["state"], dtype=np.float32)
         return observations, rewards, dones, infos
+
+
+def resume_pain_clock(venv: VecEnv, env_steps: int) -> None:
+    """Tell a :class:`VecIntrinsicReward` in ``venv``'s wrapper chain how many env steps a
+    resumed learner has already trained (its warm-up continues where the run left off).
+    The learners (:func:`robopain.rl.ppo.train_ppo`, :func:`robopain.rl.reinforce.train_reinforce`)
+    call it after loading a checkpoint."""
+    while isinstance(venv, VecEnvWrapper):
+        if isinstance(venv, VecIntrinsicReward):
+            venv.env_steps = env_steps
+        venv = venv.venv
 
 
 def _as_detector_action(space: gym.Space, action, num_envs: int | None = None) -> np.ndarray | int:
