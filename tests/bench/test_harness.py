@@ -57,9 +57,44 @@ def test_an_interrupted_grid_resumes_with_the_missing_runs_only(tmp_path, monkey
     (tmp_path / "runs" / "add" / "lstm" / "seed1.json").unlink()
     trained = []
     original = harness.train_run
-    monkeypatch.setattr(harness, "train_run", lambda config, key: trained.append(key) or original(config, key))
+    monkeypatch.setattr(harness, "train_run", lambda config, key, *a: trained.append(key) or original(config, key, *a))
     run_grid(TINY, tmp_path)
     assert trained == [RunKey("add", "lstm", 1)]
+
+
+def test_an_interrupted_run_resumes_from_its_last_epoch_and_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
+    config = RNNBenchConfig(**{**TINY.__dict__, "epochs": 3})
+    key = RunKey("add", "lstm", 0)
+    uninterrupted = train_run(config, key)
+    checkpoint = tmp_path / "seed0.checkpoint.pt"
+    evaluations = []
+    real_evaluate = harness.evaluate
+
+    def crash_in_the_second_epoch(*args):
+        evaluations.append(1)
+        if len(evaluations) == 2:
+            raise KeyboardInterrupt
+        return real_evaluate(*args)
+
+    monkeypatch.setattr(harness, "evaluate", crash_in_the_second_epoch)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(config, key, checkpoint)
+    assert torch.load(checkpoint, weights_only=True)["epoch"] == 1
+    monkeypatch.setattr(harness, "evaluate", lambda *args: evaluations.append(1) or real_evaluate(*args))
+    evaluations.clear()
+    resumed = train_run(config, key, checkpoint)
+    assert len(evaluations) == 2  # epochs 2 and 3 only
+    assert resumed["history"] == uninterrupted["history"]
+    # a checkpoint of other settings is ignored, not resumed
+    other = RNNBenchConfig(**{**config.__dict__, "learning_rate": 0.5})
+    evaluations.clear()
+    train_run(other, key, checkpoint)
+    assert len(evaluations) == 3
+
+
+def test_a_finished_run_leaves_no_checkpoint(tmp_path):
+    run_grid(TINY, tmp_path)
+    assert not list(tmp_path.rglob("*.checkpoint.pt"))
 
 
 def test_changed_settings_invalidate_finished_runs(tmp_path):

@@ -5,8 +5,10 @@ a linear task head reading the last step) with Adam, and records per epoch the m
 training loss, the validation loss and, for classification tasks, both accuracies.
 A finished run is written atomically to ``runs/<task>/<cell>/seed<k>.json`` with a
 hash of everything that determines it; a rerun skips it, so an interrupted grid
-resumes where it stopped. The grid runs sequentially or on Ray (``executor="ray"``,
-local by default, a cluster with ``address``).
+resumes where it stopped. A run in progress keeps ``seed<k>.checkpoint.pt`` beside
+it, written after every epoch, so an interrupted run resumes from its last epoch.
+The grid runs sequentially or on Ray (``executor="ray"``, local by default, a
+cluster with ``address``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from robopain.atomic import write_json_atomic
+from robopain.atomic import write_bytes_atomic, write_json_atomic
 from robopain.bench.config import RNNBenchConfig
 from robopain.bench.tasks import make_split, task_spec
 from robopain.nn import RecurrentStack, make_cell
@@ -86,8 +88,15 @@ def load_data(config: RNNBenchConfig, task: str, seed: int):
     return (*train, *validation)
 
 
-def train_run(config: RNNBenchConfig, key: RunKey) -> dict[str, Any]:
-    """Train one run and return its record (see the module docstring)."""
+def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None = None) -> dict[str, Any]:
+    """Train one run and return its record (see the module docstring).
+
+    With ``checkpoint`` (a file path), the model, optimiser, shuffling generator and
+    history are saved there after every epoch, and a run that finds a checkpoint of
+    the same settings continues from it: an interrupted slow run (SVDRNN takes hours)
+    loses at most one epoch, and ends as an uninterrupted one would. The file is
+    removed once the run is finished.
+    """
     spec = task_spec(key.task)
     torch.manual_seed(key.seed)
     generator = torch.Generator().manual_seed(key.seed)
@@ -99,9 +108,16 @@ def train_run(config: RNNBenchConfig, key: RunKey) -> dict[str, Any]:
     history: dict[str, list[float]] = {"train_loss": [], "validation_loss": []}
     if classification:
         history |= {"train_accuracy": [], "validation_accuracy": []}
+    first_epoch, seconds_before = 0, 0.0
+    resumed = _load_checkpoint(checkpoint, run_hash(config, key))
+    if resumed is not None:
+        model.load_state_dict(resumed["model"])
+        optimiser.load_state_dict(resumed["optimiser"])
+        generator.set_state(resumed["generator"])
+        history, first_epoch, seconds_before = resumed["history"], resumed["epoch"], resumed["seconds"]
     start = time.perf_counter()
     diverged_at = None
-    for epoch in range(config.epochs):
+    for epoch in range(first_epoch, config.epochs):
         model.train()
         order = torch.randperm(len(train_x), generator=generator)
         total, correct, seen = 0.0, 0, 0
@@ -127,6 +143,12 @@ def train_run(config: RNNBenchConfig, key: RunKey) -> dict[str, Any]:
         if classification:
             history["train_accuracy"].append(correct / seen)
             history["validation_accuracy"].append(val_accuracy)
+        if checkpoint is not None and epoch + 1 < config.epochs:
+            _save_checkpoint(checkpoint, {
+                "hash": run_hash(config, key), "epoch": epoch + 1, "model": model.state_dict(),
+                "optimiser": optimiser.state_dict(), "generator": generator.get_state(), "history": history,
+                "seconds": seconds_before + time.perf_counter() - start,
+            })  # fmt: skip
     if diverged_at is None and not all(math.isfinite(v) for v in history["validation_loss"]):
         diverged_at = next(i for i, v in enumerate(history["validation_loss"]) if not math.isfinite(v))
     if diverged_at is not None:  # epochs from the divergence on have no values
@@ -137,9 +159,24 @@ def train_run(config: RNNBenchConfig, key: RunKey) -> dict[str, Any]:
         "hash": run_hash(config, key),
         "history": history,
         "diverged_at_epoch": diverged_at,
-        "seconds": time.perf_counter() - start,
+        "seconds": seconds_before + time.perf_counter() - start,
         "parameters": sum(p.numel() for p in model.parameters()),
     }
+
+
+def _save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
+    write_bytes_atomic(path, lambda handle: torch.save(state, handle))
+
+
+def _load_checkpoint(path: str | Path | None, expected_hash: str) -> dict[str, Any] | None:
+    """The checkpoint at ``path`` if it exists and belongs to these settings, else ``None``."""
+    if path is None or not Path(path).is_file():
+        return None
+    try:
+        state = torch.load(path, weights_only=True)
+    except Exception:  # a damaged checkpoint (they are written atomically, so this is rare): start over
+        return None
+    return state if state.get("hash") == expected_hash else None
 
 
 @torch.no_grad()
@@ -167,8 +204,11 @@ def _finished(config: RNNBenchConfig, key: RunKey, out_dir: Path) -> dict[str, A
 
 
 def _train_and_save(config: RNNBenchConfig, key: RunKey, out_dir: Path) -> dict:
-    record = train_run(config, key)
-    write_json_atomic(key.path(out_dir), record)
+    path = key.path(out_dir)
+    checkpoint = path.with_suffix(".checkpoint.pt")
+    record = train_run(config, key, checkpoint)
+    write_json_atomic(path, record)
+    checkpoint.unlink(missing_ok=True)
     return record
 
 
