@@ -60,11 +60,6 @@ class BarBodyConfig:
         return tuple(f"{arm_prefix(a)}_{label}" for a in range(self.num_arms) for label in ARM_STATE_LABELS)
 
     @property
-    def feedback_labels(self) -> tuple[str, ...]:
-        """None: the arm's state holds no separate measurement of what its actuators did."""
-        return ()
-
-    @property
     def policy_names(self) -> tuple[str, ...]:
         from robopain.sim.arm_policies import ARM_POLICY_NAMES
 

@@ -67,8 +67,7 @@ class SafeEnvConfig:
     The interface every body of the detection study has (:mod:`robopain.data.bar_body`
     has the arm's): ``make_env()`` the safe env, ``make_perturbed_env()`` the one the
     detector is graded on, ``make_policy(name)`` the evaluation policies,
-    ``state_labels``, ``feedback_labels``, ``num_actions`` / ``action_size``,
-    ``env_arguments()``.
+    ``state_labels``, ``num_actions`` / ``action_size``, ``env_arguments()``.
     """
 
     body = "dodgeball"
@@ -98,14 +97,6 @@ class SafeEnvConfig:
         from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS
 
         return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
-
-    @property
-    def feedback_labels(self) -> tuple[str, ...]:
-        """State entries that measure what the actuators did in a step (the wheel encoders'
-        rim speeds, with ``wheel_encoders``): what ``models.given_feedback`` gives the models."""
-        from robopain.sim.dodgeball import WHEEL_STATE_LABELS
-
-        return WHEEL_STATE_LABELS if self.wheel_encoders else ()
 
     def make_env(self, num_balls: int = 0, camera: bool = False, **kwargs: Any):
         """A ``DodgeBallEnv`` with these settings (``num_balls=0``: safe); state only unless ``camera``."""

@@ -1,10 +1,7 @@
 """Beliefs over the next state: Monte-Carlo dropout (thesis 3.4.1) or a deep ensemble.
 
 A belief maps a batch of ``(s_t, a_t)`` to the mean and variance of the predicted
-``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, P)`` in the state's own units, over the
-``P = predicted_size`` entries the models predict (all ``S`` of them unless the
-models are given part of ``s_{t+1}``, ``ModelSpec.given_next``; ``predicted_index``
-says which). ``next_state`` is read only for those given entries.
+``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, S)`` in the state's own units.
 """
 
 from __future__ import annotations
@@ -19,12 +16,10 @@ from robopain.perception.dynamics import DynamicsModel
 
 class Belief(Protocol):
     state_size: int
-    #: Typical size of a one-step change of each predicted entry ``(P,)``; scores divide by it.
+    #: Typical size of a one-step state change per dimension ``(S,)``; scores divide by it.
     scale: Tensor
-    #: Which entries of the state the belief is over ``(P,)``, int64.
-    predicted_index: Tensor
 
-    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]: ...
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]: ...
 
     def models(self) -> list[DynamicsModel]: ...
 
@@ -45,11 +40,10 @@ class MCDropoutBelief:
         self.model, self.passes = model, passes
         self.state_size = model.state_size
         self.scale = model.delta_std
-        self.predicted_index = model.predicted_index
 
     @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]:
-        standardised = self.model.predict_standardised(state, action, self.passes, True, next_state)
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        standardised = self.model.predict_standardised(state, action, self.passes, stochastic=True)
         mean = standardised.mean(0)
         variance = standardised.var(0, correction=0)
         return self.model.to_state(state, mean), variance * self.model.delta_std**2
@@ -64,16 +58,15 @@ class EnsembleBelief:
     def __init__(self, members: list[DynamicsModel]) -> None:
         if len(members) < 2:
             raise ValueError(f"an ensemble needs >= 2 models, got {len(members)}")
-        if len({(m.state_size, m.num_actions, m.action_size, m.spec.given_next) for m in members}) != 1:
-            raise ValueError("ensemble members must share the state size, the action encoding and given_next")
+        if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
+            raise ValueError("ensemble members must share the state size and the action encoding")
         self.members = members
         self.state_size = members[0].state_size
         self.scale = members[0].delta_std
-        self.predicted_index = members[0].predicted_index
 
     @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]:
-        predictions = torch.stack([m(state, action, stochastic=False, next_state=next_state) for m in self.members])
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        predictions = torch.stack([member(state, action, stochastic=False) for member in self.members])
         return predictions.mean(0), predictions.var(0, correction=0)
 
     def models(self) -> list[DynamicsModel]:

@@ -99,21 +99,19 @@ class PerturbationDetector:
 
     # --- scoring -------------------------------------------------------------------
     def _standardised(self, state: Tensor, action: Tensor, next_state: Tensor) -> tuple[Tensor, Tensor]:
-        """Residual ``delta`` and belief variance ``v`` of the predicted entries, both ``float64 (B, P)``,
-        dimensionless."""
-        mean, variance = self.belief(state, action, next_state)
+        """Residual ``delta`` and belief variance ``v``, both ``float64 (B, S)``, dimensionless."""
+        mean, variance = self.belief(state, action)
         scale = self.belief.scale.to(torch.float64)
-        observed = next_state.index_select(-1, self.belief.predicted_index).to(torch.float64)
-        delta = (mean.to(torch.float64) - observed) / scale
+        delta = (mean.to(torch.float64) - next_state.to(torch.float64)) / scale
         return delta, variance.to(torch.float64) / scale**2
 
     @torch.no_grad()
-    def _noise(self, state: Tensor, action: Tensor, next_state: Tensor) -> Tensor:
+    def _noise(self, state: Tensor, action: Tensor) -> Tensor:
         if self.noise_model is None:
             raise RuntimeError(
                 "the normalised score needs the body's noise model: call fit_noise(safe_train_split) first"
             )
-        features = self.belief.models()[0].features(state, action, next_state)
+        features = self.belief.models()[0].features(state, action)
         return self.noise_model(features).to(torch.float64)
 
     def raw_scores(self, state, action, next_state) -> np.ndarray:
@@ -127,7 +125,7 @@ class PerturbationDetector:
                 log_norm = 0.5 * torch.logsumexp(2 * (delta.abs() - 2 * variance), dim=-1)
                 out.append(torch.exp(log_norm.clamp(max=700.0)))
             else:
-                z_squared = delta**2 / (variance + self._noise(state[rows], action[rows], next_state[rows]))
+                z_squared = delta**2 / (variance + self._noise(state[rows], action[rows]))
                 out.append(z_squared.mean(-1).sqrt())
         return torch.cat(out).numpy() if out else np.zeros(0)
 
@@ -230,7 +228,7 @@ class PerturbationDetector:
         models = [model_from_entry(entry) for entry in payload["models"]]
         detector = cls.from_models(models, DetectorSettings(**payload["settings"]))
         if payload["noise_model"] is not None:
-            noise = NoiseModel(models[0].predicted_size, models[0].feature_size, payload["noise_model"]["hidden"])
+            noise = NoiseModel(models[0].state_size, models[0].feature_size, payload["noise_model"]["hidden"])
             noise.load_state_dict(payload["noise_model"]["state_dict"])
             detector.noise_model = noise.eval()
         detector.threshold = payload["threshold"]

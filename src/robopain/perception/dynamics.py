@@ -13,15 +13,6 @@ a one-hot vector. The network predicts the standardised *change*
 directly, but the position and orientation (which change by millimetres per
 25 ms step) do not have to be reproduced through the network.
 
-A model may also be *given* some entries of ``s_{t+1}`` (``ModelSpec.given_next``):
-the body's own measurement of what its actuators did in the step, such as Dodge
-Ball's wheel-encoder speeds. It then predicts the other entries from
-``(s_t, a_t, s_{t+1}[given])``: the wheel-speed noise, which it cannot foresee, is
-measured instead of averaged over, and the body's motion given its wheels' motion
-is far more predictable than the motion given the command (README). Everything
-the model predicts or standardises is then over the predicted entries only
-(``predicted_size`` of them).
-
 Dropout is switched by an argument (``stochastic``), not by ``model.train()``, so
 ``model.eval()`` does not switch it off for Monte-Carlo passes (the detector asks
 for them explicitly), and one call runs ``passes`` stochastic forward passes as a
@@ -65,9 +56,6 @@ class ModelSpec:
     """``tanh`` or ``leaky_relu``."""
     dropout: float = 0.3
     """Dropout probability after every hidden layer (not the output)."""
-    given_next: tuple[int, ...] = ()
-    """Indices of ``s_{t+1}`` the model is given as input and does not predict (the
-    next step's actuator feedback, e.g. wheel-encoder speeds); () for none."""
 
     def __post_init__(self) -> None:
         if not self.widths or any(w < 1 for w in self.widths):
@@ -76,14 +64,10 @@ class ModelSpec:
             raise ValueError(f"activation must be 'tanh' or 'leaky_relu', got {self.activation!r}")
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        given = self.given_next
-        if any(not isinstance(i, int) or i < 0 for i in given) or len(set(given)) != len(given):
-            raise ValueError(f"given_next must be distinct state indices >= 0, got {given}")
 
     @property
     def name(self) -> str:
-        given = f"_given{'-'.join(map(str, self.given_next))}" if self.given_next else ""
-        return f"w{'-'.join(map(str, self.widths))}_{self.activation}_p{self.dropout:g}{given}"
+        return f"w{'-'.join(map(str, self.widths))}_{self.activation}_p{self.dropout:g}"
 
 
 def paper_grid() -> list[ModelSpec]:
@@ -97,9 +81,7 @@ class DynamicsModel(nn.Module):
     Actions are either discrete (``num_actions`` > 0: an index, one-hot encoded, as in
     Dodge Ball) or continuous (``action_size`` > 0: a vector, standardised). The
     standardisation statistics are buffers (saved with the weights); set them with
-    :meth:`fit_standardisation` before training. With ``spec.given_next`` the model
-    also reads those entries of ``s_{t+1}`` (the methods then need ``next_state``) and
-    predicts the other ``predicted_size`` entries (``predicted_index``, in state order).
+    :meth:`fit_standardisation` before training.
     """
 
     def __init__(self, state_size: int, num_actions: int, spec: ModelSpec, action_size: int = 0) -> None:
@@ -109,23 +91,15 @@ class DynamicsModel(nn.Module):
                 f"give num_actions (discrete actions) or action_size (continuous), not both or neither; "
                 f"got num_actions={num_actions}, action_size={action_size}"
             )
-        if any(i >= state_size for i in spec.given_next) or len(spec.given_next) >= state_size:
-            raise ValueError(
-                f"given_next {spec.given_next} must index a {state_size}-D state and leave an entry to predict"
-            )
         self.state_size, self.num_actions, self.action_size, self.spec = state_size, num_actions, action_size, spec
-        self.predicted_size = state_size - len(spec.given_next)
-        self.feature_size = state_size + (num_actions or action_size) + len(spec.given_next)
+        self.feature_size = state_size + (num_actions or action_size)
         sizes = [self.feature_size, *spec.widths]
         self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False))
-        self.output = nn.Linear(sizes[-1], self.predicted_size)
-        predicted = [i for i in range(state_size) if i not in spec.given_next]
-        self.register_buffer("predicted_index", torch.tensor(predicted, dtype=torch.int64), persistent=False)
-        self.register_buffer("given_index", torch.tensor(spec.given_next, dtype=torch.int64), persistent=False)
-        self.register_buffer("state_mean", torch.zeros(state_size))
-        self.register_buffer("state_std", torch.ones(state_size))
-        self.register_buffer("delta_mean", torch.zeros(self.predicted_size))
-        self.register_buffer("delta_std", torch.ones(self.predicted_size))
+        self.output = nn.Linear(sizes[-1], state_size)
+        for name in ("state_mean", "delta_mean"):
+            self.register_buffer(name, torch.zeros(state_size))
+        for name in ("state_std", "delta_std"):
+            self.register_buffer(name, torch.ones(state_size))
         self.register_buffer("action_mean", torch.zeros(action_size))
         self.register_buffer("action_std", torch.ones(action_size))
         for layer in (*self.hidden, self.output):
@@ -136,14 +110,10 @@ class DynamicsModel(nn.Module):
     def discrete(self) -> bool:
         return self.num_actions > 0
 
-    def predicted(self, state: Tensor) -> Tensor:
-        """The entries of a state ``(..., S)`` the model predicts, ``(..., predicted_size)``."""
-        return state.index_select(-1, self.predicted_index) if self.spec.given_next else state
-
     def fit_standardisation(self, data: TransitionSplit) -> None:
         """Set the input/output statistics from (training) transitions."""
         state = torch.as_tensor(data.state, dtype=torch.float64)
-        delta = self.predicted(torch.as_tensor(data.next_state, dtype=torch.float64) - state)
+        delta = torch.as_tensor(data.next_state, dtype=torch.float64) - state
         floor = 1e-6  # a dimension that never changes (e.g. a quaternion component) keeps unit scale
         self.state_mean.copy_(state.mean(0))
         self.state_std.copy_(state.std(0).clamp_min(floor))
@@ -154,32 +124,16 @@ class DynamicsModel(nn.Module):
             self.action_mean.copy_(action.mean(0))
             self.action_std.copy_(action.std(0).clamp_min(floor))
 
-    def features(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> Tensor:
-        """Network input ``(B, feature_size)``: standardised state, encoded action and, with
-        ``given_next``, the standardised given entries of ``next_state``."""
+    def features(self, state: Tensor, action: Tensor) -> Tensor:
+        """Network input ``(B, feature_size)``: standardised state and encoded action."""
         if self.discrete:
             encoded = F.one_hot(action.long(), self.num_actions).to(state.dtype)
         else:
             encoded = (action.to(state.dtype).reshape(len(action), -1) - self.action_mean) / self.action_std
-        parts = [(state - self.state_mean) / self.state_std, encoded]
-        if self.spec.given_next:
-            if next_state is None:
-                raise ValueError(
-                    f"this model is given entries {self.spec.given_next} of the next state: pass next_state"
-                )
-            given = self.given_index
-            parts.append((next_state.index_select(-1, given) - self.state_mean[given]) / self.state_std[given])
-        return torch.cat(parts, dim=-1)
+        return torch.cat([(state - self.state_mean) / self.state_std, encoded], dim=-1)
 
-    def predict_standardised(
-        self,
-        state: Tensor,
-        action: Tensor,
-        passes: int = 1,
-        stochastic: bool = True,
-        next_state: Tensor | None = None,
-    ) -> Tensor:
-        """Standardised change of the predicted entries ``(passes, B, predicted_size)``.
+    def predict_standardised(self, state: Tensor, action: Tensor, passes: int = 1, stochastic: bool = True) -> Tensor:
+        """Standardised change ``(passes, B, S)``.
 
         With ``passes == 1`` and ``stochastic``, ordinary dropout (a mask per element;
         training). With ``passes > 1``, each pass draws one dropout mask per layer and
@@ -188,7 +142,7 @@ class DynamicsModel(nn.Module):
         distribution (Monte-Carlo dropout), at a fraction of the random numbers
         (5x faster scoring, ``benchmarks/detector_speed.py``).
         """
-        x = self.features(state, action, next_state).unsqueeze(0).expand(passes, -1, -1)
+        x = self.features(state, action).unsqueeze(0).expand(passes, -1, -1)
         activation = torch.tanh if self.spec.activation == "tanh" else F.leaky_relu
         p = self.spec.dropout
         per_pass = stochastic and passes > 1 and p > 0
@@ -202,19 +156,16 @@ class DynamicsModel(nn.Module):
         return self.output(x)
 
     def to_state(self, state: Tensor, standardised_delta: Tensor) -> Tensor:
-        """The predicted entries of ``s_{t+1}`` from ``s_t`` and a standardised change (broadcasts over passes)."""
-        return self.predicted(state) + standardised_delta * self.delta_std + self.delta_mean
+        """``s_{t+1}`` from ``s_t`` and a standardised change (broadcasts over passes)."""
+        return state + standardised_delta * self.delta_std + self.delta_mean
 
     def standardised_delta(self, state: Tensor, next_state: Tensor) -> Tensor:
-        """The observed change of the predicted entries in the units the network predicts, ``(B, predicted_size)``."""
-        return (self.predicted(next_state - state) - self.delta_mean) / self.delta_std
+        """The observed change in the units the network predicts, ``(B, S)``."""
+        return (next_state - state - self.delta_mean) / self.delta_std
 
-    def forward(
-        self, state: Tensor, action: Tensor, stochastic: bool = False, next_state: Tensor | None = None
-    ) -> Tensor:
-        """Predicted entries of ``s_{t+1}``, ``(B, predicted_size)`` (all of it without ``given_next``);
-        ``stochastic=True`` samples one dropout mask."""
-        return self.to_state(state, self.predict_standardised(state, action, 1, stochastic, next_state)[0])
+    def forward(self, state: Tensor, action: Tensor, stochastic: bool = False) -> Tensor:
+        """Predicted ``s_{t+1}``, ``(B, S)``; ``stochastic=True`` samples one dropout mask."""
+        return self.to_state(state, self.predict_standardised(state, action, 1, stochastic)[0])
 
 
 @dataclass(frozen=True)
@@ -276,11 +227,9 @@ def validation_loss(model: DynamicsModel, split: TransitionSplit, batch_size: in
     for start in range(0, len(action), batch_size):
         rows = slice(start, start + batch_size)
         target = model.standardised_delta(state[rows], next_state[rows])
-        prediction = model.predict_standardised(
-            state[rows], action[rows], stochastic=False, next_state=next_state[rows]
-        )
-        total += F.mse_loss(prediction[0], target, reduction="sum").item()
-    return total / (len(action) * model.predicted_size)
+        prediction = model.predict_standardised(state[rows], action[rows], stochastic=False)[0]
+        total += F.mse_loss(prediction, target, reduction="sum").item()
+    return total / (len(action) * model.state_size)
 
 
 def train_model(
@@ -312,7 +261,7 @@ def train_model(
         model.train()
         total = 0.0
         for rows in torch.randperm(len(action), generator=generator).split(config.batch_size):
-            prediction = model.predict_standardised(state[rows], action[rows], 1, True, next_state[rows])[0]
+            prediction = model.predict_standardised(state[rows], action[rows], stochastic=True)[0]
             loss = F.mse_loss(prediction, target[rows])
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"{spec.name}: non-finite training loss at epoch {epoch}; lower learning_rate")
@@ -347,7 +296,7 @@ def model_entry(model: DynamicsModel) -> dict[str, Any]:
 def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
     """The model written by :func:`model_entry`, in eval mode."""
     spec = entry["spec"]
-    spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"], tuple(spec.get("given_next", ())))
+    spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"])
     model = DynamicsModel(entry["state_size"], entry["num_actions"], spec, entry.get("action_size", 0))
     state_dict = dict(entry["state_dict"])
     for name in ("action_mean", "action_std"):  # checkpoints from before continuous actions

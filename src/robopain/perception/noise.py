@@ -48,11 +48,9 @@ class NoiseConfig:
 
 
 class NoiseModel(nn.Module):
-    """``(s_t, a_t) -> n(s_t, a_t)``, variance of each standardised predicted change ``(B, P)``.
+    """``(s_t, a_t) -> n(s_t, a_t)``, variance of each standardised state change ``(B, S)``.
 
-    Its input is the dynamics model's feature vector (``feature_size`` values; with
-    ``given_next`` it includes those entries of ``s_{t+1}``); ``state_size`` is the
-    number of entries the dynamics model predicts.
+    Its input is the dynamics model's feature vector (``feature_size`` values).
     """
 
     def __init__(self, state_size: int, feature_size: int, hidden: int = 64) -> None:
@@ -70,7 +68,7 @@ class NoiseModel(nn.Module):
         return self.net(features).clamp(*LOG_VARIANCE_RANGE)
 
     def forward(self, features: Tensor) -> Tensor:
-        """Variance ``(B, P)`` from the dynamics model's input features ``(B, feature_size)``."""
+        """Variance ``(B, S)`` from the dynamics model's input features ``(B, S + A)``."""
         return self.log_variance(features).exp()
 
 
@@ -82,10 +80,10 @@ def fit_noise_model(dynamics: DynamicsModel, train: TransitionSplit, config: Noi
     action = action_tensor(train.action)
     next_state = torch.as_tensor(train.next_state, dtype=torch.float32)
     with torch.no_grad():
-        features = dynamics.features(state, action, next_state)
+        features = dynamics.features(state, action)
         target = dynamics.standardised_delta(state, next_state)
-        squared = (target - dynamics.predict_standardised(state, action, 1, False, next_state)[0]) ** 2
-    model = NoiseModel(dynamics.predicted_size, dynamics.feature_size, config.hidden)
+        squared = (target - dynamics.predict_standardised(state, action, stochastic=False)[0]) ** 2
+    model = NoiseModel(dynamics.state_size, dynamics.feature_size, config.hidden)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     for _ in range(config.epochs):
         for rows in torch.randperm(len(action), generator=generator).split(config.batch_size):

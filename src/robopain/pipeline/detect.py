@@ -77,10 +77,6 @@ class ModelGridConfig:
     """Members of a deep ensemble, trained with seeds 1..N (0: none)."""
     ensemble_model: ModelSpec | None = None
     """Architecture of the ensemble's members; None: the first model of the grid."""
-    given_feedback: bool = False
-    """Give every model the next step's actuator feedback from the state (the body's
-    ``feedback_labels``: Dodge Ball's wheel-encoder speeds, with ``wheel_encoders``;
-    none on the arm) and let it predict the rest (``ModelSpec.given_next``)."""
     executor: Executor = "sequential"
     """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
     address: str | None = None
@@ -131,21 +127,6 @@ class DetectConfig:
         if not 0 < self.false_alarm_rate < 1:
             raise ValueError(f"false_alarm_rate must be in (0, 1), got {self.false_alarm_rate}")
 
-    def given_next(self) -> tuple[int, ...]:
-        """Indices of the state entries the models are given from ``s_{t+1}`` (see ``models.given_feedback``)."""
-        if not self.models.given_feedback:
-            return ()
-        labels = self.collect.env.state_labels
-        return tuple(labels.index(label) for label in self.collect.env.feedback_labels)
-
-    def model_specs(self) -> list[ModelSpec]:
-        """The grid's models (``models.specs()``) as trained on this body."""
-        return [replace(spec, given_next=self.given_next()) for spec in self.models.specs()]
-
-    def ensemble_spec(self) -> ModelSpec:
-        """The ensemble members' model as trained on this body."""
-        return replace(self.models.ensemble_spec(), given_next=self.given_next())
-
 
 @dataclass
 class DetectResult:
@@ -191,11 +172,11 @@ def train_models(
     source = json.dumps(data.attrs["config"])  # load_transitions parsed the file's config JSON
     grid = config.models
     jobs: dict[str, tuple[ModelSpec, TrainConfig, Path]] = {
-        spec.name: (spec, grid.train, out_dir / "models" / f"{spec.name}.pt") for spec in config.model_specs()
+        spec.name: (spec, grid.train, out_dir / "models" / f"{spec.name}.pt") for spec in grid.specs()
     }
     ensemble_names = []
     if grid.ensemble:
-        member = config.ensemble_spec()
+        member = grid.ensemble_spec()
         for k in range(1, grid.ensemble + 1):
             name = f"ensemble_{member.name}_seed{k}"
             jobs[name] = (member, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
@@ -214,9 +195,9 @@ def train_models(
         if progress:
             progress("train dynamics models", done, len(jobs))
     trained = {name: model or load_model(jobs[name][2]) for name, model in trained.items()}
-    beliefs = {spec.name: [trained[spec.name]] for spec in config.model_specs()}
+    beliefs = {spec.name: [trained[spec.name]] for spec in grid.specs()}
     if ensemble_names:
-        beliefs[f"ensemble{len(ensemble_names)}_{member.name}"] = [trained[n] for n in ensemble_names]
+        beliefs[f"ensemble{len(ensemble_names)}_{grid.ensemble_spec().name}"] = [trained[n] for n in ensemble_names]
     return beliefs
 
 
