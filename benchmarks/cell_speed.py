@@ -10,8 +10,10 @@ Targets: the zoo's LSTM within 2x of ``torch.nn.LSTM``, every cell within 4x.
 
 SVDRNN is not in the default list: its state is an m x m matrix per sequence, and
 backpropagating 784 steps of it at batch 128 needs far more than 24 GB. Time it at
-a batch that fits, beside ``torch.nn.LSTM`` at the same batch:
-``python benchmarks/cell_speed.py --cells svdrnn --batch 4``.
+a batch or length that fits, beside ``torch.nn.LSTM`` at the same shape:
+``python benchmarks/cell_speed.py --cells svdrnn lstm --batch 4`` or
+``--cells svdrnn svdrnn_lapack lstm --steps 50`` (``svdrnn_lapack``: the same cell with
+LAPACK's SVD at every step instead of the eigendecomposition of ``C^T C``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,13 @@ from pathlib import Path
 import torch
 
 from robopain.nn import VECTOR_CELLS, RecurrentStack, make_cell
+from robopain.nn.svdrnn import SVDRNN
+
+
+def two_layers(name: str, hidden: int) -> RecurrentStack:
+    if name == "svdrnn_lapack":
+        return RecurrentStack([SVDRNN(1, hidden, gram_min_ratio=None), SVDRNN(hidden, hidden, gram_min_ratio=None)])
+    return RecurrentStack([make_cell(name, 1, hidden), make_cell(name, hidden, hidden)])
 
 
 def time_model(model: torch.nn.Module, x: torch.Tensor) -> float:
@@ -47,7 +56,7 @@ def main() -> None:
     x = torch.randn(args.steps, args.batch, 1)
     models: dict[str, torch.nn.Module] = {"torch.nn.LSTM": torch.nn.LSTM(1, args.hidden, num_layers=2)}
     for name in args.cells:
-        models[name] = RecurrentStack([make_cell(name, 1, args.hidden), make_cell(name, args.hidden, args.hidden)])
+        models[name] = two_layers(name, args.hidden)
     for model in models.values():  # warm-up
         time_model(model, x[:10])
     best = {name: float("inf") for name in models}

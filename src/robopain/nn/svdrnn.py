@@ -37,15 +37,19 @@ from robopain.nn.base import RecurrentCell, State, orthogonal_blocks, xavier_nor
 GRAM_MIN_RATIO = 1e-3
 
 
-def square_svd(c: Tensor, min_ratio: float = GRAM_MIN_RATIO) -> tuple[Tensor, Tensor, Tensor]:
+def square_svd(c: Tensor, min_ratio: float | None = GRAM_MIN_RATIO) -> tuple[Tensor, Tensor, Tensor]:
     """SVD ``c = U diag(S) V^T`` of a batch of square matrices ``(..., m, m)``.
 
     Returns ``(U, S, V)`` (``V``, not ``V^T``) with ``S`` descending, like
     ``torch.linalg.svd`` up to the signs of paired singular vectors. The singular values
     come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``, differentiable
     through both; when any matrix of the batch has ``S_min^2 <= min_ratio * S_max^2``
-    (or is not finite) the whole batch goes to ``torch.linalg.svd`` instead.
+    (or is not finite) the whole batch goes to ``torch.linalg.svd`` instead, as every
+    batch does with ``min_ratio=None``.
     """
+    if min_ratio is None:
+        u, singular, vh = torch.linalg.svd(c)
+        return u, singular, vh.mT
     eigenvalues, v = torch.linalg.eigh(c.mT @ c)  # ascending
     well_conditioned = eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]
     if not bool(well_conditioned.all()):
@@ -57,8 +61,10 @@ def square_svd(c: Tensor, min_ratio: float = GRAM_MIN_RATIO) -> tuple[Tensor, Te
 
 
 class SVDRNN(RecurrentCell):
-    def __init__(self, input_size: int, hidden_size: int) -> None:
+    def __init__(self, input_size: int, hidden_size: int, gram_min_ratio: float | None = GRAM_MIN_RATIO) -> None:
+        """``gram_min_ratio``: :func:`square_svd`'s ``min_ratio`` (None: LAPACK's SVD at every step)."""
         super().__init__(input_size, hidden_size)
+        self.gram_min_ratio = gram_min_ratio
         m = hidden_size
         self.matrix_inputs = nn.Linear(input_size, 3 * m * m)  # P_i, P_f, P_c and their biases
         self.output_inputs = nn.Linear(input_size, m)  # W_o, b_o
@@ -90,6 +96,6 @@ class SVDRNN(RecurrentCell):
         forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
         c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
         output_gate = torch.sigmoid(projected[:, 3 * m * m :] + h @ self.output_recurrent.T)
-        u, singular, v = square_svd(c)
+        u, singular, v = square_svd(c, self.gram_min_ratio)
         h = output_gate * torch.sigmoid(singular)
         return h, (h, c, u, v)
