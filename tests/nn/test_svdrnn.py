@@ -37,20 +37,21 @@ def test_the_fast_path_equals_lapack_svd(monkeypatch):
     torch.testing.assert_close((u * s.unsqueeze(-2)) @ v.mT, c, atol=1e-5, rtol=1e-5)
 
 
-@pytest.mark.parametrize("case", ["ill_conditioned", "rank_deficient", "zero"])
+@pytest.mark.parametrize("case", ["ill_conditioned", "rank_deficient", "zero", "lapack_asked_for"])
 def test_an_ill_conditioned_batch_falls_back_to_lapack(case, monkeypatch):
+    """... as every batch does with ``min_ratio=None`` (``SVDRNN(gram_min_ratio=None)``)."""
     torch.manual_seed(1)
     c = _well_conditioned()
     if case == "ill_conditioned":
         c[3] = c[3] @ torch.diag(torch.tensor([1.0, 1, 1, 1, 1, 1e-3]))  # one matrix with condition ~4,000
     elif case == "rank_deficient":
         c[5, :, 0] = c[5, :, 1]
-    else:
+    elif case == "zero":
         c[0] = 0
     calls = []
     real_svd = torch.linalg.svd
     monkeypatch.setattr(svdrnn.torch.linalg, "svd", lambda *a, **k: calls.append(1) or real_svd(*a, **k))
-    u, s, v = square_svd(c)
+    u, s, v = square_svd(c, None if case == "lapack_asked_for" else svdrnn.GRAM_MIN_RATIO)
     assert calls == [1]
     reference_u, reference_s, reference_vh = real_svd(c)
     torch.testing.assert_close((u, s, v), (reference_u, reference_s, reference_vh.mT))
