@@ -28,14 +28,7 @@ import torch
 from robopain.perception.anticipation import flag_onsets
 from robopain.perception.detector import PerturbationDetector
 from robopain.perception.evaluation import EvalConfig, auroc, simulate_evaluation
-from robopain.pipeline.bar_detect import BarDetectConfig
-from robopain.pipeline.detect import DetectConfig
-
-
-def default_policies(body) -> tuple[str, ...]:
-    """The evaluation policies ``robopain detect run`` grades this body with."""
-    config = BarDetectConfig() if getattr(body, "body", "") == "rotating_bar" else DetectConfig()
-    return config.evaluate.policies
+from robopain.pipeline.bar_detect import evaluation_policies
 
 
 def main() -> None:
@@ -52,7 +45,7 @@ def main() -> None:
     if detector.settings.score != "normalised":
         raise SystemExit(f"{args.detector} uses the {detector.settings.score} score; smoothing applies to 'normalised'")
     body = detector.env_config()
-    policies = default_policies(body)
+    policies = evaluation_policies(body)
     trajectories = simulate_evaluation(EvalConfig(args.simulations, policies, args.seed), body)
     raw = [detector.raw_scores(t.states[:-1], t.actions, t.states[1:]) for t in trajectories]
     contact = np.concatenate([t.contact for t in trajectories])

@@ -187,6 +187,7 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
     from robopain.perception.detector import PerturbationDetector
     from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
+    from robopain.pipeline.bar_detect import evaluation_policies
 
     detector = PerturbationDetector.load(args.detector)
     env = detector.env_config()
@@ -195,7 +196,7 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
             f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
             f"{len(env.state_labels)}-D; it was not made by robopain detect run"
         )
-    policies = args.policies or (["random", "reach"] if env.body == "rotating_bar" else ["stationary", "random"])
+    policies = args.policies or evaluation_policies(env)
     config = EvalConfig(simulations=args.simulations, policies=tuple(policies), seed=args.seed)
     with _progress() as progress:
         trajectories = simulate_evaluation(config, env, progress=_TaskProgress(progress))

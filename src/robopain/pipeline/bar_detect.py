@@ -20,6 +20,8 @@ from robopain.perception.evaluation import EvalConfig
 from robopain.pipeline.detect import DetectConfig
 
 PROFILES = {"default": None, "paper": "bar-detect-paper.toml"}
+#: The arm's evaluation policies: random joint targets, and reaching for the task's targets.
+BAR_EVALUATION_POLICIES = ("random", "reach")
 
 
 @dataclass(frozen=True)
@@ -39,9 +41,14 @@ class BarDetectConfig(DetectConfig):
     collect: BarCollectConfig = field(default_factory=BarCollectConfig)
     """Safe data."""
     evaluate: EvalConfig = field(
-        default_factory=lambda: EvalConfig(simulations=50, policies=("random", "reach"), seed=10_000)
+        default_factory=lambda: EvalConfig(simulations=50, policies=BAR_EVALUATION_POLICIES, seed=10_000)
     )
     """Ground-truth evaluation episodes (the bar turning)."""
+
+
+def evaluation_policies(body) -> tuple[str, ...]:
+    """The policies ``robopain detect run`` grades a body's detector with by default."""
+    return BAR_EVALUATION_POLICIES if body.body == "rotating_bar" else EvalConfig().policies
 
 
 def load_bar_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarDetectConfig:
