@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from robopain.perception.belief import EnsembleBelief, MCDropoutBelief
+from robopain.perception.belief import EnsembleBelief, MCDropoutBelief, PointBelief
 from robopain.perception.calibration import calibrate_from_safe, gumbel_threshold, safe_trajectories, thesis_threshold
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.noise import NoiseConfig
@@ -187,3 +187,33 @@ def test_continuous_actions_work_end_to_end(tmp_path):
     loaded = PerturbationDetector.load(detector.save(tmp_path / "continuous.pt"))
     score, _ = loaded.step(test.state[0], test.action[0], test.next_state[0])
     assert np.isfinite(score)
+
+
+def test_a_point_belief_is_the_dropout_off_prediction_with_no_variance(tmp_path, safe_data, trained):
+    state, action, _ = (torch.as_tensor(x) for x in _transitions(safe_data, rows=30))
+    mean, variance = PointBelief([trained.model])(state, action)
+    torch.testing.assert_close(mean, trained.model(state, action, stochastic=False))
+    assert torch.equal(variance, torch.zeros_like(mean))
+    pair_mean, _ = PointBelief([trained.model, trained.model])(state, action)
+    torch.testing.assert_close(pair_mean, mean)
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    assert isinstance(detector.belief, PointBelief)
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
+    transitions = _transitions(safe_data, rows=50)
+    scores = detector.raw_scores(*transitions)
+    np.testing.assert_array_equal(detector.raw_scores(*transitions), scores)  # deterministic: no passes
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "point.pt"))
+    assert loaded.settings.belief == "point" and isinstance(loaded.belief, PointBelief)
+    np.testing.assert_allclose(loaded.raw_scores(*transitions), scores)
+    with pytest.raises(ValueError, match="belief must be one of"):
+        DetectorSettings(belief="dropout")
+
+
+def test_the_detect_config_takes_the_belief_kind_and_names_a_bad_one():
+    from robopain.config import ConfigError
+    from robopain.pipeline.detect import load_detect_config
+
+    assert load_detect_config(None, None, []).belief == "sampled"
+    assert load_detect_config(None, None, ["belief=point"]).belief == "point"
+    with pytest.raises((ConfigError, ValueError), match="belief"):
+        load_detect_config(None, None, ["belief=dropout"])

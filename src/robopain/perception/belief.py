@@ -1,4 +1,4 @@
-"""Beliefs over the next state: Monte-Carlo dropout (thesis 3.4.1) or a deep ensemble.
+"""Beliefs over the next state: Monte-Carlo dropout (thesis 3.4.1), a deep ensemble, or a point prediction.
 
 A belief maps a batch of ``(s_t, a_t)`` to the mean and variance of the predicted
 ``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, S)`` in the state's own units.
@@ -68,6 +68,34 @@ class EnsembleBelief:
     def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         predictions = torch.stack([member(state, action, stochastic=False) for member in self.members])
         return predictions.mean(0), predictions.var(0, correction=0)
+
+    def models(self) -> list[DynamicsModel]:
+        return list(self.members)
+
+
+class PointBelief:
+    """The dropout-off prediction of one model (the mean of several), with zero variance.
+
+    The detector's normalised score then divides the residual by the body's noise
+    model ``n(s, a)`` alone. On the default Dodge Ball model this missed half as many
+    hits as Monte-Carlo dropout over 600 validation episodes (README): 64 dropout
+    passes add their sampling noise to the mean, and their variance, which is not the
+    body's, to the denominator. One forward pass per model.
+    """
+
+    def __init__(self, members: list[DynamicsModel]) -> None:
+        if not members:
+            raise ValueError("a point belief needs at least one model")
+        if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
+            raise ValueError("the models of a point belief must share the state size and the action encoding")
+        self.members = members
+        self.state_size = members[0].state_size
+        self.scale = members[0].delta_std
+
+    @torch.no_grad()
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        mean = torch.stack([member(state, action, stochastic=False) for member in self.members]).mean(0)
+        return mean, torch.zeros_like(mean)
 
     def models(self) -> list[DynamicsModel]:
         return list(self.members)

@@ -36,7 +36,7 @@ from torch import Tensor
 
 from robopain.atomic import write_bytes_atomic
 from robopain.data.transitions import SafeEnvConfig, TransitionSplit
-from robopain.perception.belief import Belief, EnsembleBelief, MCDropoutBelief
+from robopain.perception.belief import Belief, EnsembleBelief, MCDropoutBelief, PointBelief
 from robopain.perception.dynamics import (
     DynamicsModel,
     action_tensor,
@@ -48,6 +48,8 @@ from robopain.perception.noise import NoiseConfig, NoiseModel, fit_noise_model
 
 ScoreKind = Literal["thesis", "normalised"]
 SCORE_KINDS: tuple[ScoreKind, ...] = ("thesis", "normalised")
+BeliefKind = Literal["sampled", "point"]
+BELIEF_KINDS: tuple[BeliefKind, ...] = ("sampled", "point")
 FORMAT = "robopain.detector/1"
 
 
@@ -59,6 +61,10 @@ class DetectorSettings:
     """``thesis`` (eqs 3.3-3.4) or ``normalised`` (variance-normalised, smoothed)."""
     passes: int = 64
     """Stochastic forward passes of a Monte-Carlo-dropout belief."""
+    belief: BeliefKind = "sampled"
+    """``sampled``: Monte-Carlo dropout over one model, the spread of an ensemble over
+    several (eqs 3.1-3.2); ``point``: the models' dropout-off prediction with no
+    variance of its own (:class:`robopain.perception.belief.PointBelief`)."""
     smoothing: float = 1.0
     """``alpha`` of the exponential smoothing of the normalised score (1: none; a hit is
     a one-step spike, so smoothing lowers it as much as the noise - see the README)."""
@@ -68,6 +74,8 @@ class DetectorSettings:
     def __post_init__(self) -> None:
         if self.score not in SCORE_KINDS:
             raise ValueError(f"score must be one of {SCORE_KINDS}, got {self.score!r}")
+        if self.belief not in BELIEF_KINDS:
+            raise ValueError(f"belief must be one of {BELIEF_KINDS}, got {self.belief!r}")
         if self.passes < 2:
             raise ValueError(f"passes must be >= 2, got {self.passes}")
         if not 0 < self.smoothing <= 1:
@@ -92,9 +100,15 @@ class PerturbationDetector:
 
     @classmethod
     def from_models(cls, models: list[DynamicsModel], settings: DetectorSettings | None = None):
-        """MC dropout over one model, or an ensemble over several."""
+        """MC dropout over one model or an ensemble over several (``belief="sampled"``), or their
+        point prediction (``belief="point"``)."""
         settings = settings or DetectorSettings()
-        belief = MCDropoutBelief(models[0], settings.passes) if len(models) == 1 else EnsembleBelief(models)
+        if settings.belief == "point":
+            belief = PointBelief(models)
+        elif len(models) == 1:
+            belief = MCDropoutBelief(models[0], settings.passes)
+        else:
+            belief = EnsembleBelief(models)
         return cls(belief, settings)
 
     # --- scoring -------------------------------------------------------------------

@@ -34,7 +34,7 @@ from robopain.atomic import write_json_atomic
 from robopain.data.transitions import CollectConfig, TransitionData, collect_transitions, describe
 from robopain.parallel import Executor, run_jobs
 from robopain.perception.calibration import calibrate_from_safe, safe_trajectories, thesis_threshold
-from robopain.perception.detector import SCORE_KINDS, DetectorSettings, PerturbationDetector
+from robopain.perception.detector import SCORE_KINDS, BeliefKind, DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import (
     Activation,
     ModelSpec,
@@ -113,6 +113,9 @@ class DetectConfig:
     """The body's noise model of the normalised score."""
     passes: int = 64
     """Monte-Carlo dropout passes."""
+    belief: BeliefKind = "sampled"
+    """Every detector's belief: ``sampled`` (Monte-Carlo dropout of one model, the spread of
+    an ensemble) or ``point`` (the dropout-off prediction, no variance of its own)."""
     smoothing: float = 1.0
     """Exponential smoothing of the normalised score (1: none)."""
     false_alarm_rate: float = 0.01
@@ -122,7 +125,7 @@ class DetectConfig:
     """Ground-truth evaluation episodes."""
 
     def __post_init__(self) -> None:
-        DetectorSettings(passes=self.passes, smoothing=self.smoothing)  # validates both
+        DetectorSettings(passes=self.passes, smoothing=self.smoothing, belief=self.belief)  # validates them
         self.evaluate.check_policies(self.collect.env)
         if not 0 < self.false_alarm_rate < 1:
             raise ValueError(f"false_alarm_rate must be in (0, 1), got {self.false_alarm_rate}")
@@ -216,7 +219,7 @@ def calibrate_and_grade(
     Returns the table rows, the running scores of every evaluation trajectory and our threshold.
     """
     torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
-    settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing)
+    settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing, belief=config.belief)
     detector = PerturbationDetector.from_models([m.model for m in members], settings)
     detector.metadata = {"body": config.collect.env.body, "env": asdict(config.collect.env)}
     start = time.perf_counter()
@@ -237,7 +240,7 @@ def calibrate_and_grade(
         metrics = grade(trajectories, scores, info["threshold"])
         rows.append(
             {
-                "belief": name,
+                "belief": name if config.belief == "sampled" else f"{name} (point)",
                 "ensemble": len(members) > 1,
                 "score": score,
                 "threshold rule": rule,
