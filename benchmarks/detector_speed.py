@@ -4,7 +4,8 @@
 
 Untrained models of the thesis' three architectures and of our default one (scoring
 cost does not depend on the weights). *Batched*: transitions scored per second with ``passes`` Monte-Carlo
-dropout passes, ``batch`` transitions per call, for both scores. *Streaming*: the
+dropout passes, ``batch`` transitions per call, for both scores; and our default model
+as a point belief (``belief="point"``: one dropout-off pass, no passes to draw). *Streaming*: the
 median latency of one ``detector.step(s, a, s_next)`` (one transition, all passes).
 Each round times every configuration once (interleaved); the best round is reported.
 Targets: >= 20,000 transitions/s batched (64 passes) and <= 2 ms per streaming step.
@@ -21,16 +22,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robopain.perception.belief import MCDropoutBelief
 from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
 from robopain.perception.noise import NoiseModel
 from robopain.pipeline.detect import DEFAULT_SPEC
 
 
-def make_detector(widths: tuple[int, ...], score: str, passes: int, batch: int) -> PerturbationDetector:
+def make_detector(
+    widths: tuple[int, ...], score: str, passes: int, batch: int, belief: str = "sampled"
+) -> PerturbationDetector:
     model = DynamicsModel(13, 5, ModelSpec(widths, "tanh", 0.3)).eval()
-    detector = PerturbationDetector(MCDropoutBelief(model, passes), DetectorSettings(score, passes, batch_size=batch))
+    settings = DetectorSettings(score, passes, belief=belief, batch_size=batch)
+    detector = PerturbationDetector.from_models([model], settings)
     detector.noise_model = NoiseModel(model.state_size, model.feature_size).eval()
     detector.set_threshold(3.0)
     return detector
@@ -71,6 +74,8 @@ def main() -> None:
         for widths in (*PAPER_WIDTHS, DEFAULT_SPEC.widths)
         for score in ("thesis", "normalised")
     }
+    point = make_detector(DEFAULT_SPEC.widths, "normalised", args.passes, args.batch, "point")
+    configs[f"{'-'.join(map(str, DEFAULT_SPEC.widths))} normalised point"] = point
     rates = {name: [] for name in configs}
     latencies = {name: [] for name in configs}
     for _ in range(args.rounds):

@@ -61,15 +61,15 @@ class DetectorSettings:
     """``thesis`` (eqs 3.3-3.4) or ``normalised`` (variance-normalised, smoothed)."""
     passes: int = 64
     """Stochastic forward passes of a Monte-Carlo-dropout belief."""
-    belief: BeliefKind = "sampled"
-    """``sampled``: Monte-Carlo dropout over one model, the spread of an ensemble over
-    several (eqs 3.1-3.2); ``point``: the models' dropout-off prediction with no
-    variance of its own (:class:`robopain.perception.belief.PointBelief`)."""
     smoothing: float = 1.0
     """``alpha`` of the exponential smoothing of the normalised score (1: none; a hit is
     a one-step spike, so smoothing lowers it as much as the noise - see the README)."""
     batch_size: int = 512
     """Transitions per batched belief call when scoring many at once."""
+    belief: BeliefKind = "sampled"
+    """``sampled``: Monte-Carlo dropout over one model, the spread of an ensemble over
+    several (eqs 3.1-3.2); ``point``: the models' dropout-off prediction with no
+    variance of its own (:class:`robopain.perception.belief.PointBelief`)."""
 
     def __post_init__(self) -> None:
         if self.score not in SCORE_KINDS:
