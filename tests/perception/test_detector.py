@@ -213,7 +213,7 @@ def test_the_detect_config_takes_the_belief_kind_and_names_a_bad_one():
     from robopain.config import ConfigError
     from robopain.pipeline.detect import load_detect_config
 
-    assert load_detect_config(None, None, []).belief == "sampled"
-    assert load_detect_config(None, None, ["belief=point"]).belief == "point"
+    assert load_detect_config(None, None, []).belief == "point"
+    assert load_detect_config(None, None, ["belief=sampled"]).belief == "sampled"
     with pytest.raises((ConfigError, ValueError), match="belief"):
         load_detect_config(None, None, ["belief=dropout"])

@@ -113,9 +113,10 @@ class DetectConfig:
     """The body's noise model of the normalised score."""
     passes: int = 64
     """Monte-Carlo dropout passes."""
-    belief: BeliefKind = "sampled"
-    """Every detector's belief: ``sampled`` (Monte-Carlo dropout of one model, the spread of
-    an ensemble) or ``point`` (the dropout-off prediction, no variance of its own)."""
+    belief: BeliefKind = "point"
+    """Every detector's belief: ``point`` (the models' dropout-off prediction, no variance of
+    its own; the default since it missed fewer hits on both bodies, README) or ``sampled``
+    (the thesis' Monte-Carlo dropout of one model, the spread of an ensemble)."""
     smoothing: float = 1.0
     """Exponential smoothing of the normalised score (1: none)."""
     false_alarm_rate: float = 0.01
@@ -139,6 +140,7 @@ class DetectResult:
     models: list[dict[str, Any]]
     data: dict[str, Any]
     body: Any  # the body's config (``config.collect.env``), for the report's wording
+    belief_kind: str = "sampled"  # ``config.belief``: how every detector's models make a belief
 
 
 def load_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> DetectConfig:
@@ -240,7 +242,7 @@ def calibrate_and_grade(
         metrics = grade(trajectories, scores, info["threshold"])
         rows.append(
             {
-                "belief": name if config.belief == "sampled" else f"{name} (point)",
+                "belief": name,
                 "ensemble": len(members) > 1,
                 "score": score,
                 "threshold rule": rule,
@@ -290,7 +292,7 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     selected = (best, "normalised")
     shutil.copyfile(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
     models = [{"name": n, **model_summary(m)} for n, ms in beliefs.items() for m in ms]
-    result = DetectResult(out_dir, rows, selected, models, describe(data), config.collect.env)
+    result = DetectResult(out_dir, rows, selected, models, describe(data), config.collect.env, config.belief)
     write_json_atomic(
         out_dir / "evaluation.json",
         {

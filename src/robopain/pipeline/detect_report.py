@@ -21,6 +21,14 @@ TABLE_COLUMNS = (
 )  # fmt: skip
 
 
+#: How the report names each ``DetectConfig.belief``.
+BELIEF_WORDS = {
+    "point": "point predictions (each model's dropout-off prediction, an ensemble's mean) with no variance "
+    "of their own",
+    "sampled": "sampled (Monte-Carlo dropout of a single model, eqs 3.1-3.2; the spread of an ensemble)",
+}
+
+
 def _cell(value: Any) -> str:
     if isinstance(value, float):
         if math.isnan(value):
@@ -58,6 +66,7 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
         f"{result.data['test']['transitions']} transitions (train / validation / test).",
         f"Evaluation: {body.evaluation_episodes}, {counts}.",
         f"Detector handed on (chosen without ground truth): `{' '.join(result.selected)}`.",
+        f"Beliefs: {BELIEF_WORDS[result.belief_kind]}.",
         *thesis,
         "",
         "FP and FN count trajectories; precision, recall and AUROC count steps (a step is positive",
