@@ -235,3 +235,16 @@ def test_run_refuses_an_unknown_stage_to_force(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "--force dynamic: no such stage; the stages are simulate, safe_data, dynamics" in printed
     assert not (tmp_path / "run" / "config.json").exists()
+
+
+def test_every_detector_setting_decides_the_detector_stage():
+    """A setting the stage's record leaves out would let a rerun reuse a detector made differently."""
+    from dataclasses import fields
+
+    from robopain.pipeline.detect import DetectConfig
+    from robopain.pipeline.run import load_run_config, study_stages
+
+    stages = {s.name: s for s in study_stages(load_run_config(None, None, ["detect.belief=sampled"]))}
+    assert stages["detector"].config["belief"] == "sampled"
+    decided_elsewhere = {"collect", "models"}  # the safe_data and dynamics stages' settings, and its inputs
+    assert set(stages["detector"].config) == {f.name for f in fields(DetectConfig)} - decided_elsewhere

@@ -82,6 +82,8 @@ def load_run_config(profile: str | None, path: str | Path | None, overrides: lis
 
 
 DETECTOR = "detect/detector.pt"
+#: The ``detect`` settings that decide the detector stage (beside its inputs, the safe data and models).
+DETECTOR_SETTINGS = ("noise", "passes", "belief", "smoothing", "false_alarm_rate", "evaluate")
 VIDEOS = "anticipate/videos.h5"
 MOVING_VIDEOS = "anticipate/moving_videos.h5"
 
@@ -144,7 +146,7 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         ),
         Stage(
             "detector", "calibrate and grade the perturbation detectors", detector,
-            {key: asdict(detect)[key] for key in ("noise", "passes", "smoothing", "false_alarm_rate", "evaluate")},
+            {key: asdict(detect)[key] for key in DETECTOR_SETTINGS},
             ("detect/safe_transitions.h5", "detect/models"),
             (*detect_outputs, "detect/evaluation.csv", "detect/figures"), ("safe_data", "dynamics"),
         ),
