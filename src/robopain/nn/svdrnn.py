@@ -18,7 +18,8 @@ which random cell states have almost surely.
 
 The SVD of the whole batch of cell states is the cell's cost (see
 :func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
-about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices, and falls back
+about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices (a whole training
+batch of the paper add task 1.25x, ``benchmarks/svdrnn_speed.py``), and falls back
 to ``torch.linalg.svd`` for a batch with an ill-conditioned matrix, where squaring
 ``C`` would cost accuracy.
 """

@@ -77,10 +77,10 @@ class PointBelief:
     """The dropout-off prediction of one model (the mean of several), with zero variance.
 
     The detector's normalised score then divides the residual by the body's noise
-    model ``n(s, a)`` alone. On the default Dodge Ball model this missed half as many
-    hits as Monte-Carlo dropout over 600 validation episodes (README): 64 dropout
-    passes add their sampling noise to the mean, and their variance, which is not the
-    body's, to the denominator. One forward pass per model.
+    model ``n(s, a)`` alone. With the default Dodge Ball model it missed 3 of 174 graded
+    hits against 8 for Monte-Carlo dropout (README): 64 dropout passes add their
+    sampling noise to the mean, and their variance, which is not the body's, to the
+    denominator. One forward pass per model.
     """
 
     def __init__(self, members: list[DynamicsModel]) -> None:
