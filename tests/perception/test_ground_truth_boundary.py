@@ -95,6 +95,10 @@ def test_training_and_calibration_do_not_depend_on_ground_truth(tmp_path, monkey
     assert graded != [(r["FN"], r["FP"], r["hits"]) for r in fake_result.rows]  # the grading did see the change
     report = json.loads((tmp_path / "true" / "evaluation.json").read_text())
     assert report["selected"] == "_".join(true_result.selected)
+    # the default point belief scores the normalised detectors; the thesis score keeps its sampled belief
+    detectors = tmp_path / "true" / "detectors"
+    assert {PerturbationDetector.load(p).settings.belief for p in detectors.glob("*_normalised.pt")} == {"point"}
+    assert {PerturbationDetector.load(p).settings.belief for p in detectors.glob("*_thesis.pt")} == {"sampled"}
 
 
 def test_anticipator_training_never_opens_the_videos_ground_truth(videos, tmp_path):

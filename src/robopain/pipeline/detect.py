@@ -114,9 +114,10 @@ class DetectConfig:
     passes: int = 64
     """Monte-Carlo dropout passes."""
     belief: BeliefKind = "point"
-    """Every detector's belief: ``point`` (the models' dropout-off prediction, no variance of
-    its own; the default since it missed fewer hits on both bodies, README) or ``sampled``
-    (the thesis' Monte-Carlo dropout of one model, the spread of an ensemble)."""
+    """The normalised score's belief: ``point`` (the models' dropout-off prediction, no
+    variance of its own; the default since it missed fewer hits on both bodies, README) or
+    ``sampled`` (Monte-Carlo dropout of one model, the spread of an ensemble). The thesis'
+    score always uses the sampled belief: eqs 3.3-3.4 are defined with its variance."""
     smoothing: float = 1.0
     """Exponential smoothing of the normalised score (1: none)."""
     false_alarm_rate: float = 0.01
@@ -221,7 +222,8 @@ def calibrate_and_grade(
     Returns the table rows, the running scores of every evaluation trajectory and our threshold.
     """
     torch.manual_seed(config.evaluate.seed)  # the Monte-Carlo passes: same config, same scores
-    settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing, belief=config.belief)
+    belief = config.belief if score == "normalised" else "sampled"
+    settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing, belief=belief)
     detector = PerturbationDetector.from_models([m.model for m in members], settings)
     detector.metadata = {"body": config.collect.env.body, "env": asdict(config.collect.env)}
     start = time.perf_counter()

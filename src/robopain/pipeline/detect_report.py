@@ -66,7 +66,8 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
         f"{result.data['test']['transitions']} transitions (train / validation / test).",
         f"Evaluation: {body.evaluation_episodes}, {counts}.",
         f"Detector handed on (chosen without ground truth): `{' '.join(result.selected)}`.",
-        f"Beliefs: {BELIEF_WORDS[result.belief_kind]}.",
+        f"Beliefs of the normalised score: {BELIEF_WORDS[result.belief_kind]}; the thesis score's: "
+        f"{BELIEF_WORDS['sampled']}.",
         *thesis,
         "",
         "FP and FN count trajectories; precision, recall and AUROC count steps (a step is positive",
