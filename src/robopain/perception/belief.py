@@ -52,28 +52,42 @@ class MCDropoutBelief:
         return [self.model]
 
 
-class EnsembleBelief:
-    """Mean and variance over the deterministic predictions of independently trained models."""
+class _DeterministicMembers:
+    """Beliefs built from the dropout-off predictions of ``members`` (at least ``least`` of them)."""
+
+    least = 1
+    what = "a belief"
 
     def __init__(self, members: list[DynamicsModel]) -> None:
-        if len(members) < 2:
-            raise ValueError(f"an ensemble needs >= 2 models, got {len(members)}")
+        if len(members) < self.least:
+            raise ValueError(f"{self.what} needs >= {self.least} models, got {len(members)}")
         if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
-            raise ValueError("ensemble members must share the state size and the action encoding")
+            raise ValueError(f"the models of {self.what} must share the state size and the action encoding")
         self.members = members
         self.state_size = members[0].state_size
         self.scale = members[0].delta_std
 
-    @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        predictions = torch.stack([member(state, action, stochastic=False) for member in self.members])
-        return predictions.mean(0), predictions.var(0, correction=0)
+    def predictions(self, state: Tensor, action: Tensor) -> Tensor:
+        """Every member's dropout-off prediction, ``(members, B, S)``."""
+        return torch.stack([member(state, action, stochastic=False) for member in self.members])
 
     def models(self) -> list[DynamicsModel]:
         return list(self.members)
 
 
-class PointBelief:
+class EnsembleBelief(_DeterministicMembers):
+    """Mean and variance over the deterministic predictions of independently trained models."""
+
+    least = 2
+    what = "an ensemble"
+
+    @torch.no_grad()
+    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        predictions = self.predictions(state, action)
+        return predictions.mean(0), predictions.var(0, correction=0)
+
+
+class PointBelief(_DeterministicMembers):
     """The dropout-off prediction of one model (the mean of several), with zero variance.
 
     The detector's normalised score then divides the residual by the body's noise
@@ -83,19 +97,9 @@ class PointBelief:
     denominator. One forward pass per model.
     """
 
-    def __init__(self, members: list[DynamicsModel]) -> None:
-        if not members:
-            raise ValueError("a point belief needs at least one model")
-        if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
-            raise ValueError("the models of a point belief must share the state size and the action encoding")
-        self.members = members
-        self.state_size = members[0].state_size
-        self.scale = members[0].delta_std
+    what = "a point belief"
 
     @torch.no_grad()
     def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        mean = torch.stack([member(state, action, stochastic=False) for member in self.members]).mean(0)
+        mean = self.predictions(state, action).mean(0)
         return mean, torch.zeros_like(mean)
-
-    def models(self) -> list[DynamicsModel]:
-        return list(self.members)
