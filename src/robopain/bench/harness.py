@@ -109,7 +109,8 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
     if classification:
         history |= {"train_accuracy": [], "validation_accuracy": []}
     first_epoch, seconds_before = 0, 0.0
-    resumed = _load_checkpoint(checkpoint, run_hash(config, key))
+    settings_hash = run_hash(config, key)
+    resumed = _load_checkpoint(checkpoint, settings_hash)
     if resumed is not None:
         model.load_state_dict(resumed["model"])
         optimiser.load_state_dict(resumed["optimiser"])
@@ -145,7 +146,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
             history["validation_accuracy"].append(val_accuracy)
         if checkpoint is not None and epoch + 1 < config.epochs:
             _save_checkpoint(checkpoint, {
-                "hash": run_hash(config, key), "epoch": epoch + 1, "model": model.state_dict(),
+                "hash": settings_hash, "epoch": epoch + 1, "model": model.state_dict(),
                 "optimiser": optimiser.state_dict(), "generator": generator.get_state(), "history": history,
                 "seconds": seconds_before + time.perf_counter() - start,
             })  # fmt: skip
@@ -156,7 +157,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
             values[diverged_at:] = [None] * (config.epochs - diverged_at)
     return {
         **asdict(key),
-        "hash": run_hash(config, key),
+        "hash": settings_hash,
         "history": history,
         "diverged_at_epoch": diverged_at,
         "seconds": seconds_before + time.perf_counter() - start,

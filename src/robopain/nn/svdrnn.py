@@ -49,16 +49,18 @@ def square_svd(c: Tensor, min_ratio: float | None = GRAM_MIN_RATIO) -> tuple[Ten
     batch does with ``min_ratio=None``.
     """
     if min_ratio is None:
-        u, singular, vh = torch.linalg.svd(c)
-        return u, singular, vh.mT
+        return _lapack_svd(c)
     eigenvalues, v = torch.linalg.eigh(c.mT @ c)  # ascending
-    well_conditioned = eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]
-    if not bool(well_conditioned.all()):
-        u, singular, vh = torch.linalg.svd(c)
-        return u, singular, vh.mT
+    if not bool((eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]).all()):
+        return _lapack_svd(c)
     singular = eigenvalues.flip(-1).sqrt()
     v = v.flip(-1)
     return (c @ v) / singular.unsqueeze(-2), singular, v
+
+
+def _lapack_svd(c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    u, singular, vh = torch.linalg.svd(c)
+    return u, singular, vh.mT
 
 
 class SVDRNN(RecurrentCell):
