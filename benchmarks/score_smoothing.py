@@ -9,6 +9,9 @@ scores them once (raw normalised scores) and prints, for every smoothing ``alpha
 (``e_t = alpha d_t + (1 - alpha) e_{t-1}``; 1 = none), the step AUROC against the
 contacts; beside it the AUROC with only the first step of each contact as positives
 (the impact) and with only the later ones (the robot pushed, dragged or leant on).
+Then, for the unsmoothed score, the AUROC of the contact steps by their contact
+impulse (N s) against every step out of contact, and how many of them score above
+the 99th percentile of those steps: how weak a touch the body still feels.
 The default seed, 20,000, keeps these *validation* episodes apart from the ones
 ``robopain detect run`` grades (from 10,000 on): a smoothing chosen here is
 chosen with ground truth, but not on the episodes that report it. The threshold is
@@ -37,6 +40,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
     parser.add_argument("--simulations", type=int, default=50, help="episodes per policy (default 50)")
     parser.add_argument("--alphas", type=float, nargs="+", default=[1, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3])
+    parser.add_argument("--impulse-edges", type=float, nargs="+", default=[0.03, 0.1, 0.3],
+                        help="contact-impulse bin edges in N s (default 0.03 0.1 0.3)")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -75,6 +80,13 @@ def main() -> None:
             f"alpha {alpha:<4}  step AUROC {row['step_auroc']:.4f}  first steps {row['first_steps_auroc']:.4f}  "
             f"later steps {row['later_steps_auroc']:.4f}"
         )
+    impulse_rows = auroc_by_impulse(np.concatenate(raw), contact, first, impulse, args.impulse_edges)
+    print("unsmoothed score by contact impulse (positives: the contact steps of a bin; negatives: every step out of contact)")
+    for row in impulse_rows:
+        print(
+            f"impulse {row['impulse_ns'][0]:g}-{row['impulse_ns'][1]:g} N s  {row['contact_steps']:4d} steps "
+            f"({row['first_steps']} first)  AUROC {row['auroc']:.4f}  above the 99th percentile {row['above_p99']:.0%}"
+        )
     if args.json:
         record = {
             "detector": str(args.detector),
@@ -85,8 +97,34 @@ def main() -> None:
             "contact_steps": int(contact.sum()),
             "steps": int(contact.size),
             "rows": rows,
+            "unsmoothed_by_impulse": impulse_rows,
         }
         args.json.write_text(json.dumps(record, indent=2) + "\n")
+
+
+def auroc_by_impulse(
+    scores: np.ndarray, contact: np.ndarray, first: np.ndarray, impulse: np.ndarray, edges: list[float]
+) -> list[dict]:
+    """Per impulse bin ``[lo, hi)`` (N s, bins from ``edges`` plus 0 and infinity): the
+    bin's contact steps against every step out of contact. All arrays ``(N,)``; ``first``
+    marks each contact's first step."""
+    out_of_contact = scores[~contact]
+    p99 = np.quantile(out_of_contact, 0.99)
+    bounds = [0.0, *sorted(edges), float("inf")]
+    rows = []
+    for low, high in zip(bounds[:-1], bounds[1:]):
+        in_bin = contact & (impulse >= low) & (impulse < high)
+        if not in_bin.any():
+            continue
+        selected = in_bin | ~contact
+        rows.append({
+            "impulse_ns": [low, high],
+            "contact_steps": int(in_bin.sum()),
+            "first_steps": int((in_bin & first).sum()),
+            "auroc": auroc(scores[selected], in_bin[selected]),
+            "above_p99": float(np.mean(scores[in_bin] > p99)),
+        })  # fmt: skip
+    return rows
 
 
 if __name__ == "__main__":
