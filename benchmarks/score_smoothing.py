@@ -40,8 +40,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20_000, help="seed of the first episode (default 20000)")
     parser.add_argument("--simulations", type=int, default=50, help="episodes per policy (default 50)")
     parser.add_argument("--alphas", type=float, nargs="+", default=[1, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3])
-    parser.add_argument("--impulse-edges", type=float, nargs="+", default=[0.03, 0.1, 0.3],
-                        help="contact-impulse bin edges in N s (default 0.03 0.1 0.3)")
+    parser.add_argument(
+        "--impulse-edges",
+        type=float,
+        nargs="+",
+        default=[0.03, 0.1, 0.3],
+        help="contact-impulse bin edges in N s (default 0.03 0.1 0.3)",
+    )
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -81,7 +86,7 @@ def main() -> None:
             f"later steps {row['later_steps_auroc']:.4f}"
         )
     impulse_rows = auroc_by_impulse(np.concatenate(raw), contact, first, impulse, args.impulse_edges)
-    print("unsmoothed score by contact impulse (positives: the contact steps of a bin; negatives: every step out of contact)")
+    print("unsmoothed score by contact impulse (positives: a bin's contact steps; negatives: all steps out of contact)")
     for row in impulse_rows:
         print(
             f"impulse {row['impulse_ns'][0]:g}-{row['impulse_ns'][1]:g} N s  {row['contact_steps']:4d} steps "
@@ -112,7 +117,7 @@ def auroc_by_impulse(
     p99 = np.quantile(out_of_contact, 0.99)
     bounds = [0.0, *sorted(edges), float("inf")]
     rows = []
-    for low, high in zip(bounds[:-1], bounds[1:]):
+    for low, high in zip(bounds[:-1], bounds[1:], strict=True):
         in_bin = contact & (impulse >= low) & (impulse < high)
         if not in_bin.any():
             continue
