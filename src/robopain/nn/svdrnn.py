@@ -87,18 +87,24 @@ class SVDRNN(RecurrentCell):
         return like.new_zeros(batch_size, m), like.new_zeros(batch_size, m, m), eye, eye.clone()
 
     def project_input(self, x: Tensor) -> Tensor:
-        return torch.cat([self.matrix_inputs(x), self.output_inputs(x)], dim=-1)
+        # One matmul with the two maps' weights stacked: concatenating the small weights
+        # costs less than concatenating the (T, B, 3 m^2 + m) outputs.
+        weight = torch.cat([self.matrix_inputs.weight, self.output_inputs.weight])
+        bias = torch.cat([self.matrix_inputs.bias, self.output_inputs.bias])
+        return nn.functional.linear(x, weight, bias)
 
     def step(self, projected: Tensor, state: State) -> tuple[Tensor, State]:
         h, c, u, v = state
         m = self.hidden_size
         batch = projected.shape[0]
-        matrices = projected[:, : 3 * m * m].reshape(batch, 3, m, m)
+        # split, not two slices: a slice's backward writes a zero tensor of all the gates
+        matrix_part, output_part = projected.split([3 * m * m, m], dim=-1)
+        matrices = matrix_part.reshape(batch, 3, m, m)
         recurrent = (u * h.unsqueeze(-2)) @ v.mT  # U diag(h) V^T
         input_gate = torch.sigmoid(matrices[:, 0] + recurrent)
         forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
         c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
-        output_gate = torch.sigmoid(projected[:, 3 * m * m :] + h @ self.output_recurrent.T)
+        output_gate = torch.sigmoid(output_part + h @ self.output_recurrent.T)
         u, singular, v = square_svd(c, self.gram_min_ratio)
         h = output_gate * torch.sigmoid(singular)
         return h, (h, c, u, v)
