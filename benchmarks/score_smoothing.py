@@ -89,7 +89,7 @@ def main() -> None:
     print("unsmoothed score by contact impulse (positives: a bin's contact steps; negatives: all steps out of contact)")
     for row in impulse_rows:
         print(
-            f"impulse {row['impulse_ns'][0]:g}-{row['impulse_ns'][1]:g} N s  {row['contact_steps']:4d} steps "
+            f"impulse {row['impulse_ns'][0]:g}-{row['impulse_ns'][1] or 'inf'} N s  {row['contact_steps']:4d} steps "
             f"({row['first_steps']} first)  AUROC {row['auroc']:.4f}  above the 99th percentile {row['above_p99']:.0%}"
         )
     if args.json:
@@ -110,7 +110,7 @@ def main() -> None:
 def auroc_by_impulse(
     scores: np.ndarray, contact: np.ndarray, first: np.ndarray, impulse: np.ndarray, edges: list[float]
 ) -> list[dict]:
-    """Per impulse bin ``[lo, hi)`` (N s, bins from ``edges`` plus 0 and infinity): the
+    """Per impulse bin ``[lo, hi)`` (N s, bins from ``edges`` plus 0 and infinity, written None): the
     bin's contact steps against every step out of contact. All arrays ``(N,)``; ``first``
     marks each contact's first step."""
     out_of_contact = scores[~contact]
@@ -123,7 +123,7 @@ def auroc_by_impulse(
             continue
         selected = in_bin | ~contact
         rows.append({
-            "impulse_ns": [low, high],
+            "impulse_ns": [low, high if np.isfinite(high) else None],  # None: no upper bound (strict JSON)
             "contact_steps": int(in_bin.sum()),
             "first_steps": int((in_bin & first).sum()),
             "auroc": auroc(scores[selected], in_bin[selected]),
