@@ -50,6 +50,10 @@ def test_bad_configs_and_a_missing_detector_are_named(tmp_path, capsys):
         load_config(AnticipateConfig, None, ["modes=['window']"])
     with pytest.raises(ConfigError, match="image_size must agree"):
         load_config(AnticipateConfig, None, ["videos.image_size=96"])
+    with pytest.raises(ConfigError, match="camera_samples must agree"):
+        load_config(AnticipateConfig, None, ["videos.camera_samples=4"])
+    with pytest.raises(ConfigError, match="camera_samples must be an int"):
+        load_config(AnticipateConfig, None, ["videos.camera_samples=-1", "moving_videos.camera_samples=-1"])
     with pytest.raises(ConfigError, match="moving_videos.policy"):
         load_config(AnticipateConfig, None, ["moving_videos.policy=stationary"])
     assert load_anticipate_config("paper", None, []).videos.videos == 2800

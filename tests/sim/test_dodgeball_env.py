@@ -72,6 +72,27 @@ def test_resolution_is_configurable_and_the_camera_sees_a_scene():
     assert not np.array_equal(image[0], image[-1])
 
 
+def test_multisampled_camera_shades_the_small_ball_by_pixel_coverage():
+    """With one sample per pixel the ~1.5-pixel ball of an early frame lights whole pixels in
+    its shaded colour; with 4 samples the same pixels are only partly red (coverage)."""
+
+    def early_frame(samples: int) -> np.ndarray:
+        env = DodgeBallEnv(1, camera_samples=samples)
+        env.reset(seed=61_000)
+        for _ in range(10):
+            observation, *_ = env.step(2)  # stop
+        env.close()
+        assert env.model.vis.quality.offsamples == samples
+        pixels = observation["image"].astype(int)
+        return pixels[..., 0] - pixels[..., 2]  # redness: the ball is red, the scene is not
+
+    point, covered = early_frame(0), early_frame(4)
+    ball = point > 40
+    assert 1 <= ball.sum() <= 4  # a ball of a pixel or two
+    assert (covered[ball] < point[ball]).all()  # partly covered pixels are blended with the background
+    assert not np.array_equal(point, covered)
+
+
 def test_physics_only_observation_has_no_image_and_never_makes_a_gl_context():
     env = DodgeBallEnv(1, camera_observation=False)
     observation, _ = env.reset(seed=0)
@@ -128,6 +149,9 @@ def test_numpy_integer_actions_are_accepted():
         ({"start_x_spread": -0.1}, "start_x_spread"),
         ({"start_x_spread": 1.4}, "start_x_spread"),  # within 0.2 m of the wall at x = 1.5
         ({"render_mode": "human"}, "render_mode"),
+        ({"camera_samples": -1}, "camera_samples"),
+        ({"camera_samples": 17}, "camera_samples"),
+        ({"camera_samples": 4.0}, "camera_samples"),
     ],
 )
 def test_invalid_config_values_name_the_argument(kwargs, message):

@@ -87,6 +87,9 @@ class VideoConfig:
     """gzip level of the frames (0: uncompressed)."""
     image_size: int = 64
     """Height and width of the body camera's frames (pixels)."""
+    camera_samples: int = 0
+    """Multisampling samples per pixel of the body camera (``DodgeBallEnv(camera_samples=...)``):
+    0 colours each pixel from its centre; 4 by how much of it the ball covers."""
 
     def __post_init__(self) -> None:
         if self.videos < 3:
@@ -102,6 +105,9 @@ class VideoConfig:
             raise ValueError(f"validation_fraction and test_fraction must be in (0, 1) with sum < 1, got {fractions}")
         if self.image_size < 8:
             raise ValueError(f"image_size must be >= 8 pixels, got {self.image_size}")
+        from robopain.sim.checks import as_camera_samples  # robopain.sim sets up headless GL: import late
+
+        as_camera_samples(self.camera_samples)
         if not 0 <= self.compression <= 9:
             raise ValueError(f"compression must be a gzip level 0..9, got {self.compression}")
 
@@ -257,6 +263,11 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
         episode["flag"] = score > detector.threshold
 
 
+def _make_camera_env(env: SafeEnvConfig, config: VideoConfig):
+    """A one-ball env of ``env``'s body with the body camera ``config`` asks for."""
+    return env.make_env(num_balls=1, camera=True, image_size=config.image_size, camera_samples=config.camera_samples)
+
+
 def collect_videos(
     config: VideoConfig,
     detector: PerturbationDetector,
@@ -278,15 +289,14 @@ def collect_videos(
     splits = episode_splits(config)
     with h5py.File(path, "a") as handle:
         if "frames" not in handle:
-            probe = env.make_env(num_balls=1, camera=True, image_size=config.image_size)
+            probe = _make_camera_env(env, config)
             image_shape, state_size = probe.observation_space["image"].shape, probe.observation_space["state"].shape[0]
             probe.close()
             _create_datasets(handle, attrs, config, image_shape, state_size)
         done_rounds, rows = int(handle.attrs["rounds"]), int(handle.attrs["rows"])
         _truncate(handle, rows, done_rounds * config.num_envs)  # drop a half-written round
         if done_rounds < config.rounds:
-            make = lambda: env.make_env(num_balls=1, camera=True, image_size=config.image_size)  # noqa: E731
-            envs = gym.vector.SyncVectorEnv([make] * config.num_envs)
+            envs = gym.vector.SyncVectorEnv([lambda: _make_camera_env(env, config)] * config.num_envs)
             try:
                 handle.attrs["robopain_version"] = robopain.__version__
                 handle.attrs["detector_threshold"] = detector.threshold

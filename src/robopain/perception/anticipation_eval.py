@@ -169,10 +169,12 @@ def run_avoidance(
     anticipators: dict[str, CollisionAnticipator],
     progress=None,
     image_size: int = 64,
+    camera_samples: int = 0,
 ) -> AvoidanceResult:
     """The baselines and one avoidance policy per named anticipator over the same episodes
-    (the body camera ``image_size`` pixels square, as the anticipators were trained)."""
-    env = env_config.make_env(num_balls=1, camera=True, image_size=image_size)
+    (the body camera ``image_size`` pixels square with ``camera_samples`` samples per
+    pixel, as the anticipators' videos were recorded)."""
+    env = env_config.make_env(num_balls=1, camera=True, image_size=image_size, camera_samples=camera_samples)
     policies: dict[str, Any] = {name: make_policy(policy) for name, policy in BASELINES.items()}
     for name, model in anticipators.items():
         policies[name] = AvoidancePolicy(model, config.start_frame, config.threshold, config.commit)

@@ -87,6 +87,11 @@ class AnticipateConfig:
             raise ValueError(
                 f"videos.image_size, moving_videos.image_size and model.image_size must agree, got {sorted(sizes)}"
             )
+        if self.videos.camera_samples != self.moving_videos.camera_samples:
+            raise ValueError(
+                "videos.camera_samples and moving_videos.camera_samples must agree (one camera), got "
+                f"{self.videos.camera_samples} and {self.moving_videos.camera_samples}"
+            )
         if self.activation_frame < 0 or self.benchmark_steps < 1:
             raise ValueError("activation_frame must be >= 0 and benchmark_steps >= 1")
 
@@ -182,6 +187,7 @@ def run_anticipate(
         {m: models[m] for m in config.avoidance_modes},
         progress,
         config.videos.image_size,
+        config.videos.camera_samples,
     )
     reference = models.get("stateful") or next(iter(models.values()))
     benchmark = compare_modes(model=reference, window=config.train.window, steps=config.benchmark_steps, threads=1)

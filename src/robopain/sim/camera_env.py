@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from robopain.sim.checks import INSTABILITY_WARNINGS
+from robopain.sim.checks import INSTABILITY_WARNINGS, as_camera_samples
 from robopain.sim.render import CameraRenderer
 
 
@@ -22,8 +22,14 @@ class CameraEnv(gym.Env):
     camera_name: str
     overview_name: str = "overview"
 
-    def _make_cameras(self, camera_observation: bool, render_mode: str | None) -> None:
-        """The observation camera and the third-person view; GL contexts are made on first use."""
+    def _make_cameras(self, camera_observation: bool, render_mode: str | None, camera_samples: int = 0) -> None:
+        """The observation camera and the third-person view; GL contexts are made on first use.
+
+        ``camera_samples``: multisampling samples per pixel of every offscreen render
+        (the scenes ship with 0, one sample at each pixel's centre).
+        """
+        self.camera_samples = as_camera_samples(camera_samples)
+        self.model.vis.quality.offsamples = self.camera_samples  # read when a renderer makes its context
         self._camera = CameraRenderer(self.model, *self.image_size, self.camera_name) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, self.overview_name) if render_mode else None
 

@@ -26,6 +26,19 @@ def as_image_size(value: int | tuple[int, int], name: str) -> tuple[int, int]:
     return int(size[0]), int(size[1])
 
 
+MAX_CAMERA_SAMPLES = 16
+"""The most multisampling samples per pixel a camera may ask for."""
+
+
+def as_camera_samples(value: int) -> int:
+    """Validated multisampling samples per pixel: an int in ``[0, MAX_CAMERA_SAMPLES]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= MAX_CAMERA_SAMPLES:
+        raise ValueError(
+            f"camera_samples must be an int in [0, {MAX_CAMERA_SAMPLES}] (0: one sample per pixel), got {value!r}"
+        )
+    return int(value)
+
+
 def require_positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")

@@ -128,6 +128,11 @@ class DodgeBallEnv(CameraEnv):
         image_size: robot camera resolution, an int or ``(height, width)`` in pixels.
         camera_observation: include the camera image in the observation; False gives
             a state-only observation and skips rendering (physics-only use).
+        camera_samples: multisampling samples per pixel of the camera images (and of
+            the third-person view). 0 (the default, fast) colours each pixel from its
+            centre, so an object narrower than a pixel or two moves in whole-pixel
+            steps; 4 colours it by how much of the pixel an object covers, as a real
+            camera's pixel gathers light over its area (slower to render).
         wheel_encoders: append the two wheels' rim speeds to the state (proprioception
             of a robot with wheel encoders; the thesis' state has only the 13 root values).
         control_period: seconds per ``step``; a multiple of ``physics_timestep``.
@@ -160,6 +165,7 @@ class DodgeBallEnv(CameraEnv):
         *,
         image_size: int | tuple[int, int] = 64,
         camera_observation: bool = True,
+        camera_samples: int = 0,
         wheel_encoders: bool = False,
         control_period: float = 0.025,
         physics_timestep: float = 0.005,
@@ -262,7 +268,7 @@ class DodgeBallEnv(CameraEnv):
         """The constructor arguments that decide the physics: ``DodgeBallEnv(**physics_settings)``
         simulates the same world (without camera, rendering or reward)."""
 
-        self._make_cameras(camera_observation, render_mode)
+        self._make_cameras(camera_observation, render_mode, camera_samples)
 
         state_space = spaces.Box(-np.inf, np.inf, shape=(len(self.state_labels),), dtype=np.float32)
         observation_spaces: dict[str, spaces.Space] = {"state": state_space}

@@ -125,6 +125,9 @@ class RotatingBarEnv(CameraEnv):
         task: task complexity level (see above).
         image_size: camera resolution, an int or ``(height, width)`` in pixels.
         camera_observation: include the image; False skips rendering (physics only).
+        camera_samples: multisampling samples per pixel of the camera images and the
+            third-person view: 0 (the default, fast) colours each pixel from its centre;
+            4 by how much of it an object covers (see ``DodgeBallEnv``).
         observe_bar: add the ``bar`` observation (see above).
         bar: False builds the scene without the bar (the safe, collision-free body
             the perturbation detector learns from).
@@ -169,6 +172,7 @@ class RotatingBarEnv(CameraEnv):
         task: TaskLevel = "fixed",
         image_size: int | tuple[int, int] = 64,
         camera_observation: bool = True,
+        camera_samples: int = 0,
         observe_bar: bool = False,
         bar: bool = True,
         bar_angular_velocity: float = 1.5,
@@ -299,7 +303,7 @@ class RotatingBarEnv(CameraEnv):
         )
         self.data = mujoco.MjData(self.model)
         self._bind_views()
-        self._make_cameras(camera_observation, render_mode)
+        self._make_cameras(camera_observation, render_mode, camera_samples)
 
         joints = JOINTS_PER_ARM * self.num_arms
         self.action_space = spaces.Box(-1.0, 1.0, shape=(joints,), dtype=np.float32)
