@@ -263,7 +263,7 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
         episode["flag"] = score > detector.threshold
 
 
-def _make_camera_env(env: SafeEnvConfig, config: VideoConfig):
+def make_camera_env(env: SafeEnvConfig, config: VideoConfig):
     """A one-ball env of ``env``'s body with the body camera ``config`` asks for."""
     return env.make_env(num_balls=1, camera=True, image_size=config.image_size, camera_samples=config.camera_samples)
 
@@ -289,14 +289,14 @@ def collect_videos(
     splits = episode_splits(config)
     with h5py.File(path, "a") as handle:
         if "frames" not in handle:
-            probe = _make_camera_env(env, config)
+            probe = make_camera_env(env, config)
             image_shape, state_size = probe.observation_space["image"].shape, probe.observation_space["state"].shape[0]
             probe.close()
             _create_datasets(handle, attrs, config, image_shape, state_size)
         done_rounds, rows = int(handle.attrs["rounds"]), int(handle.attrs["rows"])
         _truncate(handle, rows, done_rounds * config.num_envs)  # drop a half-written round
         if done_rounds < config.rounds:
-            envs = gym.vector.SyncVectorEnv([lambda: _make_camera_env(env, config)] * config.num_envs)
+            envs = gym.vector.SyncVectorEnv([lambda: make_camera_env(env, config)] * config.num_envs)
             try:
                 handle.attrs["robopain_version"] = robopain.__version__
                 handle.attrs["detector_threshold"] = detector.threshold

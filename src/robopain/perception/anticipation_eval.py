@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.data.videos import Video, VideoData, VideoGroundTruth
+from robopain.data.videos import Video, VideoConfig, VideoData, VideoGroundTruth, make_camera_env
 from robopain.perception.anticipation import CollisionAnticipator, StreamingAnticipator, future_collision_labels
 from robopain.perception.anticipation_training import detector_labels
 from robopain.perception.evaluation import auroc
@@ -168,13 +168,12 @@ def run_avoidance(
     env_config: SafeEnvConfig,
     anticipators: dict[str, CollisionAnticipator],
     progress=None,
-    image_size: int = 64,
-    camera_samples: int = 0,
+    camera: VideoConfig | None = None,
 ) -> AvoidanceResult:
-    """The baselines and one avoidance policy per named anticipator over the same episodes
-    (the body camera ``image_size`` pixels square with ``camera_samples`` samples per
-    pixel, as the anticipators' videos were recorded)."""
-    env = env_config.make_env(num_balls=1, camera=True, image_size=image_size, camera_samples=camera_samples)
+    """The baselines and one avoidance policy per named anticipator over the same episodes,
+    seen through the body camera of ``camera`` (the anticipators' videos; default
+    ``VideoConfig()``)."""
+    env = make_camera_env(env_config, camera or VideoConfig())
     policies: dict[str, Any] = {name: make_policy(policy) for name, policy in BASELINES.items()}
     for name, model in anticipators.items():
         policies[name] = AvoidancePolicy(model, config.start_frame, config.threshold, config.commit)

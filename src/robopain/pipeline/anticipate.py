@@ -186,8 +186,7 @@ def run_anticipate(
         detector.env_config(),
         {m: models[m] for m in config.avoidance_modes},
         progress,
-        config.videos.image_size,
-        config.videos.camera_samples,
+        config.videos,
     )
     reference = models.get("stateful") or next(iter(models.values()))
     benchmark = compare_modes(model=reference, window=config.train.window, steps=config.benchmark_steps, threads=1)
