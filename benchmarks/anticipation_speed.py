@@ -13,12 +13,12 @@ inference memory <= 20 % of the window's. The same figures as
 from __future__ import annotations
 
 import argparse
-import platform
 from pathlib import Path
 
 from robopain.atomic import write_json_atomic
 from robopain.perception.anticipation import load_anticipator
 from robopain.perception.anticipation_speed import compare_modes, format_comparison
+from robopain.provenance import machine
 
 
 def main() -> None:
@@ -36,7 +36,7 @@ def main() -> None:
     ]
     best = max(rounds, key=lambda r: r["results"]["stateful"]["steps_per_s"])
     best["rounds"] = [{m: r["results"][m]["steps_per_s"] for m in r["results"]} for r in rounds]
-    best["machine"] = {"processor": platform.processor() or platform.machine(), "python": platform.python_version()}
+    best["machine"] = machine()
     best["anticipator"] = str(args.anticipator) if args.anticipator else "fresh default weights"
     print(format_comparison(best))
     write_json_atomic(args.json, best)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from robopain.perception.detector import DetectorSettings, PerturbationDetector
 from robopain.perception.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
 from robopain.perception.noise import NoiseModel
 from robopain.pipeline.detect import DEFAULT_SPEC
+from robopain.provenance import machine
 
 
 def make_detector(
@@ -95,7 +95,7 @@ def main() -> None:
     if args.json:
         payload = {
             "args": {k: str(v) for k, v in vars(args).items()},
-            "machine": platform.processor(),
+            "machine": machine(),
             "results": results,
         }
         args.json.write_text(json.dumps(payload, indent=2) + "\n")

@@ -16,7 +16,6 @@ Monte-Carlo policy gradient with the variant-1 CNN, sync. Target (issue 6): (3) 
 from __future__ import annotations
 
 import argparse
-import platform
 import tempfile
 import time
 from dataclasses import replace
@@ -28,6 +27,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from robopain.atomic import write_json_atomic
 from robopain.perception.detector import PerturbationDetector
+from robopain.provenance import machine
 from robopain.rl.ppo import PPOConfig, train_ppo
 from robopain.rl.reinforce import ReinforceConfig, train_reinforce
 from robopain.rl.rewards import VecIntrinsicReward
@@ -114,7 +114,7 @@ def main() -> None:
         "task": args.task,
         "threads": args.threads,
         "detector": str(args.detector),
-        "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version()},
+        "machine": machine(),
     }
     write_json_atomic(args.json, report)
     print(f"wrote {args.json}")

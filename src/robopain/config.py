@@ -96,7 +96,7 @@ def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
         )
     kwargs = {}
     for name, value in values.items():
-        default = _default_of(fields[name])
+        default = field_default(fields[name])
         if isinstance(value, dict) and dataclasses.is_dataclass(default):
             value = _merge(dataclasses.asdict(default), value)  # a partial table keeps the field's other defaults
         kwargs[name] = _convert(hints[name], value, prefix + name)
@@ -106,7 +106,8 @@ def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
         raise ConfigError(f"invalid config{' ' + prefix.rstrip('.') if prefix else ''}: {error}") from error
 
 
-def _default_of(field: dataclasses.Field) -> Any:
+def field_default(field: dataclasses.Field) -> Any:
+    """A dataclass field's default value (its factory called), or None when it has none."""
     if field.default is not dataclasses.MISSING:
         return field.default
     if field.default_factory is not dataclasses.MISSING:

@@ -45,6 +45,36 @@ def git_revision(where: Path | None = None) -> dict[str, Any] | None:
     return {"revision": revision, "dirty": dirty}
 
 
+#: CPU features that move the speed of torch's kernels the most.
+VECTOR_FEATURES = ("avx2", "avx512f", "amx_tile")
+
+
+def machine() -> dict[str, Any]:
+    """What a timing ran on: the CPU model, its vector features among :data:`VECTOR_FEATURES`,
+    the logical CPUs, Python and torch's thread count (benchmarks record it beside their figures)."""
+    import os
+
+    import torch
+
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+    except OSError:  # not Linux: the platform's processor string only
+        pass
+    return {
+        "processor": model,
+        "vector_features": [feature for feature in VECTOR_FEATURES if feature in flags],
+        "logical_cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
 def provenance() -> dict[str, Any]:
     """robopain's version, Python, the platform, the dependencies' versions and the git revision."""
     return {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 
 import pytest
 
@@ -127,3 +128,35 @@ def test_one_run_at_a_time_per_run_directory(tmp_path):
             run_stages(chain(counter), tmp_path)
     assert counter.runs == []
     assert [o.status for o in run_stages(chain(counter), tmp_path)] == ["ran"] * 3
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A stage's settings; ``samples`` plays a field added after a run was recorded."""
+
+    size: int = 64
+    samples: int = 0
+
+
+def test_a_setting_added_since_the_record_changes_nothing_at_its_default(tmp_path):
+    runs = []
+
+    def stage(camera: Camera) -> Stage:
+        def run(run_dir):
+            runs.append(camera)
+            (run_dir / "videos.txt").touch()
+
+        return Stage("videos", "make videos.txt", run, {"videos": camera}, (), ("videos.txt",))
+
+    run_stages([stage(Camera())], tmp_path)
+    record = json.loads((tmp_path / "stages" / "videos.json").read_text())
+    del record["config"]["videos"]["samples"]  # as written before the field existed
+    (tmp_path / "stages" / "videos.json").write_text(json.dumps(record))
+    assert [o.status for o in run_stages([stage(Camera())], tmp_path)] == ["cached"]
+    with pytest.raises(StageError, match=r"other settings \(videos.samples: null -> 4\)"):
+        run_stages([stage(Camera(samples=4))], tmp_path)
+    record["config"]["videos"]["retired"] = 1  # a key robopain no longer knows
+    (tmp_path / "stages" / "videos.json").write_text(json.dumps(record))
+    with pytest.raises(StageError, match=r"videos.retired: 1 -> \(no such setting now\)"):
+        run_stages([stage(Camera())], tmp_path)
+    assert len(runs) == 1

@@ -26,7 +26,7 @@ per stage, see :mod:`robopain.pipeline.stages`).
 from __future__ import annotations
 
 from collections.abc import Collection
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -132,8 +132,8 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
 
     # what decides each stage; how it runs (executors, cluster addresses, vectorisation) stays out
     models = replace(detect.models, executor="sequential", address=None)
-    rl_training = {key: asdict(rl)[key] for key in ("task", "learners", "reward", "reinforce", "ppo")}
-    rl_grading = {key: asdict(rl)[key] for key in ("evaluation", "baselines", "oracle", "oracle_config")}
+    rl_training = {key: getattr(rl, key) for key in ("task", "learners", "reward", "reinforce", "ppo")}
+    rl_grading = {key: getattr(rl, key) for key in ("evaluation", "baselines", "oracle", "oracle_config")}
     detect_outputs = ("detect/detectors", DETECTOR, "detect/evaluation.json", "detect/evaluation.md")
     return [
         Stage("simulate", "ground-truth hits of fixed policies, video", simulate, config.simulate, (), ("simulate",)),
@@ -146,7 +146,7 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         ),
         Stage(
             "detector", "calibrate and grade the perturbation detectors", detector,
-            {key: asdict(detect)[key] for key in DETECTOR_SETTINGS},
+            {key: getattr(detect, key) for key in DETECTOR_SETTINGS},
             ("detect/safe_transitions.h5", "detect/models"),
             (*detect_outputs, "detect/evaluation.csv", "detect/figures"), ("safe_data", "dynamics"),
         ),
@@ -162,7 +162,7 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         ),
         Stage(
             "anticipation", "grade the anticipators, the one-ball task, inference benchmark", anticipation,
-            {key: asdict(anticipate)[key] for key in ("avoidance", "avoidance_modes", "activation_frame",
+            {key: getattr(anticipate, key) for key in ("avoidance", "avoidance_modes", "activation_frame",
                                                        "benchmark_steps")},
             (DETECTOR, VIDEOS, MOVING_VIDEOS, "anticipate/anticipators"),
             ("anticipate/evaluation.json", "anticipate/evaluation.md", "anticipate/avoidance.csv",

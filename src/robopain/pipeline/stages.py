@@ -21,6 +21,7 @@ earlier stages) and the files it writes, all relative to the run directory.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import hashlib
 import json
@@ -33,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from robopain.atomic import write_json_atomic
-from robopain.config import as_json_data
+from robopain.config import as_json_data, field_default
 
 RECORDS = "stages"
 """Folder of the stage records inside a run directory."""
@@ -144,18 +145,32 @@ def read_record(run_dir: Path, name: str) -> dict[str, Any] | None:
 
 
 def changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
-    """``key: old -> new`` for each dotted key whose value differs between two JSON-like configs."""
+    """``key: old -> new`` for each dotted key whose value differs between a recorded config
+    (JSON data) and a stage's config (a dataclass, or plain data holding dataclasses).
+
+    A setting added to a dataclass after the record was written is missing from the record;
+    at its default it changes nothing (a new field's default reproduces the older behaviour,
+    as for the data files' headers, :mod:`robopain.data.header`).
+    """
+    if dataclasses.is_dataclass(new) and not isinstance(new, type) and isinstance(old, dict):
+        fields = {f.name: f for f in dataclasses.fields(new)}
+        changes = []
+        for key in sorted(set(old) | set(fields)):
+            if key not in fields:
+                changes.append(f"{prefix}{key}: {json.dumps(old[key])} -> (no such setting now)")
+            elif key in old or as_json_data(getattr(new, key)) != as_json_data(field_default(fields[key])):
+                changes += changed_keys(old.get(key), getattr(new, key), f"{prefix}{key}.")
+        return changes
     if isinstance(old, dict) and isinstance(new, dict):
         keys = sorted(set(old) | set(new))
         return [k for key in keys for k in changed_keys(old.get(key), new.get(key), f"{prefix}{key}.")]
+    new = as_json_data(new)
     return [] if old == new else [f"{prefix.rstrip('.') or 'config'}: {json.dumps(old)} -> {json.dumps(new)}"]
 
 
-def _conflict(
-    stage: Stage, run_dir: Path, record: dict[str, Any], config: Any, inputs: dict[str, str] | None
-) -> str | None:
+def _conflict(stage: Stage, run_dir: Path, record: dict[str, Any], inputs: dict[str, str] | None) -> str | None:
     """Why ``record`` cannot be reused or resumed (``inputs`` None: judge the config only), or None."""
-    changed = changed_keys(record.get("config"), config)
+    changed = changed_keys(record.get("config"), stage.config)
     if changed:
         shown = "; ".join(changed[:5]) + (" ..." if len(changed) > 5 else "")
         what = f"was run with other settings ({shown})"
@@ -233,7 +248,7 @@ def _run_locked(
     for stage in stages:
         record = read_record(run_dir, stage.name)
         if stage.name not in redo and record is not None:
-            reason = _conflict(stage, run_dir, record, as_json_data(stage.config), None)
+            reason = _conflict(stage, run_dir, record, None)
             if reason:
                 raise StageError(reason)
     for stage in stages:
@@ -265,7 +280,7 @@ def _run_locked(
         inputs = {path: digests[path] for path in stage.inputs}
         record = read_record(run_dir, stage.name)
         if record is not None:
-            reason = _conflict(stage, run_dir, record, config, inputs)
+            reason = _conflict(stage, run_dir, record, inputs)
             if reason:
                 raise StageError(reason)
             complete = all((run_dir / path).exists() for path in stage.outputs)

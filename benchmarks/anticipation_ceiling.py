@@ -1,0 +1,143 @@
+"""How early an anticipator must know the outcome to reach a per-frame accuracy target.
+
+    python benchmarks/anticipation_ceiling.py runs/anticipate-800/videos.h5 [--split test] [--json FILE]
+
+Per-frame accuracy averages over every frame of every video, and a video's early
+frames are many. This script grades an *oracle that wakes up at frame k*: before
+frame ``k`` it answers the more frequent ground-truth label of that frame index among
+the training videos (the best answer without looking), from ``k`` on the ground truth
+itself. Its per-frame accuracy on the graded split is the most any anticipator can
+reach that knows nothing of the outcome before frame ``k``; the table gives it for
+each ``k``, and the latest ``k`` that still reaches each target (97 %, the issue's;
+91.183 %, the thesis').
+
+It then says how little the frames show by then: the image displacement (pixels) at
+frame ``k`` between a ball fired with the nominal velocity (at the robot's start) and
+one fired with the largest velocity offset of the launch in x (sideways) or in z
+(up), both from the launch point, in the body camera of the file's env (pinhole
+projection, ballistic flight, no bounce yet). Every launch of the benchmark departs
+less than that from the collision course, and a launch near the hit/miss boundary
+much less.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from robopain.atomic import write_json_atomic
+from robopain.config import build
+from robopain.data.transitions import SafeEnvConfig
+from robopain.data.videos import VideoConfig, load_video_ground_truth, load_videos, make_camera_env
+from robopain.perception.anticipation_eval import ground_truth_labels
+from robopain.sim.launch import GRAVITY, aimed_velocities
+
+TARGETS = {"issue": 0.97, "thesis": 0.91183}
+
+
+def frame_labels(path: Path, split: str) -> list[np.ndarray]:
+    data, truth = load_videos(path), load_video_ground_truth(path)
+    return [ground_truth_labels(video, data, truth, None) for video in data.videos(split)]
+
+
+def prior_by_frame(labels: list[np.ndarray]) -> np.ndarray:
+    """bool ``(T_max,)``: the more frequent label of each frame index (False where no video is that long)."""
+    length = max(len(x) for x in labels)
+    positives, counts = np.zeros(length), np.zeros(length)
+    for x in labels:
+        positives[: len(x)] += x
+        counts[: len(x)] += 1
+    return positives > counts / 2
+
+
+def oracle_accuracy(labels: list[np.ndarray], prior: np.ndarray, wake: int) -> float:
+    """Per-frame accuracy of ``prior`` (one answer per frame index, as long as the longest video)
+    before frame ``wake`` and of the truth from it on."""
+    correct = 0
+    for x in labels:
+        early = x[:wake]
+        correct += int((early == prior[: len(early)]).sum()) + len(x) - len(early)
+    return correct / sum(len(x) for x in labels)
+
+
+def image_drift(env, frames: list[int]) -> dict[str, list[float]]:
+    """Pixels between the nominal ball's image and the largest x / z velocity offset's at each frame."""
+    env.reset(seed=0)
+    launch, model, data = env.launch, env.model, env.data
+    camera = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, env.camera_name)
+    mujoco.mj_forward(model, data)
+    position, rotation = data.cam_xpos[camera].copy(), data.cam_xmat[camera].reshape(3, 3).copy()
+    height = env.image_size[0]
+    focal = height / 2 / math.tan(math.radians(model.cam_fovy[camera]) / 2)
+    start = np.array([0.0, launch.distance, launch.height])
+    nominal = aimed_velocities(launch, start, (0.0, 0.0))[0]
+
+    def pixel(velocity: np.ndarray, t: float) -> np.ndarray:
+        ball = start + velocity * t + 0.5 * np.array([0.0, 0.0, -GRAVITY]) * t**2
+        x, y, z = rotation.T @ (ball - position)  # camera frame: looks along -z, y up
+        return focal * np.array([x, y]) / -z
+
+    drift = {}
+    for axis, name in ((0, "sideways (x)"), (2, "up (z)")):
+        offset = np.zeros(3)
+        offset[axis] = launch.velocity_spread[axis]
+        drift[name] = [
+            float(
+                np.linalg.norm(pixel(nominal + offset, k * env.control_period) - pixel(nominal, k * env.control_period))
+            )
+            for k in frames
+        ]
+    return drift
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("videos", type=Path, help="a video file of robopain anticipate run (stationary robot)")
+    parser.add_argument("--split", default="test", choices=("validation", "test"), help="videos graded (default test)")
+    parser.add_argument("--frames", type=int, nargs="+", default=[0, 2, 4, 6, 8, 10, 12, 15, 20, 25, 30])
+    parser.add_argument("--json", type=Path, default=Path("benchmarks/results/anticipation_ceiling.json"))
+    args = parser.parse_args()
+    prior = prior_by_frame(frame_labels(args.videos, "train"))
+    graded = frame_labels(args.videos, args.split)
+    longest = max(len(x) for x in graded)
+    prior = np.pad(prior, (0, max(longest - len(prior), 0)))  # no training video that long: answer "no hit"
+    data = load_videos(args.videos)
+    env = make_camera_env(build(SafeEnvConfig, data.attrs["env"]), build(VideoConfig, data.attrs["config"]))
+    latest = {
+        name: max((k for k in range(longest + 1) if oracle_accuracy(graded, prior, k) >= target), default=None)
+        for name, target in TARGETS.items()
+    }
+    frames = sorted(set(args.frames) | {k for k in latest.values() if k is not None})
+    drift = image_drift(env, frames)
+    env.close()
+    rows = []
+    print(f"{args.videos}: {len(graded)} {args.split} videos, {sum(len(x) for x in graded)} frames; "
+          f"control period {env.control_period} s; {env.image_size[0]}x{env.image_size[1]} body camera")  # fmt: skip
+    print(
+        "| wakes at frame | time (s) | oracle per-frame accuracy | widest drift sideways (px) | widest drift up (px) |"
+    )
+    print("|---|---|---|---|---|")  # fmt: skip
+    for index, k in enumerate(frames):
+        row = {"frame": k, "time_s": k * env.control_period, "oracle_accuracy": oracle_accuracy(graded, prior, k)}
+        row |= {f"drift {name} px": values[index] for name, values in drift.items()}
+        rows.append(row)
+        values = [drift[name][index] for name in drift]
+        print(
+            f"| {k} | {row['time_s']:.3f} | {100 * row['oracle_accuracy']:.2f} % | {values[0]:.2f} | {values[1]:.2f} |"
+        )
+    for name, target in TARGETS.items():
+        print(f"{name} target {100 * target:g} %: the outcome must be known from frame {latest[name]} on")
+    write_json_atomic(
+        args.json,
+        {"videos": str(args.videos), "split": args.split, "videos graded": len(graded), "latest wake": latest,
+         "targets": TARGETS, "rows": rows},
+    )  # fmt: skip
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
