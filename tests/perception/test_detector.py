@@ -20,13 +20,20 @@ def _transitions(data, split="test", rows=200):
 
 
 def test_mc_dropout_is_one_batched_forward_not_one_call_per_pass(trained):
-    calls = []
-    handle = trained.model.hidden[0].register_forward_hook(lambda module, args, out: calls.append(out.shape))
+    calls = {0: [], 1: []}
+
+    def record(index):
+        return lambda module, args, out: calls[index].append(out.shape)
+
+    hooks = [trained.model.hidden[index].register_forward_hook(record(index)) for index in calls]
     belief = MCDropoutBelief(trained.model, passes=64)
     size = trained.model.state_size
     mean, variance = belief(torch.zeros(10, size), torch.zeros(10, dtype=torch.int64))
-    handle.remove()
-    assert len(calls) == 1 and calls[0][:2] == (64, 10)
+    for hook in hooks:
+        hook.remove()
+    width = trained.model.hidden[0].out_features
+    assert calls[0] == [(10, width)]  # before the first dropout mask every pass computes the same
+    assert len(calls[1]) == 1 and calls[1][0][:2] == (64, 10)
     assert mean.shape == variance.shape == (10, size) and variance.min() > 0
 
 
