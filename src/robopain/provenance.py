@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -52,9 +53,7 @@ VECTOR_FEATURES = ("avx2", "avx512f", "amx_tile")
 def machine() -> dict[str, Any]:
     """What a timing ran on: the CPU model, its vector features among :data:`VECTOR_FEATURES`,
     the logical CPUs, Python and torch's thread count (benchmarks record it beside their figures)."""
-    import os
-
-    import torch
+    import torch  # here, not at the top: the version and git helpers need no torch
 
     model, flags = platform.processor() or platform.machine(), set()
     try:
