@@ -141,9 +141,8 @@ class DynamicsModel(nn.Module):
         transition the passes are ``passes`` independent draws of the dropout
         distribution (Monte-Carlo dropout), at a fraction of the random numbers
         (5x faster scoring, ``benchmarks/detector_speed.py``). The first layer comes
-        before any mask, so it is computed once for all passes (with the two-pass
-        variance of :func:`robopain.perception.belief.moments`, 1.6x faster again for
-        the thesis' 60-40-30-20-20 model, whose first layer is its widest).
+        before any mask, so it is computed once for all passes (1.4-1.6x faster again
+        for the thesis' 60-40-30-20-20 model, whose first layer is its widest).
         """
         # (B, F) until the first mask: a layer before any dropout computes the same for every pass
         x = self.features(state, action)
