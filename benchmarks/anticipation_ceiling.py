@@ -32,15 +32,22 @@ import numpy as np
 from robopain.atomic import write_json_atomic
 from robopain.config import build
 from robopain.data.transitions import SafeEnvConfig
-from robopain.data.videos import VideoConfig, load_video_ground_truth, load_videos, make_camera_env
+from robopain.data.videos import (
+    VideoConfig,
+    VideoData,
+    VideoGroundTruth,
+    load_video_ground_truth,
+    load_videos,
+    make_camera_env,
+)
 from robopain.perception.anticipation_eval import ground_truth_labels
 from robopain.sim.launch import GRAVITY, aimed_velocities
 
 TARGETS = {"issue": 0.97, "thesis": 0.91183}
 
 
-def frame_labels(path: Path, split: str) -> list[np.ndarray]:
-    data, truth = load_videos(path), load_video_ground_truth(path)
+def frame_labels(data: VideoData, truth: VideoGroundTruth, split: str) -> list[np.ndarray]:
+    """Ground-truth future-collision labels of every frame of each video of ``split``."""
     return [ground_truth_labels(video, data, truth, None) for video in data.videos(split)]
 
 
@@ -101,11 +108,11 @@ def main() -> None:
     parser.add_argument("--frames", type=int, nargs="+", default=[0, 2, 4, 6, 8, 10, 12, 15, 20, 25, 30])
     parser.add_argument("--json", type=Path, default=Path("benchmarks/results/anticipation_ceiling.json"))
     args = parser.parse_args()
-    prior = prior_by_frame(frame_labels(args.videos, "train"))
-    graded = frame_labels(args.videos, args.split)
+    data, truth = load_videos(args.videos), load_video_ground_truth(args.videos)  # read once
+    prior = prior_by_frame(frame_labels(data, truth, "train"))
+    graded = frame_labels(data, truth, args.split)
     longest = max(len(x) for x in graded)
     prior = np.pad(prior, (0, max(longest - len(prior), 0)))  # no training video that long: answer "no hit"
-    data = load_videos(args.videos)
     env = make_camera_env(build(SafeEnvConfig, data.attrs["env"]), build(VideoConfig, data.attrs["config"]))
     latest = {
         name: max((k for k in range(longest + 1) if oracle_accuracy(graded, prior, k) >= target), default=None)
