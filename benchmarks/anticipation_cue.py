@@ -23,10 +23,15 @@ from robopain.atomic import write_json_atomic
 from robopain.data.videos import load_video_ground_truth, load_videos
 
 
+def ball_mask(frames: np.ndarray) -> np.ndarray:
+    """bool ``(..., H, W)``: the red ball's pixels of uint8 RGB ``frames`` ``(..., H, W, 3)``."""
+    pixels = frames.astype(np.int16)
+    return pixels[..., 0] - pixels[..., 2] > 40
+
+
 def ball_features(frame: np.ndarray) -> list[float]:
     """Centroid column and row offsets from the image centre (pixels) and area of the red ball."""
-    pixels = frame.astype(np.int16)
-    rows, columns = np.nonzero(pixels[..., 0] - pixels[..., 2] > 40)
+    rows, columns = np.nonzero(ball_mask(frame))
     if not len(rows):
         return [0.0, 0.0, 0.0]
     centre = (frame.shape[0] - 1) / 2

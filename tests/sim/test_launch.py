@@ -70,3 +70,21 @@ def test_ball_size_and_mass_are_configurable(radius, mass):
     geom = env.model.geom("ball0")
     assert geom.size[0] == pytest.approx(radius)
     assert env.model.body("ball1").mass[0] == pytest.approx(mass)
+
+
+def test_launch_draw_reports_the_episode_and_is_a_copy():
+    env = DodgeBallEnv(num_balls=2, camera_observation=False)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.launch_draw()
+    env.reset(seed=5)
+    draw = env.launch_draw()
+    first_ball = env.data.xpos[env._ball_body_ids[0]].copy()  # launched at t=0 from its drawn position
+    np.testing.assert_allclose(first_ball, draw.positions[0], atol=1e-9)
+    assert np.all(np.abs(draw.velocity_offsets) <= np.asarray(env.launch.velocity_spread))
+    draw.positions[:] = 0.0
+    assert not np.array_equal(env.launch_draw().positions, draw.positions)
+    other = DodgeBallEnv(num_balls=2, camera_observation=False)
+    other.reset(seed=5)
+    np.testing.assert_array_equal(other.launch_draw().velocities, env.launch_draw().velocities)
+    env.close()
+    other.close()

@@ -29,7 +29,7 @@ from robopain.sim.dodgeball_scene import (
     ball_name,
     build_model,
 )
-from robopain.sim.launch import BallLaunch, aimed_velocities, draw_launch
+from robopain.sim.launch import BallLaunch, LaunchDraw, aimed_velocities, draw_launch
 
 RewardMode = Literal["none", "ground_truth_hits"]
 
@@ -358,6 +358,18 @@ class DodgeBallEnv(CameraEnv):
         mujoco.mj_forward(model, data)
         self._update_balls()
         return self._observation(), self._info()
+
+    def launch_draw(self) -> LaunchDraw:
+        """Copies of the ball launches drawn at the last reset (positions, velocities and their
+        random offsets; a tracking launch re-aims the velocities when each ball launches).
+        Simulator ground truth: for evaluation and analysis, never a training signal."""
+        if self._np_random is None:
+            raise RuntimeError("call reset() before launch_draw()")
+        return LaunchDraw(
+            positions=self._launch_positions.copy(),
+            velocities=self._launch_velocities.copy(),
+            velocity_offsets=self._launch_velocity_offsets.copy(),
+        )
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
