@@ -54,6 +54,12 @@ def test_bad_configs_and_a_missing_detector_are_named(tmp_path, capsys):
         load_config(AnticipateConfig, None, ["videos.camera_samples=4"])
     with pytest.raises(ConfigError, match="camera_samples must be an int"):
         load_config(AnticipateConfig, None, ["videos.camera_samples=-1", "moving_videos.camera_samples=-1"])
+    with pytest.raises(ConfigError, match="launch must agree"):
+        load_config(AnticipateConfig, None, ["videos.launch.aim_from=launch_point"])
+    with pytest.raises(ConfigError, match="aim_from"):
+        load_config(AnticipateConfig, None, ["videos.launch.aim_from=sky", "moving_videos.launch.aim_from=sky"])
+    both = ["videos.launch.aim_from=launch_point", "moving_videos.launch.aim_from=launch_point"]
+    assert load_config(AnticipateConfig, None, both).videos.launch.aim_from == "launch_point"
     with pytest.raises(ConfigError, match="moving_videos.policy"):
         load_config(AnticipateConfig, None, ["moving_videos.policy=stationary"])
     assert load_anticipate_config("paper", None, []).videos.videos == 2800

@@ -117,3 +117,24 @@ def test_a_file_from_before_a_new_setting_is_still_accepted(videos, detector, tm
         del config["image_size"]
         handle.attrs["config"] = json.dumps(config)
     assert len(load_videos(older, SMALL_VIDEOS, detector).columns["frames"]) == len(videos.columns["frames"])
+
+
+def test_the_launch_is_a_setting_of_the_videos(videos, detector, tmp_path):
+    """The videos' env fires the ball as ``launch`` says, and a file of another launch is refused."""
+    import json
+
+    from robopain.data.videos import make_camera_env
+    from robopain.sim.launch import BallLaunch
+
+    launch = BallLaunch(aim_from="launch_point")
+    env = make_camera_env(detector.env_config(), VideoConfig(launch=launch))
+    assert env.unwrapped.launch == launch
+    env.close()
+    other = tmp_path / "other_launch.h5"
+    other.write_bytes(videos.path.read_bytes())
+    with h5py.File(other, "a") as handle:
+        config = json.loads(handle.attrs["config"])
+        config["launch"]["aim_from"] = "launch_point"
+        handle.attrs["config"] = json.dumps(config)
+    with pytest.raises(VideoDataError, match="different configuration"):
+        load_videos(other, SMALL_VIDEOS, detector)

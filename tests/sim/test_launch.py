@@ -28,6 +28,20 @@ def test_nominal_velocity_is_the_ballistic_shot_at_the_aim_point():
         np.testing.assert_allclose(landing, [0.0, 0.0, launch.aim_height], atol=1e-9)
 
 
+def test_aimed_from_the_launch_point_the_start_offset_carries_through():
+    launch = BallLaunch(aim_from="launch_point", velocity_spread=(0.0, 0.0, 0.0))
+    draw = draw_launch(launch, 16, (0.0, 0.0), np.random.default_rng(0))
+    np.testing.assert_allclose(draw.velocities, np.broadcast_to(draw.velocities[0], draw.velocities.shape))
+    np.testing.assert_allclose(draw.aim_origins, np.broadcast_to([0.0, launch.distance, launch.height], (16, 3)))
+    for position, velocity in zip(draw.positions, draw.velocities, strict=True):
+        flight = launch.distance / launch.speed  # the launch point's flight, the same for every ball
+        landing = position + velocity * flight + np.array([0.0, 0.0, -0.5 * GRAVITY * flight**2])
+        expected = np.array([0.0, 0.0, launch.aim_height]) + position - [0.0, launch.distance, launch.height]
+        np.testing.assert_allclose(landing, expected, atol=1e-9)
+    with pytest.raises(ValueError, match="aim_from"):
+        BallLaunch(aim_from="sky")
+
+
 def test_velocity_offsets_are_uniform_within_the_spread():
     launch = BallLaunch(position_std=(0.0, 0.0, 0.0), velocity_spread=(0.3, 0.5, 0.4))
     draws = draw_launch(launch, 4000, (0.0, 0.0), np.random.default_rng(0))

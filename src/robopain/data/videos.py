@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -50,6 +50,7 @@ import torch
 import robopain
 from robopain.data.header import check_settings, read_header
 from robopain.data.transitions import Progress, SafeEnvConfig
+from robopain.sim.launch import BallLaunch
 
 if TYPE_CHECKING:
     from robopain.perception.detector import PerturbationDetector
@@ -90,6 +91,9 @@ class VideoConfig:
     camera_samples: int = 0
     """Multisampling samples per pixel of the body camera (``DodgeBallEnv(camera_samples=...)``):
     0 colours each pixel from its centre; 4 by how much of it the ball covers."""
+    launch: BallLaunch = field(default_factory=BallLaunch)
+    """How the ball is fired (:class:`robopain.sim.launch.BallLaunch`; the benchmark's launch by
+    default), e.g. ``--set videos.launch.aim_from=launch_point``."""
 
     def __post_init__(self) -> None:
         if self.videos < 3:
@@ -264,8 +268,14 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
 
 
 def make_camera_env(env: SafeEnvConfig, config: VideoConfig):
-    """A one-ball env of ``env``'s body with the body camera ``config`` asks for."""
-    return env.make_env(num_balls=1, camera=True, image_size=config.image_size, camera_samples=config.camera_samples)
+    """A one-ball env of ``env``'s body with the launch and the body camera ``config`` asks for."""
+    return env.make_env(
+        num_balls=1,
+        camera=True,
+        image_size=config.image_size,
+        camera_samples=config.camera_samples,
+        launch=config.launch,
+    )
 
 
 def collect_videos(

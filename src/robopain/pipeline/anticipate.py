@@ -87,11 +87,12 @@ class AnticipateConfig:
             raise ValueError(
                 f"videos.image_size, moving_videos.image_size and model.image_size must agree, got {sorted(sizes)}"
             )
-        if self.videos.camera_samples != self.moving_videos.camera_samples:
-            raise ValueError(
-                "videos.camera_samples and moving_videos.camera_samples must agree (one camera), got "
-                f"{self.videos.camera_samples} and {self.moving_videos.camera_samples}"
-            )
+        for name, reason in (("camera_samples", "one camera"), ("launch", "one world")):
+            ours, moving = getattr(self.videos, name), getattr(self.moving_videos, name)
+            if ours != moving:
+                raise ValueError(
+                    f"videos.{name} and moving_videos.{name} must agree ({reason}), got {ours} and {moving}"
+                )
         if self.activation_frame < 0 or self.benchmark_steps < 1:
             raise ValueError("activation_frame must be >= 0 and benchmark_steps >= 1")
 

@@ -281,6 +281,7 @@ class DodgeBallEnv(CameraEnv):
         self._launch_positions = np.zeros((self.num_balls, 3))
         self._launch_velocities = np.zeros((self.num_balls, 3))
         self._launch_velocity_offsets = np.zeros((self.num_balls, 3))
+        self._launch_aim_origins = np.zeros((self.num_balls, 3))
         self._next_launch = 0
         self._balls_done = np.zeros(self.num_balls, dtype=bool)
         self._tally = self._new_tally()
@@ -347,7 +348,7 @@ class DodgeBallEnv(CameraEnv):
         start_xy = (float(self._robot_qpos[0]), 0.0)
         draw = draw_launch(self.launch, self.num_balls, start_xy, self.np_random)
         self._launch_positions, self._launch_velocities = draw.positions, draw.velocities
-        self._launch_velocity_offsets = draw.velocity_offsets
+        self._launch_velocity_offsets, self._launch_aim_origins = draw.velocity_offsets, draw.aim_origins
         self._next_launch = 0
         self._balls_done[:] = False
         self._tally = self._new_tally()
@@ -369,6 +370,7 @@ class DodgeBallEnv(CameraEnv):
             positions=self._launch_positions.copy(),
             velocities=self._launch_velocities.copy(),
             velocity_offsets=self._launch_velocity_offsets.copy(),
+            aim_origins=self._launch_aim_origins.copy(),
         )
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -416,6 +418,7 @@ class DodgeBallEnv(CameraEnv):
         "_launch_positions",
         "_launch_velocities",
         "_launch_velocity_offsets",
+        "_launch_aim_origins",
         "_next_launch",
         "_balls_done",
         "_tally",
@@ -481,7 +484,7 @@ class DodgeBallEnv(CameraEnv):
             self._ball_qpos[index, 3:] = (1.0, 0.0, 0.0, 0.0)
             if self.launch.aim == "robot":  # aim at the robot's position now
                 robot_xy = (float(self._robot_qpos[0]), float(self._robot_qpos[1]))
-                aimed = aimed_velocities(self.launch, self._launch_positions[index], robot_xy)[0]
+                aimed = aimed_velocities(self.launch, self._launch_aim_origins[index], robot_xy)[0]
                 self._ball_qvel[index, :3] = aimed + self._launch_velocity_offsets[index]
             else:
                 self._ball_qvel[index, :3] = self._launch_velocities[index]

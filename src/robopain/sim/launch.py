@@ -5,6 +5,15 @@ projectile motion toward the robot's starting position: the nominal velocity is
 the ballistic one that reaches the aim point after ``horizontal distance / speed``
 seconds, and a uniform random offset in x, y and z is added to it, so that a
 stationary robot is hit by some balls and missed by others.
+
+Where the nominal velocity is aimed from is a choice (``BallLaunch.aim_from``). From
+each ball's own start (the default), the start's offset cancels out and only the
+velocity offset decides hit or miss, which the body camera sees only as the ball's
+path bends away, by under a pixel early in the flight. From the launch point, every
+ball gets the same nominal velocity and its start offset carries through to where it
+arrives: the thesis' "random normal position ... and random uniform velocity" (section
+3.2) drawn independently, under which the start, seen from the first frame, can
+decide much of the outcome.
 """
 
 from __future__ import annotations
@@ -49,6 +58,10 @@ class BallLaunch:
     ``"robot"``: each ball is aimed, when it launches, at where the robot is then (a
     tracking launcher: with ``interval > 0`` a robot that keeps driving one way ends
     up at an end wall under fire)."""
+    aim_from: Literal["ball", "launch_point"] = "ball"
+    """Where the nominal velocity is aimed from: ``"ball"``, each ball's own start (its
+    position offset cancels out); ``"launch_point"``, the launch point, for every ball (its
+    position offset carries through to where it arrives; see the module docstring)."""
     start_time: float = 0.0
     """Time of the first launch (s)."""
     ball_radius: float = 0.07
@@ -62,6 +75,11 @@ class BallLaunch:
         _require(self.speed > 0, "speed", f"must be > 0 m/s, got {self.speed}")
         _require(self.interval >= 0, "interval", f"must be >= 0 s, got {self.interval}")
         _require(self.aim in ("start", "robot"), "aim", f"must be 'start' or 'robot', got {self.aim!r}")
+        _require(
+            self.aim_from in ("ball", "launch_point"),
+            "aim_from",
+            f"must be 'ball' or 'launch_point', got {self.aim_from!r}",
+        )
         _require(self.start_time >= 0, "start_time", f"must be >= 0 s, got {self.start_time}")
         _require(self.ball_radius > 0, "ball_radius", f"must be > 0 m, got {self.ball_radius}")
         _require(self.ball_mass > 0, "ball_mass", f"must be > 0 kg, got {self.ball_mass}")
@@ -89,11 +107,14 @@ class LaunchDraw:
         velocities: ``(num_balls, 3)`` initial ball velocities (m/s), aimed at ``aim_xy``.
         velocity_offsets: ``(num_balls, 3)`` the random part of ``velocities`` (m/s), to
             re-aim a ball at launch time (:func:`aimed_velocities`).
+        aim_origins: ``(num_balls, 3)`` the points the nominal velocities are aimed from (m):
+            ``positions``, or the launch point for every ball (``BallLaunch.aim_from``).
     """
 
     positions: np.ndarray
     velocities: np.ndarray
     velocity_offsets: np.ndarray
+    aim_origins: np.ndarray
 
 
 def draw_launch(
@@ -113,13 +134,15 @@ def draw_launch(
     positions[:, 2] = np.maximum(positions[:, 2], launch.ball_radius)
     spread = np.asarray(launch.velocity_spread)
     offsets = rng.uniform(-1.0, 1.0, size=(num_balls, 3)) * spread
-    velocities = aimed_velocities(launch, positions, aim_xy) + offsets
-    return LaunchDraw(positions=positions, velocities=velocities, velocity_offsets=offsets)
+    origins = positions.copy() if launch.aim_from == "ball" else np.tile(centre, (num_balls, 1))
+    velocities = aimed_velocities(launch, origins, aim_xy) + offsets
+    return LaunchDraw(positions=positions, velocities=velocities, velocity_offsets=offsets, aim_origins=origins)
 
 
 def aimed_velocities(launch: BallLaunch, positions: np.ndarray, aim_xy: tuple[float, float]) -> np.ndarray:
-    """Nominal ballistic velocities ``(N, 3)`` (m/s) from ``positions`` ``(N, 3)`` to the aim
-    point above ``aim_xy`` at ``launch.aim_height``, at horizontal speed ``launch.speed``."""
+    """Nominal ballistic velocities ``(N, 3)`` (m/s) from ``positions`` ``(N, 3)`` (the aim
+    origins, :attr:`LaunchDraw.aim_origins`) to the aim point above ``aim_xy`` at
+    ``launch.aim_height``, at horizontal speed ``launch.speed``."""
     positions = np.atleast_2d(positions)
     aim = np.array([aim_xy[0], aim_xy[1], launch.aim_height])
     offset = aim - positions
