@@ -46,7 +46,7 @@ from robopain.data.videos import (
     make_camera_env,
 )
 from robopain.perception.anticipation_eval import ground_truth_labels
-from robopain.sim.launch import GRAVITY, aimed_velocities
+from robopain.sim.launch import GRAVITY, BallLaunch, aimed_velocities
 
 TARGETS = {"issue": 0.97, "thesis": 0.91183}
 
@@ -120,16 +120,21 @@ def ball_in_view(data: VideoData, truth: VideoGroundTruth, split: str, frames: l
     return {name: [float(np.mean(x)) if x else None for x in values] for name, values in shown.items()}
 
 
-def hit_share_by_offset(env, data: VideoData, truth: VideoGroundTruth) -> dict[str, list[float | None]]:
+def hit_share_by_offset(
+    env_config: SafeEnvConfig, launch: BallLaunch, data: VideoData, truth: VideoGroundTruth
+) -> dict[str, list[float | None]]:
     """Share of hit videos among all of ``data``'s videos whose launch velocity offset along x, y or z
-    lies in the low, middle or high third of its range (None for an empty third)."""
-    spread = np.asarray(env.launch.velocity_spread)
+    lies in the low, middle or high third of its range (None for an empty third). The launches are
+    redrawn by resetting a state-only env with each video's seed: the camera draws no random numbers."""
+    spread = np.asarray(launch.velocity_spread)
+    env = env_config.make_env(num_balls=1, launch=launch)
     offsets, hits = [], []
     for split in ("train", "validation", "test"):
         for video in data.videos(split):
             env.reset(seed=video.seed)
             offsets.append(env.launch_draw().velocity_offsets[0])
             hits.append(bool(truth.of(video, data)[0].any()))
+    env.close()
     offsets, hits = np.array(offsets), np.array(hits)
     thirds = np.clip(np.floor((offsets / np.where(spread > 0, spread, 1) + 1) * 1.5), 0, 2).astype(int)
     return {
@@ -158,14 +163,15 @@ def main() -> None:
     graded = frame_labels(data, truth, args.split)
     longest = max(len(x) for x in graded)
     prior = np.pad(prior, (0, max(longest - len(prior), 0)))  # no training video that long: answer "no hit"
-    env = make_camera_env(build(SafeEnvConfig, data.attrs["env"]), build(VideoConfig, data.attrs["config"]))
+    env_config, video_config = build(SafeEnvConfig, data.attrs["env"]), build(VideoConfig, data.attrs["config"])
+    env = make_camera_env(env_config, video_config)
     latest = {
         name: max((k for k in range(longest + 1) if oracle_accuracy(graded, prior, k) >= target), default=None)
         for name, target in TARGETS.items()
     }
     frames = sorted(set(args.frames) | {k for k in latest.values() if k is not None})
     drift = image_drift(env.unwrapped, frames)
-    by_offset = hit_share_by_offset(env.unwrapped, data, truth)
+    by_offset = hit_share_by_offset(env_config, video_config.launch, data, truth)
     env.close()
     in_view = ball_in_view(data, truth, args.split, frames)
     first_contacts = [

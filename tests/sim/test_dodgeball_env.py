@@ -263,4 +263,4 @@ def test_exploring_starts_draw_the_robots_start_from_the_episode_seed_and_aim_th
     assert all(-1.0 <= x <= 1.0 for x in starts) and np.ptp(starts) > 0.5
     # the volley's launch points centre on the start, wherever it is (sd 0.4 m per ball: 0.14 m for 8)
     spread.reset(seed=0)
-    assert abs(spread._launch_positions[:, 0].mean() - starts[0]) < 0.5
+    assert abs(spread.launch_draw().positions[:, 0].mean() - starts[0]) < 0.5

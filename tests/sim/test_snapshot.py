@@ -58,9 +58,9 @@ def test_the_tracking_launcher_aims_each_ball_where_the_robot_is_when_it_launche
     robot_xy = (float(env._robot_qpos[0]), float(env._robot_qpos[1]))
     assert robot_xy[0] > 0.1
     ball_velocity = env._ball_qvel[1, :3]
-    expected = aimed_velocities(launch, env._launch_positions[1], robot_xy)[0]
+    expected = aimed_velocities(launch, env.launch_draw().positions[1], robot_xy)[0]
     np.testing.assert_allclose(ball_velocity, expected, atol=0.05)  # one control step of gravity at most
-    start_aimed = aimed_velocities(launch, env._launch_positions[1], (0.0, 0.0))[0]
+    start_aimed = aimed_velocities(launch, env.launch_draw().positions[1], (0.0, 0.0))[0]
     assert ball_velocity[0] > start_aimed[0] + 0.1  # toward +x, where the robot went
     with pytest.raises(ValueError, match="aim"):
         BallLaunch(aim="ahead")

@@ -278,10 +278,7 @@ class DodgeBallEnv(CameraEnv):
         self.action_space = spaces.Discrete(len(ACTION_SPEED_FRACTIONS))
 
         self._launch_times = launch.launch_times(self.num_balls)
-        self._launch_positions = np.zeros((self.num_balls, 3))
-        self._launch_velocities = np.zeros((self.num_balls, 3))
-        self._launch_velocity_offsets = np.zeros((self.num_balls, 3))
-        self._launch_aim_origins = np.zeros((self.num_balls, 3))
+        self._launch_draw = LaunchDraw(*(np.zeros((self.num_balls, 3)) for _ in range(4)))  # drawn at reset
         self._next_launch = 0
         self._balls_done = np.zeros(self.num_balls, dtype=bool)
         self._tally = self._new_tally()
@@ -346,9 +343,7 @@ class DodgeBallEnv(CameraEnv):
             self._robot_qpos[0] = self.np_random.uniform(-self.start_x_spread, self.start_x_spread)
         model.body_gravcomp[self._ball_body_ids] = 1.0  # parked balls hover
         start_xy = (float(self._robot_qpos[0]), 0.0)
-        draw = draw_launch(self.launch, self.num_balls, start_xy, self.np_random)
-        self._launch_positions, self._launch_velocities = draw.positions, draw.velocities
-        self._launch_velocity_offsets, self._launch_aim_origins = draw.velocity_offsets, draw.aim_origins
+        self._launch_draw = draw_launch(self.launch, self.num_balls, start_xy, self.np_random)
         self._next_launch = 0
         self._balls_done[:] = False
         self._tally = self._new_tally()
@@ -366,12 +361,7 @@ class DodgeBallEnv(CameraEnv):
         Simulator ground truth: for evaluation and analysis, never a training signal."""
         if self._np_random is None:
             raise RuntimeError("call reset() before launch_draw()")
-        return LaunchDraw(
-            positions=self._launch_positions.copy(),
-            velocities=self._launch_velocities.copy(),
-            velocity_offsets=self._launch_velocity_offsets.copy(),
-            aim_origins=self._launch_aim_origins.copy(),
-        )
+        return copy.deepcopy(self._launch_draw)
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
@@ -415,10 +405,7 @@ class DodgeBallEnv(CameraEnv):
 
     # --- simulator copies (planners with ground-truth access only) ------------------
     _EPISODE_FIELDS = (
-        "_launch_positions",
-        "_launch_velocities",
-        "_launch_velocity_offsets",
-        "_launch_aim_origins",
+        "_launch_draw",
         "_next_launch",
         "_balls_done",
         "_tally",
@@ -480,14 +467,14 @@ class DodgeBallEnv(CameraEnv):
     def _launch_due_balls(self) -> None:
         while self._next_launch < self.num_balls and self._launch_times[self._next_launch] <= self.data.time + 1e-9:
             index = self._next_launch
-            self._ball_qpos[index, :3] = self._launch_positions[index]
+            self._ball_qpos[index, :3] = self._launch_draw.positions[index]
             self._ball_qpos[index, 3:] = (1.0, 0.0, 0.0, 0.0)
             if self.launch.aim == "robot":  # aim at the robot's position now
                 robot_xy = (float(self._robot_qpos[0]), float(self._robot_qpos[1]))
-                aimed = aimed_velocities(self.launch, self._launch_aim_origins[index], robot_xy)[0]
-                self._ball_qvel[index, :3] = aimed + self._launch_velocity_offsets[index]
+                aimed = aimed_velocities(self.launch, self._launch_draw.aim_origins[index], robot_xy)[0]
+                self._ball_qvel[index, :3] = aimed + self._launch_draw.velocity_offsets[index]
             else:
-                self._ball_qvel[index, :3] = self._launch_velocities[index]
+                self._ball_qvel[index, :3] = self._launch_draw.velocities[index]
             self._ball_qvel[index, 3:] = 0.0
             self.model.body_gravcomp[self._ball_body_ids[index]] = 0.0
             self._next_launch += 1
