@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import json
+from dataclasses import asdict, replace
 
+import numpy as np
 import pytest
 
 from robopain.cli import main
 from robopain.config import ConfigError, load_config
-from robopain.pipeline.anticipate import AnticipateConfig, load_anticipate_config
+from robopain.data.header import recorded_settings
+from robopain.data.videos import VideoConfig
+from robopain.pipeline.anticipate import STUDY_LAUNCH, AnticipateConfig, load_anticipate_config
+from robopain.pipeline.stages import changed_keys
+from robopain.sim import BallLaunch, DodgeBallEnv
+from robopain.sim.policies import STOP_ACTION
 
 from .conftest import TINY_ANTICIPATE
 
@@ -55,11 +62,45 @@ def test_bad_configs_and_a_missing_detector_are_named(tmp_path, capsys):
     with pytest.raises(ConfigError, match="camera_samples must be an int"):
         load_config(AnticipateConfig, None, ["videos.camera_samples=-1", "moving_videos.camera_samples=-1"])
     with pytest.raises(ConfigError, match="launch must agree"):
-        load_config(AnticipateConfig, None, ["videos.launch.aim_from=launch_point"])
+        load_config(AnticipateConfig, None, ["videos.launch.aim_from=ball"])
     with pytest.raises(ConfigError, match="aim_from"):
         load_config(AnticipateConfig, None, ["videos.launch.aim_from=sky", "moving_videos.launch.aim_from=sky"])
-    both = ["videos.launch.aim_from=launch_point", "moving_videos.launch.aim_from=launch_point"]
-    assert load_config(AnticipateConfig, None, both).videos.launch.aim_from == "launch_point"
+    both = ["videos.launch.aim_from=ball", "moving_videos.launch.aim_from=ball"]
+    assert load_config(AnticipateConfig, None, both).videos.launch.aim_from == "ball"
     with pytest.raises(ConfigError, match="moving_videos.policy"):
         load_config(AnticipateConfig, None, ["moving_videos.policy=stationary"])
     assert load_anticipate_config("paper", None, []).videos.videos == 2800
+
+
+def test_the_study_launch_is_the_default_and_older_records_keep_the_benchmark_launch():
+    config = AnticipateConfig()
+    assert config.videos.launch == config.moving_videos.launch == STUDY_LAUNCH
+    benchmark = load_anticipate_config("benchmark-launch", None, [])
+    assert benchmark.videos.launch == benchmark.moving_videos.launch == BallLaunch()
+    assert benchmark.moving_videos == replace(config.moving_videos, launch=BallLaunch())  # the rest kept
+    # a video file or stage record from before `launch` existed has no launch key: it was the benchmark's
+    older = {
+        name: {key: value for key, value in asdict(getattr(benchmark, name)).items() if key != "launch"}
+        for name in ("videos", "moving_videos")
+    }
+    assert recorded_settings(json.dumps(older["videos"]), VideoConfig) == benchmark.videos
+    assert changed_keys(older, {"videos": benchmark.videos, "moving_videos": benchmark.moving_videos}) == []
+    changed = changed_keys(older, {"videos": config.videos, "moving_videos": config.moving_videos})
+    assert [key.split(":")[0] for key in changed] == ["moving_videos.launch", "videos.launch"]
+
+
+def test_on_the_study_launch_the_ball_start_decides_the_outcome():
+    env = DodgeBallEnv(num_balls=1, launch=STUDY_LAUNCH, camera_observation=False)
+    offsets, hits = [], []
+    for seed in range(24):
+        env.reset(seed=seed)
+        offsets.append(abs(env.launch_draw().positions[0, 0]))
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(STOP_ACTION)
+            done = terminated or truncated
+        hits.append(info["total_hits"] > 0)
+    env.close()
+    offsets, hits = np.array(offsets), np.array(hits)
+    assert 0 < hits.sum() < len(hits)
+    assert offsets[hits].max() < offsets[~hits].min()  # a sideways start of more than the robot's reach misses

@@ -92,8 +92,9 @@ class VideoConfig:
     """Multisampling samples per pixel of the body camera (``DodgeBallEnv(camera_samples=...)``):
     0 colours each pixel from its centre; 4 by how much of it the ball covers."""
     launch: BallLaunch = field(default_factory=BallLaunch)
-    """How the ball is fired (:class:`robopain.sim.launch.BallLaunch`; the benchmark's launch by
-    default), e.g. ``--set videos.launch.aim_from=launch_point``."""
+    """How the ball is fired (:class:`robopain.sim.launch.BallLaunch`). The benchmark's launch by
+    default, which is also what a file or stage record made before this setting existed was
+    recorded with; the anticipation study sets its own (``robopain.pipeline.anticipate.STUDY_LAUNCH``)."""
 
     def __post_init__(self) -> None:
         if self.videos < 3:

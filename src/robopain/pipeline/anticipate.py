@@ -47,18 +47,31 @@ from robopain.perception.anticipation_eval import (
 from robopain.perception.anticipation_speed import compare_modes
 from robopain.perception.anticipation_training import AnticipationTrainConfig, predict_videos, train_anticipator
 from robopain.perception.detector import PerturbationDetector
+from robopain.sim.launch import BallLaunch
 
-PROFILES = {"default": None, "paper": "anticipate-paper.toml"}  # profile -> TOML in pipeline/profiles (None: defaults)
+#: profile -> TOML in pipeline/profiles (None: the defaults)
+PROFILES = {"default": None, "paper": "anticipate-paper.toml", "benchmark-launch": "anticipate-benchmark-launch.toml"}
 THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
+
+STUDY_LAUNCH = BallLaunch(aim_from="launch_point", position_std=(0.2, 0.0, 0.0), velocity_spread=(0.0, 0.0, 0.0))
+"""The study's ball launch (videos, moving videos, one-ball task): the outcome is set when
+the ball is fired and shows from the first frame, as in the thesis' videos, whose
+anticipator was accurate "by frame 10" (section 4.3). Every ball is aimed from the launch
+point and starts off to the side by a normal 0.2 m, with no velocity offset, so a ball
+fired off the robot's line flies past it. On the benchmark's own launch (``BallLaunch()``;
+``--profile benchmark-launch``) the speed along the flight decides, which the body camera
+sees only in the last half second (README, "Why 97 % is out of reach")."""
 
 
 @dataclass(frozen=True)
 class AnticipateConfig:
     """The collision-anticipation study (thesis chapter 4)."""
 
-    videos: VideoConfig = field(default_factory=VideoConfig)
-    """Training, validation and test videos (stationary robot)."""
-    moving_videos: VideoConfig = field(default_factory=lambda: VideoConfig(videos=40, policy="random", seed=21_000))
+    videos: VideoConfig = field(default_factory=lambda: VideoConfig(launch=STUDY_LAUNCH))
+    """Training, validation and test videos (stationary robot), on :data:`STUDY_LAUNCH`."""
+    moving_videos: VideoConfig = field(
+        default_factory=lambda: VideoConfig(videos=40, policy="random", seed=21_000, launch=STUDY_LAUNCH)
+    )
     """Test videos of the robot driving at random (all of their splits are used for testing)."""
     model: AnticipatorSpec = field(default_factory=AnticipatorSpec)
     """Architecture of both anticipators."""
