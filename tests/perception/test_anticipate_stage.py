@@ -37,7 +37,9 @@ def test_anticipate_run_writes_models_report_and_figures_then_reuses_the_models(
                  "figures/avoidance_boxplot.png", "figures/activations_layer0_hidden.png",
                  "figures/activations_layer2_cell.png"):  # fmt: skip
         assert (out / name).is_file(), name
-    assert "per-frame test accuracy" in (out / "evaluation.md").read_text()
+    report = (out / "evaluation.md").read_text()
+    assert "per-frame test accuracy" in report
+    assert "aimed from the launch point; start offset std (0.2, 0, 0) m" in report  # the study's launch
     stamp = (out / "anticipators" / "stateful.pt").stat().st_mtime_ns
     assert main([*arguments, *(f"--set={item}" for item in TINY_ANTICIPATE)]) == 0
     assert (out / "anticipators" / "stateful.pt").stat().st_mtime_ns == stamp  # reused, not retrained

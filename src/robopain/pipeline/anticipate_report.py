@@ -48,6 +48,7 @@ def write_report(
             f"{s} {counts[s]['videos']} ({counts[s]['frames']} frames)" for s in ("train", "validation", "test")
         )
         + f"; moving robot (test only): {sum(summary['moving data'][s]['videos'] for s in counts if s != 'path')}.",
+        _launch_text(summary["config"]["videos"]["launch"]),
         "Labels: the perturbation detector (proprioception only); frame t is positive when its flag rises "
         "later in the episode"
         + (
@@ -205,3 +206,17 @@ def _activation_maps(
             )
             paths.append(save_figure(figure, figures / f"activations_layer{layer}_{kind}.png"))
     return paths
+
+
+def _launch_text(launch: dict[str, Any]) -> str:
+    """One line on the ball launch (a ``BallLaunch`` as a dict) of the videos and the one-ball task."""
+    origin = "the launch point" if launch["aim_from"] == "launch_point" else "each ball's own start"
+    return (
+        f"Ball launch: fired from {launch['distance']:g} m at {launch['speed']:g} m/s, aimed from {origin}; "
+        f"start offset std {_metres(launch['position_std'])} m, velocity offset half-width "
+        f"{_metres(launch['velocity_spread'])} m/s (x, y, z)."
+    )
+
+
+def _metres(values: list[float]) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in values) + ")"
