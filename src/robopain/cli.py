@@ -9,7 +9,8 @@ robopain sim bench [--seconds T] [--rounds R] [--no-peer] [--json FILE]
 robopain bench rnn [--profile smoke|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address ADDR]
 robopain detect run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--ray] [--address A] [--out DIR]
 robopain detect evaluate [--detector FILE] [--simulations N] [--seed S] [--policies P ...]
-robopain anticipate run [--profile default|paper] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
+robopain anticipate run [--profile default|paper|benchmark-launch] [--config FILE] [--set KEY=VALUE ...]
+                        [--detector FILE] [--out DIR]
 robopain anticipate benchmark [--anticipator FILE] [--steps N] [--threads N] [--json FILE]
 robopain rl run [--profile default|paper|blind] [--config FILE] [--set KEY=VALUE ...] [--detector FILE] [--out DIR]
 robopain rl evaluate [--profile default|paper|blind] [--config FILE] [--set ...] [--detector FILE] [--out DIR]
@@ -547,7 +548,13 @@ def build_parser() -> argparse.ArgumentParser:
     anticipate_run = anticipate_commands.add_parser(
         "run", help="record detector-labelled videos, train the anticipators, evaluate them and the one-ball task"
     )
-    _add_profile_arguments(anticipate_run, "default", "train.epochs=20", "anticipate")
+    _add_profile_arguments(
+        anticipate_run,
+        "default",
+        "train.epochs=20",
+        "anticipate",
+        others="paper (the thesis protocol) or benchmark-launch (the Dodge Ball benchmark's own ball launch)",
+    )
     anticipate_run.add_argument(
         "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the labelling detector"
     )

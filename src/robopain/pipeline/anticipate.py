@@ -60,7 +60,7 @@ anticipator was accurate "by frame 10" (section 4.3). Every ball is aimed from t
 point and starts off to the side by a normal 0.2 m, with no velocity offset, so a ball
 fired off the robot's line flies past it. On the benchmark's own launch (``BallLaunch()``;
 ``--profile benchmark-launch``) the speed along the flight decides, which the body camera
-sees only in the last half second (README, "Why 97 % is out of reach")."""
+sees only late in the flight (README, "Why 97 % is out of reach")."""
 
 
 @dataclass(frozen=True)
