@@ -15,7 +15,8 @@ from robopain.data.videos import VideoConfig
 from robopain.pipeline.anticipate import STUDY_LAUNCH, AnticipateConfig, load_anticipate_config
 from robopain.pipeline.stages import changed_keys
 from robopain.sim import BallLaunch, DodgeBallEnv
-from robopain.sim.policies import STOP_ACTION
+from robopain.sim.episodes import run_episode
+from robopain.sim.policies import make_policy
 
 from .conftest import TINY_ANTICIPATE
 
@@ -93,15 +94,11 @@ def test_the_study_launch_is_the_default_and_older_records_keep_the_benchmark_la
 
 def test_on_the_study_launch_the_ball_start_decides_the_outcome():
     env = DodgeBallEnv(num_balls=1, launch=STUDY_LAUNCH, camera_observation=False)
+    stationary = make_policy("stationary")
     offsets, hits = [], []
     for seed in range(24):
-        env.reset(seed=seed)
-        offsets.append(abs(env.launch_draw().positions[0, 0]))
-        done = False
-        while not done:
-            _, _, terminated, truncated, info = env.step(STOP_ACTION)
-            done = terminated or truncated
-        hits.append(info["total_hits"] > 0)
+        hits.append(run_episode(env, stationary, seed).hits > 0)
+        offsets.append(abs(env.launch_draw().positions[0, 0]))  # the episode's draw, kept after it ends
     env.close()
     offsets, hits = np.array(offsets), np.array(hits)
     assert 0 < hits.sum() < len(hits)
