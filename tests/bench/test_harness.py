@@ -27,6 +27,7 @@ def test_a_run_is_deterministic_for_its_seed_and_differs_between_seeds():
     assert first["history"] == again["history"]
     assert first["history"] != other["history"]
     assert len(first["history"]["validation_loss"]) == TINY.epochs
+    assert first["diverged_at_epoch"] is None and first["diverged_because"] is None
 
 
 def test_an_lstm_learns_the_add_task():
@@ -104,13 +105,32 @@ def test_changed_settings_invalidate_finished_runs(tmp_path):
     assert all(len(r["history"]["train_loss"]) == 3 for r in records)
 
 
-def test_a_diverging_run_is_recorded_not_fatal(tmp_path, monkeypatch):
-    def nan_forward(self, x):
-        return torch.full((x.shape[0], self.head.out_features), float("nan"))
+def nan_forward(self, x):
+    return torch.full((x.shape[0], self.head.out_features), float("nan"))
 
-    monkeypatch.setattr(harness.SequenceModel, "forward", nan_forward)
+
+def nan_gradient_forward(self, x):
+    zero = (self.head.bias * 0).sum()  # a finite output whose gradient is NaN (inf * 0)
+    return torch.sqrt(zero).expand(x.shape[0], self.head.out_features)
+
+
+def failed_svd_forward(self, x):
+    raise torch.linalg.LinAlgError("linalg.svd: The algorithm failed to converge")
+
+
+@pytest.mark.parametrize(
+    ("forward", "because"),
+    [
+        (nan_forward, "non-finite training loss"),
+        (nan_gradient_forward, "non-finite gradient"),
+        (failed_svd_forward, "LinAlgError: linalg.svd: The algorithm failed to converge"),
+    ],
+)
+def test_a_diverging_run_is_recorded_not_fatal(monkeypatch, forward, because):
+    monkeypatch.setattr(harness.SequenceModel, "forward", forward)
     record = train_run(TINY, RunKey("add", "lstm", 0))
     assert record["diverged_at_epoch"] == 0
+    assert record["diverged_because"] == because
     assert record["history"]["train_loss"] == [None, None]
 
 

@@ -33,7 +33,10 @@ from robopain.nn import RecurrentStack, make_cell
 from robopain.parallel import Executor, run_jobs
 
 SYNTHETIC_DATA_SEED = 0  # every cell and seed sees the same synthetic sequences
-RECORD_VERSION = 1  # bump when the training procedure or the record format changes
+# Bump when the training procedure or the meaning of a record's fields changes: it is part
+# of every run's hash, so a bump reruns every finished run. A new field that readers treat
+# as optional (``diverged_because``, added after the paper runs) needs no bump.
+RECORD_VERSION = 1
 Progress = Callable[[int, int, str], None]  # (done, total, description)
 
 
@@ -117,7 +120,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
         generator.set_state(resumed["generator"])
         history, first_epoch, seconds_before = resumed["history"], resumed["epoch"], resumed["seconds"]
     start = time.perf_counter()
-    diverged_at = None
+    diverged_at, diverged_because = None, None
     for epoch in range(first_epoch, config.epochs):
         model.train()
         order = torch.randperm(len(train_x), generator=generator)
@@ -127,17 +130,23 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
                 prediction = model(train_x[batch])
                 loss = loss_fn(prediction, train_y[batch])
                 if not torch.isfinite(loss):
-                    raise FloatingPointError("non-finite loss")
+                    raise FloatingPointError("non-finite training loss")
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
+                if not all(bool(torch.isfinite(p.grad).all()) for p in model.parameters() if p.grad is not None):
+                    # stop before Adam turns it into NaN weights (e.g. an SVD of tied singular values)
+                    raise FloatingPointError("non-finite gradient")
                 optimiser.step()
                 total += loss.item() * len(batch)
                 seen += len(batch)
                 if classification:
                     correct += int((prediction.argmax(dim=1) == train_y[batch]).sum())
             val_loss, val_accuracy = evaluate(model, val_x, val_y, loss_fn, config.batch_size, classification)
-        except (FloatingPointError, torch.linalg.LinAlgError):  # NaN loss, or an SVD of NaN
-            diverged_at = epoch
+        except FloatingPointError as error:
+            diverged_at, diverged_because = epoch, str(error)
+            break
+        except torch.linalg.LinAlgError as error:  # e.g. an SVD of a cell state gone NaN
+            diverged_at, diverged_because = epoch, f"LinAlgError: {error}"
             break
         history["train_loss"].append(total / seen)
         history["validation_loss"].append(val_loss)
@@ -152,6 +161,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
             })  # fmt: skip
     if diverged_at is None and not all(math.isfinite(v) for v in history["validation_loss"]):
         diverged_at = next(i for i, v in enumerate(history["validation_loss"]) if not math.isfinite(v))
+        diverged_because = "non-finite validation loss"
     if diverged_at is not None:  # epochs from the divergence on have no values
         for values in history.values():
             values[diverged_at:] = [None] * (config.epochs - diverged_at)
@@ -160,6 +170,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
         "hash": settings_hash,
         "history": history,
         "diverged_at_epoch": diverged_at,
+        "diverged_because": diverged_because,
         "seconds": seconds_before + time.perf_counter() - start,
         "parameters": sum(p.numel() for p in model.parameters()),
     }
