@@ -14,12 +14,15 @@ The cell state ``C_t`` is a matrix; the output is read from its singular values:
 ``U`` and ``V`` come from an SVD, ``U diag(h) V^T`` is the SVD of a unique matrix
 (sign flips of paired singular vectors cancel). State ``(h, C, U, V)``; ``U`` and
 ``V`` start as identities. Gradients through the SVD need distinct singular values,
-which random cell states have almost surely.
+which random cell states have almost surely; a zero input at the first step is not
+random: it gives a zero cell state, whose singular values are all tied, and a
+non-finite gradient (about half of the xor sequences start so, and every sequential
+MNIST image starts with a zero pixel).
 
 The SVD of the whole batch of cell states is the cell's cost (see
 :func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
 about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices (a whole training
-batch of the paper add task 1.25x, ``benchmarks/svdrnn_speed.py``), and falls back
+batch of the paper add task 1.34x, ``benchmarks/svdrnn_speed.py``), and falls back
 to ``torch.linalg.svd`` for a batch with an ill-conditioned matrix, where squaring
 ``C`` would cost accuracy.
 """
