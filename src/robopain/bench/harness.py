@@ -142,11 +142,9 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
                 if classification:
                     correct += int((prediction.argmax(dim=1) == train_y[batch]).sum())
             val_loss, val_accuracy = evaluate(model, val_x, val_y, loss_fn, config.batch_size, classification)
-        except FloatingPointError as error:
-            diverged_at, diverged_because = epoch, str(error)
-            break
-        except torch.linalg.LinAlgError as error:  # e.g. an SVD of a cell state gone NaN
-            diverged_at, diverged_because = epoch, f"LinAlgError: {error}"
+        except (FloatingPointError, torch.linalg.LinAlgError) as error:  # LinAlgError: e.g. an SVD of NaN
+            linalg = isinstance(error, torch.linalg.LinAlgError)
+            diverged_at, diverged_because = epoch, f"LinAlgError: {error}" if linalg else str(error)
             break
         history["train_loss"].append(total / seen)
         history["validation_loss"].append(val_loss)
