@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -34,6 +35,18 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def copy_file_atomic(source: str | Path, path: str | Path) -> Path:
+    """Copy ``source`` to ``path`` through a temporary file (a kill never leaves a partial copy)."""
+    with open(source, "rb") as handle:
+        return write_bytes_atomic(path, lambda out: shutil.copyfileobj(handle, out, 1 << 20))
+
+
+def is_partial(path: str | Path) -> bool:
+    """Whether ``path`` is the temporary file of an atomic write that never finished (a kill)."""
+    name = Path(path).name
+    return name.startswith(".") and name.endswith(".partial")
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -29,12 +30,14 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-console = Console(width=None if sys.stdout.isatty() else 120)
+from robopain.pipeline.stages import standalone_output
+
+console = Console(width=None if sys.stdout.isatty() else 120, markup=False)  # paths and keys print as they are
 
 
 def _progress() -> Progress:
     return Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeRemainingColumn(),
@@ -136,7 +139,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         sweep = replace(sweep, executor=args.executor or "ray", address=args.address)
     out = args.out or Path("runs") / f"sweep-{args.profile or args.config.stem}"
     start = time.perf_counter()
-    with _progress() as progress:
+    with standalone_output(out), _progress() as progress:
         task = progress.add_task(f"trials ({resolve_executor(sweep)})", total=None)
         records = run_sweep(sweep, out, lambda done, total, _what: progress.update(task, completed=done, total=total))
     console.print((out / "sweep.md").read_text())
@@ -178,7 +181,7 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
     config = load(profile, args.config, detect_overrides(args))
     out = args.out or Path("runs") / f"{'bar-' if arm else ''}detect-{profile or args.config.stem}"
     start = time.perf_counter()
-    with _progress() as progress:
+    with standalone_output(out), _progress() as progress:
         result = run_detect(config, out, _TaskProgress(progress))
     _print_detect(result)
     console.print(f"({time.perf_counter() - start:.0f} s)")
@@ -246,7 +249,7 @@ def cmd_anticipate_run(args: argparse.Namespace) -> int:
     config = load_anticipate_config(profile, args.config, args.set)
     out = args.out or Path("runs") / f"anticipate-{profile or args.config.stem}"
     start = time.perf_counter()
-    with _progress() as progress:
+    with standalone_output(out), _progress() as progress:
         result = run_anticipate(config, args.detector, out, _TaskProgress(progress))
     _print_anticipate(result)
     console.print(f"({time.perf_counter() - start:.0f} s)")
@@ -269,8 +272,8 @@ def _rl(args: argparse.Namespace, train: bool) -> int:
     config = load_rl_config(profile, args.config, overrides)
     out = args.out or Path("runs") / f"rl-{profile or args.config.stem}"
     start = time.perf_counter()
-    with _progress() as progress:
-        saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
+    saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
+    with standalone_output(out), _progress() as progress:
         result = run_rl(config, args.detector, out, _TaskProgress(progress), train=train, saved_policies=saved)
     _print_rl(result)
     console.print(f"({time.perf_counter() - start:.0f} s)")
@@ -281,6 +284,10 @@ def _name_and_path(item: str) -> tuple[str, Path]:
     name, sep, path = item.partition("=")
     if not sep or not name or not path:
         raise ValueError(f"--policy takes NAME=FILE (an SB3 .zip or a checkpoint.pt), got {item!r}")
+    if not re.fullmatch(r"[A-Za-z0-9_.+-]{1,64}", name):
+        raise ValueError(
+            f"--policy name {name!r} must be 1-64 letters, digits or _ . + - (it names the policy in tables and files)"
+        )
     return name, Path(path)
 
 
@@ -305,7 +312,7 @@ def cmd_rl_bar(args: argparse.Namespace) -> int:
     detector = PerturbationDetector.load(args.detector)
     out = args.out or Path("runs") / "rl-bar"
     start = time.perf_counter()
-    with _progress() as progress:
+    with standalone_output(out), _progress() as progress:
         result = run_bar_rl(config, detector, out, _TaskProgress(progress))
     console.print((out / "evaluation.md").read_text())
     console.print(f"report: {result.out_dir / 'evaluation.md'} ({time.perf_counter() - start:.0f} s)")
@@ -383,9 +390,9 @@ def cmd_bench_rnn(args: argparse.Namespace) -> int:
     config = load_bench_config(profile, args.config, args.set)
     out = args.out or Path("runs") / f"bench-rnn-{profile or args.config.stem}"
     executor = "ray" if (args.ray or args.address) else "sequential"
-    write_json_atomic(out / "config.json", as_dict(config))
     start = time.perf_counter()
-    with _progress() as progress:
+    with standalone_output(out), _progress() as progress:
+        write_json_atomic(out / "config.json", as_dict(config))
         task = progress.add_task(f"cells x tasks x seeds ({executor})", total=len(grid(config)))
         records = run_grid(
             config, out, executor, args.address, lambda done, _total, _what: progress.update(task, completed=done)
@@ -609,13 +616,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
-        console.print(f"[bold red]error:[/] {error}")
+    except (ValueError, OSError, RuntimeError) as error:  # ConfigError, StageError, data and checkpoint errors
+        console.print("error:", str(error) or type(error).__name__, style="bold red")
         return 2
     except KeyboardInterrupt:
         console.print(
-            "[yellow]interrupted[/]: finished files are kept, partial files were not renamed into place; "
-            "the same command resumes"
+            "interrupted: finished files are kept, partial files were not renamed into place; the same command resumes",
+            style="yellow",
         )
         return 130
 

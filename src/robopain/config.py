@@ -6,13 +6,16 @@ reads the file, applies ``key=value`` overrides (dotted keys reach nested tables
 and builds the dataclass, whose ``__post_init__`` rejects invalid values. A table
 that sets some keys of a nested config keeps that field's defaults for the others
 (also when the field's default differs from the nested class's own defaults).
-Unknown keys and values of the wrong type are errors that name the key.
+Unknown keys and values of the wrong type are errors that name the key; so are
+non-finite floats (no setting means anything by ``inf`` or ``nan``) and negative seeds.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import re
 import tomllib
 import types
 import typing
@@ -24,6 +27,44 @@ T = TypeVar("T")
 
 class ConfigError(ValueError):
     """A config file or override is invalid; the message names the key."""
+
+
+RUNTIME: dict[str, Any] = {"runtime": True}
+"""Field metadata of a setting that changes how a study runs, not what it computes
+(executors, cluster addresses, vectorisation): no stage's cache key holds it
+(:func:`stage_settings`). ``field(default=..., metadata=RUNTIME)``."""
+
+
+def decides(*stages: str) -> dict[str, Any]:
+    """Field metadata naming the stages of ``robopain run`` a study setting decides
+    (:func:`stage_settings`). ``field(default=..., metadata=decides("detector"))``; a field
+    without it decides every stage of its study."""
+    return {"stages": stages}
+
+
+def stage_settings(config: Any, stage: str) -> dict[str, Any]:
+    """``{field: value}`` of the fields of study config ``config`` (a dataclass) that decide
+    stage ``stage``: those whose :func:`decides` names it and every field that names no
+    stage, so that a new setting can never be left out of a cache key by mistake.
+    :data:`RUNTIME` fields are left out, at any depth of nested configs (set to their
+    defaults there, so the key keeps its shape)."""
+    return {
+        f.name: _without_runtime(getattr(config, f.name))
+        for f in dataclasses.fields(config)
+        if not f.metadata.get("runtime") and stage in f.metadata.get("stages", (stage,))
+    }
+
+
+def _without_runtime(value: Any) -> Any:
+    if not dataclasses.is_dataclass(value) or isinstance(value, type):
+        return value
+    changes = {}
+    for f in dataclasses.fields(value):
+        if f.metadata.get("runtime"):
+            changes[f.name] = field_default(f)
+        elif dataclasses.is_dataclass(getattr(value, f.name)):
+            changes[f.name] = _without_runtime(getattr(value, f.name))
+    return dataclasses.replace(value, **changes) if changes else value
 
 
 def load_config(cls: type[T], path: str | Path | None = None, overrides: list[str] | None = None) -> T:
@@ -172,14 +213,27 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
             raise ConfigError(f"{key} must have {len(args)} items, got {len(value)}")
         return tuple(_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+        value = float(value) if abs(value) < 2**1023 else math.inf
     if hint in (int, float, str, bool):
         if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
             raise ConfigError(f"{key} must be {hint.__name__}, got {value!r}")
+        if hint is float and not math.isfinite(value):
+            raise ConfigError(f"{key} must be a finite number, got {value!r}")
+        if hint is int and _is_seed(key) and not 0 <= value < 2**32:
+            raise ConfigError(f"{key} is a seed: it must be an integer in [0, 2**32), got {value!r}")
         return value
     if hint is Any:
         return value
     raise ConfigError(f"{key}: unsupported config type {hint!r}")
+
+
+def _is_seed(key: str) -> bool:
+    """Whether dotted ``key`` names a seed (``seed``, ``...seed``, an item ``seeds[i]`` of a list):
+    by convention every seed of a config is so named, and NumPy, torch and Gymnasium all take
+    seeds in [0, 2**32)."""
+    leaf = key.rsplit(".", 1)[-1]
+    item = re.fullmatch(r"(.*)\[\d+\]", leaf)
+    return item.group(1).endswith("seeds") if item else leaf.endswith("seed")
 
 
 def _parse_value(raw: str) -> Any:

@@ -26,14 +26,23 @@ def run_jobs(
         raise ValueError(f"executor must be 'sequential' or 'ray', got {executor!r}")
 
 
-def _run_on_ray(fn, jobs, address):
+def init_ray(address: str | None, hint: str = "pip install 'robopain[ray]' (or run without Ray)"):
+    """Connect this process to Ray: the cluster at ``address`` (``host:port``, or ``auto`` for
+    the one ``RAY_ADDRESS`` or ``ray start`` on this machine names), or with ``None`` a new
+    local instance, even when ``RAY_ADDRESS`` is set or a cluster is running here: work goes
+    to a cluster only when the user names one. Returns the ``ray`` module."""
     try:
         import ray
     except ModuleNotFoundError:
-        raise RuntimeError("the Ray executor needs Ray: pip install 'robopain[ray]' (or run without Ray)") from None
+        raise RuntimeError(f"this needs Ray: {hint}") from None
+    ray.init(address=address or "local", ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
+    return ray
+
+
+def _run_on_ray(fn, jobs, address):
     if not jobs:
         return
-    ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
+    ray = init_ray(address)
     remote = ray.remote(num_cpus=1)(_one_thread(fn))
     pending = {remote.remote(*job): job for job in jobs}
     while pending:

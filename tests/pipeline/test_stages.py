@@ -124,7 +124,7 @@ def test_one_run_at_a_time_per_run_directory(tmp_path):
     (tmp_path / "stages").mkdir()
     with open(tmp_path / "stages" / ".lock", "w") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as another run's process holds it
-        with pytest.raises(StageError, match="another robopain run is using"):
+        with pytest.raises(StageError, match="another robopain command is using"):
             run_stages(chain(counter), tmp_path)
     assert counter.runs == []
     assert [o.status for o in run_stages(chain(counter), tmp_path)] == ["ran"] * 3

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -166,23 +168,31 @@ def test_report_rebuilds_a_partial_run_and_refuses_a_stranger(tiny_run, tmp_path
     assert "is not a run directory" in capsys.readouterr().out
 
 
-def test_a_saved_policy_of_the_run_is_graded_again(tiny_run, tmp_path):
+def test_a_saved_policy_of_the_run_is_graded_again(tiny_run, tmp_path, capsys):
     run = copy_of(tiny_run, tmp_path)
     policy = f"saved={run / 'rl' / 'learners' / 'ppo_cnn' / 'model.zip'}"
     tiny = [f"--set={item}" for item in TINY_RL]
     detector = ["--detector", str(run / "detect" / "detector.pt")]
-    evaluate = ["rl", "evaluate", "--out", str(run / "rl"), *detector, *tiny, "--set=evaluation.seeds=1"]
+    out = tmp_path / "regraded"
+    evaluate = ["rl", "evaluate", "--out", str(out), *detector, *tiny, "--set=evaluation.seeds=1", "--set=learners=[]"]
     assert main([*evaluate, "--set=evaluation.simulations=2", "--policy", policy]) == 0
-    regraded = json.loads((run / "rl" / "evaluation.json").read_text())
-    assert regraded["hits"]["ppo_cnn"] == regraded["hits"]["saved"] == results(tiny_run)["eight balls"]["ppo_cnn"]
+    regraded = json.loads((out / "evaluation.json").read_text())
+    assert regraded["hits"]["saved"] == results(tiny_run)["eight balls"]["ppo_cnn"]
     assert main(["rl", "evaluate", "--out", str(tmp_path / "none"), *detector, *tiny]) == 2
+    capsys.readouterr()
+    graded = (run / "rl" / "evaluation.json").read_bytes()
+    assert main(["rl", "evaluate", "--out", str(run / "rl"), *detector, *tiny, "--policy", policy]) == 2
+    assert "inside the run directory" in capsys.readouterr().out
+    assert (run / "rl" / "evaluation.json").read_bytes() == graded  # the run's results are kept
 
 
 BROWSER = Path("/usr/bin/chromium")
 
 
-def test_the_report_renders_in_headless_chromium(tiny_run, tmp_path):
-    """Every figure of report.html decodes in a real browser; the screenshot is kept for people."""
+def open_in_chromium(page_file: Path, screenshot: Path | None = None) -> dict:
+    """Open ``page_file`` in headless Chromium: its images, title, h2 headings, the dialogs a
+    script opened, and the elements that could run script (``[onerror]``, ``[onload]``, ``svg``,
+    ``script``); optionally a full-page screenshot."""
     required = os.environ.get("ROBOPAIN_REQUIRE_BROWSER") == "1"  # CI installs Chromium and sets this
     try:
         from playwright.sync_api import sync_playwright
@@ -196,25 +206,59 @@ def test_the_report_renders_in_headless_chromium(tiny_run, tmp_path):
         pytest.skip(f"no Chromium at {BROWSER} (apt-get install chromium)")
     flags = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
              "--disable-sync", "--no-first-run"]  # fmt: skip
-    shot = tmp_path / "report.png"
+    dialogs: list[str] = []
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=str(BROWSER), args=flags)
         try:
             page = browser.new_page(viewport={"width": 1200, "height": 900})
-            page.goto((tiny_run / "report.html").as_uri())
-            images = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.alt])")
-            title = page.title()
-            headings = page.evaluate("Array.from(document.querySelectorAll('h2')).map(h => h.textContent)")
-            page.screenshot(path=str(shot), full_page=True)
+            page.on("dialog", lambda dialog: (dialogs.append(dialog.message), dialog.dismiss()))
+            page.goto(page_file.as_uri())
+            page.wait_for_timeout(300)  # let any onerror / onload handler fire
+            found = {
+                "images": page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.alt])"),
+                "title": page.title(),
+                "headings": page.evaluate("Array.from(document.querySelectorAll('h2')).map(h => h.textContent)"),
+                "scripting": page.evaluate("document.querySelectorAll('[onerror], [onload], svg, script').length"),
+                "text": page.inner_text("body"),
+            }
+            if screenshot is not None:
+                page.screenshot(path=str(screenshot), full_page=True)
         finally:
             browser.close()
+    return found | {"dialogs": dialogs}
+
+
+def test_the_report_renders_in_headless_chromium(tiny_run, tmp_path):
+    """Every figure of report.html decodes in a real browser; the screenshot is kept for people."""
+    shot = tmp_path / "report.png"
+    found = open_in_chromium(tiny_run / "report.html", shot)
+    images = found["images"]
     assert len(images) > 10 and all(complete and width > 100 for complete, width, _ in images), images
-    assert title.startswith("robopain report") and "This run beside the thesis" in headings
+    assert found["title"].startswith("robopain report") and "This run beside the thesis" in found["headings"]
     from PIL import Image
 
     screenshot = Image.open(shot).convert("RGB")
     assert screenshot.height > 5000  # the whole page: tables and thirteen figures
     assert len(screenshot.getcolors(maxcolors=1 << 20) or range(1 << 20)) > 1000  # figures drawn, not blank
+
+
+def test_hostile_file_names_in_a_run_run_no_script_in_its_report(tiny_run, tmp_path):
+    run = copy_of(tiny_run, tmp_path)
+    video = "<img src=x onerror=alert(1)>.gif"
+    figure = "<svg onload=alert(2)>](javascript:alert(3)).png"
+    (run / "simulate" / video).write_bytes(b"GIF89a")
+    shutil.copyfile(run / "detect" / "figures" / "loss_curves.png", run / "detect" / "figures" / figure)
+    outside = tmp_path / "outside.png"
+    outside.write_bytes(b"not for the report")
+    (run / "detect" / "figures" / "link.png").symlink_to(outside)  # a figure that points out of the run
+    assert main(["report", str(run)]) == 0
+    page = (run / "report.html").read_text()
+    assert "<img src=x" not in page and "<svg" not in page  # shown as &lt;img ..., text
+    assert not re.search(r'(href|src)="\s*javascript:', page)
+    assert base64.b64encode(outside.read_bytes()).decode() not in page
+    found = open_in_chromium(run / "report.html")
+    assert found["dialogs"] == [] and found["scripting"] == 0
+    assert video in found["text"]  # shown as the file name it is
 
 
 def test_the_paper_profile_composes_every_section_of_the_thesis_protocol():
@@ -237,14 +281,41 @@ def test_run_refuses_an_unknown_stage_to_force(tmp_path, capsys):
     assert not (tmp_path / "run" / "config.json").exists()
 
 
-def test_every_detector_setting_decides_the_detector_stage():
-    """A setting the stage's record leaves out would let a rerun reuse a detector made differently."""
+def test_every_study_setting_decides_a_stage_and_names_only_real_stages():
+    """A setting no stage's record holds would let a rerun reuse results made differently (the cache
+    key is derived from the config's fields, robopain.config.decides); a misspelt stage would drop it."""
     from dataclasses import fields
 
-    from robopain.pipeline.detect import DetectConfig
-    from robopain.pipeline.run import load_run_config, study_stages
+    from robopain.pipeline.run import RunConfig, study_stages
 
-    stages = {s.name: s for s in study_stages(load_run_config(None, None, ["detect.belief=sampled"]))}
-    assert stages["detector"].config["belief"] == "sampled"
-    decided_elsewhere = {"collect", "models"}  # the safe_data and dynamics stages' settings, and its inputs
-    assert set(stages["detector"].config) == {f.name for f in fields(DetectConfig)} - decided_elsewhere
+    stages = study_stages(RunConfig())
+    for section in fields(RunConfig):
+        for setting in fields(getattr(RunConfig(), section.name)):
+            named = setting.metadata.get("stages", ())
+            assert set(named) <= set(STAGE_NAMES), (section.name, setting.name, named)
+            if setting.metadata.get("runtime"):
+                assert not any(setting.name in (stage.config or {}) for stage in stages if stage.name in named)
+                continue
+            holders = [s.name for s in stages if s.config and setting.name in s.config]
+            assert holders, f"{section.name}.{setting.name} decides no stage"
+
+
+@pytest.mark.parametrize(
+    "override, stages",
+    [
+        ("rl.deterministic=false", {"rl_evaluation"}),
+        ("rl.training_start_spread=0.5", {"rl_train"}),
+        ("rl.task.task='thesis'", {"rl_train", "rl_evaluation"}),
+        ("detect.belief='sampled'", {"detector"}),
+        ("detect.models.executor='ray'", set()),  # how it runs, not what it computes
+        ("rl.vectorization='async'", set()),
+        ("simulate.video_name='v.gif'", {"simulate"}),
+    ],
+)
+def test_a_changed_setting_changes_the_cache_key_of_the_stages_it_decides(override, stages):
+    from robopain.config import as_json_data
+    from robopain.pipeline.run import RunConfig, load_run_config, study_stages
+
+    before = {s.name: as_json_data(s.config) for s in study_stages(RunConfig())}
+    after = {s.name: as_json_data(s.config) for s in study_stages(load_run_config(None, None, [override]))}
+    assert {name for name in before if before[name] != after[name]} == stages

@@ -123,8 +123,10 @@ def test_ppo_trained_with_a_repeat_counts_env_steps_and_its_saved_policy_holds_d
     model = train_ppo(_reinforce_venv(detector, False), config, tmp_path)
     assert model.num_timesteps == 32  # decisions: 64 env steps / 2
     assert env_steps(tmp_path, read_progress(tmp_path))[-1] == 64  # what the training curves plot
-    agent = load_agent("ppo_cnn", tmp_path / "model.zip", RLConfig(), BODY)
+    agent = load_agent("ppo_cnn", tmp_path / "model.zip", RLConfig(task=ONE_BALL), BODY)  # the task it learned
     assert isinstance(agent, SB3Agent) and agent.model.action_repeat == 2
+    with pytest.raises(ValueError, match="the task it was trained on"):
+        load_agent("ppo_cnn", tmp_path / "model.zip", RLConfig(), BODY)  # 64 x 64 frames, not 16 x 16
     calls = []
     predict = agent.model.predict
     monkeypatch.setattr(agent.model, "predict", lambda *a, **k: calls.append(1) or predict(*a, **k))

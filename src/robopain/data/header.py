@@ -20,6 +20,22 @@ import h5py
 
 from robopain.config import build
 
+CHECKSUM: dict[str, Any] = {"fletcher32": True}
+"""Creation options of every robopain HDF5 column: a Fletcher-32 checksum per chunk, so a
+damaged byte on disk is an error when the chunk is read (:func:`read_failure`), not a
+silently wrong value. Files written before checksums were added still read, unchecked."""
+
+
+def read_failure(path: Path, exc: Exception, redo: str) -> str:
+    """The message for reading a robopain HDF5 file that failed with ``exc``."""
+    text = str(exc)
+    if any(sign in text.lower() for sign in ("fletcher32", "checksum", "filter returned failure")):
+        return (
+            f"{path} is damaged: a chunk fails its Fletcher-32 checksum or cannot be decompressed ({text}); "
+            f"delete it and {redo}"
+        )
+    return f"{path} is corrupt ({type(exc).__name__}: {text}); delete it and {redo}"
+
 
 def read_header(path: Path, fmt: str, kind: str, error: type[Exception], redo: str) -> dict[str, Any]:
     """The attributes of the HDF5 file ``path`` of format ``fmt`` (``kind`` names it in errors;

@@ -27,7 +27,8 @@ File layout (one row per transition, rows of an episode in time order)::
     attrs: format, robopain_version, seed, config (JSON of CollectConfig),
            env (JSON of the env's arguments), state_labels, num_actions (0 when
            continuous), action_size (0 when discrete),
-           rounds and rows written so far, complete
+           rounds and rows, complete (always True: the file is assembled from its
+           rounds when the last is written, :mod:`robopain.data.rounds`)
 
 The 80/10/10 split is drawn per episode, not per transition, so that validation
 and test hold whole trajectories (the detector's threshold is calibrated on the
@@ -37,6 +38,7 @@ running score of whole safe trajectories).
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -48,7 +50,9 @@ import h5py
 import numpy as np
 
 import robopain
-from robopain.data.header import check_settings, read_header
+from robopain.data.header import check_settings, read_failure, read_header
+from robopain.data.rounds import Column, RoundWriter, missing_file_message
+from robopain.sim.checks import PHYSICS_TIMESTEP, require_positive, require_time_limit, substeps_of
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -91,6 +95,13 @@ class SafeEnvConfig:
     """Sliding friction of the floor."""
     wheel_encoders: bool = True
     """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
+
+    def __post_init__(self) -> None:  # the env's own checks, without building one
+        substeps_of(self.control_period, PHYSICS_TIMESTEP)
+        require_time_limit(self.time_limit, self.control_period)
+        require_positive("floor_friction", self.floor_friction)
+        if not (math.isfinite(self.wheel_speed_noise) and self.wheel_speed_noise >= 0):
+            raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {self.wheel_speed_noise!r}")
 
     @property
     def state_labels(self) -> tuple[str, ...]:
@@ -287,60 +298,42 @@ def collect_transitions(config: CollectConfig, path: str | Path, progress: Progr
 
     A complete file with the same configuration is reused as it is; a file from a
     different configuration, or not a transition file, is refused (delete it or
-    choose another path). Rounds are appended and flushed one at a time; the file
-    records how many rounds it holds, so a collection killed mid-round resumes from
-    the last whole round.
+    choose another path). Each round is written to a file of its own and the rounds
+    are assembled into ``path`` at the end (:class:`robopain.data.rounds.RoundWriter`),
+    so a collection killed at any point resumes from its last whole round.
     """
     path = Path(path)
-    attrs = _file_attrs(config)
     if path.exists() and _check_header(path, config).get("complete"):
         return load_transitions(path, config)  # read-only: the file's bytes stay as they are
     path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "a") as handle:
-        if "state" not in handle:
-            _create_datasets(handle, attrs, len(json.loads(attrs["state_labels"])), config.env.action_size)
-        done_rounds = int(handle.attrs["rounds"])
-        rows = int(handle.attrs["rows"])
-        for name in COLUMNS:
-            handle[name].resize(rows, axis=0)  # drop a half-written round
-        if done_rounds < config.rounds:
-            envs = _make_vector_env(config)
-            try:
-                handle.attrs["robopain_version"] = robopain.__version__
-                handle.attrs["env"] = json.dumps(config.env.env_arguments())
-                for round_index in range(done_rounds, config.rounds):
-                    chunk = _collect_round(envs, config, round_index)
-                    chunk["split"] = _episode_splits(config, chunk["episode"])
-                    count = len(chunk["action"])
-                    for name, values in chunk.items():
-                        handle[name].resize(rows + count, axis=0)
-                        handle[name][rows:] = values
-                    rows += count
-                    handle.attrs["rows"] = rows
-                    handle.attrs["rounds"] = round_index + 1
-                    handle.flush()
-                    if progress:
-                        progress("collect safe transitions", round_index + 1, config.rounds)
-            finally:
-                envs.close()
-        handle.attrs["complete"] = True
+    writer = RoundWriter(path, _file_attrs(config), _columns(config), TransitionDataError, "collect again")
+    writer.clear_partials()
+    done_rounds, _ = writer.finished()
+    if done_rounds < config.rounds:
+        envs = _make_vector_env(config)
+        try:
+            for round_index in range(done_rounds, config.rounds):
+                chunk = _collect_round(envs, config, round_index)
+                chunk["split"] = _episode_splits(config, chunk["episode"])
+                writer.write_round(round_index, chunk)
+                if progress:
+                    progress("collect safe transitions", round_index + 1, config.rounds)
+        finally:
+            envs.close()
+    writer.assemble({"robopain_version": robopain.__version__, "env": json.dumps(config.env.env_arguments())})
     return load_transitions(path, config)
 
 
-def _create_datasets(handle, attrs: dict[str, Any], state_size: int, action_size: int) -> None:
-    """Empty resizable columns; ``action_size`` 0: discrete actions (int64), else float32 vectors."""
-    for name, dtype, shape in (
-        ("state", np.float32, (state_size,)),
-        ("action", np.float32, (action_size,)) if action_size else ("action", np.int64, ()),
-        ("next_state", np.float32, (state_size,)),
-        ("episode", np.int32, ()),
-        ("split", np.uint8, ()),
-    ):
-        handle.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=True)
-    handle.attrs.update(attrs)
-    handle.attrs["rounds"] = 0
-    handle.attrs["rows"] = 0
-    handle.attrs["complete"] = False
+def _columns(config: CollectConfig) -> list[Column]:
+    """The file's columns; discrete actions are int64 indices, continuous ones float32 vectors."""
+    state, action_size = (len(config.env.state_labels),), config.env.action_size
+    return [
+        Column("state", np.float32, state),
+        Column("action", np.float32, (action_size,)) if action_size else Column("action", np.int64),
+        Column("next_state", np.float32, state),
+        Column("episode", np.int32),
+        Column("split", np.uint8),
+    ]
 
 
 def _check_header(path: Path, config: CollectConfig | None) -> dict[str, Any]:
@@ -355,7 +348,7 @@ def load_transitions(path: str | Path, config: CollectConfig | None = None) -> T
     """Read and verify a complete transition file (of ``config``, when given)."""
     path = Path(path)
     if not path.is_file():
-        raise TransitionDataError(f"transition file {path} does not exist; collect it first (robopain detect collect)")
+        raise TransitionDataError(missing_file_message(path, "robopain detect run"))
     header = _check_header(path, config)
     if not header.get("complete"):
         raise TransitionDataError(f"{path} is incomplete (collection was interrupted); run the collection again")
@@ -363,7 +356,7 @@ def load_transitions(path: str | Path, config: CollectConfig | None = None) -> T
         with h5py.File(path, "r") as handle:
             columns = {name: handle[name][: int(header["rows"])] for name in COLUMNS}
     except (OSError, KeyError) as error:
-        raise TransitionDataError(f"{path} is corrupt ({error}); delete it and collect again") from error
+        raise TransitionDataError(read_failure(path, error, "collect again")) from error
     attrs = {
         key: (json.loads(value) if key in ("config", "env", "state_labels") else value) for key, value in header.items()
     }

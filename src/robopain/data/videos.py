@@ -48,7 +48,8 @@ import numpy as np
 import torch
 
 import robopain
-from robopain.data.header import check_settings, read_header
+from robopain.data.header import check_settings, read_failure, read_header
+from robopain.data.rounds import Column, RoundWriter, missing_file_message
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.sim.launch import BallLaunch
 
@@ -289,77 +290,65 @@ def collect_videos(
 
     The env is the body the detector was calibrated on (its metadata) with one ball
     and the body camera. A complete file of the same configuration and detector is
-    reused; a file of another configuration or detector is refused.
+    reused; a file of another configuration or detector is refused. Each round is
+    written to a file of its own and assembled into ``path`` at the end
+    (:class:`robopain.data.rounds.RoundWriter`): a recording killed at any point resumes
+    from its last whole round.
     """
     path = Path(path)
+    if not detector.calibrated:
+        raise VideoDataError("the labelling detector has no threshold (it was never calibrated): it would flag nothing")
     env = detector.env_config()
-    attrs = _file_attrs(config, env, detector)
     if path.exists() and _check_header(path, config, detector).get("complete"):
         return load_videos(path, config, detector)  # read-only: the file's bytes stay as they are
     path.parent.mkdir(parents=True, exist_ok=True)
-    splits = episode_splits(config)
-    with h5py.File(path, "a") as handle:
-        if "frames" not in handle:
-            probe = make_camera_env(env, config)
-            image_shape, state_size = probe.observation_space["image"].shape, probe.observation_space["state"].shape[0]
-            probe.close()
-            _create_datasets(handle, attrs, config, image_shape, state_size)
-        done_rounds, rows = int(handle.attrs["rounds"]), int(handle.attrs["rows"])
-        _truncate(handle, rows, done_rounds * config.num_envs)  # drop a half-written round
-        if done_rounds < config.rounds:
-            envs = gym.vector.SyncVectorEnv([lambda: make_camera_env(env, config)] * config.num_envs)
-            try:
-                handle.attrs["robopain_version"] = robopain.__version__
-                handle.attrs["detector_threshold"] = detector.threshold
-                for round_index in range(done_rounds, config.rounds):
-                    episodes = _record_round(envs, config, round_index)
-                    _score(detector, episodes, seed=config.seed * 1_000_003 + round_index)
-                    rows = _append_round(handle, episodes, round_index * config.num_envs, rows, splits)
-                    handle.attrs["rows"] = rows
-                    handle.attrs["rounds"] = round_index + 1
-                    handle.flush()
-                    if progress:
-                        progress(f"record videos ({config.policy})", round_index + 1, config.rounds)
-            finally:
-                envs.close()
-        handle.attrs["complete"] = True
+    probe = make_camera_env(env, config)
+    image_shape, state_size = probe.observation_space["image"].shape, probe.observation_space["state"].shape[0]
+    probe.close()
+    writer = RoundWriter(
+        path, _file_attrs(config, env, detector), _columns(config, image_shape, state_size), VideoDataError,
+        "record again",
+    )  # fmt: skip
+    writer.clear_partials()
+    done_rounds, totals = writer.finished()
+    rows, splits = totals["rows"], episode_splits(config)
+    if done_rounds < config.rounds:
+        envs = gym.vector.SyncVectorEnv([lambda: make_camera_env(env, config)] * config.num_envs)
+        try:
+            for round_index in range(done_rounds, config.rounds):
+                episodes = _record_round(envs, config, round_index)
+                _score(detector, episodes, seed=config.seed * 1_000_003 + round_index)
+                values = _round_columns(episodes, round_index * config.num_envs, rows, splits)
+                writer.write_round(round_index, values)
+                rows += len(values["frames"])
+                if progress:
+                    progress(f"record videos ({config.policy})", round_index + 1, config.rounds)
+        finally:
+            envs.close()
+    writer.assemble({"robopain_version": robopain.__version__, "detector_threshold": detector.threshold})
     return load_videos(path, config, detector)
 
 
-def _create_datasets(handle, attrs, config: VideoConfig, image_shape: tuple[int, ...], state_size: int) -> None:
+def _columns(config: VideoConfig, image_shape: tuple[int, ...], state_size: int) -> list[Column]:
+    """Per-frame columns (``rows``), ground truth in its own group, and the per-episode table (``episodes``)."""
     compression = {"compression": "gzip", "compression_opts": config.compression} if config.compression else {}
-    handle.create_dataset(
-        "frames", shape=(0, *image_shape), maxshape=(None, *image_shape), dtype=np.uint8,
-        chunks=(32, *image_shape), **compression,
-    )  # fmt: skip
-    for name, dtype, shape in (
-        ("state", np.float32, (state_size,)),
-        ("action", np.int8, ()),
-        ("score", np.float32, ()),
-        ("flag", bool, ()),
-        ("ground_truth/hits", np.int16, ()),
-        ("ground_truth/contact_impulse", np.float32, ()),
-    ):
-        handle.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=True)
-    for name, dtype in zip(EPISODE_COLUMNS, (np.int64, np.int32, np.int64, np.uint8), strict=True):
-        handle.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=True)
-    handle.attrs.update(attrs)
-    handle.attrs.update({"rounds": 0, "rows": 0, "complete": False})
+    return [
+        Column("frames", np.uint8, tuple(image_shape), options={"chunks": (32, *image_shape), **compression}),
+        Column("state", np.float32, (state_size,)),
+        Column("action", np.int8),
+        Column("score", np.float32),
+        Column("flag", bool),
+        Column("ground_truth/hits", np.int16),
+        Column("ground_truth/contact_impulse", np.float32),
+        *(Column(name, dtype, counter="episodes")
+          for name, dtype in zip(EPISODE_COLUMNS, (np.int64, np.int32, np.int64, np.uint8), strict=True)),
+    ]  # fmt: skip
 
 
-def _frame_datasets(handle) -> list[str]:
-    return [*FRAME_COLUMNS, *(f"ground_truth/{name}" for name in GROUND_TRUTH_COLUMNS)]
-
-
-def _truncate(handle, rows: int, episodes: int) -> None:
-    for name in _frame_datasets(handle):
-        handle[name].resize(rows, axis=0)
-    for name in EPISODE_COLUMNS:
-        handle[name].resize(episodes, axis=0)
-
-
-def _append_round(handle, episodes: list[dict[str, Any]], first: int, rows: int, splits: np.ndarray) -> int:
-    frames = {
+def _round_columns(episodes: list[dict[str, Any]], first: int, rows: int, splits: np.ndarray) -> dict[str, Any]:
+    """A round's columns; ``first`` is its first episode's index, ``rows`` the frames recorded before it."""
+    lengths = np.array([len(e["frames"]) for e in episodes], dtype=np.int32)
+    return {
         "frames": np.concatenate([np.stack(e["frames"]) for e in episodes]),
         "state": np.concatenate([np.stack(e["state"]) for e in episodes]).astype(np.float32),
         "action": np.concatenate([np.append(e["action"], -1) for e in episodes]).astype(np.int8),
@@ -367,22 +356,11 @@ def _append_round(handle, episodes: list[dict[str, Any]], first: int, rows: int,
         "flag": np.concatenate([e["flag"] for e in episodes]),
         "ground_truth/hits": np.concatenate([e["hits"] for e in episodes]).astype(np.int16),
         "ground_truth/contact_impulse": np.concatenate([e["contact_impulse"] for e in episodes]).astype(np.float32),
-    }
-    lengths = np.array([len(e["frames"]) for e in episodes], dtype=np.int32)
-    table = {
         "episode_start": rows + np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.int64),
         "episode_length": lengths,
         "episode_seed": np.array([e["seed"] for e in episodes], dtype=np.int64),
         "split": splits[first : first + len(episodes)],
     }
-    count = int(lengths.sum())
-    for name, values in frames.items():
-        handle[name].resize(rows + count, axis=0)
-        handle[name][rows:] = values
-    for name, values in table.items():
-        handle[name].resize(first + len(episodes), axis=0)
-        handle[name][first:] = values
-    return rows + count
 
 
 def _check_header(
@@ -406,7 +384,7 @@ def _open_complete(
     path: Path, config: VideoConfig | None = None, detector: PerturbationDetector | None = None
 ) -> dict[str, Any]:
     if not path.is_file():
-        raise VideoDataError(f"video file {path} does not exist; record it first (robopain anticipate run)")
+        raise VideoDataError(missing_file_message(path, "robopain anticipate run"))
     header = _check_header(path, config, detector)
     if not header.get("complete"):
         raise VideoDataError(f"{path} is incomplete (recording was interrupted); run the recording again")
@@ -427,7 +405,7 @@ def load_videos(
         with h5py.File(path, "r") as handle:
             columns = {name: handle[name][:] for name in (*FRAME_COLUMNS, *EPISODE_COLUMNS)}
     except (OSError, KeyError) as error:
-        raise VideoDataError(f"{path} is corrupt ({error}); delete it and record again") from error
+        raise VideoDataError(read_failure(path, error, "record again")) from error
     attrs = {key: (json.loads(value) if key in ("config", "env") else value) for key, value in header.items()}
     _verify(path, columns)
     return VideoData(path=path, columns=columns, attrs=attrs)
@@ -441,7 +419,7 @@ def load_video_ground_truth(path: str | Path) -> VideoGroundTruth:
         with h5py.File(path, "r") as handle:
             return VideoGroundTruth(*(handle[f"ground_truth/{name}"][:] for name in GROUND_TRUTH_COLUMNS))
     except (OSError, KeyError) as error:
-        raise VideoDataError(f"{path} is corrupt ({error}); delete it and record again") from error
+        raise VideoDataError(read_failure(path, error, "record again")) from error
 
 
 def _verify(path: Path, columns: dict[str, np.ndarray]) -> None:

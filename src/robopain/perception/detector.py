@@ -210,6 +210,11 @@ class PerturbationDetector:
         self.threshold = float(threshold)
         self.threshold_info = dict(info or {})
 
+    @property
+    def calibrated(self) -> bool:
+        """Whether a threshold was set (:meth:`set_threshold`): an uncalibrated detector flags nothing."""
+        return math.isfinite(self.threshold)
+
     # --- persistence -----------------------------------------------------------------
     def fingerprint(self) -> str:
         """SHA-256 of everything that decides the flags (weights, noise model, settings, threshold)."""
@@ -237,17 +242,38 @@ class PerturbationDetector:
 
     @classmethod
     def load(cls, path: str | Path) -> PerturbationDetector:
-        """Read a detector written by :meth:`save`."""
-        payload = read_checkpoint(path, FORMAT, "detector", "calibrate it again (robopain detect evaluate)")
-        models = [model_from_entry(entry) for entry in payload["models"]]
-        detector = cls.from_models(models, DetectorSettings(**payload["settings"]))
-        if payload["noise_model"] is not None:
-            noise = NoiseModel(models[0].state_size, models[0].feature_size, payload["noise_model"]["hidden"])
-            noise.load_state_dict(payload["noise_model"]["state_dict"])
-            detector.noise_model = noise.eval()
-        detector.threshold = payload["threshold"]
-        detector.threshold_info = payload["threshold_info"]
-        detector.metadata = payload.get("metadata", {})
+        """Read a detector written by :meth:`save`; a file that does not hold one (damaged,
+        other keys, invalid settings, weights of the wrong shapes, a threshold that is neither
+        a finite number > 0 nor ``inf``, the threshold of a detector never calibrated) is a
+        ValueError naming it. :attr:`calibrated` says whether it has a threshold."""
+        hint = "calibrate it again (robopain detect run)"
+        payload = read_checkpoint(path, FORMAT, "detector", hint)
+        try:
+            models = [model_from_entry(entry) for entry in payload["models"]]
+            if not models:
+                raise ValueError("it holds no dynamics model")
+            detector = cls.from_models(models, DetectorSettings(**payload["settings"]))
+            if payload["noise_model"] is not None:
+                noise = NoiseModel(models[0].state_size, models[0].feature_size, payload["noise_model"]["hidden"])
+                noise.load_state_dict(payload["noise_model"]["state_dict"])
+                detector.noise_model = noise.eval()
+            elif detector.settings.score == "normalised":
+                raise ValueError("its normalised score has no noise model")
+            threshold = payload["threshold"]
+            if threshold == math.inf:  # saved before calibration: flags nothing until calibrated
+                detector.threshold_info = dict(payload["threshold_info"])
+            else:
+                detector.set_threshold(threshold, payload["threshold_info"])
+            metadata = payload.get("metadata", {})
+            if not isinstance(metadata, dict):
+                raise ValueError(f"its metadata is {type(metadata).__name__}, not a dict")
+            detector.metadata = metadata
+        except (KeyError, TypeError, ValueError, RuntimeError) as error:  # RuntimeError: load_state_dict
+            what = f"missing key {error}" if isinstance(error, KeyError) else str(error).splitlines()[0]
+            raise ValueError(f"{path} is not a valid detector file ({what}); {hint}") from error
+        finite = all(torch.isfinite(t).all() for m in detector.belief.models() for t in m.state_dict().values())
+        if not finite:
+            raise ValueError(f"{path} is not a valid detector file (its weights hold NaN or infinite values); {hint}")
         return detector
 
 

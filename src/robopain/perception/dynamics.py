@@ -35,6 +35,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from robopain.atomic import write_bytes_atomic
+from robopain.checkpoint import read_torch_file
 from robopain.data.transitions import TransitionSplit
 
 Activation = Literal["tanh", "leaky_relu"]
@@ -311,15 +312,9 @@ def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
 
 def read_checkpoint(path: str | Path, fmt: str, what: str, hint: str) -> dict[str, Any]:
     """Load a ``torch.save`` dict of format ``fmt``, with clear errors for a missing or damaged file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} {path} does not exist; {hint}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises several types for a damaged file
-        raise ValueError(f"{path} is not a readable {what} file ({error}); {hint}") from error
-    if not isinstance(payload, dict) or payload.get("format") != fmt:
-        raise ValueError(f"{path} is not a robopain {what} file (expected format {fmt!r})")
+    payload = read_torch_file(path, what, hint)
+    if payload.get("format") != fmt:
+        raise ValueError(f"{path} is not a robopain {what} file (expected format {fmt!r}); {hint}")
     return payload
 
 
@@ -340,7 +335,7 @@ def save_model(trained: TrainedModel, path: str | Path, source: str = "") -> Pat
 
 def load_model(path: str | Path) -> TrainedModel:
     """Read a checkpoint written by :func:`save_model`."""
-    payload = read_checkpoint(path, CHECKPOINT_FORMAT, "dynamics model", "train it again (robopain detect train)")
+    payload = read_checkpoint(path, CHECKPOINT_FORMAT, "dynamics model", "train it again (robopain detect run)")
     return TrainedModel(
         model_from_entry(payload),
         payload["history"],

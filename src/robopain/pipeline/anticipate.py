@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from robopain.atomic import write_json_atomic
+from robopain.config import decides
 from robopain.data.transitions import Progress
 from robopain.data.videos import (
     SPLITS,
@@ -67,25 +68,26 @@ sees only late in the flight (README, "Why 97 % is out of reach")."""
 class AnticipateConfig:
     """The collision-anticipation study (thesis chapter 4)."""
 
-    videos: VideoConfig = field(default_factory=lambda: VideoConfig(launch=STUDY_LAUNCH))
+    videos: VideoConfig = field(default_factory=lambda: VideoConfig(launch=STUDY_LAUNCH), metadata=decides("videos"))
     """Training, validation and test videos (stationary robot), on :data:`STUDY_LAUNCH`."""
     moving_videos: VideoConfig = field(
-        default_factory=lambda: VideoConfig(videos=40, policy="random", seed=21_000, launch=STUDY_LAUNCH)
+        default_factory=lambda: VideoConfig(videos=40, policy="random", seed=21_000, launch=STUDY_LAUNCH),
+        metadata=decides("videos"),
     )
     """Test videos of the robot driving at random (all of their splits are used for testing)."""
-    model: AnticipatorSpec = field(default_factory=AnticipatorSpec)
+    model: AnticipatorSpec = field(default_factory=AnticipatorSpec, metadata=decides("anticipators"))
     """Architecture of both anticipators."""
-    train: AnticipationTrainConfig = field(default_factory=AnticipationTrainConfig)
+    train: AnticipationTrainConfig = field(default_factory=AnticipationTrainConfig, metadata=decides("anticipators"))
     """Training of both."""
-    modes: tuple[Mode, ...] = MODES
+    modes: tuple[Mode, ...] = field(default=MODES, metadata=decides("anticipators"))
     """Which anticipators to train: stateful, window (the baseline)."""
-    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
+    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig, metadata=decides("anticipation"))
     """The one-ball task."""
-    avoidance_modes: tuple[Mode, ...] = ("stateful",)
+    avoidance_modes: tuple[Mode, ...] = field(default=("stateful",), metadata=decides("anticipation"))
     """Anticipators that drive an avoidance policy in the one-ball task."""
-    activation_frame: int = 33
+    activation_frame: int = field(default=33, metadata=decides("anticipation"))
     """Frame of the activation-map figures (the thesis: 33)."""
-    benchmark_steps: int = 1000
+    benchmark_steps: int = field(default=1000, metadata=decides("anticipation"))
     """Frames per mode of the inference benchmark."""
 
     def __post_init__(self) -> None:

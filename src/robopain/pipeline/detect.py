@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import shutil
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -30,7 +29,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from robopain.atomic import write_json_atomic
+from robopain.atomic import copy_file_atomic, write_json_atomic
+from robopain.config import RUNTIME, decides
 from robopain.data.transitions import CollectConfig, TransitionData, collect_transitions, describe
 from robopain.parallel import Executor, run_jobs
 from robopain.perception.calibration import calibrate_from_safe, safe_trajectories, thesis_threshold
@@ -77,9 +77,9 @@ class ModelGridConfig:
     """Members of a deep ensemble, trained with seeds 1..N (0: none)."""
     ensemble_model: ModelSpec | None = None
     """Architecture of the ensemble's members; None: the first model of the grid."""
-    executor: Executor = "sequential"
+    executor: Executor = field(default="sequential", metadata=RUNTIME)
     """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
-    address: str | None = None
+    address: str | None = field(default=None, metadata=RUNTIME)
     """Ray cluster address (with executor = ray); None starts a local instance."""
 
     def __post_init__(self) -> None:
@@ -105,25 +105,25 @@ class ModelGridConfig:
 class DetectConfig:
     """The perturbation-detection study (thesis chapter 3)."""
 
-    collect: CollectConfig = field(default_factory=CollectConfig)
+    collect: CollectConfig = field(default_factory=CollectConfig, metadata=decides("safe_data"))
     """Safe data."""
-    models: ModelGridConfig = field(default_factory=ModelGridConfig)
+    models: ModelGridConfig = field(default_factory=ModelGridConfig, metadata=decides("dynamics"))
     """Dynamics models."""
-    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=decides("detector"))
     """The body's noise model of the normalised score."""
-    passes: int = 64
+    passes: int = field(default=64, metadata=decides("detector"))
     """Monte-Carlo dropout passes."""
-    belief: BeliefKind = "point"
+    belief: BeliefKind = field(default="point", metadata=decides("detector"))
     """The normalised score's belief: ``point`` (the models' dropout-off prediction, no
     variance of its own; the default since it missed fewer hits on both bodies, README) or
     ``sampled`` (Monte-Carlo dropout of one model, the spread of an ensemble). The thesis'
     score always uses the sampled belief: eqs 3.3-3.4 are defined with its variance."""
-    smoothing: float = 1.0
+    smoothing: float = field(default=1.0, metadata=decides("detector"))
     """Exponential smoothing of the normalised score (1: none)."""
-    false_alarm_rate: float = 0.01
+    false_alarm_rate: float = field(default=0.01, metadata=decides("detector"))
     """Our threshold: probability that a safe episode (6 s) crosses it, i.e. about one
     false alarm per 10 minutes of collision-free motion."""
-    evaluate: EvalConfig = field(default_factory=EvalConfig)
+    evaluate: EvalConfig = field(default_factory=EvalConfig, metadata=decides("detector"))
     """Ground-truth evaluation episodes."""
 
     def __post_init__(self) -> None:
@@ -292,7 +292,7 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
 
     best = handed_on(beliefs)
     selected = (best, "normalised")
-    shutil.copyfile(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
+    copy_file_atomic(out_dir / "detectors" / f"{best}_normalised.pt", out_dir / "detector.pt")
     models = [{"name": n, **model_summary(m)} for n, ms in beliefs.items() for m in ms]
     result = DetectResult(out_dir, rows, selected, models, describe(data), config.collect.env, config.belief)
     write_json_atomic(

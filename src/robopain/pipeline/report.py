@@ -16,8 +16,12 @@ import html
 import json
 import math
 import re
+import urllib.parse
 from pathlib import Path
 from typing import Any
+
+import markdown
+from markdown.treeprocessors import Treeprocessor
 
 from robopain.atomic import write_text_atomic
 from robopain.pipeline.rl_report import AGENT_LABELS, CONSTANT_ACTIONS, best_constant
@@ -73,7 +77,19 @@ def _table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
 
 
 def _figure(run_dir: Path, path: str, caption: str) -> list[str]:
-    return [f"![{caption}]({path})", "", f"*{caption}*", ""] if (run_dir / path).is_file() else []
+    caption = markdown_text(caption)
+    return [f"![{caption}]({link_target(path)})", "", f"*{caption}*", ""] if (run_dir / path).is_file() else []
+
+
+def markdown_text(text: str) -> str:
+    """``text`` (e.g. a file name) as literal Markdown: its Markdown punctuation backslash-escaped.
+    Raw HTML never renders in the HTML report whatever the text (:func:`study_html`)."""
+    return re.sub(r"([\\`*_\[\]()!|])", r"\\\1", text)
+
+
+def link_target(relative_path: str) -> str:
+    """A path relative to the run directory as a Markdown link target (percent-encoded)."""
+    return urllib.parse.quote(relative_path)
 
 
 def _percent(value: float | None, digits: int = 2) -> str:
@@ -229,7 +245,10 @@ def study_markdown(run_dir: Path) -> str:
             videos = sorted(p.name for p in (run_dir / "simulate").glob("*.mp4")) + sorted(
                 p.name for p in (run_dir / "simulate").glob("*.gif")
             )
-            lines += [f"Video: [simulate/{name}](simulate/{name})." for name in videos] + [""]
+            lines += [
+                f"Video: [{markdown_text('simulate/' + name)}]({link_target('simulate/' + name)})." for name in videos
+            ]
+            lines.append("")
     lines += ["## Figures", ""]
     known = {path for path, _ in THESIS_FIGURES}
     for path, caption in THESIS_FIGURES:
@@ -243,21 +262,48 @@ def study_markdown(run_dir: Path) -> str:
 
 
 def _embed_images(page: str, run_dir: Path) -> str:
-    """Every ``<img src="relative.png">`` of ``page`` as a PNG data URI."""
+    """Every ``<img src="relative.png">`` of ``page`` that names a PNG file inside ``run_dir`` as a
+    PNG data URI; any other image is left without a source (nothing outside the run is read)."""
+    root = run_dir.resolve()
 
     def inline(match: re.Match) -> str:
-        path = run_dir / html.unescape(match.group(2))
+        path = (run_dir / urllib.parse.unquote(html.unescape(match.group(2)))).resolve()
+        if path.suffix != ".png" or not path.is_relative_to(root) or not path.is_file():
+            return f'{match.group(1)}""'
         data = base64.b64encode(path.read_bytes()).decode("ascii")
         return f'{match.group(1)}"data:image/png;base64,{data}"'
 
-    return re.sub(r'(<img\b[^>]*?\bsrc=)"([^":]+\.png)"', inline, page)
+    return re.sub(r'(<img\b[^>]*?\bsrc=)"([^"]*)"', inline, page)
+
+
+class _LocalLinksOnly(Treeprocessor):
+    """Drops every link or image target that is not a relative path (``javascript:``,
+    ``http:``, ``//host``, absolute paths): the report links only the run's own files."""
+
+    def run(self, root) -> None:
+        for element in root.iter():
+            for attribute in ("href", "src"):
+                target = element.get(attribute)
+                if target is not None:
+                    parsed = urllib.parse.urlparse(target)
+                    if parsed.scheme or parsed.netloc or target.startswith(("/", "\\")):
+                        element.set(attribute, "")
+
+
+def markdown_to_html(markdown_text: str) -> str:
+    """Markdown (with tables) as an HTML fragment, with raw HTML switched off: any ``<tag>`` in
+    the text (a file or policy name, a config string) is shown as text, never parsed, and
+    link targets stay relative (:class:`_LocalLinksOnly`). The one escaping rule of the report."""
+    converter = markdown.Markdown(extensions=["tables"], output_format="html")
+    converter.preprocessors.deregister("html_block")
+    converter.inlinePatterns.deregister("html")
+    converter.treeprocessors.register(_LocalLinksOnly(converter), "local_links_only", 1)
+    return converter.convert(markdown_text)
 
 
 def study_html(markdown_text: str, run_dir: Path) -> str:
     """The Markdown report as one self-contained HTML page."""
-    import markdown
-
-    body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
+    body = markdown_to_html(markdown_text)
     body = re.sub(r"<p>(<img [^>]+>)</p>\s*<p><em>(.*?)</em></p>", r"<figure>\1<figcaption>\2</figcaption></figure>",
                   body)  # fmt: skip
     page = (

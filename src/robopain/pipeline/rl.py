@@ -22,18 +22,23 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import torch
 
 from robopain.atomic import write_json_atomic
-from robopain.config import as_json_data, build
+from robopain.config import RUNTIME, as_json_data, build, decides
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
-from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
-from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
+from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
+from robopain.rl.reinforce import (
+    NetworkAgent,
+    ReinforceConfig,
+    read_policy_checkpoint,
+    reinforce_finished,
+    train_reinforce,
+)
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 
@@ -56,29 +61,33 @@ class RLConfig:
     """The eight-ball task (``tracking``: the refined one; ``thesis``: the thesis' volley)."""
     learners: tuple[str, ...] = ("reinforce_convirnn", "ppo_cnn")
     """Learners to train and grade (:data:`LEARNERS`)."""
-    reward: IntrinsicRewardConfig = field(default_factory=IntrinsicRewardConfig)
+    reward: IntrinsicRewardConfig = field(default_factory=IntrinsicRewardConfig, metadata=decides("rl_train"))
     """The intrinsic reward's variant."""
-    reinforce: ReinforceConfig = field(default_factory=lambda: ReinforceConfig(env_steps=10_000))
+    reinforce: ReinforceConfig = field(
+        default_factory=lambda: ReinforceConfig(env_steps=10_000), metadata=decides("rl_train")
+    )
     """Monte-Carlo policy gradient (its ``network`` is set by each ``reinforce_<network>`` learner)."""
-    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000))
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000), metadata=decides("rl_train"))
     """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner; ``ppo_blind``
     uses the ``combined`` extractor: an MLP of two layers of ``widths.hidden``)."""
-    evaluation: EvaluationConfig = field(default_factory=lambda: EvaluationConfig(seeds=2, simulations=10))
+    evaluation: EvaluationConfig = field(
+        default_factory=lambda: EvaluationConfig(seeds=2, simulations=10), metadata=decides("rl_evaluation")
+    )
     """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
-    baselines: tuple[str, ...] = (*BASELINES, *REFERENCES)
+    baselines: tuple[str, ...] = field(default=(*BASELINES, *REFERENCES), metadata=decides("rl_evaluation"))
     """Fixed policies graded beside the learners: the thesis' :data:`BASELINES` and the
     scripted :data:`REFERENCES`."""
-    oracle: bool = True
+    oracle: bool = field(default=True, metadata=decides("rl_evaluation"))
     """Grade the oracle planner too."""
-    oracle_config: OracleConfig = field(default_factory=OracleConfig)
-    deterministic: bool = True
+    oracle_config: OracleConfig = field(default_factory=OracleConfig, metadata=decides("rl_evaluation"))
+    deterministic: bool = field(default=True, metadata=decides("rl_evaluation"))
     """Learned policies act greedily when graded (False: they sample)."""
-    training_start_spread: float = 0.0
+    training_start_spread: float = field(default=0.0, metadata=decides("rl_train"))
     """Exploring starts: each training episode starts the robot at an x drawn uniformly
     from +-this (m; ``DodgeBallEnv(start_x_spread=...)``), so that a learner meets every
     part of the lane, walls included, early on. Grading always starts at the origin, as
     the task is defined. 0: training starts at the origin too."""
-    vectorization: Literal["sync", "async"] = "sync"
+    vectorization: Literal["sync", "async"] = field(default="sync", metadata=RUNTIME)
     """How the training envs run: in this process, or one worker process each
     (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
 
@@ -193,27 +202,44 @@ def train_learner(
 
 
 def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfig):
-    """A saved policy as an evaluation agent: an SB3 / sb3-contrib model (``.zip``) or a
-    Monte-Carlo policy-gradient ``checkpoint.pt``, for ``config.task``'s observations."""
+    """A saved policy as an evaluation agent, for ``config.task``'s observations: a PPO
+    ``model.zip`` with the ``ppo_config.json`` its training wrote beside it, or a
+    Monte-Carlo policy-gradient ``checkpoint.pt``. Neither is unpickled: only tensors and
+    plain data are read (:func:`robopain.rl.ppo.load_weights`,
+    :func:`robopain.rl.reinforce.read_policy_checkpoint`), so a file from elsewhere cannot
+    run code."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no saved policy at {path}")
     if path.suffix == ".zip":
-        from sb3_contrib import RecurrentPPO
-        from stable_baselines3 import PPO
-
+        settings = path.parent / "ppo_config.json"
+        if not settings.is_file():
+            raise FileNotFoundError(
+                f"{settings} is missing: a saved PPO policy is graded with the settings it was trained with, "
+                "which robopain rl run writes beside its model.zip"
+            )
         try:
-            model = PPO.load(path, device="cpu")
-        except (KeyError, ValueError, TypeError, AttributeError):
-            model = RecurrentPPO.load(path, device="cpu")
-        return SB3Agent(model, name, config.deterministic)
-    saved = torch.load(path, weights_only=False)
-    if not isinstance(saved, dict) or "network" not in saved or "config" not in saved:
-        raise ValueError(f"{path} is neither an SB3 model (.zip) nor a policy-gradient checkpoint.pt")
+            learner = build(PPOConfig, json.loads(settings.read_text()))
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{settings} is not valid JSON ({error})") from error
+        venv = make_policy_vec_env(config.task, body, 1, 0, camera=learner.extractor == "variant1")
+        try:
+            return SB3Agent(load_ppo(path, learner, venv), name, config.deterministic)
+        except ValueError as error:
+            raise ValueError(
+                f"{error}\n(a policy is graded on the task it was trained on: pass that task's settings, e.g. "
+                "--set task.task=... --set task.image_size=...)"
+            ) from error
+        finally:
+            venv.close()
+    saved = read_policy_checkpoint(path)
     learner = build(ReinforceConfig, saved["config"])
     size = config.task.image_size
     network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)
-    network.load_state_dict(saved["network"])
+    try:
+        network.load_state_dict(saved["network"])
+    except RuntimeError as error:
+        raise ValueError(f"{path} does not fit the {learner.network} network of its settings ({error})") from error
     return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
 
 

@@ -26,12 +26,20 @@ per stage, see :mod:`robopain.pipeline.stages`).
 from __future__ import annotations
 
 from collections.abc import Collection
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from robopain.atomic import write_json_atomic
-from robopain.config import ConfigError, apply_overrides, as_json_data, build, profile_path, read_toml
+from robopain.config import (
+    ConfigError,
+    apply_overrides,
+    as_json_data,
+    build,
+    profile_path,
+    read_toml,
+    stage_settings,
+)
 from robopain.data.transitions import collect_transitions
 from robopain.perception.detector import PerturbationDetector
 from robopain.pipeline.anticipate import AnticipateConfig, record_videos, run_anticipate, train_anticipators
@@ -82,8 +90,6 @@ def load_run_config(profile: str | None, path: str | Path | None, overrides: lis
 
 
 DETECTOR = "detect/detector.pt"
-#: The ``detect`` settings that decide the detector stage (beside its inputs, the safe data and models).
-DETECTOR_SETTINGS = ("noise", "passes", "belief", "smoothing", "false_alarm_rate", "evaluate")
 VIDEOS = "anticipate/videos.h5"
 MOVING_VIDEOS = "anticipate/moving_videos.h5"
 
@@ -130,51 +136,55 @@ def study_stages(config: RunConfig, progress: Progress | None = None) -> list[St
         export_training_metrics(run_dir)
         write_study_report(run_dir)
 
-    # what decides each stage; how it runs (executors, cluster addresses, vectorisation) stays out
-    models = replace(detect.models, executor="sequential", address=None)
-    rl_training = {key: getattr(rl, key) for key in ("task", "learners", "reward", "reinforce", "ppo")}
-    rl_grading = {key: getattr(rl, key) for key in ("evaluation", "baselines", "oracle", "oracle_config")}
+    def settings(stage: str) -> dict[str, Any]:
+        """What decides ``stage``, from its study's fields (robopain.config.decides); how it runs stays out."""
+        study = {"simulate": config.simulate, "safe_data": detect, "dynamics": detect, "detector": detect,
+                 "videos": anticipate, "anticipators": anticipate, "anticipation": anticipate,
+                 "rl_train": rl, "rl_evaluation": rl}[stage]  # fmt: skip
+        return stage_settings(study, stage)
+
     detect_outputs = ("detect/detectors", DETECTOR, "detect/evaluation.json", "detect/evaluation.md")
     return [
-        Stage("simulate", "ground-truth hits of fixed policies, video", simulate, config.simulate, (), ("simulate",)),
         Stage(
-            "safe_data", "safe transitions", safe_data, detect.collect, (), ("detect/safe_transitions.h5",)
+            "simulate", "ground-truth hits of fixed policies, video", simulate, settings("simulate"), (), ("simulate",)
         ),
         Stage(
-            "dynamics", "dynamics models", dynamics, models,
+            "safe_data", "safe transitions", safe_data, settings("safe_data"), (), ("detect/safe_transitions.h5",)
+        ),
+        Stage(
+            "dynamics", "dynamics models", dynamics, settings("dynamics"),
             ("detect/safe_transitions.h5",), ("detect/models",), ("safe_data",),
         ),
         Stage(
             "detector", "calibrate and grade the perturbation detectors", detector,
-            {key: getattr(detect, key) for key in DETECTOR_SETTINGS},
+            settings("detector"),
             ("detect/safe_transitions.h5", "detect/models"),
             (*detect_outputs, "detect/evaluation.csv", "detect/figures"), ("safe_data", "dynamics"),
         ),
         Stage(
             "videos", "detector-labelled one-ball videos", videos,
-            {"videos": anticipate.videos, "moving_videos": anticipate.moving_videos},
+            settings("videos"),
             (DETECTOR,), (VIDEOS, MOVING_VIDEOS), ("detector",),
         ),
         Stage(
             "anticipators", "train the collision anticipators", anticipators,
-            {"model": anticipate.model, "train": anticipate.train, "modes": anticipate.modes},
+            settings("anticipators"),
             (VIDEOS,), ("anticipate/anticipators",), ("videos",),
         ),
         Stage(
             "anticipation", "grade the anticipators, the one-ball task, inference benchmark", anticipation,
-            {key: getattr(anticipate, key) for key in ("avoidance", "avoidance_modes", "activation_frame",
-                                                       "benchmark_steps")},
+            settings("anticipation"),
             (DETECTOR, VIDEOS, MOVING_VIDEOS, "anticipate/anticipators"),
             ("anticipate/evaluation.json", "anticipate/evaluation.md", "anticipate/avoidance.csv",
              "anticipate/figures"),
             ("anticipators",),
         ),
         Stage(
-            "rl_train", "intrinsic-reward learners on eight balls", rl_train, rl_training,
+            "rl_train", "intrinsic-reward learners on eight balls", rl_train, settings("rl_train"),
             (DETECTOR,), ("rl/learners",), ("detector",),
         ),
         Stage(
-            "rl_evaluation", "grade learners, baselines and the oracle", rl_evaluation, rl_grading,
+            "rl_evaluation", "grade learners, baselines and the oracle", rl_evaluation, settings("rl_evaluation"),
             (DETECTOR, "rl/learners"), ("rl/evaluation.json", "rl/evaluation.md", "rl/evaluation.csv", "rl/figures"),
             ("rl_train",),
         ),

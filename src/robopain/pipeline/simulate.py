@@ -54,6 +54,11 @@ class SimulateConfig:
             raise ValueError("simulate.video_episodes and simulate.video_balls must be >= 0")
         for name in (*self.policies, self.video_policy):
             make_policy(name)  # raises with the valid names
+        if Path(self.video_name).name != self.video_name or "\\" in self.video_name or self.video_name.startswith("."):
+            raise ValueError(
+                f"simulate.video_name must be a plain file name (no folders, not hidden), got {self.video_name!r}; "
+                "the video is written inside the stage's directory"
+            )
         if not self.video_name.lower().endswith(VIDEO_SUFFIXES):
             raise ValueError(f"simulate.video_name must end in {' or '.join(VIDEO_SUFFIXES)}, got {self.video_name!r}")
 

@@ -33,7 +33,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from robopain.atomic import write_json_atomic
+from robopain.atomic import is_partial, write_json_atomic
 from robopain.config import as_json_data, field_default
 
 RECORDS = "stages"
@@ -75,9 +75,11 @@ Announce = Callable[[int, int, Stage, str], None]  # (index from 1, count, stage
 
 
 def digest(path: Path) -> str:
-    """SHA-256 of a file, or of a folder's relative file names and contents (sorted)."""
+    """SHA-256 of a file, or of a folder's relative file names and contents (sorted). The
+    temporary files of atomic writes that a kill left behind (:func:`robopain.atomic.is_partial`)
+    are not part of a folder's result and do not count."""
     hasher = hashlib.sha256()
-    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file() and not is_partial(p))
     for file in files:
         if path.is_dir():
             hasher.update(str(file.relative_to(path)).encode() + b"\0")
@@ -214,22 +216,50 @@ def run_stages(
     """
     check_stages(stages)
     run_dir = Path(run_dir)
-    with _exclusive(run_dir):
+    if not is_run_directory(run_dir) and run_dir.is_dir() and any(run_dir.iterdir()):
+        raise StageError(
+            f"{run_dir} is not a run directory (no config.json, no {RECORDS}/) but holds other files; "
+            "nothing was run or deleted there: give --out a new or empty directory"
+        )
+    with exclusive(run_dir / RECORDS / ".lock", run_dir):
         return _run_locked(stages, run_dir, force, announce, note, before)
 
 
+def is_run_directory(path: Path) -> bool:
+    """Whether ``path`` is (the start of) a run directory: it holds ``config.json`` or stage records."""
+    return (path / "config.json").is_file() or (path / RECORDS).is_dir()
+
+
 @contextlib.contextmanager
-def _exclusive(run_dir: Path) -> Iterator[None]:
-    """Hold ``stages/.lock``: one run at a time per run directory (released when the process ends)."""
-    (run_dir / RECORDS).mkdir(parents=True, exist_ok=True)
-    with open(run_dir / RECORDS / ".lock", "w") as lock:
+def exclusive(lock_file: Path, directory: Path) -> Iterator[None]:
+    """Hold ``lock_file`` (an advisory lock, released when the process ends): one robopain
+    command at a time writes into ``directory``; a second stops at once with a StageError."""
+    lock_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_file, "w") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise StageError(
-                f"another robopain run is using {run_dir}; wait for it to finish or use another --out"
+                f"another robopain command is using {directory}; wait for it to finish or use another --out"
             ) from None
         yield
+
+
+@contextlib.contextmanager
+def standalone_output(out_dir: str | Path) -> Iterator[Path]:
+    """The output directory of a standalone command (``detect run``, ``rl evaluate`` ...), locked
+    while the command runs. A folder of a run directory (e.g. ``RUN/rl``) is refused: its
+    results belong to ``robopain run``, whose stage records would no longer match them."""
+    out_dir = Path(out_dir)
+    resolved = out_dir.resolve()
+    for parent in (resolved, *resolved.parents):
+        if (parent / RECORDS / ".lock").is_file():  # robopain run made it
+            raise StageError(
+                f"{out_dir} is inside the run directory {parent}, whose stages robopain run owns; writing there "
+                f"would replace its results: use another --out, or robopain run --out {parent} --force STAGE"
+            )
+    with exclusive(out_dir / ".robopain.lock", out_dir):
+        yield out_dir
 
 
 def _run_locked(

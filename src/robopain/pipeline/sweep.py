@@ -39,8 +39,12 @@ from typing import Any, Literal
 
 from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.config import ConfigError, as_json_data, build, load_profile_config, set_dotted
+from robopain.parallel import init_ray
 
 SweepExecutor = Literal["auto", "ray", "sequential"]
+RETRIES = 2
+"""Times Ray Tune reruns a trial that failed (its node died, it ran out of memory) before it
+counts as failed; a trial's stages resume from what they had written."""
 PROFILES = {
     "dynamics18": "sweep-dynamics18.toml",
     "rnn-paper": "sweep-rnn-paper.toml",
@@ -359,18 +363,22 @@ def _tune_trial(config: dict[str, Any]) -> dict[str, Any]:
 
 def _run_on_tune(sweep: SweepConfig, todo: list[Trial], out_dir: Path) -> list[str]:
     """The trials as Ray Tune trials; a line per failed trial."""
+    hint = "pip install 'robopain[ray]' (or --executor sequential)"
+    init_ray(sweep.address, hint)
     try:
-        import ray
         from ray import tune
     except ImportError:
-        hint = "pip install 'robopain[ray]' (or --executor sequential)"
         raise RuntimeError(f"sweeps on Ray need Ray Tune: {hint}") from None
-    ray.init(address=sweep.address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
     points = [{"settings": t.settings, "sweep": as_json_data(sweep), "out_dir": str(out_dir.resolve())} for t in todo]
     tuner = tune.Tuner(
         tune.with_resources(_tune_trial, {"cpu": sweep.cpus_per_trial}),
         param_space={"trial": tune.grid_search(points)},
-        run_config=tune.RunConfig(name="tune", storage_path=str((out_dir / "ray").resolve()), verbose=0),
+        run_config=tune.RunConfig(
+            name="tune",
+            storage_path=str((out_dir / "ray").resolve()),
+            verbose=0,
+            failure_config=tune.FailureConfig(max_failures=RETRIES),  # e.g. a node lost mid-trial
+        ),
     )
     results = tuner.fit()
     return [f"  {Trial(r.config['trial']['settings']).label}: {r.error}" for r in results if r.error]

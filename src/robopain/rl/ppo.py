@@ -13,8 +13,9 @@ maximising it minimises pain just the same.
 
 Logs: SB3's logger, CSV and TensorBoard, one folder per training session in
 ``out_dir/logs`` (:mod:`robopain.rl.logs`); checkpoints with
-``CheckpointCallback`` in ``out_dir/checkpoints``; the final model in
-``out_dir/model.zip``. A rerun whose ``out_dir`` holds checkpoints of the same
+``out_dir/checkpoints`` (every file written atomically); the final model in
+``out_dir/model.zip``. Saved models are read back without unpickling anything
+(:func:`load_weights`). A rerun whose ``out_dir`` holds checkpoints of the same
 settings resumes from the newest (``learn(reset_num_timesteps=False)``); a finished
 run is loaded, not trained again. The reward normaliser's running statistics are
 not checkpointed: a resumed run estimates them afresh.
@@ -23,6 +24,8 @@ not checkpointed: a resumed run estimates them afresh.
 from __future__ import annotations
 
 import json
+import warnings
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -31,11 +34,11 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
-from robopain.atomic import write_json_atomic
+from robopain.atomic import write_bytes_atomic, write_json_atomic
 from robopain.config import as_json_data
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
@@ -146,10 +149,89 @@ def _algorithm(config: PPOConfig):
     return PPO, "MultiInputPolicy"
 
 
+def new_model(venv: VecEnv, config: PPOConfig):
+    """A fresh SB3 (or sb3-contrib recurrent) model of ``config`` on ``venv``."""
+    algorithm, policy = _algorithm(config)
+    model = algorithm(
+        policy,
+        venv,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.n_epochs,
+        learning_rate=config.learning_rate,
+        gamma=config.gamma,
+        gae_lambda=config.gae_lambda,
+        clip_range=config.clip_range,
+        ent_coef=config.ent_coef,
+        seed=config.seed,
+        device="cpu",
+        policy_kwargs=config.policy_kwargs(),
+    )
+    model.action_repeat = config.action_repeat  # SB3Agent holds its decisions as trained
+    return model
+
+
+def load_weights(model, path: str | Path) -> None:
+    """Load the weights and step count of the SB3 ``.zip`` at ``path`` into ``model`` (made by
+    :func:`new_model` with the settings it was trained with).
+
+    Nothing is unpickled: SB3's own ``load`` would rebuild the model from the archive's
+    ``data`` entry, which holds cloudpickled objects (spaces, schedules, classes) that run
+    code when loaded. Here the weights come from its ``.pth`` entries (``torch.load`` with
+    ``weights_only=True``), the step count from ``data``'s plain JSON, and everything else
+    from ``model``. A damaged archive, or one of another architecture, is a ValueError."""
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if archive.testzip() is not None:
+                raise ValueError("a member fails its CRC check")
+            data = json.loads(archive.read("data"))
+        model.set_parameters(str(path), exact_match=True, device="cpu")
+    except Exception as error:  # zipfile, json, torch and SB3 raise several types for a damaged file
+        raise ValueError(
+            f"{path} is not a readable SB3 model of these settings ({type(error).__name__}: {error}); "
+            "train it again (robopain rl run, same settings and --out)"
+        ) from error
+    steps = data.get("num_timesteps") if isinstance(data, dict) else None
+    if not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"{path} records no step count (num_timesteps); train it again")
+    model.num_timesteps = steps
+
+
+def save_model_atomic(model, path: str | Path) -> Path:
+    """``model.save`` to ``path`` through a temporary file: a kill never leaves a truncated archive."""
+    return write_bytes_atomic(path, lambda handle: model.save(handle))
+
+
+class AtomicCheckpoints(BaseCallback):
+    """Saves the model to ``folder/model_<steps>_steps.zip`` every ``every`` calls (SB3's
+    ``CheckpointCallback`` naming), each written atomically."""
+
+    def __init__(self, every: int, folder: Path) -> None:
+        super().__init__()
+        self.every, self.folder = every, Path(folder)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            save_model_atomic(self.model, self.folder / f"model_{self.num_timesteps}_steps.zip")
+        return True
+
+
+def saved_models(out_dir: Path) -> list[Path]:
+    """What a PPO run in ``out_dir`` can resume from, newest first: ``model.zip``, then its checkpoints."""
+    final = out_dir / "model.zip"
+    checkpoints = sorted(
+        (out_dir / "checkpoints").glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]), reverse=True
+    )
+    return [final] * final.is_file() + checkpoints
+
+
 def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
-    """Train PPO on ``venv`` (its reward is what PPO maximises); returns the SB3 model."""
+    """Train PPO on ``venv`` (its reward is what PPO maximises); returns the SB3 model.
+
+    Resumes from the newest readable file of :func:`saved_models`; a damaged one (e.g.
+    truncated by a full disk) is skipped with a warning, falling back to the one before."""
     out_dir = Path(out_dir)
-    checkpoints = out_dir / "checkpoints"
     settings = as_json_data(config)
     settings_file = out_dir / "ppo_config.json"
     if settings_file.exists() and json.loads(settings_file.read_text()) != settings:
@@ -161,39 +243,27 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     venv = VecMonitor(venv)
     if config.normalize_reward:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=config.gamma)
-    algorithm, policy = _algorithm(config)
-    final = out_dir / "model.zip"
-    saved = sorted(checkpoints.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
-    saved = [final] if final.is_file() else saved
-    if saved:
-        model = algorithm.load(saved[-1], env=venv, device="cpu")
-    else:
-        model = algorithm(
-            policy,
-            venv,
-            n_steps=config.n_steps,
-            batch_size=config.batch_size,
-            n_epochs=config.n_epochs,
-            learning_rate=config.learning_rate,
-            gamma=config.gamma,
-            gae_lambda=config.gae_lambda,
-            clip_range=config.clip_range,
-            ent_coef=config.ent_coef,
-            seed=config.seed,
-            device="cpu",
-            policy_kwargs=config.policy_kwargs(),
-        )
-    model.action_repeat = config.action_repeat  # saved with the model: SB3Agent holds its decisions as trained
+    model = new_model(venv, config)
+    final, resumed_from = out_dir / "model.zip", None
+    for path in saved_models(out_dir):
+        try:
+            load_weights(model, path)
+        except ValueError as error:
+            warnings.warn(f"skipping a damaged PPO checkpoint: {error}", stacklevel=2)
+            continue
+        resumed_from = path
+        break
     resume_pain_clock(venv, model.num_timesteps * config.action_repeat)
     remaining = config.decisions - model.num_timesteps
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
-        callbacks = [CheckpointCallback(every, str(checkpoints), name_prefix="model")]
+        callbacks: list[BaseCallback] = [AtomicCheckpoints(every, out_dir / "checkpoints")]
         if config.ent_anneal > 0:
             callbacks.append(AnnealEntropy(config.ent_coef, config.ent_anneal * config.decisions))
-        model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not saved)
-        model.save(final)
+        model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=resumed_from is None)
+    if remaining > 0 or resumed_from != final:
+        save_model_atomic(model, final)
     return model
 
 
@@ -211,14 +281,25 @@ class AnnealEntropy(BaseCallback):
 
 
 def ppo_finished(config: PPOConfig, out_dir: str | Path) -> bool:
-    """Whether ``out_dir`` holds a finished run (``model.zip``) of ``config``."""
+    """Whether ``out_dir`` holds a finished run of ``config``: its settings and a ``model.zip``
+    whose every member passes its CRC check (a damaged one does not count as finished)."""
     out_dir = Path(out_dir)
     settings_file = out_dir / "ppo_config.json"
-    return (
-        (out_dir / "model.zip").is_file()
-        and settings_file.is_file()
-        and json.loads(settings_file.read_text()) == as_json_data(config)
-    )
+    if not settings_file.is_file() or json.loads(settings_file.read_text()) != as_json_data(config):
+        return False
+    try:
+        with zipfile.ZipFile(out_dir / "model.zip") as archive:
+            return archive.testzip() is None and "data" in archive.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def load_ppo(path: str | Path, config: PPOConfig, venv: VecEnv):
+    """The policy trained with ``config`` and saved at ``path``, on ``venv``'s spaces, for grading
+    (:func:`load_weights`: nothing is unpickled)."""
+    model = new_model(venv, config)
+    load_weights(model, path)
+    return model
 
 
 class SB3Agent:

@@ -30,17 +30,22 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
 from robopain.atomic import write_bytes_atomic
+from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
 from robopain.rl.rewards import resume_pain_clock, thesis_returns
+
+HINT = "train it again (robopain rl run, same settings and --out)"
+"""How to make a good policy-gradient checkpoint, for error messages."""
 
 
 @dataclass(frozen=True)
@@ -93,8 +98,16 @@ def reinforce_finished(config: ReinforceConfig, out_dir: str | Path) -> bool:
     checkpoint = Path(out_dir) / "checkpoint.pt"
     if not checkpoint.is_file():
         return False
-    saved = torch.load(checkpoint, weights_only=False)
+    saved = read_policy_checkpoint(checkpoint)
     return saved["config"] == as_json_data(config) and saved["counters"]["env_steps"] >= config.env_steps
+
+
+def read_policy_checkpoint(path: str | Path) -> dict[str, Any]:
+    """A policy-gradient ``checkpoint.pt`` (tensors and plain data only: nothing is unpickled)."""
+    saved = read_torch_file(path, "policy-gradient checkpoint", HINT, ("config", "network", "optimiser", "counters"))
+    if not isinstance(saved["counters"], dict) or not isinstance(saved["counters"].get("env_steps"), int):
+        raise ValueError(f"{path} is not a policy-gradient checkpoint (no env_steps counter); {HINT}")
+    return saved
 
 
 def batch_observations(observations: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -168,7 +181,7 @@ def train_reinforce(
     checkpoint = out_dir / "checkpoint.pt"
     settings = as_json_data(config)
     if checkpoint.exists():
-        saved = torch.load(checkpoint, weights_only=False)
+        saved = read_policy_checkpoint(checkpoint)
         if saved["config"] != settings:
             raise ValueError(f"{checkpoint} was trained with other settings; remove it or use another --out")
         network.load_state_dict(saved["network"])

@@ -44,13 +44,45 @@ def require_positive(name: str, value: float) -> None:
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
+PHYSICS_TIMESTEP = 0.005
+"""Both benchmarks' default physics time step (s)."""
+MIN_PHYSICS_TIMESTEP = 1e-5
+"""The shortest physics time step an env may be asked for (s): 10 us, 500x finer than the default."""
+MAX_PHYSICS_TIMESTEP = 0.05
+"""The longest physics time step (s): beyond it the contacts of these scenes are not resolved."""
+MAX_SUBSTEPS = 1000
+"""The most physics steps one control step may take (e.g. a 25 ms control period at 25 us)."""
+MAX_TIME_LIMIT = 3600.0
+"""The longest episode an env may be asked for (s)."""
+
+
 def substeps_of(control_period: float, physics_timestep: float) -> int:
-    """Physics steps per control step; the control period must be a whole multiple of the time step."""
+    """Physics steps per control step; the control period must be a whole multiple of the time step,
+    at most :data:`MAX_SUBSTEPS` of them."""
     require_positive("control_period", control_period)
     require_positive("physics_timestep", physics_timestep)
-    substeps = round(control_period / physics_timestep)
+    if not MIN_PHYSICS_TIMESTEP <= physics_timestep <= MAX_PHYSICS_TIMESTEP:
+        raise ValueError(
+            f"physics_timestep must be in [{MIN_PHYSICS_TIMESTEP:g}, {MAX_PHYSICS_TIMESTEP:g}] s, "
+            f"got {physics_timestep!r}"
+        )
+    ratio = control_period / physics_timestep
+    if not ratio <= MAX_SUBSTEPS + 0.5:
+        raise ValueError(
+            f"control_period / physics_timestep must be at most {MAX_SUBSTEPS} physics steps per control step, "
+            f"got {control_period} / {physics_timestep}"
+        )
+    substeps = round(ratio)
     if substeps < 1 or abs(substeps * physics_timestep - control_period) > 1e-9:
         raise ValueError(
             f"control_period ({control_period} s) must be a whole multiple of physics_timestep ({physics_timestep} s)"
         )
     return substeps
+
+
+def require_time_limit(time_limit: float, control_period: float) -> int:
+    """Control steps of an episode of ``time_limit`` s: a limit in (0, :data:`MAX_TIME_LIMIT`] s."""
+    require_positive("time_limit", time_limit)
+    if time_limit > MAX_TIME_LIMIT:
+        raise ValueError(f"time_limit must be at most {MAX_TIME_LIMIT:g} s (an hour), got {time_limit!r}")
+    return math.ceil(time_limit / control_period - 1e-9)

@@ -15,9 +15,11 @@ from gymnasium.vector import AutoresetMode
 from robopain.sim.camera_env import CameraEnv
 from robopain.sim.checks import (
     INSTABILITY_WARNINGS,
+    PHYSICS_TIMESTEP,
     PhysicsInstabilityError,
     as_image_size,
     require_positive,
+    require_time_limit,
     substeps_of,
 )
 from robopain.sim.contacts import ContactTally
@@ -168,7 +170,7 @@ class DodgeBallEnv(CameraEnv):
         camera_samples: int = 0,
         wheel_encoders: bool = False,
         control_period: float = 0.025,
-        physics_timestep: float = 0.005,
+        physics_timestep: float = PHYSICS_TIMESTEP,
         max_wheel_speed: float = 0.5,
         wheel_speed_noise: float = 0.2,
         floor_friction: float = 0.8,
@@ -226,7 +228,7 @@ class DodgeBallEnv(CameraEnv):
         self.start_x_spread = float(start_x_spread)
         self.launch = launch
         self.time_limit = time_limit
-        self.max_steps = math.ceil(time_limit / control_period - 1e-9)
+        self.max_steps = require_time_limit(time_limit, control_period)
         self.pass_distance = pass_distance
         self.rest_speed = rest_speed
         self.reward_mode = reward

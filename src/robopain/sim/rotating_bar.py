@@ -13,9 +13,11 @@ from gymnasium.vector import AutoresetMode
 from robopain.sim.camera_env import CameraEnv
 from robopain.sim.checks import (
     INSTABILITY_WARNINGS,
+    PHYSICS_TIMESTEP,
     PhysicsInstabilityError,
     as_image_size,
     require_positive,
+    require_time_limit,
     substeps_of,
 )
 from robopain.sim.contacts import ContactTally
@@ -52,6 +54,10 @@ GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
 STRIKE_SEPARATION = 0.1  # s without contact before the bar can strike the same arm again
 HOME_POSE: tuple[float, ...] = (0.0, math.pi / 2, 0.0, 0.0)  # arm straight up, clear of the bar (rad)
 ARM_CLEARANCE = 0.05  # m between the bar's sweep and an arm's pedestal
+
+
+MIN_BAR_SIZE = 1e-3
+"""The smallest length, width or thickness of the bar (m): below it MuJoCo cannot give it a mass."""
 
 
 class RotatingBarEnv(CameraEnv):
@@ -198,7 +204,7 @@ class RotatingBarEnv(CameraEnv):
         distance_weight: float = 1.0,
         success_bonus: float = 10.0,
         control_period: float = 0.025,
-        physics_timestep: float = 0.005,
+        physics_timestep: float = PHYSICS_TIMESTEP,
         time_limit: float = 8.0,
         render_mode: str | None = None,
         render_size: int | tuple[int, int] = (240, 320),
@@ -225,6 +231,9 @@ class RotatingBarEnv(CameraEnv):
             ("time_limit", time_limit),
         ):
             require_positive(name, value)
+        for name, value in (("bar_length", bar_length), ("bar_width", bar_width), ("bar_thickness", bar_thickness)):
+            if value < MIN_BAR_SIZE:
+                raise ValueError(f"{name} must be at least {MIN_BAR_SIZE} m (MuJoCo needs a mass), got {value!r}")
         for name, value in (
             ("bar_angular_velocity", bar_angular_velocity),
             ("bar_angular_acceleration", bar_angular_acceleration),
@@ -279,7 +288,7 @@ class RotatingBarEnv(CameraEnv):
         self.control_period = control_period
         self.substeps = substeps
         self.time_limit = time_limit
-        self.max_steps = math.ceil(time_limit / control_period - 1e-9)
+        self.max_steps = require_time_limit(time_limit, control_period)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}
         self.state_labels = tuple(f"{arm_prefix(a)}_{label}" for a in range(num_arms) for label in ARM_STATE_LABELS)
@@ -340,8 +349,9 @@ class RotatingBarEnv(CameraEnv):
             for x, y in self.arm_bases:
                 if math.hypot(pivot[0] - x, pivot[1] - y) < sweep + PEDESTAL_RADIUS + ARM_CLEARANCE:
                     raise ValueError(
-                        f"the bar (sweep radius {sweep:.3f} m about {pivot}) would hit the arm's pedestal at "
-                        f"({x}, {y}); move bar_pivot away or shorten bar_length"
+                        f"the bar (sweep radius {sweep:.3f} m about {pivot}: half the diagonal of bar_length x "
+                        f"bar_width) would hit the pedestal of an arm at ({x}, {y}); "
+                        "move bar_pivot away, or shorten bar_length or bar_width"
                     )
             if height - thickness / 2 <= 0:
                 raise ValueError(f"the bar must be above the floor: bar_height {height} <= bar_thickness / 2")
@@ -349,7 +359,8 @@ class RotatingBarEnv(CameraEnv):
         if np.linalg.norm(np.asarray(target) - shoulder) > 0.95 * self.reach:
             raise ValueError(
                 f"target_position {target} is out of the arm's reach ({self.reach:.2f} m from the shoulder at "
-                f"height {self.shoulder_height:.2f} m); move it closer or lengthen link_lengths"
+                f"height {self.shoulder_height:.2f} m: base_height + turret); move it closer, lower base_height or "
+                "lengthen link_lengths"
             )
 
     def _bind_views(self) -> None:
