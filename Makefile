@@ -1,11 +1,12 @@
 # Quick start:  make run   (set up .venv and run the main job on its small default)
 #               make test  (set up .venv and run the linter and the test suite)
+#               make docs  (build the documentation site into site/, warnings are errors)
 VENV ?= .venv
 PYTHON ?= python3
 STAMP := $(VENV)/.robopain-installed
 ARGS ?=
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint docs bench clean
 
 $(STAMP): pyproject.toml constraints-cpu.txt
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +25,11 @@ lint: $(STAMP)
 test: lint
 	$(VENV)/bin/python -m pytest -q
 
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/sim_speed.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .ruff_cache
+	rm -rf $(VENV) runs site .pytest_cache .ruff_cache

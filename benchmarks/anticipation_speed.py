@@ -5,7 +5,7 @@
 Both modes of one architecture (the default, or a trained anticipator's), one stream
 of 64x64 frames on the CPU, in the same run; each round times both modes, and the
 round with the fastest stateful stream is reported (memory does not vary between
-rounds). Targets (issue 5): stateful >= 1,000 steps/s, >= 5x the window, peak
+rounds). Targets: stateful >= 1,000 steps/s, >= 5x the window, peak
 inference memory <= 20 % of the window's. The same figures as
 ``robopain anticipate benchmark``; see :mod:`robopain.perception.anticipation_speed`.
 """

@@ -49,8 +49,13 @@ ROWS = {
         ("`detector.pt` with a NaN or zero threshold, unknown settings, no models, a missing key", "clear error"),
     "test_flipped_bytes_in_a_dataset_are_an_error_naming_the_file":
         ("4 KiB of flipped bytes in a dataset chunk of an HDF5 file", "clear error naming the file (checksum)"),
-    "test_an_interrupted_data_file_without_its_round_count_is_an_error_naming_it":
-        ("an interrupted HDF5 file without its round count", "clear error, nothing written"),
+    "test_a_damaged_round_file_is_written_again_and_rounds_of_other_settings_are_refused":
+        ("a truncated round file; rounds of other settings in the rounds folder",
+         "rewritten, same data; refused, nothing deleted"),
+    "test_values_that_used_to_fail_late_are_refused_naming_their_key":
+        ("`--set` of inf, NaN, 1e300 and negative seeds where they failed late", "ConfigError naming the key"),
+    "test_a_second_command_on_a_locked_output_directory_stops_at_once":
+        ("a second command on an output directory in use", "stops at once, clear error"),
     "test_a_video_name_with_folders_is_refused":
         ("`simulate.video_name` with `../`, absolute paths, folders, hidden names", "ConfigError"),
     "test_force_in_a_directory_that_is_not_a_run_directory_deletes_nothing":
@@ -95,9 +100,9 @@ def run_campaign(kill_points: int, examples: int) -> dict:
     rows: dict[str, dict] = defaultdict(lambda: {"tried": 0, "as expected": 0})
     for name, passed in outcomes.items():
         function, _, parameters = name.partition("[")
-        what, outcome = ROWS[function]
+        what, outcome = ROWS.get(function, (function.removeprefix("test_").replace("_", " "), "passes"))
         if "{job}" in what:
-            job = parameters.rstrip("]").split("-")[-1]
+            job = parameters.rstrip("]").split("-")[0]  # test ids are job-point
             what = what.format(job=JOB_NAMES.get(job, job))
         row = rows[what]
         row["outcome"] = outcome
@@ -114,7 +119,7 @@ def _hypothesis_examples(printed: str) -> dict[str, int]:
     for block in re.split(r"\n(?=\S*::)", printed):
         header = re.match(r"\S*::(\w+)", block)
         if header:
-            runs = re.findall(r"(\d+) passing, (\d+) failing, (\d+) invalid", block)
+            runs = re.findall(r"(\d+) passing, (\d+) failing,(?: and)? (\d+) invalid", block)
             if runs:
                 counts[header.group(1)] = sum(int(a) + int(b) for a, b, _ in runs)
     return counts

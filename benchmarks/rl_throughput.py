@@ -10,7 +10,7 @@ under random actions, (2) the envs with the detector's pain reward
 (:class:`VecIntrinsicReward`), (3) PPO with the CNN policy training end to end
 (SB3, the stage's default settings), and sync also with an action repeat of 4
 (:mod:`robopain.rl.action_repeat`; env steps counted below the repeat); and (4)
-Monte-Carlo policy gradient with the variant-1 CNN, sync. Target (issue 6): (3) >= 500 env steps/s on 2 CPU cores.
+Monte-Carlo policy gradient with the variant-1 CNN, sync. Target: (3) >= 500 env steps/s on 2 CPU cores.
 """
 
 from __future__ import annotations

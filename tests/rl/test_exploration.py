@@ -81,7 +81,7 @@ def test_policy_gradient_with_a_repeat_counts_env_steps_and_its_agent_holds_deci
     control_steps, step_wait = [], venv.venv.step_wait  # the vector env under the pain reward
     monkeypatch.setattr(venv.venv, "step_wait", lambda: control_steps.append(1) or step_wait())
     train_reinforce(venv, config, tmp_path)
-    counters = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["counters"]
+    counters = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["counters"]
     assert counters["env_steps"] == 2 * len(control_steps) >= 480  # 2 envs: control steps, not decisions
     agent = load_agent("reinforce_cnn", tmp_path / "checkpoint.pt", RLConfig(task=ONE_BALL), BODY)
     calls = []

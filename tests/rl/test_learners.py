@@ -190,7 +190,7 @@ def test_a_resumed_reinforce_run_continues_the_pain_warm_up(tmp_path):
     train_reinforce(VecIntrinsicReward(_reinforce_venv(detector, False).venv, detector, warming), config, tmp_path)
     resumed = VecIntrinsicReward(_reinforce_venv(detector, False).venv, detector, warming)
     train_reinforce(resumed, config, tmp_path)  # finished: loaded, its clock set to the steps trained
-    trained = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["counters"]["env_steps"]
+    trained = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["counters"]["env_steps"]
     assert resumed.env_steps == trained >= config.env_steps
 
 

@@ -1,1 +1,2 @@
-"""Datasets: MNIST from its original IDX files (more to come: rollouts, videos)."""
+"""Datasets: MNIST from its original IDX files, safe transitions, detector-labelled videos,
+and the crash-safe round files both are written with."""

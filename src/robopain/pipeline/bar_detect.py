@@ -1,4 +1,4 @@
-"""Pain on an arm: the perturbation-detection study on the Rotating Bar's arm (issue 7).
+"""Pain on an arm: the perturbation-detection study on the Rotating Bar's arm.
 
 The same stages as Dodge Ball's (:mod:`robopain.pipeline.detect`), on the arm's body
 (:class:`robopain.data.bar_body.BarBodyConfig`): safe transitions from the scene

@@ -13,7 +13,7 @@ ground truth (never a training signal): task success (the target reached within
 the time limit), steps to success, bar strikes and damage per episode. Beside them,
 the scripted ``reach`` policy (inverse kinematics straight to the target, blind to
 the bar) and ``stationary`` (never moves, never reaches, never struck).
-The comparison (issue 7's target): strikes of ``task_pain`` against ``task`` (>= 50%
+The comparison (the target): strikes of ``task_pain`` against ``task`` (>= 50%
 fewer) at >= 90% of its success rate.
 """
 

@@ -1,4 +1,4 @@
-"""The Rotating Bar task the arm learners face, and their vector envs (issue 7).
+"""The Rotating Bar task the arm learners face, and their vector envs.
 
 The arm must reach its target (``RotatingBarEnv``'s task reward: distance and a
 success bonus) while the bar sweeps through it. Two learners: PPO on the task

@@ -1,0 +1,106 @@
+"""Render the README's headline results table from the result files in ``benchmarks/results/``.
+
+    python benchmarks/headline_table.py [--update README.md]
+
+Every figure comes from a result file (the folder is named in each row; ``INDEX.md``
+there names the command that made it); the thesis' figures and the targets are the
+specification. With ``--update`` the table between ``<!-- headline:start -->`` and
+``<!-- headline:end -->`` of that file is replaced; otherwise it is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+from robopain.pipeline.report import anticipation_rows, detection_rows, eight_ball_rows
+
+RESULTS = Path(__file__).resolve().parent / "results"
+START, END = "<!-- headline:start -->", "<!-- headline:end -->"
+
+
+def _read(name: str):
+    return json.loads((RESULTS / name).read_text())
+
+
+def sequence_rows() -> list[tuple[str, str, str, str, str]]:
+    """Chapter 2: the add task's final validation MSE, mean over seeds, best cell and SVDRNN."""
+    finals: dict[str, list[float]] = {}
+    for record in _read("rnn_paper_add/results.json"):
+        if record.get("diverged_at_epoch") is None:
+            finals.setdefault(record["cell"], []).append(record["history"]["validation_loss"][-1])
+    means = {cell: statistics.mean(values) for cell, values in finals.items()}
+    best = min(means, key=means.get)
+    return [
+        ("ch. 2: add task, validation MSE, best cell (mean over seeds; the mean predictor: 0.167)",
+         "cells learn the average", f"{best} {means[best]:.3f}", "below 0.167", "rnn_paper_add"),
+        ("ch. 2: add task, SVDRNN", "learns the average", f"{means['svdrnn']:.3f} ({len(finals['svdrnn'])} seeds)",
+         "below 0.167", "rnn_paper_add"),
+    ]  # fmt: skip
+
+
+def detection() -> list[tuple[str, str, str, str, str]]:
+    ours = detection_rows(_read("detect_default_point/evaluation.json"))[0]
+    return [("ch. 3: " + ours[0], ours[1], ours[2], "0 FP, <= 2 % FN", "detect_default_point")]
+
+
+def anticipation() -> list[tuple[str, str, str, str, str]]:
+    rows = anticipation_rows(_read("anticipate_default/evaluation.json"))
+    targets = {"one-ball": "-80 % hits", "inference": ">= 1,000 Hz stateful", "stateful: per-frame": ">= 97 %"}
+    out = []
+    for result, thesis, ours in rows:
+        target = next((t for key, t in targets.items() if key in result), None)
+        if target:
+            out.append((f"ch. 4: {result}", thesis, ours, target, "anticipate_default"))
+    return out
+
+
+def eight_balls() -> list[tuple[str, str, str, str, str]]:
+    out = []
+    for folder, task in (("rl_thesis", "thesis task"), ("rl_blind", "tracking task")):
+        for agent, hits, _, ratio in eight_ball_rows(_read(f"{folder}/evaluation.json"))[1:]:
+            learner = agent not in ("oracle", "weave (scripted, blind)")  # the others are reference rows
+            out.append((f"ch. 5, {task}: {agent}, hits per simulation (x the best constant action)",
+                        "1x (a constant action)" if learner else "-", f"{hits} ({ratio}x)",
+                        "<= 0.5x" if learner else "-", folder))  # fmt: skip
+    return out
+
+
+def simulator() -> list[tuple[str, str, str, str, str]]:
+    figures = _read("sim_speed.json")["figures"]
+    return [("Dodge Ball, 64x64 camera, 1 ball: steps/s on one core", "5 Hz renderer (V-REP)",
+             f"{figures['camera_1ball']:,.0f}", ">= 1,000", "sim_speed.json")]  # fmt: skip
+
+
+def table() -> str:
+    rows = [*simulator(), *sequence_rows(), *detection(), *anticipation(), *eight_balls()]
+    lines = ["| result | thesis | robopain | target | result file (`benchmarks/results/`) |", "|---|---|---|---|---|"]
+    lines += [
+        f"| {result} | {thesis} | {ours} | {target} | `{where}` |" for result, thesis, ours, target, where in rows
+    ]
+    return "\n".join(lines)
+
+
+def update(path: Path, text: str) -> None:
+    page = path.read_text()
+    if START not in page or END not in page:
+        raise SystemExit(f"{path} has no {START} ... {END} markers")
+    head, rest = page.split(START, 1)
+    _, tail = rest.split(END, 1)
+    path.write_text(f"{head}{START}\n{text}\n{END}{tail}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--update", type=Path, help="replace the table between the markers in this file")
+    args = parser.parse_args()
+    text = table()
+    if args.update:
+        update(args.update, text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
