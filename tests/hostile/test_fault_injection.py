@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -166,9 +167,14 @@ def test_a_job_killed_at_a_random_point_resumes_and_loses_nothing(job, point, in
     delay = np.random.default_rng([point, len(job)]).uniform(0.05, 0.8) * seconds  # into its work
     extra = [str(inputs[k]) for k in ARGUMENTS[job]]
     out = tmp_path / "run"
-    process = launch(job, out, *extra)
-    time.sleep(delay)
-    assert process.poll() is None, f"the {job} job finished before its kill point ({delay:.1f} s of {seconds:.1f} s)"
+    for _ in range(4):  # a job that ran faster than its reference finished first: kill it sooner
+        shutil.rmtree(out, ignore_errors=True)
+        process = launch(job, out, *extra)
+        time.sleep(delay)
+        if process.poll() is None:
+            break
+        delay /= 2
+    assert process.poll() is None, f"the {job} job kept finishing before its kill point"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     before_rerun = snapshot(out)
