@@ -50,6 +50,12 @@ def test_every_kept_result_backs_a_claim_and_the_index_is_current():
     assert listed == {p.name for p in (ROOT / "benchmarks" / "results").iterdir()} - {"INDEX.md"}
 
 
+def test_the_docs_generated_tables_are_current():
+    done = subprocess.run([sys.executable, "benchmarks/docs_tables.py", "--check"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+
+
 def test_the_docs_build_strictly_and_their_index_opens_in_chromium(tmp_path):
     from tests.pipeline.test_study import open_in_chromium
 

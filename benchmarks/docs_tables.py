@@ -1,0 +1,86 @@
+"""Render the docs' results tables from the result files in ``benchmarks/results/``.
+
+    python benchmarks/docs_tables.py [--check]
+
+A docs page holds a generated table between ``<!-- table:NAME:start -->`` and
+``<!-- table:NAME:end -->``; :data:`TABLES` maps each NAME to the function that renders it
+from its result files. Without ``--check`` every such block in ``docs/*.md`` is rewritten;
+with it, the command exits 1 when a block differs from what its result files give.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+BLOCK = re.compile(r"(<!-- table:(?P<name>[\w-]+):start -->\n)(?P<body>.*?)(<!-- table:(?P=name):end -->)", re.DOTALL)
+
+
+def _read(name: str) -> dict:
+    return json.loads((RESULTS / name).read_text())
+
+
+def anticipation_speed() -> str:
+    """Inference of the stateful and window anticipators, one and two threads."""
+    one, two = _read("anticipation_speed.json"), _read("anticipation_speed_2threads.json")
+    lines = [
+        "| mode | steps/s, 1 thread | 2 threads | weights | carried between frames | peak live tensors | peak memory |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    carried = {"stateful": "(h, c of 3 layers)", "window": "({} frames)"}
+    for mode, figures in one["results"].items():
+        label = "window ({} frames)".format(figures["window"]) if mode == "window" else mode
+        kib = {key: f"{figures[key] / 1024:,.0f} KiB" for key in ("weights_bytes", "carried_bytes",
+                                                                   "peak_live_bytes", "peak_bytes")}  # fmt: skip
+        what = carried[mode].format(figures["window"])
+        lines.append(
+            f"| {label} | {figures['steps_per_s']:,.0f} | {two['results'][mode]['steps_per_s']:,.0f} | "
+            f"{kib['weights_bytes']} | {kib['carried_bytes']} {what} | {kib['peak_live_bytes']} | {kib['peak_bytes']} |"
+        )
+    lines += [
+        "",
+        f"Stateful / window speed: {one['speed_ratio']:.1f}x; the stateful peak memory is "
+        f"{100 * one['memory_ratio']:.1f} % of the window's (one thread).",
+    ]
+    return "\n".join(lines)
+
+
+TABLES: dict[str, Callable[[], str]] = {"anticipation-speed": anticipation_speed}
+
+
+def render(page: str) -> str:
+    def block(match: re.Match) -> str:
+        name = match.group("name")
+        if name not in TABLES:
+            raise SystemExit(f"no table {name!r}; the tables are {', '.join(TABLES)}")
+        return f"{match.group(1)}{TABLES[name]()}\n{match.group(4)}"
+
+    return BLOCK.sub(block, page)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if a generated table is stale")
+    args = parser.parse_args()
+    stale = []
+    for path in sorted((ROOT / "docs").glob("*.md")):
+        page = path.read_text()
+        rendered = render(page)
+        if rendered != page:
+            stale.append(str(path.relative_to(ROOT)))
+            if not args.check:
+                path.write_text(rendered)
+    if args.check and stale:
+        print(f"stale generated tables in {', '.join(stale)}: run python benchmarks/docs_tables.py", file=sys.stderr)
+        sys.exit(1)
+    print(f"{'stale' if args.check else 'rewrote'}: {', '.join(stale) or 'none'}")
+
+
+if __name__ == "__main__":
+    main()
