@@ -15,6 +15,7 @@ import json
 import statistics
 from pathlib import Path
 
+from markers import replace_between
 from robopain.pipeline.report import anticipation_rows, detection_rows, eight_ball_rows
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -83,22 +84,13 @@ def table() -> str:
     return "\n".join(lines)
 
 
-def update(path: Path, text: str) -> None:
-    page = path.read_text()
-    if START not in page or END not in page:
-        raise SystemExit(f"{path} has no {START} ... {END} markers")
-    head, rest = page.split(START, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{START}\n{text}\n{END}{tail}")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--update", type=Path, help="replace the table between the markers in this file")
     args = parser.parse_args()
     text = table()
     if args.update:
-        update(args.update, text)
+        replace_between(args.update, START, END, text)
     print(text)
 
 

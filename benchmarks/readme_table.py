@@ -1,6 +1,6 @@
-"""Render the README's benchmark table from a ``robopain sim bench --json`` file.
+"""Render the performance page's benchmark table from a ``robopain sim bench --json`` file.
 
-    python benchmarks/readme_table.py [benchmarks/results/sim_speed.json] [--update README.md]
+    python benchmarks/readme_table.py [benchmarks/results/sim_speed.json] [--update docs/performance.md]
 
 With ``--update`` the table between the ``<!-- bench:start -->`` and
 ``<!-- bench:end -->`` markers of that file is replaced; otherwise it is printed.
@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
+
+from markers import replace_between
 
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
@@ -67,11 +68,7 @@ def main() -> None:
     if args.update is None:
         print(text)
         return
-    document = args.update.read_text()
-    pattern = re.compile(re.escape(START) + ".*?" + re.escape(END), re.S)
-    if not pattern.search(document):
-        raise SystemExit(f"{args.update} has no {START} ... {END} markers")
-    args.update.write_text(pattern.sub(lambda _: f"{START}\n{text}\n{END}", document))
+    replace_between(args.update, START, END, text)
 
 
 if __name__ == "__main__":

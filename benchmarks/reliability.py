@@ -25,6 +25,8 @@ import xml.etree.ElementTree as ElementTree
 from collections import defaultdict
 from pathlib import Path
 
+from markers import replace_between
+
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- reliability:start -->", "<!-- reliability:end -->"
 TESTS = ["tests/hostile", "tests/pipeline/test_study.py::test_hostile_file_names_in_a_run_run_no_script_in_its_report"]
@@ -138,15 +140,6 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
-def update(path: Path, text: str) -> None:
-    page = path.read_text()
-    if START not in page or END not in page:
-        raise SystemExit(f"{path} has no {START} ... {END} markers")
-    head, rest = page.split(START, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{START}\n{text}\n{END}{tail}")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kill-points", type=int, default=5, help="SIGKILL points per job (default 5)")
@@ -163,7 +156,7 @@ def main() -> None:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     text = table(results)
     if args.update:
-        update(args.update, text)
+        replace_between(args.update, START, END, text)
     print(text)
 
 
