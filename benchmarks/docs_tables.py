@@ -51,7 +51,28 @@ def anticipation_speed() -> str:
     return "\n".join(lines)
 
 
-TABLES: dict[str, Callable[[], str]] = {"anticipation-speed": anticipation_speed}
+def cell_speed() -> str:
+    """Forward + backward time of every cell over ``torch.nn.LSTM``'s, from ``benchmarks/cell_speed.py`` runs."""
+    main = _read("cell_speed.json")
+    reference = main["seconds"]["torch.nn.LSTM"]
+    lines = [f"| cell | x `torch.nn.LSTM` ({reference:.2f} s) |", "|---|---|"]
+    lines += [
+        f"| {cell} | {seconds / reference:.2f} |"
+        for cell, seconds in main["seconds"].items()
+        if cell != "torch.nn.LSTM"
+    ]
+    for name in ("cell_speed_svdrnn.json", "cell_speed_svdrnn_t50.json"):
+        run = _read(name)
+        args, seconds = run["args"], run["seconds"]
+        ratio = seconds["svdrnn"] / seconds["torch.nn.LSTM"]
+        zoo = seconds["lstm"] / seconds["torch.nn.LSTM"]
+        command = f"--cells {' '.join(args['cells'])} --batch {args['batch']} --steps {args['steps']}"
+        lines.append(f"| svdrnn (batch {args['batch']}, T = {args['steps']}, `{command}`; zoo LSTM {zoo:.2f} there) | "
+                     f"{ratio:.0f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+TABLES: dict[str, Callable[[], str]] = {"anticipation-speed": anticipation_speed, "cell-speed": cell_speed}
 
 
 def render(page: str) -> str:
