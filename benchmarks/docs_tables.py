@@ -72,7 +72,49 @@ def cell_speed() -> str:
     return "\n".join(lines)
 
 
-TABLES: dict[str, Callable[[], str]] = {"anticipation-speed": anticipation_speed, "cell-speed": cell_speed}
+def _threshold(value: float) -> str:
+    return f"{value:,.0f}" if value >= 100 else f"{value:.2f}"
+
+
+def _fn(row: dict) -> str:
+    share = row["FN %"]
+    return f"{row['FN']} ({share:.0f} %)" if share >= 10 else f"{row['FN']} ({share:.1f} %)"
+
+
+def detection_beliefs() -> str:
+    """The default detector's model under each belief and state, both threshold rules."""
+    runs = (  # (state, belief of the normalised score, result folder)
+        ("15-D", "point", "detect_default_point"),
+        ("15-D", "MC dropout", "detect_default"),
+        ("13-D", "MC dropout", "detect_default_13d_sampled"),
+    )
+    lines = [
+        "| state | belief | score | threshold rule | threshold | FP | FN | step AUROC | trajectory AUROC "
+        "| median delay |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rule = {"thesis (ground truth)": "thesis (ground truth)", "ours (safe data)": "ours (safe data only)"}
+    for index, (state, belief, folder) in enumerate(runs):
+        rows = _read(f"{folder}/evaluation.json")["rows"]
+        scores = ("thesis", "normalised") if index == 0 else ("normalised",)  # the thesis score: MC dropout always
+        for score in scores:
+            for row in sorted(
+                (r for r in rows if r["score"] == score), key=lambda r: r["threshold rule"], reverse=True
+            ):
+                shown = "MC dropout" if score == "thesis" else belief
+                lines.append(
+                    f"| {state} | {shown} | {score} | {rule[row['threshold rule']]} | {_threshold(row['threshold'])} | "
+                    f"{row['FP']} | {_fn(row)} | {row['AUROC']:.3f} | {row['trajectory AUROC']:.3f} | "
+                    f"{row['median delay']:.0f} |"
+                )
+    return "\n".join(lines)
+
+
+TABLES: dict[str, Callable[[], str]] = {
+    "detection-beliefs": detection_beliefs,
+    "anticipation-speed": anticipation_speed,
+    "cell-speed": cell_speed,
+}
 
 
 def render(page: str) -> str:
