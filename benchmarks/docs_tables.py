@@ -17,6 +17,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from robopain.pipeline.rl_report import COLUMNS, table_rows
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 BLOCK = re.compile(r"(<!-- table:(?P<name>[\w-]+):start -->\n)(?P<body>.*?)(<!-- table:(?P=name):end -->)", re.DOTALL)
@@ -110,7 +112,20 @@ def detection_beliefs() -> str:
     return "\n".join(lines)
 
 
+def eight_ball_agents(folder: str) -> Callable[[], str]:
+    """The graded agents of an RL result, as ``robopain rl evaluate`` tabulates them."""
+
+    def render() -> str:
+        summary = _read(f"{folder}/evaluation.json")
+        lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+        return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in table_rows(summary)])
+
+    return render
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "rl-tracking": eight_ball_agents("rl_tracking"),
+    "rl-blind": eight_ball_agents("rl_blind"),
     "detection-beliefs": detection_beliefs,
     "anticipation-speed": anticipation_speed,
     "cell-speed": cell_speed,
