@@ -49,12 +49,16 @@ def detection() -> list[tuple[str, str, str, str, str]]:
 
 def anticipation() -> list[tuple[str, str, str, str, str]]:
     rows = anticipation_rows(_read("anticipate_default/evaluation.json"))
-    targets = {"one-ball": "-80 % hits", "inference": ">= 1,000 Hz stateful", "stateful: per-frame": ">= 97 %"}
+    targets = {"one-ball": "-80 % hits", "stateful: per-frame": ">= 97 %"}
     out = []
     for result, thesis, ours in rows:
         target = next((t for key, t in targets.items() if key in result), None)
         if target:
             out.append((f"ch. 4: {result}", thesis, ours, target, "anticipate_default"))
+    speed = _read("anticipation_speed.json")["results"]  # the inference benchmark, on a quiet machine
+    out.append(("ch. 4: inference, stateful / sliding window (one CPU thread), steps/s", "66 Hz / 5 Hz",
+                f"{speed['stateful']['steps_per_s']:,.0f} / {speed['window']['steps_per_s']:,.0f}",
+                ">= 1,000 stateful", "anticipation_speed.json"))  # fmt: skip
     return out
 
 
