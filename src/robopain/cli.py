@@ -24,6 +24,7 @@ import json
 import re
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from rich.console import Console
@@ -268,8 +269,11 @@ def _rl(args: argparse.Namespace, train: bool) -> int:
     from robopain.pipeline.rl import load_rl_config, run_rl
 
     profile = None if args.config else args.profile
-    overrides = args.set if train else ["evaluation.seeds=10", "evaluation.simulations=50", *args.set]
-    config = load_rl_config(profile, args.config, overrides)
+    validating = getattr(args, "episodes", "graded") == "validation"
+    grading = [] if train or validating else ["evaluation.seeds=10", "evaluation.simulations=50"]
+    config = load_rl_config(profile, args.config, [*grading, *args.set])
+    if validating:  # every choice is made on these, never on the graded episodes
+        config = replace(config, evaluation=config.validation)
     out = args.out or Path("runs") / f"rl-{profile or args.config.stem}"
     start = time.perf_counter()
     saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
@@ -560,7 +564,10 @@ def build_parser() -> argparse.ArgumentParser:
         "default",
         "train.epochs=20",
         "anticipate",
-        others="paper (the thesis protocol) or benchmark-launch (the Dodge Ball benchmark's own ball launch)",
+        others=(
+            "paper (the thesis protocol) or benchmark-launch (the Dodge Ball benchmark's own ball launch) "
+            "or fear-thesis (the eight-ball thesis task's fear signal: moving robot, hit within 0.5 s)"
+        ),
     )
     anticipate_run.add_argument(
         "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the labelling detector"
@@ -596,6 +603,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="NAME=FILE",
         help="also grade a saved policy (SB3 .zip or policy-gradient checkpoint.pt); with --set learners=[] alone",
+    )
+    rl_evaluate.add_argument(
+        "--episodes",
+        choices=("graded", "validation"),
+        default="graded",
+        help="graded (evaluation.*, 10 x 50 from seed 40000 unless --set says otherwise) or validation "
+        "(validation.*, 4 x 50 from seed 60000: where recipes, checkpoints and settings are chosen)",
     )
     rl_bar = rl_commands.add_parser(
         "bar", help="Rotating Bar: PPO on the task reward against task reward + pain; strikes and success"

@@ -67,3 +67,33 @@ def test_the_blind_weave_beats_every_constant_action_on_the_tracking_task():
     config = EvaluationConfig(seeds=1, simulations=24, num_envs=4, seed=7)
     constants = [evaluate_agent(FixedAgent(a), make_env, config).hits.mean() for a in ("1", "3")]  # the best two
     assert evaluate_agent(WeaveAgent(), make_env, config).hits.mean() < 0.75 * min(constants)
+
+
+def test_a_blindfolded_agent_sees_black_frames_and_everything_else_as_before():
+    from robopain.rl.agents import BlindfoldedAgent, WeaveAgent
+
+    class Seeing:
+        name, needs_camera = "eyes", True
+
+        def attach(self, envs):
+            self.envs = envs
+
+        def seed(self, seed):
+            self.seeded = seed
+
+        def act(self, observations, episode_starts):
+            self.seen = observations
+            return np.zeros(len(episode_starts), dtype=np.int64)
+
+    inner = Seeing()
+    agent = BlindfoldedAgent(inner)
+    frames = np.full((2, 6, 4, 4), 200, dtype=np.uint8)
+    state = np.ones((2, 15), dtype=np.float32)
+    agent.seed(7)
+    agent.act({"frames": frames, "state": state}, np.array([True, False]))
+    assert agent.name == "eyes_blindfolded" and inner.seeded == 7
+    assert not inner.seen["frames"].any() and inner.seen["frames"].shape == frames.shape
+    np.testing.assert_array_equal(inner.seen["state"], state)
+    assert frames.all()  # the caller's observation is left alone
+    with pytest.raises(ValueError, match="nothing to blindfold"):
+        BlindfoldedAgent(WeaveAgent())

@@ -1,4 +1,4 @@
-"""Self-supervised collision videos: one-ball Dodge Ball episodes labelled by the detector.
+"""Self-supervised collision videos: Dodge Ball episodes labelled by the detector.
 
 The collision anticipator (thesis chapter 4) learns from the robot's camera which
 scenes end in a hit. Its labels come from the perturbation detector of chapter 3,
@@ -7,7 +7,8 @@ detector as it is recorded, and the detector's flags are stored beside the frame
 Contact ground truth is recorded too, in its own group, for evaluation only:
 :func:`load_videos` never reads it; :func:`load_video_ground_truth` does.
 
-Collection runs ``num_envs`` one-ball environments with the body camera as a
+Collection runs ``num_envs`` environments (one ball by default, as the thesis recorded;
+``num_balls`` more for the eight-ball tasks' fear signal) with the body camera as a
 Gymnasium vector env, in rounds: every round resets each env with its own seed and
 records one whole episode per env (envs that finish early idle until the round's
 longest episode ends). The robot is stationary (as the thesis trained) or moves at
@@ -69,12 +70,14 @@ class VideoDataError(ValueError):
 
 @dataclass(frozen=True)
 class VideoConfig:
-    """Which one-ball videos to record."""
+    """Which videos to record."""
 
     videos: int = 200
     """Episodes to record (rounded up to whole rounds of ``num_envs``; the thesis: 2,800)."""
     num_envs: int = 4
     """Environments stepped together (a Gymnasium ``SyncVectorEnv``)."""
+    num_balls: int = 1
+    """Balls per episode (the thesis' videos: 1; the eight-ball tasks' fear anticipator: 8)."""
     policy: Literal["stationary", "random"] = "stationary"
     """The robot stands still (the thesis' training data) or drives at random."""
     max_action_hold: int = 8
@@ -102,6 +105,8 @@ class VideoConfig:
             raise ValueError(f"videos must be >= 3 (one per split at least), got {self.videos}")
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if self.num_balls < 1:
+            raise ValueError(f"num_balls must be >= 1 (a video needs a ball to anticipate), got {self.num_balls}")
         if self.policy not in ("stationary", "random"):
             raise ValueError(f"policy must be 'stationary' or 'random', got {self.policy!r}")
         if self.max_action_hold < 1:
@@ -270,9 +275,9 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
 
 
 def make_camera_env(env: SafeEnvConfig, config: VideoConfig):
-    """A one-ball env of ``env``'s body with the launch and the body camera ``config`` asks for."""
+    """An env of ``env``'s body with the balls, launch and body camera ``config`` asks for."""
     return env.make_env(
-        num_balls=1,
+        num_balls=config.num_balls,
         camera=True,
         image_size=config.image_size,
         camera_samples=config.camera_samples,
@@ -286,10 +291,10 @@ def collect_videos(
     path: str | Path,
     progress: Progress | None = None,
 ) -> VideoData:
-    """Record (or resume recording) one-ball videos labelled by ``detector`` into ``path``.
+    """Record (or resume recording) videos labelled by ``detector`` into ``path``.
 
-    The env is the body the detector was calibrated on (its metadata) with one ball
-    and the body camera. A complete file of the same configuration and detector is
+    The env is the body the detector was calibrated on (its metadata) with
+    ``config.num_balls`` balls and the body camera. A complete file of the same configuration and detector is
     reused; a file of another configuration or detector is refused. Each round is
     written to a file of its own and assembled into ``path`` at the end
     (:class:`robopain.data.rounds.RoundWriter`): a recording killed at any point resumes

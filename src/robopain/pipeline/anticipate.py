@@ -51,7 +51,12 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.sim.launch import BallLaunch
 
 #: profile -> TOML in pipeline/profiles (None: the defaults)
-PROFILES = {"default": None, "paper": "anticipate-paper.toml", "benchmark-launch": "anticipate-benchmark-launch.toml"}
+PROFILES = {
+    "default": None,
+    "paper": "anticipate-paper.toml",
+    "benchmark-launch": "anticipate-benchmark-launch.toml",
+    "fear-thesis": "anticipate-fear-thesis.toml",
+}
 THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
 
 STUDY_LAUNCH = BallLaunch(aim_from="launch_point", position_std=(0.2, 0.0, 0.0), velocity_spread=(0.0, 0.0, 0.0))

@@ -27,8 +27,9 @@ from robopain.atomic import write_json_atomic
 from robopain.config import RUNTIME, as_json_data, build, decides
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
-from robopain.rl.agents import FixedAgent, WeaveAgent
+from robopain.rl.agents import BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
+from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
@@ -63,6 +64,9 @@ class RLConfig:
     """Learners to train and grade (:data:`LEARNERS`)."""
     reward: IntrinsicRewardConfig = field(default_factory=IntrinsicRewardConfig, metadata=decides("rl_train"))
     """The intrinsic reward's variant."""
+    fear: FearConfig = field(default_factory=FearConfig, metadata=decides("rl_train"))
+    """The anticipator's fear added to the pain reward of every learner that sees
+    (:mod:`robopain.rl.fear`; off by default, as in the thesis)."""
     reinforce: ReinforceConfig = field(
         default_factory=lambda: ReinforceConfig(env_steps=10_000), metadata=decides("rl_train")
     )
@@ -73,13 +77,24 @@ class RLConfig:
     evaluation: EvaluationConfig = field(
         default_factory=lambda: EvaluationConfig(seeds=2, simulations=10), metadata=decides("rl_evaluation")
     )
-    """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``)."""
+    """The grading protocol (the thesis: 10 seeds x 50 simulations, ``--profile paper``):
+    the graded episodes, reset seeds ``evaluation.seed`` on (40,000-40,499 for 10 x 50).
+    No choice of recipe, checkpoint or setting may read them."""
+    validation: EvaluationConfig = field(
+        default_factory=lambda: EvaluationConfig(seeds=4, simulations=50, seed=60_000), metadata=RUNTIME
+    )
+    """The validation episodes every choice is made on (``robopain rl evaluate --episodes
+    validation``): reset seeds 60,000-60,199 by default, disjoint from the graded range."""
     baselines: tuple[str, ...] = field(default=(*BASELINES, *REFERENCES), metadata=decides("rl_evaluation"))
     """Fixed policies graded beside the learners: the thesis' :data:`BASELINES` and the
     scripted :data:`REFERENCES`."""
     oracle: bool = field(default=True, metadata=decides("rl_evaluation"))
     """Grade the oracle planner too."""
     oracle_config: OracleConfig = field(default_factory=OracleConfig, metadata=decides("rl_evaluation"))
+    blindfold: bool = field(default=False, metadata=decides("rl_evaluation"))
+    """Also grade every learned policy that sees with its camera frames replaced by zeros
+    (``<name>_blindfolded``, :class:`robopain.rl.agents.BlindfoldedAgent`): a policy that
+    uses its eyes should do worse blindfolded."""
     deterministic: bool = field(default=True, metadata=decides("rl_evaluation"))
     """Learned policies act greedily when graded (False: they sample)."""
     training_start_spread: float = field(default=0.0, metadata=decides("rl_train"))
@@ -99,6 +114,13 @@ class RLConfig:
             raise ValueError(f"learners must not repeat, got {self.learners}")
         if not (np.isfinite(self.training_start_spread) and self.training_start_spread >= 0):
             raise ValueError(f"training_start_spread must be a distance >= 0 m, got {self.training_start_spread!r}")
+        graded = range(self.evaluation.seed, self.evaluation.seed + self.evaluation.seeds * self.evaluation.simulations)
+        chosen = range(self.validation.seed, self.validation.seed + self.validation.seeds * self.validation.simulations)
+        if max(graded.start, chosen.start) < min(graded.stop, chosen.stop):
+            raise ValueError(
+                f"validation episodes (seeds {chosen.start}-{chosen.stop - 1}) overlap the graded ones "
+                f"({graded.start}-{graded.stop - 1}): move validation.seed or evaluation.seed"
+            )
         bad = [name for name in self.baselines if name not in (*BASELINES, *REFERENCES)]
         if bad:
             raise ValueError(f"unknown baselines {bad}; choose from {', '.join((*BASELINES, *REFERENCES))}")
@@ -132,6 +154,7 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
     task = config.task.describe()
     if config.training_start_spread:  # recorded only when used: learners trained before it existed still resume
         task["training_start_spread"] = config.training_start_spread
+    fear = {"fear": {**asdict(config.fear), "sha256": config.fear.fingerprint()}} if _feels_fear(config, name) else {}
     return as_json_data(
         {
             "learner": name,
@@ -140,8 +163,19 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
             "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
             "detector": detector.fingerprint() if uses_detector else None,
             "settings": asdict(_learner_config(config, name)),
+            **fear,  # recorded only when used: learners trained before fear existed still resume
         }
     )
+
+
+def _feels_fear(config: RLConfig, name: str) -> bool:
+    """Whether learner ``name``'s reward has the fear term: when configured, for every learner that sees."""
+    return config.fear.enabled and name not in BLIND_LEARNERS
+
+
+def _control_step_gamma(learner: ReinforceConfig | PPOConfig) -> float:
+    """The learner's discount per control step (its ``gamma`` counts decisions of ``action_repeat`` steps)."""
+    return learner.gamma ** (1.0 / learner.action_repeat)
 
 
 def learner_record(out_dir: Path, settings: dict[str, Any], name: str) -> Path:
@@ -191,6 +225,9 @@ def train_learner(
     )
     if not ground_truth:
         venv = VecIntrinsicReward(venv, detector, config.reward)
+    if _feels_fear(config, name):
+        anticipator = load_fear_anticipator(config.fear, config.task.image_size)
+        venv = VecFear(venv, anticipator, config.fear, _control_step_gamma(learner))
     try:
         if isinstance(learner, ReinforceConfig):
             report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
@@ -269,6 +306,8 @@ def run_rl(
         return make_policy_env(config.task, body, camera)
 
     agents += [load_agent(name, path, config, body) for name, path in (saved_policies or {}).items()]
+    if config.blindfold:
+        agents += [BlindfoldedAgent(agent) for agent in agents if agent.needs_camera]
     contenders = [WeaveAgent() if name == "weave" else FixedAgent(name) for name in config.baselines] + agents
     if config.oracle:
         contenders.append(OracleAgent(config.oracle_config))

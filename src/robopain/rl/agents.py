@@ -97,6 +97,31 @@ class WeaveAgent:
         return np.where(forward, ACTION_NAMES.index("full right"), ACTION_NAMES.index("full left")).astype(np.int64)
 
 
+PICTURE_KEYS = ("frames", "image")
+"""Observation entries that hold camera pictures."""
+
+
+class BlindfoldedAgent:
+    """A learned ``agent`` graded with its camera pictures replaced by zeros (a black
+    camera): how much of what it does comes from its eyes. Its name is the agent's with
+    ``_blindfolded`` appended; everything else (state, last action, memory) it sees as before."""
+
+    def __init__(self, agent: Agent) -> None:
+        if not agent.needs_camera:
+            raise ValueError(f"{agent.name} sees no camera: there is nothing to blindfold")
+        self.agent, self.name, self.needs_camera = agent, f"{agent.name}_blindfolded", True
+
+    def attach(self, envs: Sequence[gym.Env]) -> None:
+        self.agent.attach(envs)
+
+    def seed(self, seed: int) -> None:
+        self.agent.seed(seed)
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        dark = {k: np.zeros_like(v) if k in PICTURE_KEYS else v for k, v in observations.items()}
+        return self.agent.act(dark, episode_starts)
+
+
 class ArmPolicyAgent:
     """A fixed Rotating Bar policy of :mod:`robopain.sim.arm_policies` (``stationary``,
     ``random``, ``reach``), one instance per env (the random one holds its targets)."""
