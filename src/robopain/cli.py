@@ -566,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
         "anticipate",
         others=(
             "paper (the thesis protocol) or benchmark-launch (the Dodge Ball benchmark's own ball launch) "
-            "or fear-thesis (the eight-ball thesis task's fear signal: moving robot, hit within 0.5 s)"
+            "or fear-thesis / fear-tracking (an eight-ball task's fear signal: moving robot, hit within 0.5 s)"
         ),
     )
     anticipate_run.add_argument(

@@ -195,3 +195,17 @@ def test_a_committed_dodge_continues_after_the_alarm_ends(commit):
     policy.stream.step = lambda image: next(answers)
     actions = [policy({"image": None}, np.random.default_rng(0)) for _ in range(3)]
     assert actions == [policy.direction] * 3 if commit else actions == [policy.direction, STOP_ACTION, STOP_ACTION]
+
+
+def test_the_one_ball_table_grades_each_policy_against_standing_still_and_the_best_blind_policy():
+    from robopain.perception.anticipation_eval import AvoidanceResult, summarise_avoidance
+
+    hits = {
+        "stationary": np.array([[1, 1], [0, 1]]),  # 0.75 per simulation
+        "full left": np.array([[0, 1], [0, 0]]),  # 0.25: the best policy that does not look
+        "stateful": np.array([[0, 0], [0, 1]]),  # 0.25, and it looked
+    }
+    rows = {r["policy"]: r for r in summarise_avoidance(AvoidanceResult(hits, {"stateful": np.ones((2, 2), bool)}))}
+    assert rows["stationary"]["x best blind policy"] == 3.0
+    assert rows["stateful"]["x best blind policy"] == 1.0
+    assert rows["stateful"]["reduction vs stationary %"] == pytest.approx(100 * (1 - 0.25 / 0.75))

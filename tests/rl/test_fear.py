@@ -115,3 +115,15 @@ def test_bad_fear_settings_and_anticipators_are_refused(tmp_path):
     blind = DummyVecEnv([lambda: gym.make("CartPole-v1")])
     with pytest.raises(ValueError, match="camera frames"):
         VecFear(blind, _model(), FearConfig(anticipator="unused.pt"), 0.99)
+
+
+@pytest.mark.parametrize("task", ["thesis", "tracking"])
+def test_each_fear_profile_records_videos_of_the_task_it_is_named_for(task):
+    from robopain.pipeline.anticipate import load_anticipate_config
+    from robopain.rl.tasks import TASK_LAUNCHES, TaskConfig
+
+    config = load_anticipate_config(f"fear-{task}", None, [])
+    for videos in (config.videos, config.moving_videos):
+        assert videos.launch == TASK_LAUNCHES[task]
+        assert videos.num_balls == TaskConfig().num_balls and videos.policy == "random"
+    assert config.modes == ("stateful",) and config.train.horizon is not None

@@ -200,9 +200,13 @@ def run_avoidance(
 
 def summarise_avoidance(result: AvoidanceResult) -> list[dict[str, Any]]:
     """Table rows: hits per simulation (mean and s.d. over seeds), episodes hit, change vs
-    stationary, and how often an anticipator made the robot dodge."""
+    stationary, the ratio to the best blind policy (the fewest hits of the policies that
+    do not look: the constant actions and random), and how often an anticipator made the
+    robot dodge."""
     hits = result.hits
     stationary = hits["stationary"].mean() if "stationary" in hits else np.nan
+    blind = [table.mean() for name, table in hits.items() if name not in result.moved]
+    best_blind = min(blind) if blind else np.nan
     rows = []
     for name, table in hits.items():
         per_seed = table.mean(axis=1)
@@ -215,6 +219,7 @@ def summarise_avoidance(result: AvoidanceResult) -> list[dict[str, Any]]:
                 "s.d. over seeds": float(per_seed.std(ddof=1)) if len(per_seed) > 1 else 0.0,
                 "episodes hit %": float(100 * np.mean(table > 0)),
                 "reduction vs stationary %": float(100 * (1 - table.mean() / stationary)) if stationary else np.nan,
+                "x best blind policy": float(table.mean() / best_blind) if best_blind else np.nan,
                 "episodes dodged %": float(100 * result.moved[name].mean()) if name in result.moved else np.nan,
             }
         )

@@ -56,6 +56,7 @@ PROFILES = {
     "paper": "anticipate-paper.toml",
     "benchmark-launch": "anticipate-benchmark-launch.toml",
     "fear-thesis": "anticipate-fear-thesis.toml",
+    "fear-tracking": "anticipate-fear-tracking.toml",
 }
 THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
 

@@ -17,7 +17,7 @@ from robopain.plotting import pyplot, save_figure
 
 AVOIDANCE_COLUMNS = (
     "policy", "episodes", "hits", "hits per simulation", "s.d. over seeds", "episodes hit %",
-    "reduction vs stationary %", "episodes dodged %",
+    "reduction vs stationary %", "x best blind policy", "episodes dodged %",
 )  # fmt: skip
 
 
