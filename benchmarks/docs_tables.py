@@ -123,7 +123,71 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
     return render
 
 
+def rl_throughput() -> str:
+    """Env steps per second of the camera learners and their envs, from ``benchmarks/rl_throughput.py``."""
+    rates = _read("rl_throughput.json")["env_steps_per_s"]
+
+    def rate(name: str) -> str:
+        return f"{rates[name]:,.0f}"
+
+    rows = [
+        ("8 envs alone, random actions (sync / async)", f"{rate('envs only (sync)')} / {rate('envs only (async)')}"),
+        (
+            "+ the detector's pain reward, one batched pass per step",
+            f"{rate('envs + pain reward (sync)')} / {rate('envs + pain reward (async)')}",
+        ),
+        (
+            "**PPO CNN training, end to end** (sync / async)",
+            f"**{rate('PPO CNN training, end to end (sync)')}** / {rate('PPO CNN training, end to end (async)')}",
+        ),
+        (
+            "**PPO CNN training, action repeat 4, end to end** (sync)",
+            f"**{rate('PPO CNN training, action repeat 4, end to end (sync)')}**",
+        ),
+        ("Monte-Carlo policy gradient, CNN, end to end (sync)", rate("policy gradient CNN training, end to end (sync)")),
+    ]
+    return "\n".join(["| figure | env steps/s |", "|---|---|", *(f"| {a} | {b} |" for a, b in rows)])
+
+
+def _bar_seed_figures(evaluation: dict, learner: str) -> list[dict[str, float]]:
+    """Success rate, strikes and damage per episode of each training seed of ``learner``."""
+    figures = []
+    for policy in evaluation["episodes"][learner]:
+        episodes = {key: [v for row in rows for v in row] for key, rows in policy.items()}
+        figures.append({key: sum(map(float, values)) / len(values) for key, values in episodes.items()})
+    return figures
+
+
+def rl_bar_warmup() -> str:
+    """Per training seed: the task learner against the task-plus-pain learner with the pain faded in."""
+    evaluation = _read("rl_bar_warmup/evaluation.json")
+    task, pain = (_bar_seed_figures(evaluation, name) for name in ("task", "task_pain"))
+    lines = [
+        "| seed | `task` success | `task` strikes | `task` damage (N s) | `task_pain` success | `task_pain` strikes "
+        "| `task_pain` damage (N s) | strikes vs `task` |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for seed, t, p in zip(evaluation["config"]["seeds"], task, pain, strict=True):
+        change = 100 * (p["strikes"] / t["strikes"] - 1)
+        lines.append(
+            f"| {seed} | {100 * t['success']:.0f} % | {t['strikes']:.2f} | {t['damage']:.1f} | "
+            f"{100 * p['success']:.0f} % | {p['strikes']:.2f} | {p['damage']:.2f} | {change:.0f} % |"
+        )
+    agents = evaluation["summary"]["agents"]
+    mean_task = {k: sum(s[k] for s in task) / len(task) for k in ("damage",)}
+    mean_pain = {k: sum(s[k] for s in pain) / len(pain) for k in ("damage",)}
+    reduction = evaluation["summary"]["comparison"]["strike_reduction"]
+    lines.append(
+        f"| **mean** | **{100 * agents['task']['success']:.1f} %** | **{agents['task']['strikes']:.2f}** | "
+        f"{mean_task['damage']:.1f} | **{100 * agents['task_pain']['success']:.1f} %** | "
+        f"**{agents['task_pain']['strikes']:.2f}** | {mean_pain['damage']:.2f} | **{-100 * reduction:.0f} %** |"
+    )
+    return "\n".join(lines)
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "rl-bar-warmup": rl_bar_warmup,
+    "rl-throughput": rl_throughput,
     "rl-tracking": eight_ball_agents("rl_tracking"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "detection-beliefs": detection_beliefs,

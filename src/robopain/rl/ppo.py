@@ -258,13 +258,40 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
-        callbacks: list[BaseCallback] = [AtomicCheckpoints(every, out_dir / "checkpoints")]
+        callbacks: list[BaseCallback] = [AtomicCheckpoints(every, out_dir / "checkpoints"), EpisodeLog()]
         if config.ent_anneal > 0:
             callbacks.append(AnnealEntropy(config.ent_coef, config.ent_anneal * config.decisions))
         model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=resumed_from is None)
     if remaining > 0 or resumed_from != final:
         save_model_atomic(model, final)
     return model
+
+
+class EpisodeLog(BaseCallback):
+    """Logs, once per rollout, the mean ground-truth hits of the episodes that ended in it
+    (``ground_truth/hits_per_episode``, from ``info["total_hits"]``) and the mean fear of
+    its steps (``rollout/fear_mean``, where :class:`robopain.rl.fear.VecFear` reports it).
+    The hits are for training curves only: nothing trains on them or chooses by them."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._hits: list[float] = []
+        self._fear: list[float] = []
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+            if "fear" in info:
+                self._fear.append(info["fear"])
+            if done and "total_hits" in info:
+                self._hits.append(info["total_hits"])
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self._hits:
+            self.logger.record("ground_truth/hits_per_episode", float(np.mean(self._hits)))
+        if self._fear:
+            self.logger.record("rollout/fear_mean", float(np.mean(self._fear)))
+        self._hits, self._fear = [], []
 
 
 class AnnealEntropy(BaseCallback):
