@@ -185,7 +185,31 @@ def rl_bar_warmup() -> str:
     return "\n".join(lines)
 
 
+DETECTOR_SPEED_ROWS = (
+    ("60-40-30-20-20 thesis", "60-40-30-20-20 (thesis)", "thesis"),
+    ("60-40-30-20-20 normalised", "60-40-30-20-20", "normalised"),
+    ("120-80-60-40-40 normalised", "120-80-60-40-40 (thesis)", "normalised"),
+    ("30-20-15-10-10 normalised", "30-20-15-10-10 (thesis)", "normalised"),
+    ("128-128-128-128-128 normalised", "128 x 5 (ours)", "normalised"),
+    ("128-128-128-128-128 normalised point", "128 x 5, point belief (the default detector)", "normalised"),
+)
+"""(result key, the table's model label, its score) of the detector-speed table's rows."""
+
+
+def detector_speed() -> str:
+    """Batched and streaming detector speed on one and two threads, from ``benchmarks/detector_speed.py``."""
+    one, two = (_read(name)["results"] for name in ("detector_speed.json", "detector_speed_2threads.json"))
+    lines = ["| model | score | transitions/s, 1 core | 2 cores | one streaming step |", "|---|---|---|---|---|"]
+    for key, label, score in DETECTOR_SPEED_ROWS:
+        lines.append(
+            f"| {label} | {score} | {one[key]['transitions_per_s']:,.0f} | {two[key]['transitions_per_s']:,.0f} | "
+            f"{one[key]['streaming_step_ms']:.2f} ms |"
+        )
+    return "\n".join(lines)
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "detector-speed": detector_speed,
     "rl-bar-warmup": rl_bar_warmup,
     "rl-throughput": rl_throughput,
     "rl-tracking": eight_ball_agents("rl_tracking"),
