@@ -208,7 +208,95 @@ def detector_speed() -> str:
     return "\n".join(lines)
 
 
+def _bold(text: str, bold: bool) -> str:
+    return f"**{text}**" if bold else text
+
+
+def anticipation_accuracy(rows: tuple[tuple[str, str, str, bool], ...]) -> Callable[[], str]:
+    """Per-frame accuracy and AUROC against ground truth, stationary test videos and the moving
+    robot's, of ``(run label, result folder, model, bold)`` rows (``robopain anticipate run`` results)."""
+
+    def render() -> str:
+        lines = [
+            "| run | model | test accuracy | test AUROC | moving robot accuracy | moving AUROC |",
+            "|---|---|---|---|---|---|",
+        ]
+        for label, folder, model, bold in rows:
+            grades = _read(f"{folder}/evaluation.json")["grades"][model]
+            test, moving = grades["test"]["ground truth"], grades["moving"]["ground truth"]
+            name = f"window ({_read(f'{folder}/evaluation.json')['models'][model]['window']} frames)"
+            name = name if model == "window" else model
+            accuracy = _bold(f"{100 * test['accuracy']:.1f} %", bold)
+            lines.append(
+                f"| {label} | {_bold(name, bold)} | {accuracy} | "
+                f"{test['auroc']:.3f} | {100 * moving['accuracy']:.1f} % | {moving['auroc']:.3f} |"
+            )
+        return "\n".join(lines)
+
+    return render
+
+
+def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
+    """The one-ball task's hits per simulation of ``(run label, result folder, bold)`` rows: the
+    baselines, the stateful anticipator's policy, its reduction and how often it dodged."""
+
+    def render() -> str:
+        lines = [
+            "| run | stationary | random | full speed from frame 0 | stateful anticipator | reduction | episodes dodged |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for label, folder, bold in rows:
+            table = {row["policy"]: row for row in _read(f"{folder}/evaluation.json")["avoidance"]}
+            learned = table["stateful"]
+            hits = {name: f"{table[name]['hits per simulation']:.3f}" for name in ("stationary", "random")}
+            blind = table["full right"]["hits per simulation"]
+            ours = _bold(f"{learned['hits per simulation']:.3f}", bold)
+            reduction = _bold(f"{learned['reduction vs stationary %']:.0f} %", bold)
+            lines.append(
+                f"| {label} | {hits['stationary']} | {hits['random']} | {f'{blind:.3f}' if blind else '0'} | "
+                f"{ours} | {reduction} | {learned['episodes dodged %']:.0f} % |"
+            )
+        return "\n".join(lines)
+
+    return render
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "anticipation-study-launch": anticipation_accuracy(
+        (
+            ("default", "anticipate_default", "stateful", False),
+            ("default", "anticipate_default", "window", False),
+            ("400 videos, 12 epochs", "anticipate_400_sideways", "stateful", False),
+            ("400 videos, 12 epochs", "anticipate_400_window", "window", False),
+            ("400 videos, 24 epochs", "anticipate_400_sideways_24ep", "stateful", True),
+        )
+    ),
+    "one-ball-study-launch": one_ball_task(
+        (
+            ("default", "anticipate_default", False),
+            ("400 videos, 12 epochs", "anticipate_400_sideways", False),
+            ("400 videos, 24 epochs", "anticipate_400_sideways_24ep", True),
+        )
+    ),
+    "anticipation-benchmark-launch": anticipation_accuracy(
+        (
+            ("benchmark-launch default", "anticipate_default_benchmark_launch", "stateful", False),
+            ("benchmark-launch default", "anticipate_default_benchmark_launch", "window", False),
+            ("400 videos", "anticipate_400", "stateful", False),
+            ("400 videos, 24 epochs", "anticipate_400_24ep", "stateful", True),
+            ("800 videos", "anticipate_800", "stateful", False),
+            ("400 videos, multisampled camera", "anticipate_400_msaa", "stateful", False),
+        )
+    ),
+    "one-ball-benchmark-launch": one_ball_task(
+        (
+            ("benchmark-launch default, 10 x 20", "anticipate_default_benchmark_launch", False),
+            ("400 videos, 10 x 50", "anticipate_400", False),
+            ("400 videos, 24 epochs, 10 x 50", "anticipate_400_24ep", False),
+            ("800 videos, 10 x 50", "anticipate_800", False),
+            ("400 videos, multisampled camera, 10 x 20", "anticipate_400_msaa", False),
+        )
+    ),
     "detector-speed": detector_speed,
     "rl-bar-warmup": rl_bar_warmup,
     "rl-throughput": rl_throughput,
