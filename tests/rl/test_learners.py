@@ -212,6 +212,27 @@ def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_
     assert agent.act(venv.reset(), np.ones(2, dtype=bool)).shape == (2,)
 
 
+def test_ppo_shaped_by_fear_never_reads_ground_truth(tmp_path):
+    from robopain.perception.anticipation import AnticipatorSpec, CollisionAnticipator
+    from robopain.rl.fear import FearConfig, VecFear
+
+    detector = _detector(threshold=1.0)
+    torch.manual_seed(0)
+    anticipator = CollisionAnticipator(AnticipatorSpec(channels=(2, 2, 2), image_size=ONE_BALL.image_size), "stateful")
+    config = PPOConfig(env_steps=64, num_envs=2, n_steps=16, batch_size=16, n_epochs=1, checkpoint_every=64, seed=1)
+    trained = [
+        train_ppo(
+            VecFear(_reinforce_venv(detector, strip), anticipator, FearConfig("x.pt"), 0.99),
+            config,
+            tmp_path / f"{strip}",
+        )
+        for strip in (False, True)
+    ]
+    for a, b in zip(*(_parameters(model.policy) for model in trained), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert np.isfinite(read_progress(tmp_path / "False")["rollout/fear_mean"]).all()
+
+
 def test_a_killed_sessions_steps_that_the_resumed_session_trains_again_are_dropped(tmp_path):
     for number, steps in ((0, [100, 200, 300]), (1, [250, 350])):  # killed at 300, resumed from 200
         session = tmp_path / "logs" / f"session_{number}"

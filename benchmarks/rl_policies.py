@@ -1,0 +1,101 @@
+"""Keep graded eight-ball policies in the repository, with a manifest anyone can grade them from.
+
+    python benchmarks/rl_policies.py add --task thesis --learner ppo_cnn_fear --training-seed 0 \\
+        --from runs/rl-fear-thesis-s0/learners/ppo_cnn
+    python benchmarks/rl_policies.py check
+
+``add`` copies a trained PPO learner's ``model.zip``, ``ppo_config.json`` and ``learner.json``
+(the settings it was trained with: task, body, reward) into
+``benchmarks/results/rl_policies/<task>/<learner>/seed<k>/`` and records it in
+``benchmarks/results/rl_policies.json``, a list of ``{"task", "learner", "training_seed",
+"path"}``. Each path is gradable with ``robopain rl evaluate --set task.task=TASK --set
+"learners=[]" --policy NAME=PATH``. ``check`` loads every listed policy as that command would
+and fails on one that is missing, over 5 MB or does not load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MANIFEST = ROOT / "benchmarks" / "results" / "rl_policies.json"
+FOLDER = ROOT / "benchmarks" / "results" / "rl_policies"
+MAX_BYTES = 5 * 1024 * 1024
+FILES = ("model.zip", "ppo_config.json", "learner.json")
+
+
+def read_manifest() -> list[dict]:
+    return json.loads(MANIFEST.read_text()) if MANIFEST.is_file() else []
+
+
+def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
+    """Copy the learner in ``source`` into the kept policies and list it in the manifest."""
+    missing = [name for name in FILES if not (source / name).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{source} lacks {', '.join(missing)}: give a finished PPO learner's folder")
+    recorded = json.loads((source / "learner.json").read_text())["task"]["task"]
+    if recorded != task:
+        raise ValueError(f"{source} was trained on the {recorded!r} task, not {task!r}")
+    target = FOLDER / task / learner / f"seed{training_seed}"
+    target.mkdir(parents=True, exist_ok=True)
+    for name in FILES:
+        shutil.copyfile(source / name, target / name)
+    if (target / "model.zip").stat().st_size > MAX_BYTES:
+        raise ValueError(f"{target / 'model.zip'} is over 5 MB: too large to keep in the repository")
+    entry = {"task": task, "learner": learner, "training_seed": training_seed,
+             "path": str((target / "model.zip").relative_to(ROOT))}  # fmt: skip
+    entries = [
+        e for e in read_manifest() if (e["task"], e["learner"], e["training_seed"]) != (task, learner, training_seed)
+    ]
+    entries.append(entry)
+    entries.sort(key=lambda e: (e["task"], e["learner"], e["training_seed"]))
+    MANIFEST.write_text(json.dumps(entries, indent=2) + "\n")
+    return target
+
+
+def check() -> list[str]:
+    """Problems with the kept policies (empty: every one loads as ``robopain rl evaluate`` loads it)."""
+    from robopain.data.transitions import SafeEnvConfig
+    from robopain.pipeline.rl import RLConfig, load_agent
+    from robopain.rl.tasks import TaskConfig
+
+    problems = []
+    for entry in read_manifest():
+        path = ROOT / entry["path"]
+        if not path.is_file():
+            problems.append(f"{entry['path']}: missing")
+            continue
+        if path.stat().st_size > MAX_BYTES:
+            problems.append(f"{entry['path']}: over 5 MB")
+        body = SafeEnvConfig(**json.loads((path.parent / "learner.json").read_text())["body"])
+        try:
+            load_agent(entry["learner"], path, RLConfig(task=TaskConfig(task=entry["task"])), body)
+        except (ValueError, OSError) as error:
+            problems.append(f"{entry['path']}: {error}")
+    return problems
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    adding = commands.add_parser("add", help="keep a trained learner and list it in the manifest")
+    adding.add_argument("--task", required=True, choices=("thesis", "tracking"))
+    adding.add_argument("--learner", required=True, help="the name it is graded under, e.g. ppo_cnn_fear")
+    adding.add_argument("--training-seed", type=int, required=True)
+    adding.add_argument("--from", dest="source", type=Path, required=True, help="the learner's folder")
+    commands.add_parser("check", help="load every kept policy")
+    args = parser.parse_args()
+    if args.command == "add":
+        print(f"kept {add(args.task, args.learner, args.training_seed, args.source)}")
+        return
+    problems = check()
+    print("\n".join(problems) or f"{len(read_manifest())} policies load")
+    sys.exit(1 if problems else 0)
+
+
+if __name__ == "__main__":
+    main()
