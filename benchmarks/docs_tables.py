@@ -261,7 +261,19 @@ def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
     return render
 
 
+def sim_hit_rates() -> str:
+    """Ground-truth hits of the fixed policies, 1 and 8 balls, from ``benchmarks/hit_rates.py``."""
+    lines = ["| balls | policy | hits/episode | balls that hit | episodes with a hit |", "|---|---|---|---|---|"]
+    for row in _read("sim_hit_rates/summary.json")["summaries"]:
+        lines.append(
+            f"| {row['num_balls']} | {row['policy']} | {row['mean_hits']:.2f} ± {row['std_hits']:.2f} | "
+            f"{100 * row['ball_hit_rate']:.1f} % | {100 * row['episode_hit_rate']:.1f} % |"
+        )
+    return "\n".join(lines)
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "sim-hit-rates": sim_hit_rates,
     "anticipation-study-launch": anticipation_accuracy(
         (
             ("default", "anticipate_default", "stateful", False),
