@@ -144,7 +144,10 @@ def rl_throughput() -> str:
             "**PPO CNN training, action repeat 4, end to end** (sync)",
             f"**{rate('PPO CNN training, action repeat 4, end to end (sync)')}**",
         ),
-        ("Monte-Carlo policy gradient, CNN, end to end (sync)", rate("policy gradient CNN training, end to end (sync)")),
+        (
+            "Monte-Carlo policy gradient, CNN, end to end (sync)",
+            rate("policy gradient CNN training, end to end (sync)"),
+        ),
     ]
     return "\n".join(["| figure | env steps/s |", "|---|---|", *(f"| {a} | {b} |" for a, b in rows)])
 
@@ -242,7 +245,8 @@ def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
 
     def render() -> str:
         lines = [
-            "| run | stationary | random | full speed from frame 0 | stateful anticipator | reduction | episodes dodged |",
+            "| run | stationary | random | full speed from frame 0 | stateful anticipator | reduction "
+            "| episodes dodged |",
             "|---|---|---|---|---|---|---|",
         ]
         for label, folder, bold in rows:
@@ -272,7 +276,137 @@ def sim_hit_rates() -> str:
     return "\n".join(lines)
 
 
+def _detection_row(folder: str, ensemble: bool, score: str, rule: str) -> dict:
+    """The row of a ``robopain detect`` result with that model kind, score and threshold rule."""
+    rows = _read(f"{folder}/evaluation.json")["rows"]
+    found = [r for r in rows if r["ensemble"] == ensemble and r["score"] == score and r["threshold rule"] == rule]
+    if len(found) != 1:
+        raise ValueError(f"{folder}: {len(found)} rows with ensemble={ensemble}, score={score!r}, rule={rule!r}")
+    return found[0]
+
+
+def _felt(row: dict) -> str:
+    return f"{row['event recall']:.2f} ({row['event recall light/middle/heavy'].replace('/', ' / ')})"
+
+
+OURS, THESIS_RULE = "ours (safe data)", "thesis (ground truth)"
+
+
+def bar_detection(
+    header: str, rows: tuple[tuple[tuple[str, ...], str, bool, str, str, tuple[str, ...]], ...], with_trajectory: bool
+) -> Callable[[], str]:
+    """Arm-detection rows: ``(leading cells, result folder, ensemble, score, threshold rule, bold columns)``,
+    then FP, FN, step precision, step recall, step AUROC, [trajectory AUROC,] contact events felt."""
+
+    def render() -> str:
+        columns = header.count("|") - 1
+        lines = [header, "|" + "---|" * columns]
+        for lead, folder, ensemble, score, rule, bold in rows:
+            row = _detection_row(folder, ensemble, score, rule)
+            cells = {"FP": str(row["FP"]), "FN": str(row["FN"]), "precision": f"{row['precision']:.3f}",
+                     "recall": f"{row['recall']:.2f}", "AUROC": f"{row['AUROC']:.3f}",
+                     "trajectory AUROC": f"{row['trajectory AUROC']:.3f}", "felt": _felt(row)}  # fmt: skip
+            order = ["FP", "FN", "precision", "recall", "AUROC", *(["trajectory AUROC"] * with_trajectory), "felt"]
+            shown = [_bold(cell, "lead" in bold) for cell in lead] + [_bold(cells[k], k in bold) for k in order]
+            lines.append("| " + " | ".join(shown) + " |")
+        return "\n".join(lines)
+
+    return render
+
+
+def bar_smoothing_validation() -> str:
+    """Step AUROC of the arm's 100-epoch ensemble against the smoothing alpha, on validation episodes."""
+    rows = _read("bar_smoothing_validation.json")["rows"]
+    best = max(rows, key=lambda r: r["step_auroc"])["alpha"]
+    labels = [_bold("1 (none)" if r["alpha"] == 1 else f"{r['alpha']:g}", r["alpha"] == best) for r in rows]
+    values = [_bold(f"{r['step_auroc']:.3f}", r["alpha"] == best) for r in rows]
+    return "\n".join(
+        [
+            "| alpha | " + " | ".join(labels) + " |",
+            "|" + "---|" * (len(rows) + 1),
+            "| step AUROC | " + " | ".join(values) + " |",
+        ]
+    )
+
+
+BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
+    "bar-detection-beliefs": bar_detection(
+        "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "
+        "| trajectory AUROC | contact events felt (light / middle / heavy third) |",
+        (
+            (
+                ("point", "normalised", "ours (safe data only)"),
+                "bar_detect_default_point",
+                False,
+                "normalised",
+                OURS,
+                (),
+            ),
+            (
+                ("point", "normalised", "thesis rule (ground truth)"),
+                "bar_detect_default_point",
+                False,
+                "normalised",
+                THESIS_RULE,
+                (),
+            ),
+            (("MC dropout", "normalised", "ours (safe data only)"), "bar_detect_ens5", False, "normalised", OURS, ()),
+            (
+                ("MC dropout", "normalised", "thesis rule (ground truth)"),
+                "bar_detect_ens5",
+                False,
+                "normalised",
+                THESIS_RULE,
+                (),
+            ),
+            (
+                ("MC dropout (both runs)", "thesis", "ours (safe data only)"),
+                "bar_detect_default_point",
+                False,
+                "thesis",
+                OURS,
+                (),
+            ),
+        ),  # fmt: skip
+        with_trajectory=True,
+    ),
+    "bar-detection-ensembles": bar_detection(
+        f"| belief | epochs | FP | FN (of 61) | step precision | step recall | step AUROC | {BAR_FELT} |",
+        (
+            (("one model (MC dropout, above)", "30"), "bar_detect_ens5", False, "normalised", OURS, ()),
+            (("ensemble of 5", "30"), "bar_detect_ens5", True, "normalised", OURS, ()),
+            (("one model", "100"), "bar_detect_ens5_100ep", False, "normalised", OURS, ()),
+            (
+                ("ensemble of 5", "100"),
+                "bar_detect_ens5_100ep",
+                True,
+                "normalised",
+                OURS,
+                ("lead", "FP", "FN", "AUROC"),
+            ),
+        ),
+        with_trajectory=False,
+    ),
+    "bar-smoothing-validation": bar_smoothing_validation,
+    "bar-detection-smoothing": bar_detection(
+        f"| belief | epochs | smoothing | FP | FN (of 61) | step precision | step recall | step AUROC | {BAR_FELT} |",
+        (
+            (("one model", "30", "none"), "bar_detect_ens5", False, "normalised", OURS, ()),
+            (("one model", "30", "0.8"), "bar_detect_default_smooth08", False, "normalised", OURS, ()),
+            (("one model", "100", "0.8"), "bar_detect_ens5_100ep_smooth08", False, "normalised", OURS, ("AUROC",)),
+            (("ensemble of 5", "100", "none"), "bar_detect_ens5_100ep", True, "normalised", OURS, ()),
+            (
+                ("ensemble of 5", "100", "0.8"),
+                "bar_detect_ens5_100ep_smooth08",
+                True,
+                "normalised",
+                OURS,
+                ("lead", "FP", "AUROC"),
+            ),
+        ),  # fmt: skip
+        with_trajectory=False,
+    ),
     "sim-hit-rates": sim_hit_rates,
     "anticipation-study-launch": anticipation_accuracy(
         (
