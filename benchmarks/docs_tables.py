@@ -276,10 +276,16 @@ def sim_hit_rates() -> str:
     return "\n".join(lines)
 
 
-def _detection_row(folder: str, ensemble: bool, score: str, rule: str) -> dict:
-    """The row of a ``robopain detect`` result with that model kind, score and threshold rule."""
+def _detection_row(folder: str, ensemble: bool, score: str, rule: str, belief: str = "") -> dict:
+    """The row of a ``robopain detect`` result with that model kind, score and threshold rule (and,
+    where the run graded several models, whose belief name starts with ``belief``)."""
     rows = _read(f"{folder}/evaluation.json")["rows"]
-    found = [r for r in rows if r["ensemble"] == ensemble and r["score"] == score and r["threshold rule"] == rule]
+    found = [
+        r
+        for r in rows
+        if r["ensemble"] == ensemble and r["score"] == score and r["threshold rule"] == rule
+        and r["belief"].startswith(belief)
+    ]  # fmt: skip
     if len(found) != 1:
         raise ValueError(f"{folder}: {len(found)} rows with ensemble={ensemble}, score={score!r}, rule={rule!r}")
     return found[0]
@@ -329,8 +335,45 @@ def bar_smoothing_validation() -> str:
     )
 
 
+def _span(values: list[float], digits: int) -> str:
+    low, high = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
+    return low if low == high else f"{low}-{high}"
+
+
+def detection_paper() -> str:
+    """The thesis protocol's 18 dynamics models (ranges over them), ours and an ensemble of ours."""
+    rows = _read("detect_paper_100ep/evaluation.json")["rows"]
+    thesis_models = [r for r in rows if not r["ensemble"] and not r["belief"].startswith("w128")]
+    lines = [
+        "| belief | score | threshold rule | FP | FN | step AUROC | trajectory AUROC |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for score, rule, label in (
+        ("thesis", THESIS_RULE, "thesis (ground truth)"),
+        ("normalised", THESIS_RULE, "thesis (ground truth)"),
+        ("normalised", OURS, "ours (safe data only)"),
+    ):
+        chosen = [r for r in thesis_models if r["score"] == score and r["threshold rule"] == rule]
+        alarmed = sum(r["FP"] > 0 for r in chosen)
+        fp = "0" if not alarmed else f"0 ({max(r['FP'] for r in chosen)} for {alarmed} model{'s' * (alarmed > 1)})"
+        digits = 2 if score == "thesis" else 3
+        lines.append(
+            f"| {len(chosen)} thesis models | {score} | {label} | {fp} | {_span([r['FN'] for r in chosen], 0)} | "
+            f"{_span([r['AUROC'] for r in chosen], 2)} | {_span([r['trajectory AUROC'] for r in chosen], digits)} |"
+        )
+    for label, ensemble, bold in (("ours (5 x 128, dropout 0.1), MC dropout", False, False),
+                                  ("ensemble of 5 of ours", True, True)):  # fmt: skip
+        row = _detection_row("detect_paper_100ep", ensemble, "normalised", OURS, "ensemble5_" if ensemble else "w128")
+        lines.append(
+            f"| {_bold(label, bold)} | normalised | {_bold('ours', bold)} | {_bold(str(row['FP']), bold)} | "
+            f"{_bold(_fn(row), bold)} | {row['AUROC']:.3f} | {row['trajectory AUROC']:.4f} |"
+        )
+    return "\n".join(lines)
+
+
 BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
+    "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
         "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "
         "| trajectory AUROC | contact events felt (light / middle / heavy third) |",
