@@ -371,8 +371,26 @@ def detection_paper() -> str:
     return "\n".join(lines)
 
 
+def detection_by_impulse() -> str:
+    """Step AUROC of the default detector's unsmoothed score by contact impulse, on validation episodes."""
+    lines = [
+        "| contact impulse per step | contact steps (first steps) | step AUROC "
+        "| above the 99th percentile of steps out of contact |",
+        "|---|---|---|---|",
+    ]
+    for row in _read("detect_point_smoothing_validation.json")["unsmoothed_by_impulse"]:
+        low, high = row["impulse_ns"]
+        span = f"< {high:g} N s" if not low else f">= {low:g} N s" if high is None else f"{low:g}-{high:g} N s"
+        lines.append(
+            f"| {span} | {row['contact_steps']} ({row['first_steps']}) | {row['auroc']:.3f} | "
+            f"{100 * row['above_p99']:.0f} % |"
+        )
+    return "\n".join(lines)
+
+
 BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
+    "detection-by-impulse": detection_by_impulse,
     "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
         "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "
