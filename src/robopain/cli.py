@@ -591,7 +591,10 @@ def build_parser() -> argparse.ArgumentParser:
         "10 seeds x 50 simulations unless --set says otherwise",
     )
     for command, handler in ((rl_run, cmd_rl_run), (rl_evaluate, cmd_rl_evaluate)):
-        others = "paper (the thesis protocol) or blind (the recipe that meets the target, see the README)"
+        others = (
+            "paper (the thesis protocol), blind (the blind recipe of the refined task) or fear-thesis "
+            "(the camera learner on the thesis task with the anticipator's fear; see the docs)"
+        )
         _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl", others=others)
         command.add_argument(
             "--detector", type=Path, default=Path("runs/default/detect/detector.pt"), help="the rewarding detector"

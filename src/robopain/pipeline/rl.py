@@ -43,7 +43,7 @@ from robopain.rl.reinforce import (
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 
-PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml"}
+PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml", "fear-thesis": "rl-fear-thesis.toml"}
 LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_blind", "ppo_ground_truth")
 BLIND_LEARNERS = ("ppo_blind",)
 """Learners that see no camera frames (state and last action only)."""
