@@ -97,3 +97,17 @@ def test_a_blindfolded_agent_sees_black_frames_and_everything_else_as_before():
     assert frames.all()  # the caller's observation is left alone
     with pytest.raises(ValueError, match="nothing to blindfold"):
         BlindfoldedAgent(WeaveAgent())
+
+
+def test_a_video_of_an_agent_replays_its_graded_episodes(tmp_path):
+    from robopain.rl.agents import AgentPolicy
+    from robopain.sim.video import record_video
+
+    config = EvaluationConfig(seeds=1, simulations=2, num_envs=2, seed=123)
+    graded = evaluate_agent(WeaveAgent(turn_at=0.3), make_env, config)
+    env = TASK.make_env(SafeEnvConfig(), True, render_mode="rgb_array", render_size=(48, 64))
+    agent = AgentPolicy(WeaveAgent(turn_at=0.3), env)
+    seeds = [config.episode_seed(0, k) for k in range(2)]
+    shown = record_video(env, agent, seeds, tmp_path / "weave.gif", "weave", episode_start=agent.start)
+    assert [r.hits for r in shown] == graded.hits[0].tolist()
+    assert (tmp_path / "weave.gif").stat().st_size > 0

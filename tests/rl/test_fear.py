@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.perception.anticipation import AnticipatorSpec, CollisionAnticipator, StreamingAnticipator
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
+from robopain.rl.oracle import OracleConfig
 
 SIZE = 8
 
@@ -127,3 +128,42 @@ def test_each_fear_profile_records_videos_of_the_task_it_is_named_for(task):
         assert videos.launch == TASK_LAUNCHES[task]
         assert videos.num_balls == TaskConfig().num_balls and videos.policy == "random"
     assert config.modes == ("stateful",) and config.train.horizon is not None
+
+
+def test_the_rl_stage_shapes_a_seeing_learner_by_fear_grades_it_blindfolded_and_films_it(tmp_path):
+    import json
+
+    from robopain.perception.anticipation import save_anticipator
+    from robopain.pipeline.rl import RLConfig, run_rl
+    from robopain.rl.evaluation import EvaluationConfig
+    from robopain.rl.ppo import PPOConfig
+    from tests.rl.test_blind import TINY_PPO
+    from tests.rl.test_learners import ONE_BALL
+    from tests.rl.test_rewards import _detector
+
+    detector = _detector(threshold=1.0).save(tmp_path / "detector.pt")
+    torch.manual_seed(0)
+    spec = AnticipatorSpec(channels=(2, 2, 2), image_size=ONE_BALL.image_size)
+    anticipator = save_anticipator(CollisionAnticipator(spec, "stateful"), tmp_path / "fear.pt")
+    config = RLConfig(
+        task=ONE_BALL,
+        learners=("ppo_cnn", "ppo_blind"),
+        fear=FearConfig(anticipator=str(anticipator)),
+        ppo=PPOConfig(**TINY_PPO),
+        evaluation=EvaluationConfig(seeds=1, simulations=2, num_envs=2),
+        baselines=("4",),
+        oracle=True,
+        oracle_config=OracleConfig(horizon=8, replan_every=8, switch_steps=(2, 4)),
+        blindfold=True,
+        video_episodes=1,
+    )
+    result = run_rl(config, detector, tmp_path / "rl")
+    learners = tmp_path / "rl" / "learners"
+    assert (
+        json.loads((learners / "ppo_cnn" / "learner.json").read_text())["fear"]["sha256"] == config.fear.fingerprint()
+    )
+    assert "fear" not in json.loads((learners / "ppo_blind" / "learner.json").read_text())  # it sees no frames
+    assert set(result.evaluations) == {"4", "ppo_cnn", "ppo_blind", "ppo_cnn_blindfolded", "oracle"}
+    best = min(("ppo_cnn", "ppo_blind"), key=lambda n: result.evaluations[n].hits.mean())
+    assert result.summary["videos"] == {best: f"videos/{best}.mp4", "oracle": "videos/oracle.mp4"}
+    assert all((tmp_path / "rl" / path).stat().st_size > 0 for path in result.summary["videos"].values())

@@ -24,6 +24,7 @@ import markdown
 from markdown.treeprocessors import Treeprocessor
 
 from robopain.atomic import write_text_atomic
+from robopain.pipeline.markdown import link_target, markdown_text
 from robopain.pipeline.rl_report import AGENT_LABELS, CONSTANT_ACTIONS, best_constant
 from robopain.pipeline.stages import RECORDS
 
@@ -41,6 +42,8 @@ THESIS_FIGURES = (
     ("rl/figures/hits_boxplot.png", "Figs. 5.1 and 5.3: hits per simulation of the baselines, learners, oracle"),
     ("rl/figures/training_curves.png", "Fig. 5.2: training rewards on eight balls"),
 )
+STAGE_VIDEOS = {"simulate": "simulate", "rl_evaluation": "rl/videos"}
+"""Where a stage's videos are (relative to the run directory): the report links each."""
 SECTIONS = (
     ("Dodge Ball: hits of fixed policies (ground truth)", "simulate", "simulate/summary.md"),
     ("Perturbation detection (thesis chapter 3)", "detector", "detect/evaluation.md"),
@@ -79,17 +82,6 @@ def _table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
 def _figure(run_dir: Path, path: str, caption: str) -> list[str]:
     caption = markdown_text(caption)
     return [f"![{caption}]({link_target(path)})", "", f"*{caption}*", ""] if (run_dir / path).is_file() else []
-
-
-def markdown_text(text: str) -> str:
-    """``text`` (e.g. a file name) as literal Markdown: its Markdown punctuation backslash-escaped.
-    Raw HTML never renders in the HTML report whatever the text (:func:`study_html`)."""
-    return re.sub(r"([\\`*_\[\]()!|])", r"\\\1", text)
-
-
-def link_target(relative_path: str) -> str:
-    """A path relative to the run directory as a Markdown link target (percent-encoded)."""
-    return urllib.parse.quote(relative_path)
 
 
 def _percent(value: float | None, digits: int = 2) -> str:
@@ -241,13 +233,12 @@ def study_markdown(run_dir: Path) -> str:
         else:
             lines.append(f"Not run yet: stage `{stage}` has written no `{report}`.")
         lines.append("")
-        if stage == "simulate" and (run_dir / "simulate").is_dir():
-            videos = sorted(p.name for p in (run_dir / "simulate").glob("*.mp4")) + sorted(
-                p.name for p in (run_dir / "simulate").glob("*.gif")
+        if stage in STAGE_VIDEOS and (run_dir / STAGE_VIDEOS[stage]).is_dir():
+            folder = STAGE_VIDEOS[stage]
+            videos = sorted(p.name for p in (run_dir / folder).glob("*.mp4")) + sorted(
+                p.name for p in (run_dir / folder).glob("*.gif")
             )
-            lines += [
-                f"Video: [{markdown_text('simulate/' + name)}]({link_target('simulate/' + name)})." for name in videos
-            ]
+            lines += [f"Video: [{markdown_text(f'{folder}/{n}')}]({link_target(f'{folder}/{n}')})." for n in videos]
             lines.append("")
     lines += ["## Figures", ""]
     known = {path for path, _ in THESIS_FIGURES}

@@ -27,7 +27,7 @@ from robopain.atomic import write_json_atomic
 from robopain.config import RUNTIME, as_json_data, build, decides
 from robopain.data.transitions import Progress, SafeEnvConfig
 from robopain.perception.detector import PerturbationDetector
-from robopain.rl.agents import BlindfoldedAgent, FixedAgent, WeaveAgent
+from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.networks import NETWORKS, make_network
@@ -42,6 +42,7 @@ from robopain.rl.reinforce import (
 )
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
+from robopain.sim.video import record_video
 
 PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml", "fear-thesis": "rl-fear-thesis.toml"}
 LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_blind", "ppo_ground_truth")
@@ -95,6 +96,9 @@ class RLConfig:
     """Also grade every learned policy that sees with its camera frames replaced by zeros
     (``<name>_blindfolded``, :class:`robopain.rl.agents.BlindfoldedAgent`): a policy that
     uses its eyes should do worse blindfolded."""
+    video_episodes: int = field(default=0, metadata=decides("rl_evaluation"))
+    """Record this many of the graded episodes (the first ones) of the learned policy with the
+    fewest hits and of the oracle, to ``videos/<agent>.mp4`` (0: none)."""
     deterministic: bool = field(default=True, metadata=decides("rl_evaluation"))
     """Learned policies act greedily when graded (False: they sample)."""
     training_start_spread: float = field(default=0.0, metadata=decides("rl_train"))
@@ -112,6 +116,8 @@ class RLConfig:
             raise ValueError(f"unknown learners {unknown}; choose from {', '.join(LEARNERS)}")
         if len(set(self.learners)) != len(self.learners):
             raise ValueError(f"learners must not repeat, got {self.learners}")
+        if self.video_episodes < 0:
+            raise ValueError(f"video_episodes must be >= 0, got {self.video_episodes}")
         if not (np.isfinite(self.training_start_spread) and self.training_start_spread >= 0):
             raise ValueError(f"training_start_spread must be a distance >= 0 m, got {self.training_start_spread!r}")
         graded = range(self.evaluation.seed, self.evaluation.seed + self.evaluation.seeds * self.evaluation.simulations)
@@ -320,11 +326,40 @@ def run_rl(
         "detector": str(detector_path),
         "agents": {name: summarise(e) for name, e in evaluations.items()},
         "hits": {name: e.hits.tolist() for name, e in evaluations.items()},
+        "videos": record_videos(config, body, agents, evaluations, contenders, out_dir / "videos"),
     }
     write_json_atomic(out_dir / "evaluation.json", summary)
     result = RLResult(out_dir, evaluations, summary)
     write_report(result)
     return result
+
+
+def record_videos(
+    config: RLConfig,
+    body: SafeEnvConfig,
+    learned: list,
+    evaluations: dict[str, AgentEvaluation],
+    contenders: list,
+    folder: Path,
+) -> dict[str, str]:
+    """Videos of the first ``config.video_episodes`` graded episodes of the learned policy with the
+    fewest hits and of the oracle (third-person view and the body camera; ground truth shown as
+    HIT): ``{agent: path relative to the stage's folder}``."""
+    if not config.video_episodes:
+        return {}
+    chosen = [min(learned, key=lambda agent: evaluations[agent.name].hits.mean())] if learned else []
+    chosen += [agent for agent in contenders if isinstance(agent, OracleAgent)]
+    seeds = [config.evaluation.episode_seed(0, k) for k in range(config.video_episodes)]
+    videos = {}
+    for agent in chosen:
+        env = config.task.make_env(body, True, render_mode="rgb_array")
+        policy = AgentPolicy(agent, env)
+        try:
+            record_video(env, policy, seeds, folder / f"{agent.name}.mp4", agent.name, episode_start=policy.start)
+        finally:
+            env.close()
+        videos[agent.name] = f"videos/{agent.name}.mp4"
+    return videos
 
 
 def summarise(evaluation: AgentEvaluation) -> dict[str, float]:

@@ -16,6 +16,7 @@ from typing import Protocol
 import gymnasium as gym
 import numpy as np
 
+from robopain.rl.observations import PolicyView
 from robopain.sim.dodgeball import ACTION_NAMES, STATE_LABELS
 from robopain.sim.policies import make_policy
 
@@ -120,6 +121,30 @@ class BlindfoldedAgent:
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         dark = {k: np.zeros_like(v) if k in PICTURE_KEYS else v for k, v in observations.items()}
         return self.agent.act(dark, episode_starts)
+
+
+class AgentPolicy:
+    """An :class:`Agent` driving one Dodge Ball env as a :data:`robopain.sim.policies.Policy`
+    (``policy(raw observation, rng) -> action``), e.g. for :func:`robopain.sim.video.record_video`:
+    it builds the policy's view (:class:`robopain.rl.observations.PolicyView`) from the raw
+    observations. Call :meth:`start` with the episode's seed before each episode."""
+
+    def __init__(self, agent: Agent, env: gym.Env) -> None:
+        self.agent, self.env = agent, env
+        self.view = PolicyView(int(env.action_space.n), frames=agent.needs_camera)
+        self._first, self._last = True, None
+
+    def start(self, seed: int) -> None:
+        self.view.reset()
+        self.agent.attach([self.env])
+        self.agent.seed(seed)
+        self._first, self._last = True, None
+
+    def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> int:
+        seen = self.view.observe(observation, self._last)
+        action = int(self.agent.act({k: v[None] for k, v in seen.items()}, np.array([self._first]))[0])
+        self._first, self._last = False, action
+        return action
 
 
 class ArmPolicyAgent:

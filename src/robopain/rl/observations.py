@@ -22,6 +22,33 @@ import numpy as np
 from gymnasium import spaces
 
 
+class PolicyView:
+    """The policy's view of a stream of raw Dodge Ball observations (the module docstring's
+    entries): call :meth:`reset` at an episode's start, then :meth:`observe` with each raw
+    observation and the action that led to it (None for the first)."""
+
+    def __init__(self, num_actions: int, frames: bool = True) -> None:
+        self.num_actions, self.frames = num_actions, frames
+        self._previous: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._previous = None
+
+    def observe(self, observation: dict[str, np.ndarray], action: int | None) -> dict[str, np.ndarray]:
+        observed = {}
+        if self.frames:
+            frame = np.transpose(observation["image"], (2, 0, 1))
+            previous = frame if self._previous is None else self._previous
+            self._previous = frame
+            observed["frames"] = np.concatenate((previous, frame))
+        last_action = np.zeros(self.num_actions, dtype=np.float32)
+        if action is not None:
+            last_action[action] = 1.0
+        observed["state"] = np.asarray(observation["state"], dtype=np.float32)
+        observed["last_action"] = last_action
+        return observed
+
+
 class PolicyObservation(gym.Wrapper):
     """See the module docstring."""
 
@@ -39,27 +66,13 @@ class PolicyObservation(gym.Wrapper):
         observed["state"] = inner["state"]
         observed["last_action"] = spaces.Box(0.0, 1.0, (self.num_actions,), np.float32)
         self.observation_space = spaces.Dict(observed)
-        self._previous: np.ndarray | None = None
-
-    def _observe(self, observation: dict[str, np.ndarray], action: int | None) -> dict[str, np.ndarray]:
-        observed = {}
-        if self.frames:
-            frame = np.transpose(observation["image"], (2, 0, 1))
-            previous = frame if self._previous is None else self._previous
-            self._previous = frame
-            observed["frames"] = np.concatenate((previous, frame))
-        last_action = np.zeros(self.num_actions, dtype=np.float32)
-        if action is not None:
-            last_action[action] = 1.0
-        observed["state"] = np.asarray(observation["state"], dtype=np.float32)
-        observed["last_action"] = last_action
-        return observed
+        self._view = PolicyView(self.num_actions, frames)
 
     def reset(self, **kwargs) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)
-        self._previous = None
-        return self._observe(observation, None), info
+        self._view.reset()
+        return self._view.observe(observation, None), info
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
-        return self._observe(observation, int(action)), reward, terminated, truncated, info
+        return self._view.observe(observation, int(action)), reward, terminated, truncated, info

@@ -110,10 +110,12 @@ def record_video(
     policy_name: str = "",
     progress: Callable[[int], None] | None = None,
     still: str | Path | None = None,
+    episode_start: Callable[[int], None] | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode per seed and write them, one after another, to ``path``.
 
     ``env`` must have ``render_mode="rgb_array"`` and a camera observation.
+    ``episode_start(seed)`` is called before each episode (a policy with memory resets there).
     ``still``: also save one frame as a PNG there, the first in which something
     touches the robot (else the last). Returns the ground-truth result of each episode.
     """
@@ -136,6 +138,8 @@ def record_video(
                 if hit and frames["hit"] is None:
                     frames["hit"] = frame
 
+            if episode_start is not None:
+                episode_start(seed)
             results.append(run_episode(env, policy, seed, on_step))
             if progress is not None:
                 progress(episode + 1)
