@@ -130,7 +130,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from dataclasses import replace
 
     from robopain.pipeline.sweep import load_sweep_config, resolve_executor, run_sweep
 
@@ -269,16 +268,16 @@ def _rl(args: argparse.Namespace, train: bool) -> int:
     from robopain.pipeline.rl import load_rl_config, run_rl
 
     profile = None if args.config else args.profile
-    validating = getattr(args, "episodes", "graded") == "validation"
-    grading = [] if train or validating else ["evaluation.seeds=10", "evaluation.simulations=50"]
+    episodes = getattr(args, "episodes", "graded")
+    grading = [] if train or episodes == "validation" else ["evaluation.seeds=10", "evaluation.simulations=50"]
     config = load_rl_config(profile, args.config, [*grading, *args.set])
-    if validating:  # every choice is made on these, never on the graded episodes
-        config = replace(config, evaluation=config.validation)
     out = args.out or Path("runs") / f"rl-{profile or args.config.stem}"
     start = time.perf_counter()
     saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
     with standalone_output(out), _progress() as progress:
-        result = run_rl(config, args.detector, out, _TaskProgress(progress), train=train, saved_policies=saved)
+        result = run_rl(
+            config, args.detector, out, _TaskProgress(progress), train=train, saved_policies=saved, episodes=episodes
+        )
     _print_rl(result)
     console.print(f"({time.perf_counter() - start:.0f} s)")
     return 0

@@ -293,10 +293,16 @@ def run_rl(
     progress: Progress | None = None,
     train: bool = True,
     saved_policies: dict[str, str | Path] | None = None,
+    episodes: Literal["graded", "validation"] = "graded",
 ) -> RLResult:
     """Train every learner and grade them with the baselines and the oracle into ``out_dir``
     (``train=False``: grade learners trained before, train none). ``saved_policies``
-    (name -> file, see :func:`load_agent`) are graded beside them."""
+    (name -> file, see :func:`load_agent`) are graded beside them. ``episodes``: the graded
+    episodes (``config.evaluation``) or the validation ones (``config.validation``), where
+    every choice is made."""
+    if episodes not in ("graded", "validation"):
+        raise ValueError(f"episodes must be 'graded' or 'validation', got {episodes!r}")
+    protocol = config.evaluation if episodes == "graded" else config.validation
     from robopain.pipeline.rl_report import write_report
 
     out_dir = Path(out_dir)
@@ -320,13 +326,14 @@ def run_rl(
     evaluations: dict[str, AgentEvaluation] = {}
     for agent in contenders:
         report = None if progress is None else (lambda done, total, n=agent.name: progress(f"grade {n}", done, total))
-        evaluations[agent.name] = evaluate_agent(agent, make_env, config.evaluation, report)
+        evaluations[agent.name] = evaluate_agent(agent, make_env, protocol, report)
     summary = {
         "config": asdict(config),
+        "episodes": episodes,
         "detector": str(detector_path),
         "agents": {name: summarise(e) for name, e in evaluations.items()},
         "hits": {name: e.hits.tolist() for name, e in evaluations.items()},
-        "videos": record_videos(config, body, agents, evaluations, contenders, out_dir / "videos"),
+        "videos": record_videos(config, protocol, body, agents, evaluations, contenders, out_dir / "videos"),
     }
     write_json_atomic(out_dir / "evaluation.json", summary)
     result = RLResult(out_dir, evaluations, summary)
@@ -336,20 +343,21 @@ def run_rl(
 
 def record_videos(
     config: RLConfig,
+    protocol: EvaluationConfig,
     body: SafeEnvConfig,
     learned: list,
     evaluations: dict[str, AgentEvaluation],
     contenders: list,
     folder: Path,
 ) -> dict[str, str]:
-    """Videos of the first ``config.video_episodes`` graded episodes of the learned policy with the
+    """Videos of the first ``config.video_episodes`` episodes of ``protocol`` of the learned policy with the
     fewest hits and of the oracle (third-person view and the body camera; ground truth shown as
     HIT): ``{agent: path relative to the stage's folder}``."""
     if not config.video_episodes:
         return {}
     chosen = [min(learned, key=lambda agent: evaluations[agent.name].hits.mean())] if learned else []
     chosen += [agent for agent in contenders if isinstance(agent, OracleAgent)]
-    seeds = [config.evaluation.episode_seed(0, k) for k in range(config.video_episodes)]
+    seeds = [protocol.episode_seed(0, k) for k in range(config.video_episodes)]
     videos = {}
     for agent in chosen:
         env = config.task.make_env(body, True, render_mode="rgb_array")

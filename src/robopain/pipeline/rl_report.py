@@ -53,12 +53,14 @@ def write_report(result) -> None:
     summary = result.summary
     config = summary["config"]
     rows = table_rows(summary)
-    evaluation = config["evaluation"]
+    validation = summary.get("episodes") == "validation"
+    evaluation = config["validation" if validation else "evaluation"]
     lines = [
         "# Intrinsic-reward RL: hits per simulation",
         "",
         f"Task `{config['task']['task']}` ({config['task']['num_balls']} balls), {evaluation['seeds']} seeds x "
-        f"{evaluation['simulations']} simulations, the same episodes for every agent;"
+        f"{evaluation['simulations']} simulations ({'validation' if validation else 'graded'} episodes from reset "
+        f"seed {evaluation['seed']}), the same episodes for every agent;"
         f" detector `{summary['detector']}`.",
         "`x best constant`: mean hits over those of the best constant action. Learned policies act "
         + ("greedily." if config["deterministic"] else "by sampling."),
