@@ -111,3 +111,20 @@ def test_a_video_of_an_agent_replays_its_graded_episodes(tmp_path):
     shown = record_video(env, agent, seeds, tmp_path / "weave.gif", "weave", episode_start=agent.start)
     assert [r.hits for r in shown] == graded.hits[0].tolist()
     assert (tmp_path / "weave.gif").stat().st_size > 0
+
+
+def test_the_stage_grades_validation_episodes_apart_from_the_graded_ones(tmp_path):
+    from robopain.pipeline.rl import RLConfig, run_rl
+    from tests.rl.test_rewards import _detector
+
+    detector = _detector(threshold=1.0).save(tmp_path / "detector.pt")
+    graded, validation = EvaluationConfig(seeds=1, simulations=2, seed=500), EvaluationConfig(seeds=1, simulations=2)
+    config = RLConfig(task=TASK, learners=(), baselines=("stationary",), oracle=False, evaluation=graded,
+                      validation=validation)  # fmt: skip
+    result = run_rl(config, detector, tmp_path / "rl", episodes="validation")
+    expected = evaluate_agent(FixedAgent("stationary"), make_env, validation)
+    np.testing.assert_array_equal(result.evaluations["stationary"].hits, expected.hits)
+    assert result.summary["episodes"] == "validation"
+    assert "validation episodes from reset seed 40000" in (tmp_path / "rl" / "evaluation.md").read_text()
+    with pytest.raises(ValueError, match="overlap the graded"):
+        RLConfig(evaluation=EvaluationConfig(seed=60_100), validation=validation)
