@@ -127,4 +127,4 @@ def test_the_stage_grades_validation_episodes_apart_from_the_graded_ones(tmp_pat
     assert result.summary["episodes"] == "validation"
     assert "validation episodes from reset seed 40000" in (tmp_path / "rl" / "evaluation.md").read_text()
     with pytest.raises(ValueError, match="overlap the graded"):
-        RLConfig(evaluation=EvaluationConfig(seed=60_100), validation=validation)
+        RLConfig(evaluation=EvaluationConfig(seed=60_100))  # the default validation range: 60,000-60,199
