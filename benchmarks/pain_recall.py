@@ -32,9 +32,10 @@ IMPULSE_BINS = ((0.0, 0.1), (0.1, 0.3), (0.3, 1.0), (1.0, None))
 """Contact impulse of a hit's first four steps (N s)."""
 
 
-def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> list[tuple[bool, float]]:
-    """``(felt, impulse)`` of every ground-truth hit of ``episodes`` episodes of ``policy_name``."""
-    policy, found = make_policy(policy_name), []
+def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> tuple[list[tuple[bool, float]], int]:
+    """``(felt, impulse)`` of every ground-truth hit of ``episodes`` episodes of ``policy_name``, and
+    the number of flagged steps that follow no hit (false alarms: no hit from 5 steps before)."""
+    policy, found, false_alarms = make_policy(policy_name), [], 0
     for episode in range(episodes):
         seed = FIRST_SEED + episode
         observation, _ = env.reset(seed=seed)
@@ -48,10 +49,13 @@ def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> list[tup
             done = terminated or truncated
         for t in np.flatnonzero(hits):
             found.append((bool(np.any(flags[t : t + FELT_WITHIN + 1])), float(np.sum(impulses[t : t + 4]))))
-    return found
+        contact = np.convolve(np.asarray(hits) > 0, np.ones(FELT_WITHIN + 1), mode="full")[: len(hits)] > 0
+        touching = contact | (np.asarray(impulses) > 0)
+        false_alarms += int(np.sum(np.asarray(flags) & ~touching))
+    return found, false_alarms
 
 
-def summarise(found: list[tuple[bool, float]], episodes: int) -> dict:
+def summarise(found: list[tuple[bool, float]], false_alarms: int, episodes: int) -> dict:
     felt = np.array([f for f, _ in found], dtype=bool)
     impulse = np.array([i for _, i in found])
     bins = []
@@ -64,6 +68,7 @@ def summarise(found: list[tuple[bool, float]], episodes: int) -> dict:
         "hits_per_episode": len(found) / episodes,
         "felt": float(felt.mean()) if len(felt) else None,
         "felt_hits_per_episode": float(felt.sum()) / episodes,
+        "false_alarm_steps_per_episode": false_alarms / episodes,
         "by_impulse": bins,
     }
 
@@ -75,21 +80,29 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
     parser.add_argument("--json", type=Path)
+    parser.add_argument(
+        "--threshold-scale", type=float, default=1.0, help="multiply the detector's threshold (a more sensitive pain)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     detector = PerturbationDetector.load(args.detector)
     env = IntrinsicReward(TaskConfig(task=args.task).make_env(detector.env_config(), camera=False), detector)
-    results = {name: summarise(hits_felt(env, name, args.episodes), args.episodes) for name in args.policies}
+    if args.threshold_scale != 1.0:
+        detector.set_threshold(detector.threshold * args.threshold_scale)
+    results = {name: summarise(*hits_felt(env, name, args.episodes), args.episodes) for name in args.policies}
     for name, result in results.items():
         bins = ", ".join(
             f"{b['impulse_ns'][0]}-{b['impulse_ns'][1] or 'inf'} N s: "
             + ("-" if b["felt"] is None else f"{100 * b['felt']:.0f} % of {b['hits']}")
             for b in result["by_impulse"]
         )
-        print(f"{name}: {result['hits_per_episode']:.3f} hits per episode, {100 * result['felt']:.0f} % felt ({bins})")
+        print(
+            f"{name}: {result['hits_per_episode']:.3f} hits per episode, {100 * result['felt']:.0f} % felt ({bins}); "
+            f"{result['false_alarm_steps_per_episode']:.3f} flagged steps per episode away from any contact"
+        )
     if args.json:
-        report = {"task": args.task, "detector": str(args.detector), "felt_within_steps": FELT_WITHIN,
-                  "first_seed": FIRST_SEED, "policies": results}  # fmt: skip
+        report = {"task": args.task, "detector": str(args.detector), "threshold_scale": args.threshold_scale,
+                  "felt_within_steps": FELT_WITHIN, "first_seed": FIRST_SEED, "policies": results}  # fmt: skip
         args.json.write_text(json.dumps(report, indent=1) + "\n")
         print(f"wrote {args.json}")
 
