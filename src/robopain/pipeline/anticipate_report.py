@@ -42,8 +42,15 @@ def write_report(
     out, summary = result.out_dir, result.summary
     text = ["# Collision anticipation (thesis chapter 4)", ""]
     counts = summary["data"]
+    videos = summary["config"]["videos"]
+    balls = videos.get("num_balls", 1)
+    robot = (
+        "stationary robot"
+        if videos["policy"] == "stationary"
+        else f"robot driving at random, actions held up to {videos['max_action_hold']} steps"
+    )
     text += [
-        "Videos (stationary robot, one ball): "
+        f"Videos ({robot}, {balls} ball{'s' * (balls > 1)}): "
         + ", ".join(
             f"{s} {counts[s]['videos']} ({counts[s]['frames']} frames)" for s in ("train", "validation", "test")
         )
@@ -89,7 +96,7 @@ def write_report(
     config = summary["config"]["avoidance"]
     text += [
         "",
-        "## One-ball task",
+        "## One-ball task" if balls == 1 else f"## Avoidance task ({balls} balls)",
         "",
         f"{config['seeds']} seeds x {config['simulations']} simulations, the same episodes for every policy; "
         f"the avoidance policy moves from frame {config['start_frame']} on when P(collision) > {config['threshold']}"
