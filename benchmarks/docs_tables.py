@@ -390,6 +390,9 @@ def detection_by_impulse() -> str:
 
 BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
+    "fear-thesis": anticipation_accuracy(
+        (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
+    ),
     "detection-by-impulse": detection_by_impulse,
     "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
