@@ -4,7 +4,8 @@
         --from runs/rl-fear-thesis-s0/learners/ppo_cnn
     python benchmarks/rl_policies.py check
 
-``add`` copies a trained PPO learner's ``model.zip``, ``ppo_config.json`` and ``learner.json``
+``add`` copies a trained PPO learner's ``model.zip`` (its policy; the optimiser's state, needed only to
+resume training, is left out), ``ppo_config.json`` and ``learner.json``
 (the settings it was trained with: task, body, reward) into
 ``benchmarks/results/rl_policies/<task>/<learner>/seed<k>/`` and records it in
 ``benchmarks/results/rl_policies.json``, a list of ``{"task", "learner", "training_seed",
@@ -19,7 +20,10 @@ import argparse
 import json
 import shutil
 import sys
+import zipfile
 from pathlib import Path
+
+from robopain.rl.ppo import OPTIMIZER_ENTRY
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "benchmarks" / "results" / "rl_policies.json"
@@ -42,8 +46,12 @@ def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
         raise ValueError(f"{source} was trained on the {recorded!r} task, not {task!r}")
     target = FOLDER / task / learner / f"seed{training_seed}"
     target.mkdir(parents=True, exist_ok=True)
-    for name in FILES:
+    for name in FILES[1:]:
         shutil.copyfile(source / name, target / name)
+    with zipfile.ZipFile(source / "model.zip") as full, zipfile.ZipFile(target / "model.zip", "w") as kept:
+        for member in full.infolist():  # the policy only: the optimiser's state is for resuming training
+            if member.filename != OPTIMIZER_ENTRY:
+                kept.writestr(member.filename, full.read(member), zipfile.ZIP_DEFLATED)
     if (target / "model.zip").stat().st_size > MAX_BYTES:
         raise ValueError(f"{target / 'model.zip'} is over 5 MB: too large to keep in the repository")
     entry = {"task": task, "learner": learner, "training_seed": training_seed,

@@ -171,6 +171,10 @@ def new_model(venv: VecEnv, config: PPOConfig):
     return model
 
 
+OPTIMIZER_ENTRY = "policy.optimizer.pth"
+"""The member of an SB3 archive that holds the optimiser's state (needed to resume, not to act)."""
+
+
 def load_weights(model, path: str | Path) -> None:
     """Load the weights and step count of the SB3 ``.zip`` at ``path`` into ``model`` (made by
     :func:`new_model` with the settings it was trained with).
@@ -179,14 +183,17 @@ def load_weights(model, path: str | Path) -> None:
     ``data`` entry, which holds cloudpickled objects (spaces, schedules, classes) that run
     code when loaded. Here the weights come from its ``.pth`` entries (``torch.load`` with
     ``weights_only=True``), the step count from ``data``'s plain JSON, and everything else
-    from ``model``. A damaged archive, or one of another architecture, is a ValueError."""
+    from ``model``. An archive without the optimiser's state (:data:`OPTIMIZER_ENTRY`: a policy
+    kept for grading only) loads the policy alone. A damaged archive, or one of another
+    architecture, is a ValueError."""
     path = Path(path)
     try:
         with zipfile.ZipFile(path) as archive:
             if archive.testzip() is not None:
                 raise ValueError("a member fails its CRC check")
             data = json.loads(archive.read("data"))
-        model.set_parameters(str(path), exact_match=True, device="cpu")
+            with_optimizer = OPTIMIZER_ENTRY in archive.namelist()
+        model.set_parameters(str(path), exact_match=with_optimizer, device="cpu")
     except Exception as error:  # zipfile, json, torch and SB3 raise several types for a damaged file
         raise ValueError(
             f"{path} is not a readable SB3 model of these settings ({type(error).__name__}: {error}); "
