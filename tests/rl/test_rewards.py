@@ -87,3 +87,16 @@ def test_misuse_is_refused():
         IntrinsicReward(env, _detector(1.0)).step(2)
     with pytest.raises(ValueError, match="scale"):
         IntrinsicRewardConfig(scale=0)
+
+
+def test_a_threshold_scale_below_one_feels_lighter_transitions_and_old_records_still_match():
+    env = SafeEnvConfig().make_env(num_balls=1, reward="ground_truth_hits")
+    detector = _detector(threshold=float(np.median(_scores(env))))
+    config = IntrinsicRewardConfig(threshold_scale=0.5)
+    _, infos = _episode(IntrinsicReward(env, detector, config))
+    score = np.array([i["pain_score"] for i in infos])
+    np.testing.assert_array_equal([i["pain"] for i in infos], score > 0.5 * detector.threshold)
+    assert "threshold_scale" not in IntrinsicRewardConfig().record()
+    assert config.record()["threshold_scale"] == 0.5
+    with pytest.raises(ValueError, match="threshold_scale"):
+        IntrinsicRewardConfig(threshold_scale=0.0)

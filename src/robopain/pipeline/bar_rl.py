@@ -113,7 +113,7 @@ def _settings(config: BarRLConfig, learner: str, seed: int, detector: Perturbati
             "task": asdict(config.task),
             "body": asdict(detector.env_config()),
             "ppo": asdict(replace(config.ppo, seed=seed)),
-            "pain": asdict(config.pain) if learner == "task_pain" else None,
+            "pain": config.pain.record() if learner == "task_pain" else None,
             "detector": detector.fingerprint() if learner == "task_pain" else None,
         }
     )

@@ -166,7 +166,7 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
             "learner": name,
             "task": task,
             "body": asdict(detector.env_config()),
-            "reward": asdict(config.reward) if uses_detector else "ground_truth_hits",
+            "reward": config.reward.record() if uses_detector else "ground_truth_hits",
             "detector": detector.fingerprint() if uses_detector else None,
             "settings": asdict(_learner_config(config, name)),
             **fear,  # recorded only when used: learners trained before fear existed still resume

@@ -27,7 +27,7 @@ scores the whole batch of transitions in one detector pass (the learners use it)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -54,6 +54,10 @@ class IntrinsicRewardConfig:
     """:func:`thesis_returns`: the reward of every step of a trajectory with no pain (the thesis: +1)."""
     task_weight: float = 0.0
     """Weight of the wrapped env's own (extrinsic, task) reward (0: pain alone, the thesis)."""
+    threshold_scale: float = 1.0
+    """A transition hurts when its score exceeds ``threshold_scale`` x the detector's calibrated
+    threshold (1: the threshold itself, the thesis' rule; below 1: a more sensitive pain that
+    feels lighter touches and also more of the robot's own noise)."""
     warmup_steps: int = 0
     """Env steps over which the pain is faded in, linearly from 0 to full, counted by the
     wrapper over all its envs (0: full pain from the first step, the thesis). With a task
@@ -62,12 +66,24 @@ class IntrinsicRewardConfig:
     def __post_init__(self) -> None:
         if not self.scale > 0:
             raise ValueError(f"scale must be > 0, got {self.scale}")
+        if not self.threshold_scale > 0:
+            raise ValueError(
+                f"threshold_scale must be > 0 (a fraction of the detector's threshold), got {self.threshold_scale}"
+            )
         if self.form not in ("score", "flag"):
             raise ValueError(f"form must be 'score' or 'flag', got {self.form!r}")
         if not all(np.isfinite(v) for v in (self.alive_bonus, self.pain_free_bonus, self.task_weight)):
             raise ValueError("alive_bonus, pain_free_bonus and task_weight must be finite numbers")
         if isinstance(self.warmup_steps, bool) or not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
             raise ValueError(f"warmup_steps must be a whole number of env steps >= 0, got {self.warmup_steps!r}")
+
+    def record(self) -> dict:
+        """The settings as a learner's record keeps them: ``threshold_scale`` only when it is not 1,
+        so that learners trained before it existed still match their records and resume."""
+        settings = asdict(self)
+        if settings["threshold_scale"] == 1.0:
+            del settings["threshold_scale"]
+        return settings
 
     def pain_weight(self, env_steps: int) -> float:
         """How much of the pain counts after ``env_steps`` env steps: 1 once the warm-up is over."""
@@ -111,7 +127,8 @@ class IntrinsicReward(gym.Wrapper):
             raise RuntimeError("call reset() before step()")
         observation, task_reward, terminated, truncated, info = self.env.step(action)
         state = np.asarray(observation["state"])
-        score, flagged = self.detector.step(self._state, _as_detector_action(self.action_space, action), state)
+        score, _ = self.detector.step(self._state, _as_detector_action(self.action_space, action), state)
+        flagged = score > self.detector.threshold * self.config.threshold_scale
         self._state = state
         reward = float(pain_reward(score, flagged, self.config, task_reward, self.config.pain_weight(self.env_steps)))
         self.env_steps += 1
@@ -160,7 +177,7 @@ class VecIntrinsicReward(VecEnvWrapper):
             for i in range(self.num_envs):
                 scores[i] = self.detector.smooth(scores[i : i + 1], self._smoothed[i])[0]
                 self._smoothed[i] = None if dones[i] else float(scores[i])
-        flagged = scores > self.detector.threshold
+        flagged = scores > self.detector.threshold * self.config.threshold_scale
         weight = self.config.pain_weight(self.env_steps)
         rewards = pain_reward(scores, flagged, self.config, task_rewards, weight).astype(np.float32)
         self.env_steps += self.num_envs
