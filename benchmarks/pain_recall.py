@@ -98,7 +98,7 @@ def main() -> None:
         )
         print(
             f"{name}: {result['hits_per_episode']:.3f} hits per episode, {100 * result['felt']:.0f} % felt ({bins}); "
-            f"{result['false_alarm_steps_per_episode']:.3f} flagged steps per episode away from any contact"
+            f"{result['false_alarm_steps_per_episode']:.3f} flagged steps per episode away from any ball contact (wall contacts included)"
         )
     if args.json:
         report = {"task": args.task, "detector": str(args.detector), "threshold_scale": args.threshold_scale,
