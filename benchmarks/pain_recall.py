@@ -32,17 +32,24 @@ IMPULSE_BINS = ((0.0, 0.1), (0.1, 0.3), (0.3, 1.0), (1.0, None))
 """Contact impulse of a hit's first four steps (N s)."""
 
 
-def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> tuple[list[tuple[bool, float]], int]:
-    """``(felt, impulse)`` of every ground-truth hit of ``episodes`` episodes of ``policy_name``, and
-    the number of flagged steps that follow no hit (false alarms: no hit from 5 steps before)."""
-    policy, found, false_alarms = make_policy(policy_name), [], 0
+WALL_DISTANCE = 0.25
+"""A flagged step away from the balls counts as at a wall when the robot is this close to an end wall (m)."""
+
+
+def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> tuple[list[tuple[bool, float]], int, int]:
+    """``(felt, impulse)`` of every ground-truth hit of ``episodes`` episodes of ``policy_name``; the
+    number of flagged steps away from any ball (no ball touching, no hit in the 5 steps before), and
+    how many of those came within :data:`WALL_DISTANCE` of an end wall."""
+    policy, found, away, at_wall = make_policy(policy_name), [], 0, 0
+    wall = env.unwrapped.lane_half_width - WALL_DISTANCE
     for episode in range(episodes):
         seed = FIRST_SEED + episode
         observation, _ = env.reset(seed=seed)
         rng = np.random.default_rng(seed)
-        hits, flags, impulses, done = [], [], [], False
+        hits, flags, impulses, xs, done = [], [], [], [], False
         while not done:
             observation, _, terminated, truncated, info = env.step(policy(observation, rng))
+            xs.append(abs(float(observation["state"][0])))
             hits.append(info["hits"])
             flags.append(info["pain"])
             impulses.append(float(np.sum(info["contact_impulse"])))
@@ -51,11 +58,13 @@ def hits_felt(env: IntrinsicReward, policy_name: str, episodes: int) -> tuple[li
             found.append((bool(np.any(flags[t : t + FELT_WITHIN + 1])), float(np.sum(impulses[t : t + 4]))))
         contact = np.convolve(np.asarray(hits) > 0, np.ones(FELT_WITHIN + 1), mode="full")[: len(hits)] > 0
         touching = contact | (np.asarray(impulses) > 0)
-        false_alarms += int(np.sum(np.asarray(flags) & ~touching))
-    return found, false_alarms
+        lonely = np.asarray(flags) & ~touching
+        away += int(lonely.sum())
+        at_wall += int(np.sum(lonely & (np.asarray(xs) > wall)))
+    return found, away, at_wall
 
 
-def summarise(found: list[tuple[bool, float]], false_alarms: int, episodes: int) -> dict:
+def summarise(found: list[tuple[bool, float]], away: int, at_wall: int, episodes: int) -> dict:
     felt = np.array([f for f, _ in found], dtype=bool)
     impulse = np.array([i for _, i in found])
     bins = []
@@ -68,7 +77,8 @@ def summarise(found: list[tuple[bool, float]], false_alarms: int, episodes: int)
         "hits_per_episode": len(found) / episodes,
         "felt": float(felt.mean()) if len(felt) else None,
         "felt_hits_per_episode": float(felt.sum()) / episodes,
-        "false_alarm_steps_per_episode": false_alarms / episodes,
+        "flagged_steps_away_from_balls_per_episode": away / episodes,
+        "of_them_at_a_wall": at_wall / away if away else None,
         "by_impulse": bins,
     }
 
@@ -97,8 +107,15 @@ def main() -> None:
             for b in result["by_impulse"]
         )
         print(
-            f"{name}: {result['hits_per_episode']:.3f} hits per episode, {100 * result['felt']:.0f} % felt ({bins}); "
-            f"{result['false_alarm_steps_per_episode']:.3f} flagged steps per episode away from any ball contact (wall contacts included)"
+            f"{name}: {result['hits_per_episode']:.3f} hits per episode, "
+            + ("none felt or missed" if result["felt"] is None else f"{100 * result['felt']:.0f} % felt")
+            + f" ({bins}); "
+            f"{result['flagged_steps_away_from_balls_per_episode']:.3f} flagged steps per episode away from any ball"
+            + (
+                ""
+                if result["of_them_at_a_wall"] is None
+                else f", {100 * result['of_them_at_a_wall']:.0f} % of them at a wall"
+            )
         )
     if args.json:
         report = {"task": args.task, "detector": str(args.detector), "threshold_scale": args.threshold_scale,
