@@ -351,11 +351,12 @@ def record_videos(
     folder: Path,
 ) -> dict[str, str]:
     """Videos of the first ``config.video_episodes`` episodes of ``protocol`` of the learned policy with the
-    fewest hits and of the oracle (third-person view and the body camera; ground truth shown as
+    fewest hits (blindfolded ones left out) and of the oracle (third-person view and the body camera; ground truth shown as
     HIT): ``{agent: path relative to the stage's folder}``."""
     if not config.video_episodes:
         return {}
-    chosen = [min(learned, key=lambda agent: evaluations[agent.name].hits.mean())] if learned else []
+    seeing = [agent for agent in learned if not isinstance(agent, BlindfoldedAgent)]
+    chosen = [min(seeing, key=lambda agent: evaluations[agent.name].hits.mean())] if seeing else []
     chosen += [agent for agent in contenders if isinstance(agent, OracleAgent)]
     seeds = [protocol.episode_seed(0, k) for k in range(config.video_episodes)]
     videos = {}
