@@ -350,9 +350,9 @@ def record_videos(
     contenders: list,
     folder: Path,
 ) -> dict[str, str]:
-    """Videos of the first ``config.video_episodes`` episodes of ``protocol`` of the learned policy with the
-    fewest hits (blindfolded ones left out) and of the oracle (third-person view and the body camera; ground truth shown as
-    HIT): ``{agent: path relative to the stage's folder}``."""
+    """Videos of the first ``config.video_episodes`` episodes of ``protocol``: the learned policy with
+    the fewest hits (blindfolded ones left out) and the oracle, third-person view and body camera,
+    ground truth shown as HIT. Returns ``{agent: path relative to the stage's folder}``."""
     if not config.video_episodes:
         return {}
     seeing = [agent for agent in learned if not isinstance(agent, BlindfoldedAgent)]
