@@ -152,6 +152,7 @@ def test_numpy_integer_actions_are_accepted():
         ({"camera_samples": -1}, "camera_samples"),
         ({"camera_samples": 17}, "camera_samples"),
         ({"camera_samples": 4.0}, "camera_samples"),
+        ({"rest_speed": 1.3407807929942597e154}, "rest_speed"),  # hypothesis found its square overflowing
     ],
 )
 def test_invalid_config_values_name_the_argument(kwargs, message):

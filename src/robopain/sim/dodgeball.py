@@ -76,6 +76,10 @@ class DodgeBallSnapshot:
     episode: dict[str, Any]
 
 
+MAX_REST_SPEED = 1000.0
+"""Largest ``rest_speed`` (m/s): far beyond any ball's speed, and small enough to square."""
+
+
 class DodgeBallEnv(CameraEnv):
     """A small differential-drive robot on a bounded lane, with balls fired at it.
 
@@ -203,6 +207,11 @@ class DodgeBallEnv(CameraEnv):
             raise ValueError(
                 f"start_x_spread must be >= 0 m and less than lane_half_width - {START_WALL_CLEARANCE} "
                 f"= {lane_half_width - START_WALL_CLEARANCE:g} m, got {start_x_spread!r}"
+            )
+        if rest_speed > MAX_REST_SPEED:
+            raise ValueError(
+                f"rest_speed must be at most {MAX_REST_SPEED:g} m/s (a speed below which a ball is at rest), "
+                f"got {rest_speed!r}"
             )
         if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
             raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
