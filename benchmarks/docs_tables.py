@@ -511,6 +511,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-bar-warmup": rl_bar_warmup,
     "rl-throughput": rl_throughput,
     "rl-tracking": eight_ball_agents("rl_tracking"),
+    "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "detection-beliefs": detection_beliefs,
     "anticipation-speed": anticipation_speed,
