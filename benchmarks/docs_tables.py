@@ -225,10 +225,10 @@ def anticipation_accuracy(rows: tuple[tuple[str, str, str, bool], ...]) -> Calla
             "|---|---|---|---|---|---|",
         ]
         for label, folder, model, bold in rows:
-            grades = _read(f"{folder}/evaluation.json")["grades"][model]
+            evaluation = _read(f"{folder}/evaluation.json")
+            grades = evaluation["grades"][model]
             test, moving = grades["test"]["ground truth"], grades["moving"]["ground truth"]
-            name = f"window ({_read(f'{folder}/evaluation.json')['models'][model]['window']} frames)"
-            name = name if model == "window" else model
+            name = f"window ({evaluation['models'][model]['window']} frames)" if model == "window" else model
             accuracy = _bold(f"{100 * test['accuracy']:.1f} %", bold)
             lines.append(
                 f"| {label} | {_bold(name, bold)} | {accuracy} | "

@@ -120,8 +120,7 @@ class RLConfig:
             raise ValueError(f"video_episodes must be >= 0, got {self.video_episodes}")
         if not (np.isfinite(self.training_start_spread) and self.training_start_spread >= 0):
             raise ValueError(f"training_start_spread must be a distance >= 0 m, got {self.training_start_spread!r}")
-        graded = range(self.evaluation.seed, self.evaluation.seed + self.evaluation.seeds * self.evaluation.simulations)
-        chosen = range(self.validation.seed, self.validation.seed + self.validation.seeds * self.validation.simulations)
+        graded, chosen = self.evaluation.reset_seeds, self.validation.reset_seeds
         if max(graded.start, chosen.start) < min(graded.stop, chosen.stop):
             raise ValueError(
                 f"validation episodes (seeds {chosen.start}-{chosen.stop - 1}) overlap the graded ones "

@@ -44,6 +44,11 @@ class EvaluationConfig:
     def episode_seed(self, seed: int, simulation: int) -> int:
         return self.seed + seed * self.simulations + simulation
 
+    @property
+    def reset_seeds(self) -> range:
+        """Every episode's reset seed: ``seed`` to ``seed + seeds * simulations - 1``."""
+        return range(self.seed, self.seed + self.seeds * self.simulations)
+
 
 @dataclass(frozen=True)
 class AgentEvaluation:

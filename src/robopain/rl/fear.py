@@ -125,11 +125,13 @@ class VecFear(VecEnvWrapper):
         if self._states is None:
             raise RuntimeError("call reset() before step()")
         observations, rewards, dones, infos = self.venv.step_wait()
-        frames = np.array(observations["frames"])
-        for i in np.flatnonzero(dones):
-            frames[i] = infos[i]["terminal_observation"]["frames"]
-        fear, states = self._step_model(_latest_frames(frames), self._states)
         ended = np.flatnonzero(dones)
+        frames = observations["frames"]
+        if len(ended):  # an ended episode's last frame is its terminal observation's (copy, then patch)
+            frames = np.array(frames)
+            for i in ended:
+                frames[i] = infos[i]["terminal_observation"]["frames"]
+        fear, states = self._step_model(_latest_frames(frames), self._states)
         if self.config.form == "potential":
             next_potential = -self.config.weight * fear
             for i in ended:  # a terminal state's potential is 0; a time limit's end is no terminal state
