@@ -4,9 +4,10 @@
         --from runs/rl-fear-thesis-s0/learners/ppo_cnn
     python benchmarks/rl_policies.py check
 
-``add`` copies a trained PPO learner's ``model.zip`` (its policy; the optimiser's state, needed only to
-resume training, is left out), ``ppo_config.json`` and ``learner.json``
-(the settings it was trained with: task, body, reward) into
+``add`` copies a trained learner's policy into the repository, the optimiser's state (needed only
+to resume training) left out: a PPO learner's ``model.zip`` and ``ppo_config.json``, or a
+held-action Q learner's ``checkpoint.pt`` as ``policy.pt``; and its ``learner.json`` (the
+settings it was trained with: task, body, reward). They go into
 ``benchmarks/results/rl_policies/<task>/<learner>/seed<k>/`` and records it in
 ``benchmarks/results/rl_policies.json``, a list of ``{"task", "learner", "training_seed",
 "path"}``. Each path is gradable with ``robopain rl evaluate --set task.task=TASK --set
@@ -23,13 +24,18 @@ import sys
 import zipfile
 from pathlib import Path
 
+import torch
+
+from robopain.config import build
+from robopain.rl.held_q import HeldQConfig, heldq_finished, read_heldq_checkpoint
 from robopain.rl.ppo import OPTIMIZER_ENTRY
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "benchmarks" / "results" / "rl_policies.json"
 FOLDER = ROOT / "benchmarks" / "results" / "rl_policies"
 MAX_BYTES = 5 * 1024 * 1024
-FILES = ("model.zip", "ppo_config.json", "learner.json")
+PPO_FILES = ("model.zip", "ppo_config.json")
+HELDQ_FILES = ("checkpoint.pt",)
 
 
 def read_manifest() -> list[dict]:
@@ -38,24 +44,23 @@ def read_manifest() -> list[dict]:
 
 def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
     """Copy the learner in ``source`` into the kept policies and list it in the manifest."""
-    missing = [name for name in FILES if not (source / name).is_file()]
-    if missing:
-        raise FileNotFoundError(f"{source} lacks {', '.join(missing)}: give a finished PPO learner's folder")
+    kinds = [files for files in (PPO_FILES, HELDQ_FILES) if all((source / name).is_file() for name in files)]
+    if not kinds or not (source / "learner.json").is_file():
+        raise FileNotFoundError(
+            f"{source} holds no finished learner: it needs learner.json and either {' and '.join(PPO_FILES)} "
+            f"(PPO) or {HELDQ_FILES[0]} (held-action Q)"
+        )
     recorded = json.loads((source / "learner.json").read_text())["task"]["task"]
     if recorded != task:
         raise ValueError(f"{source} was trained on the {recorded!r} task, not {task!r}")
     target = FOLDER / task / learner / f"seed{training_seed}"
     target.mkdir(parents=True, exist_ok=True)
-    for name in FILES[1:]:
-        shutil.copyfile(source / name, target / name)
-    with zipfile.ZipFile(source / "model.zip") as full, zipfile.ZipFile(target / "model.zip", "w") as kept:
-        for member in full.infolist():  # the policy only: the optimiser's state is for resuming training
-            if member.filename != OPTIMIZER_ENTRY:
-                kept.writestr(member.filename, full.read(member), zipfile.ZIP_DEFLATED)
-    if (target / "model.zip").stat().st_size > MAX_BYTES:
-        raise ValueError(f"{target / 'model.zip'} is over 5 MB: too large to keep in the repository")
+    shutil.copyfile(source / "learner.json", target / "learner.json")
+    policy = _keep_ppo(source, target) if kinds[0] == PPO_FILES else _keep_heldq(source, target)
+    if policy.stat().st_size > MAX_BYTES:
+        raise ValueError(f"{policy} is over 5 MB: too large to keep in the repository")
     entry = {"task": task, "learner": learner, "training_seed": training_seed,
-             "path": str((target / "model.zip").relative_to(ROOT))}  # fmt: skip
+             "path": str(policy.relative_to(ROOT))}  # fmt: skip
     entries = [
         e for e in read_manifest() if (e["task"], e["learner"], e["training_seed"]) != (task, learner, training_seed)
     ]
@@ -63,6 +68,24 @@ def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
     entries.sort(key=lambda e: (e["task"], e["learner"], e["training_seed"]))
     MANIFEST.write_text(json.dumps(entries, indent=2) + "\n")
     return target
+
+
+def _keep_ppo(source: Path, target: Path) -> Path:
+    shutil.copyfile(source / "ppo_config.json", target / "ppo_config.json")
+    with zipfile.ZipFile(source / "model.zip") as full, zipfile.ZipFile(target / "model.zip", "w") as kept:
+        for member in full.infolist():  # the policy only: the optimiser's state is for resuming training
+            if member.filename != OPTIMIZER_ENTRY:
+                kept.writestr(member.filename, full.read(member), zipfile.ZIP_DEFLATED)
+    return target / "model.zip"
+
+
+def _keep_heldq(source: Path, target: Path) -> Path:
+    saved = read_heldq_checkpoint(source / "checkpoint.pt")
+    if not heldq_finished(build(HeldQConfig, saved["heldq"]), source):
+        raise ValueError(f"{source / 'checkpoint.pt'} has not finished its rounds: finish training first")
+    policy = {key: saved[key] for key in ("heldq", "network", "counters")}  # no optimiser
+    torch.save(policy, target / "policy.pt")
+    return target / "policy.pt"
 
 
 def check() -> list[str]:

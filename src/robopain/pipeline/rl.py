@@ -6,8 +6,10 @@
    four networks of section 5.3), ``ppo_cnn`` and ``ppo_lstm`` (Stable-Baselines3 /
    sb3-contrib PPO), ``ppo_blind`` (PPO with an MLP on proprioception and the last
    action only: no camera, no rendering, about eight times the camera learners' rate),
-   and ``ppo_ground_truth``: PPO on the simulator's hit count, the upper bound for
-   learning (the one learner that reads ground truth, by design).
+   ``ppo_ground_truth``: PPO on the simulator's hit count, the upper bound for
+   learning (it reads ground truth, by design); ``heldq_cnn``, held-action Q
+   (:mod:`robopain.rl.held_q`: which action, held, the robot expects to hurt it least,
+   learned from its pain), and ``heldq_ground_truth``, the same on ground-truth hits.
 2. **evaluate** every learner, the baselines (the five constant actions and the
    uniform random policy) and the oracle planner on the same ``seeds x simulations``
    episodes; ``evaluation.md``/``.csv``/``.json`` and ``figures/`` (box plot of
@@ -30,6 +32,7 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
+from robopain.rl.held_q import HeldQConfig, heldq_finished, is_heldq_checkpoint, load_heldq_network, train_heldq
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
@@ -45,9 +48,22 @@ from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 from robopain.sim.video import record_video
 
 PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml", "fear-thesis": "rl-fear-thesis.toml"}
-LEARNERS = (*(f"reinforce_{n}" for n in NETWORKS), "ppo_cnn", "ppo_lstm", "ppo_blind", "ppo_ground_truth")
+LEARNERS = (
+    *(f"reinforce_{n}" for n in NETWORKS),
+    "ppo_cnn",
+    "ppo_lstm",
+    "ppo_blind",
+    "ppo_ground_truth",
+    "heldq_cnn",
+    "heldq_ground_truth",
+)
 BLIND_LEARNERS = ("ppo_blind",)
 """Learners that see no camera frames (state and last action only)."""
+GROUND_TRUTH_LEARNERS = ("ppo_ground_truth", "heldq_ground_truth")
+"""Learners rewarded by the simulator's hits (the upper bounds), not by the detector."""
+HELDQ_LEARNERS = ("heldq_cnn", "heldq_ground_truth")
+"""Held-action Q learners (:mod:`robopain.rl.held_q`): they read only whether a step's
+reward is negative, so fear shaping, which moves every step's reward, is not added to theirs."""
 BASELINES = ("stationary", "random", "0", "1", "3", "4")
 """The thesis' six baselines: the five constant actions (2 is ``stationary``) and uniform random."""
 REFERENCES = ("weave",)
@@ -75,6 +91,10 @@ class RLConfig:
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000), metadata=decides("rl_train"))
     """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner; ``ppo_blind``
     uses the ``combined`` extractor: an MLP of two layers of ``widths.hidden``)."""
+    heldq: HeldQConfig = field(
+        default_factory=lambda: HeldQConfig(env_steps=12_000, num_envs=4), metadata=decides("rl_train")
+    )
+    """Held-action Q (the ``heldq_cnn`` and ``heldq_ground_truth`` learners)."""
     evaluation: EvaluationConfig = field(
         default_factory=lambda: EvaluationConfig(seeds=2, simulations=10), metadata=decides("rl_evaluation")
     )
@@ -145,8 +165,10 @@ def load_rl_config(profile: str | None, path: str | Path | None, overrides: list
     return load_profile_config(RLConfig, PROFILES, profile, path, overrides)
 
 
-def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
-    """The learner's own settings: the stage's ``reinforce`` or ``ppo`` table, set for ``name``."""
+def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig | HeldQConfig:
+    """The learner's own settings: the stage's ``reinforce``, ``ppo`` or ``heldq`` table, set for ``name``."""
+    if name in HELDQ_LEARNERS:
+        return config.heldq
     if name.startswith("reinforce_"):
         return replace(config.reinforce, network=name.removeprefix("reinforce_"))
     ppo = replace(config.ppo, recurrent=name == "ppo_lstm")
@@ -155,7 +177,7 @@ def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig:
 
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides a learner's training: resuming requires the same."""
-    uses_detector = name != "ppo_ground_truth"
+    uses_detector = name not in GROUND_TRUTH_LEARNERS
     task = config.task.describe()
     if config.training_start_spread:  # recorded only when used: learners trained before it existed still resume
         task["training_start_spread"] = config.training_start_spread
@@ -174,8 +196,9 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
 
 
 def _feels_fear(config: RLConfig, name: str) -> bool:
-    """Whether learner ``name``'s reward has the fear term: when configured, for every learner that sees."""
-    return config.fear.enabled and name not in BLIND_LEARNERS
+    """Whether learner ``name``'s reward has the fear term: when configured, for every learner
+    that sees, held-action Q excepted (:data:`HELDQ_LEARNERS`)."""
+    return config.fear.enabled and name not in (*BLIND_LEARNERS, *HELDQ_LEARNERS)
 
 
 def _control_step_gamma(learner: ReinforceConfig | PPOConfig) -> float:
@@ -194,7 +217,9 @@ def learner_record(out_dir: Path, settings: dict[str, Any], name: str) -> Path:
     return record
 
 
-def _finished(learner: ReinforceConfig | PPOConfig, out_dir: Path) -> bool:
+def _finished(learner: ReinforceConfig | PPOConfig | HeldQConfig, out_dir: Path) -> bool:
+    if isinstance(learner, HeldQConfig):
+        return heldq_finished(learner, out_dir)
     if isinstance(learner, ReinforceConfig):
         return reinforce_finished(learner, out_dir)
     return ppo_finished(learner, out_dir)
@@ -219,7 +244,7 @@ def train_learner(
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
-    ground_truth = name == "ppo_ground_truth"
+    ground_truth = name in GROUND_TRUTH_LEARNERS
     env_kwargs = {"reward": "ground_truth_hits"} if ground_truth else {}
     if config.training_start_spread:
         env_kwargs["start_x_spread"] = config.training_start_spread
@@ -233,9 +258,12 @@ def train_learner(
     if _feels_fear(config, name):
         anticipator = load_fear_anticipator(config.fear, config.task.image_size)
         venv = VecFear(venv, anticipator, config.fear, _control_step_gamma(learner))
+    report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
     try:
+        if isinstance(learner, HeldQConfig):
+            network = train_heldq(venv, learner, out_dir, report)
+            return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
         if isinstance(learner, ReinforceConfig):
-            report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
             network = train_reinforce(venv, learner, out_dir, report)
             return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
         return SB3Agent(train_ppo(venv, learner, out_dir), name, config.deterministic)
@@ -246,7 +274,7 @@ def train_learner(
 def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfig):
     """A saved policy as an evaluation agent, for ``config.task``'s observations: a PPO
     ``model.zip`` with the ``ppo_config.json`` its training wrote beside it, or a
-    Monte-Carlo policy-gradient ``checkpoint.pt``. Neither is unpickled: only tensors and
+    Monte-Carlo policy-gradient or held-action Q ``checkpoint.pt``. None is unpickled: only tensors and
     plain data are read (:func:`robopain.rl.ppo.load_weights`,
     :func:`robopain.rl.reinforce.read_policy_checkpoint`), so a file from elsewhere cannot
     run code."""
@@ -274,9 +302,12 @@ def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfi
             ) from error
         finally:
             venv.close()
+    size = config.task.image_size
+    if is_heldq_checkpoint(path):
+        network, learner = load_heldq_network(path, (6, size, size), len(body.state_labels), 5)
+        return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
     saved = read_policy_checkpoint(path)
     learner = build(ReinforceConfig, saved["config"])
-    size = config.task.image_size
     network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)
     try:
         network.load_state_dict(saved["network"])

@@ -52,7 +52,7 @@ def read_progress(run_dir: str | Path) -> dict[str, np.ndarray]:
             with open(path, newline="") as handle:
                 sessions.append(list(csv.DictReader(handle)))
     rows: list[dict[str, str]] = []
-    for session, following in zip(sessions, [*sessions[1:], []], strict=True):
+    for session, following in zip(sessions, [*sessions[1:], []][: len(sessions)], strict=True):
         resumed_at = _step(following[0]) if following else None
         rows += [row for row in session if resumed_at is None or (_step(row) or 0.0) < resumed_at]
     keys = {key for row in rows for key in row}

@@ -1,0 +1,397 @@
+"""Held-action Q: which action, held from now on, the robot expects to hurt it least, learned from its own pain.
+
+An approximate policy iteration over *held actions* (the options "drive with action
+``a`` for the next ``horizon`` control steps"), with Monte-Carlo targets:
+
+    Q(s, a) = P(some control step hurts within ``horizon`` steps | the robot sees s, then holds a)
+
+where "a step hurts" reads the training env's reward only: it is negative (the
+perturbation detector's pain, :class:`robopain.rl.rewards.VecIntrinsicReward`; or,
+for the ground-truth upper bound, the simulator's ``-1`` per hit). The policy acts
+greedily on it: every ``action_repeat`` control steps it picks the action whose hold
+it expects least painful and re-decides at the next decision (a rollout policy in
+Bertsekas' sense: it improves on every constant plan its Q evaluates).
+
+Training runs in ``rounds``. In each, the envs alternate between *free play* (a
+random number of decisions, up to ``explore_decisions``, acting as the behaviour
+policy: in the first round a random action per decision, kept with probability 1/2;
+later the greedy policy with probability ``epsilon`` of a random action) and a
+*commitment*: a uniformly drawn action held long enough that each of its first
+``samples_per_hold`` decisions is followed by ``horizon`` steps of it (or by the
+episode's end). Each of those decisions is one training sample, ``(observation,
+action, whether any of the next horizon steps hurt)``; its label is exact for "hold a
+from s" whatever the behaviour before it, so every round's samples stay valid. After each
+round the network (the thesis' variant-1 CNN, :mod:`robopain.rl.networks`, one output
+per action) is fitted by binary cross-entropy on all samples so far, its output the
+log-odds of *not* being hurt, so that the greedy action is its arg-max and
+:class:`robopain.rl.reinforce.NetworkAgent` grades it.
+
+Files in ``out_dir``: ``samples.npz`` (the samples so far, plain arrays), and
+``checkpoint.pt`` (settings, network, optimiser and counters, written after every
+round's fit; a rerun with the same settings resumes after the last finished round),
+``progress.csv`` (one row per round).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnv
+
+from robopain.atomic import write_bytes_atomic
+from robopain.checkpoint import read_torch_file
+from robopain.config import as_json_data, build
+from robopain.rl.action_repeat import require_action_repeat
+from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
+
+HINT = "train one with robopain rl run (learner heldq_cnn)"
+SAMPLE_KEYS = ("frames", "state", "last_action", "action", "hurt", "env")
+"""The arrays of ``samples.npz``: the policy observation at a sample's decision
+(``frames uint8 (N, 6, H, W)``, ``state float32 (N, S)``, ``last_action float32 (N, 5)``),
+the held ``action int64 (N,)``, ``hurt bool (N,)`` and the ``env int64 (N,)`` it came from."""
+OBSERVATION_KEYS = ("frames", "state", "last_action")
+
+
+@dataclass(frozen=True)
+class HeldQConfig:
+    """Held-action Q's settings (see the module docstring)."""
+
+    env_steps: int = 300_000
+    """Control steps of training, over all envs and rounds."""
+    rounds: int = 3
+    """Collect-then-fit rounds, each with ``env_steps / rounds`` steps."""
+    num_envs: int = 8
+    """Envs stepped together."""
+    action_repeat: int = 4
+    """Control steps per decision, when the policy acts."""
+    horizon: int = 48
+    """Control steps a commitment holds its action for (48 = 1.2 s: one ball's flight)."""
+    samples_per_hold: int = 1
+    """Samples per commitment: one at each of its first this many decisions, each labelled
+    by the ``horizon`` steps that follow it (the commitment holds its action that long)."""
+    explore_decisions: int = 8
+    """Free play between two commitments lasts a uniform 0 to this many decisions."""
+    epsilon: float = 0.1
+    """After the first round, free play takes a random action with this probability."""
+    epochs: int = 8
+    """Passes over all training samples so far after each round."""
+    holdout_envs: int = 1
+    """The samples of the last this many envs are not trained on: ``progress.csv`` logs the
+    network's loss and accuracy on them (0: train on every sample)."""
+    batch_size: int = 128
+    learning_rate: float = 5e-4
+    widths: NetworkConfig = field(default_factory=NetworkConfig)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        require_action_repeat(self.action_repeat)
+        for name in ("env_steps", "rounds", "num_envs", "horizon", "samples_per_hold", "epochs", "batch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"heldq.{name} must be a whole number >= 1, got {value!r}")
+        if not 0 <= self.holdout_envs < self.num_envs:
+            raise ValueError(f"heldq.holdout_envs must lie in [0, num_envs), got {self.holdout_envs}")
+        if self.explore_decisions < 0:
+            raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"heldq.epsilon must lie in [0, 1], got {self.epsilon}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"heldq.learning_rate must be > 0, got {self.learning_rate}")
+
+
+class _Collector:
+    """One round of free play and commitments on ``venv`` (see the module docstring)."""
+
+    def __init__(self, venv: VecEnv, config: HeldQConfig, rng: np.random.Generator, greedy) -> None:
+        self.venv, self.config, self.rng, self.greedy = venv, config, rng, greedy
+        self.num_actions = int(venv.action_space.n)
+        n = venv.num_envs
+        self.committed = np.zeros(n, dtype=bool)
+        self.free_left = self._free_decisions(n)
+        self.since_decision = np.zeros(n, dtype=np.int64)
+        self.held_steps = np.zeros(n, dtype=np.int64)
+        self.actions = self.rng.integers(self.num_actions, size=n)
+        self.pending: list[list[list]] = [[] for _ in range(n)]
+        """Per env, the samples of its commitment still being labelled: ``[observation, steps left, hurt]``."""
+        self.samples: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
+
+    def _free_decisions(self, n: int) -> np.ndarray:
+        return self.rng.integers(self.config.explore_decisions + 1, size=n)
+
+    def run(self, observations: dict[str, np.ndarray], steps: int) -> dict[str, np.ndarray]:
+        """Step every env ``steps // num_envs`` times from ``observations``; returns the last ones."""
+        for _ in range(max(steps // self.venv.num_envs, 1)):
+            self._decide(observations)
+            observations, rewards, dones, infos = self.venv.step(self.actions)
+            self._record(np.asarray(rewards) < 0, np.asarray(dones, dtype=bool))
+        return observations
+
+    def _decide(self, observations: dict[str, np.ndarray]) -> None:
+        repeat = self.config.action_repeat
+        deciding = ~self.committed & (self.since_decision % repeat == 0)
+        starting = deciding & (self.free_left == 0)
+        playing = deciding & ~starting
+        self.committed[starting], self.held_steps[starting] = True, 0
+        self.actions[starting] = self.rng.integers(self.num_actions, size=int(starting.sum()))
+        sampling = self.committed & (self.held_steps % repeat == 0)
+        sampling &= self.held_steps < self.config.samples_per_hold * repeat
+        for i in np.flatnonzero(sampling):
+            observation = {key: np.array(value[i]) for key, value in observations.items()}
+            self.pending[i].append([observation, self.config.horizon, False])
+        if playing.any():
+            self.actions[playing] = self._behaviour(observations, playing)
+            self.free_left[playing] -= 1
+
+    def _behaviour(self, observations: dict[str, np.ndarray], playing: np.ndarray) -> np.ndarray:
+        n = int(playing.sum())
+        random_actions = self.rng.integers(self.num_actions, size=n)
+        if self.greedy is None:  # the first round: a random action, kept with probability 1/2
+            keep = self.rng.random(n) < 0.5
+            return np.where(keep, self.actions[playing], random_actions)
+        chosen = self.greedy({key: value[playing] for key, value in observations.items()})
+        return np.where(self.rng.random(n) < self.config.epsilon, random_actions, chosen)
+
+    def _record(self, hurt: np.ndarray, dones: np.ndarray) -> None:
+        self.since_decision += 1
+        self.held_steps[self.committed] += 1
+        for i in np.flatnonzero(self.committed):
+            still = []
+            for sample in self.pending[i]:
+                sample[1] -= 1
+                sample[2] |= bool(hurt[i])
+                if sample[1] > 0 and not dones[i]:
+                    still.append(sample)
+                else:
+                    self._emit(sample, int(self.actions[i]), i)
+            self.pending[i] = still
+            if not still and (
+                dones[i] or self.held_steps[i] >= self.config.samples_per_hold * self.config.action_repeat
+            ):
+                self.committed[i], self.since_decision[i] = False, 0
+                self.free_left[i] = self._free_decisions(1)[0]
+        ended_free = dones & ~self.committed
+        self.since_decision[dones] = 0
+        self.free_left[ended_free] = self._free_decisions(int(ended_free.sum()))
+
+    def _emit(self, sample: list, action: int, env: int) -> None:
+        observation, _, hurt = sample
+        for key in OBSERVATION_KEYS:
+            self.samples[key].append(observation[key])
+        self.samples["action"].append(action)
+        self.samples["hurt"].append(hurt)
+        self.samples["env"].append(env)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        dtypes = {"action": np.int64, "hurt": bool, "env": np.int64}
+        return {key: np.asarray(values, dtype=dtypes.get(key)) for key, values in self.samples.items()}
+
+
+def read_samples(path: Path) -> dict[str, np.ndarray]:
+    """``samples.npz`` (plain arrays only: ``allow_pickle=False``)."""
+    with np.load(path, allow_pickle=False) as saved:
+        missing = [key for key in SAMPLE_KEYS if key not in saved.files]
+        if missing:
+            raise ValueError(f"{path} is not a held-action Q sample file (missing {', '.join(missing)}); {HINT}")
+        return {key: saved[key] for key in SAMPLE_KEYS}
+
+
+def _write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
+    write_bytes_atomic(path, lambda handle: np.savez(handle, **samples))
+
+
+def _concatenate(old: dict[str, np.ndarray] | None, new: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    if old is None or len(old["action"]) == 0:
+        return new
+    if len(new["action"]) == 0:
+        return old
+    return {key: np.concatenate((old[key], new[key])) for key in SAMPLE_KEYS}
+
+
+def safety_logits(network: PolicyNetwork, observations: dict[str, np.ndarray]) -> torch.Tensor:
+    """The network's output for a batch of observations ``(B, ...)``: ``(B, A)``, the
+    log-odds of each held action *not* hurting (arg-max: the greedy action)."""
+    batch = {key: torch.as_tensor(np.asarray(value))[None] for key, value in observations.items()}
+    return network(batch)[0][0]
+
+
+def _held_logits(network: PolicyNetwork, samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
+    """The safety logit of each sample's held action, ``(len(index),)``."""
+    batch = {key: torch.as_tensor(samples[key][index])[None] for key in OBSERVATION_KEYS}
+    return network(batch)[0][0].gather(1, torch.as_tensor(samples["action"][index])[:, None])[:, 0]
+
+
+def _safe(samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
+    return torch.as_tensor(~samples["hurt"][index], dtype=torch.float32)
+
+
+def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], config: HeldQConfig, generator) -> float:
+    """``config.epochs`` passes of binary cross-entropy on ``samples``; returns the last epoch's mean loss."""
+    network.train()
+    count = len(samples["action"])
+    loss_total, seen = 0.0, 0
+    for _ in range(config.epochs):
+        order = torch.randperm(count, generator=generator).numpy()
+        loss_total, seen = 0.0, 0
+        for start in range(0, count, config.batch_size):
+            index = order[start : start + config.batch_size]
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(
+                _held_logits(network, samples, index), _safe(samples, index)
+            )
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            loss_total, seen = loss_total + float(loss.detach()) * len(index), seen + len(index)
+    network.eval()
+    return loss_total / max(seen, 1)
+
+
+@torch.no_grad()
+def score(network: PolicyNetwork, samples: dict[str, np.ndarray], batch_size: int = 512) -> tuple[float, float]:
+    """Mean binary cross-entropy and accuracy (hurt when P(hurt) > 0.5) of ``network`` on
+    ``samples`` (NaN for none)."""
+    count = len(samples["action"])
+    if count == 0:
+        return float("nan"), float("nan")
+    loss, correct = 0.0, 0
+    for start in range(0, count, batch_size):
+        index = np.arange(start, min(start + batch_size, count))
+        logits, safe = _held_logits(network, samples, index), _safe(samples, index)
+        loss += float(torch.nn.functional.binary_cross_entropy_with_logits(logits, safe, reduction="sum"))
+        correct += int(((logits > 0).float() == safe).sum())
+    return loss / count, correct / count
+
+
+def split(samples: dict[str, np.ndarray], config: HeldQConfig) -> tuple[dict, dict]:
+    """``samples`` as (training, held out): the held-out ones came from the last ``holdout_envs`` envs."""
+    held_out = samples["env"] >= config.num_envs - config.holdout_envs
+    return ({key: value[~held_out] for key, value in samples.items()}, {k: v[held_out] for k, v in samples.items()})
+
+
+def read_heldq_checkpoint(path: str | Path) -> dict[str, Any]:
+    """A held-action Q ``checkpoint.pt`` (tensors and plain data only: nothing is unpickled;
+    a kept policy may lack the ``optimiser`` entry)."""
+    saved = read_torch_file(path, "held-action Q checkpoint", HINT, ("heldq", "network", "counters"))
+    if not isinstance(saved["counters"], dict) or not isinstance(saved["counters"].get("rounds"), int):
+        raise ValueError(f"{path} is not a held-action Q checkpoint (no rounds counter); {HINT}")
+    return saved
+
+
+def is_heldq_checkpoint(path: str | Path) -> bool:
+    """Whether the (safely read) torch file ``path`` is a held-action Q checkpoint."""
+    return "heldq" in read_torch_file(path, "saved policy", HINT)
+
+
+def load_heldq_network(
+    path: str | Path, frame_shape: tuple[int, int, int], state_size: int, num_actions: int
+) -> tuple[PolicyNetwork, HeldQConfig]:
+    """The network of a held-action Q checkpoint for frames ``frame_shape`` and a state of
+    ``state_size``, and its settings; a ValueError if it does not fit them."""
+    saved = read_heldq_checkpoint(path)
+    config = build(HeldQConfig, saved["heldq"])
+    network = make_heldq_network(config, frame_shape, state_size, num_actions)
+    try:
+        network.load_state_dict(saved["network"])
+    except RuntimeError as error:
+        raise ValueError(f"{path} does not fit a held-action Q network for these observations ({error})") from error
+    return network.eval(), config
+
+
+def heldq_finished(config: HeldQConfig, out_dir: str | Path) -> bool:
+    """Whether ``out_dir`` holds a finished run of ``config`` (all its rounds fitted)."""
+    checkpoint = Path(out_dir) / "checkpoint.pt"
+    if not checkpoint.is_file():
+        return False
+    saved = read_heldq_checkpoint(checkpoint)
+    return saved["heldq"] == as_json_data(config) and saved["counters"]["rounds"] >= config.rounds
+
+
+def make_heldq_network(config: HeldQConfig, frame_shape, state_size: int, num_actions: int) -> PolicyNetwork:
+    """The variant-1 CNN with one output per held action."""
+    return make_network("cnn", tuple(frame_shape), state_size, num_actions, config.widths)
+
+
+def train_heldq(
+    venv: VecEnv,
+    config: HeldQConfig,
+    out_dir: str | Path,
+    progress: Callable[[int, int], None] | None = None,
+) -> PolicyNetwork:
+    """Train held-action Q on ``venv`` (policy observations with frames, a reward whose
+    negative steps hurt) into ``out_dir``, resuming after its last finished round; returns
+    the network. ``progress(env_steps, config.env_steps)`` after each round."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if venv.num_envs != config.num_envs:
+        raise ValueError(f"venv has {venv.num_envs} envs, heldq.num_envs is {config.num_envs}")
+    torch.manual_seed(config.seed)
+    space = venv.observation_space
+    num_actions = int(venv.action_space.n)
+    network = make_heldq_network(config, space["frames"].shape, space["state"].shape[0], num_actions)
+    optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
+    settings = as_json_data(config)
+    checkpoint, samples_path = out_dir / "checkpoint.pt", out_dir / "samples.npz"
+    counters = {"rounds": 0, "env_steps": 0}
+    samples = None
+    if checkpoint.is_file():
+        saved = read_heldq_checkpoint(checkpoint)
+        if saved["heldq"] != settings:
+            raise ValueError(f"{checkpoint} was trained with other settings; remove it or use another --out")
+        network.load_state_dict(saved["network"])
+        optimiser.load_state_dict(saved["optimiser"])
+        counters = dict(saved["counters"])
+        samples = read_samples(samples_path)
+    network.eval()
+    if counters["rounds"] >= config.rounds:
+        return network
+    generator = torch.Generator().manual_seed(config.seed)
+    per_round = config.env_steps // config.rounds
+    venv.seed(config.seed + 1000 * counters["rounds"])
+    observations = venv.reset()
+    while counters["rounds"] < config.rounds:
+        rng = np.random.default_rng([config.seed, counters["rounds"]])
+
+        def greedy(batch: dict[str, np.ndarray]) -> np.ndarray:
+            with torch.no_grad():
+                return safety_logits(network, batch).argmax(-1).numpy()
+
+        collector = _Collector(venv, config, rng, greedy if counters["rounds"] > 0 else None)
+        observations = collector.run(observations, per_round)
+        samples = _concatenate(samples, collector.arrays())
+        _write_samples(samples_path, samples)
+        training, held_out = split(samples, config)
+        loss = fit(network, optimiser, training, config, generator)
+        counters = {"rounds": counters["rounds"] + 1, "env_steps": counters["env_steps"] + per_round}
+        payload = {"heldq": settings, "network": network.state_dict(), "optimiser": optimiser.state_dict()}
+        _save(checkpoint, {**payload, "counters": counters})
+        _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out))
+        if progress is not None:
+            progress(counters["env_steps"], config.env_steps)
+    return network
+
+
+def _save(path: Path, payload: dict[str, Any]) -> None:
+    write_bytes_atomic(path, lambda handle: torch.save(payload, handle))
+
+
+PROGRESS_COLUMNS = ("round", "env_steps", "samples", "hurt_fraction", "loss", "heldout_loss", "heldout_accuracy")
+"""``progress.csv``: after each round, the samples so far, the fraction that hurt, the last
+epoch's training loss, and the loss and accuracy on the held-out samples."""
+
+
+def _log(path: Path, counters: dict[str, int], samples: dict, loss: float, held_out: tuple[float, float]) -> None:
+    new = not path.is_file()
+    with path.open("a", newline="") as handle:
+        writer = csv.writer(handle)
+        if new:
+            writer.writerow(PROGRESS_COLUMNS)
+        hurt = float(np.mean(samples["hurt"])) if len(samples["hurt"]) else 0.0
+        figures = (hurt, loss, *held_out)
+        writer.writerow(
+            [counters["rounds"], counters["env_steps"], len(samples["action"])] + [f"{v:.4f}" for v in figures]
+        )

@@ -1,0 +1,185 @@
+"""Held-action Q: its samples' labels, that it learns what it sees, resumption, and the ground-truth boundary."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
+
+from robopain.pipeline.rl import RLConfig, _feels_fear, _learner_settings, load_agent
+from robopain.rl.fear import FearConfig
+from robopain.rl.held_q import (
+    HeldQConfig,
+    _Collector,
+    heldq_finished,
+    is_heldq_checkpoint,
+    read_samples,
+    safety_logits,
+    train_heldq,
+)
+from robopain.rl.reinforce import NetworkAgent
+from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv
+from tests.rl.test_rewards import _detector
+
+SIZE = 8
+
+
+class ScriptedVecEnv(VecEnv):
+    """Episodes of ``length`` steps in which a hidden side (action 0 or 4) is drawn at each
+    reset; holding that side's action hurts (reward -1) on every step, any other action never.
+    The frames show the side (all 255 for action 0, all 0 for action 4); ``state`` is
+    ``(step of the episode, env index, steps the env has taken)``. It records every action
+    it was given, in ``taken[env]``."""
+
+    def __init__(self, num_envs: int, length: int = 24, seed: int = 0) -> None:
+        observation_space = spaces.Dict(
+            {
+                "frames": spaces.Box(0, 255, (6, SIZE, SIZE), np.uint8),
+                "state": spaces.Box(-np.inf, np.inf, (3,), np.float32),
+                "last_action": spaces.Box(0.0, 1.0, (5,), np.float32),
+            }
+        )
+        super().__init__(num_envs, observation_space, spaces.Discrete(5))
+        self.length, self.rng = length, np.random.default_rng(seed)
+        self.t = np.zeros(num_envs, dtype=np.int64)
+        self.side = self.rng.choice([0, 4], size=num_envs)
+        self.taken: list[list[int]] = [[] for _ in range(num_envs)]
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        frames = np.zeros((self.num_envs, 6, SIZE, SIZE), dtype=np.uint8)
+        frames[self.side == 0] = 255
+        steps = [len(taken) for taken in self.taken]
+        state = np.stack((self.t, np.arange(self.num_envs), steps), 1).astype(np.float32)
+        return {"frames": frames, "state": state, "last_action": np.zeros((self.num_envs, 5), np.float32)}
+
+    def reset(self):
+        self.t[:] = 0
+        return self._observations()
+
+    def step_async(self, actions) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        rewards = np.where(self._actions == self.side, -1.0, 0.0).astype(np.float32)
+        for i, action in enumerate(self._actions):
+            self.taken[i].append(int(action))
+        self.t += 1
+        dones = self.t >= self.length
+        self.t[dones] = 0
+        self.side[dones] = self.rng.choice([0, 4], size=int(dones.sum()))
+        return self._observations(), rewards, dones, [{} for _ in range(self.num_envs)]
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name, indices=None):
+        return [None] * self.num_envs
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        pass
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        return [None] * self.num_envs
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * self.num_envs
+
+
+@pytest.mark.parametrize("samples_per_hold", [1, 3])
+def test_each_sample_is_followed_by_its_action_held_and_labelled_by_whether_any_of_those_steps_hurt(samples_per_hold):
+    venv = ScriptedVecEnv(num_envs=3, length=30)
+    config = HeldQConfig(num_envs=3, horizon=7, action_repeat=2, explore_decisions=3, samples_per_hold=samples_per_hold)
+    collector = _Collector(venv, config, np.random.default_rng(1), greedy=None)
+    collector.run(venv.reset(), 3 * 300)
+    samples = collector.arrays()
+    assert len(samples["action"]) > 30 and 0 < samples["hurt"].mean() < 1
+    for state, action in zip(samples["state"], samples["action"], strict=True):
+        step_of_episode, env, start = (int(v) for v in state)
+        length = min(config.horizon, venv.length - step_of_episode)  # a hold ends with its episode
+        assert venv.taken[env][start : start + length] == [action] * length
+    # a hold hurts exactly when it holds the hidden side's action, which the frames show
+    side = np.where(samples["frames"].reshape(len(samples["action"]), -1).max(1) == 255, 0, 4)
+    np.testing.assert_array_equal(samples["hurt"], samples["action"] == side)
+
+
+def test_heldq_learns_from_what_it_sees_which_held_action_hurts(tmp_path):
+    torch.manual_seed(0)
+    config = HeldQConfig(env_steps=4 * 1200, rounds=2, num_envs=4, horizon=6, action_repeat=2, epochs=15, seed=2)
+    network = train_heldq(ScriptedVecEnv(num_envs=4, seed=5), config, tmp_path)
+    probe = ScriptedVecEnv(num_envs=2)
+    probe.side[:] = [0, 4]
+    safety = safety_logits(network, probe.reset())
+    assert safety[0, 0] < safety[0, 4] and safety[1, 4] < safety[1, 0]  # the side it sees is the one that hurts
+    assert safety.argmax(-1).tolist()[0] != 0 and safety.argmax(-1).tolist()[1] != 4
+    samples = read_samples(tmp_path / "samples.npz")
+    assert samples["action"].size > 50 and set(samples["env"]) == {0, 1, 2, 3}
+    with open(tmp_path / "progress.csv", newline="") as handle:
+        last = list(csv.DictReader(handle))[-1]
+    assert float(last["heldout_accuracy"]) > 0.9  # on env 3's samples, which it never trained on
+
+
+def test_heldq_trains_on_pain_without_ground_truth_resumes_and_refuses_other_settings(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = HeldQConfig(env_steps=480, rounds=2, num_envs=2, horizon=8, action_repeat=2, epochs=2, seed=3)
+    torch.manual_seed(0)
+    plain = train_heldq(_reinforce_venv(detector, False), config, tmp_path / "plain")
+    torch.manual_seed(0)
+    stripped = train_heldq(_reinforce_venv(detector, True), config, tmp_path / "stripped")
+    for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert heldq_finished(config, tmp_path / "plain")
+    assert (tmp_path / "plain" / "progress.csv").read_text().count("\n") == 3  # header and two rounds
+    resumed = train_heldq(_reinforce_venv(detector, False), config, tmp_path / "plain")  # finished: no update
+    for a, b in zip(_parameters(plain), _parameters(resumed), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="other settings"):
+        train_heldq(_reinforce_venv(detector, False), HeldQConfig(env_steps=960, num_envs=2), tmp_path / "plain")
+    checkpoint = tmp_path / "plain" / "checkpoint.pt"
+    assert is_heldq_checkpoint(checkpoint)
+    rl_config = RLConfig(task=ONE_BALL)
+    agent = load_agent("heldq_cnn", checkpoint, rl_config, BODY)
+    assert isinstance(agent, NetworkAgent) and agent.needs_camera
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stop_after_first_round(done: int, total: int) -> None:
+    raise _Stop
+
+
+def test_an_interrupted_heldq_run_resumes_after_its_last_round(tmp_path):
+    detector = _detector(threshold=1.0)
+    config = HeldQConfig(env_steps=480, rounds=2, num_envs=2, horizon=8, action_repeat=2, epochs=1)
+    with pytest.raises(_Stop):
+        train_heldq(_reinforce_venv(detector, False), config, tmp_path, _stop_after_first_round)
+    first = read_samples(tmp_path / "samples.npz")
+    assert not heldq_finished(config, tmp_path)
+    train_heldq(_reinforce_venv(detector, False), config, tmp_path)
+    both = read_samples(tmp_path / "samples.npz")
+    assert heldq_finished(config, tmp_path)
+    assert both["action"].size > first["action"].size
+    np.testing.assert_array_equal(both["frames"][: first["action"].size], first["frames"])
+    assert [line.split(",")[0] for line in (tmp_path / "progress.csv").read_text().splitlines()] == ["round", "1", "2"]
+
+
+def test_heldq_reads_no_detector_on_ground_truth_and_no_fear():
+    config = RLConfig(fear=FearConfig(anticipator="runs/x/stateful.pt"), learners=("heldq_cnn", "heldq_ground_truth"))
+    assert not _feels_fear(config, "heldq_cnn") and not _feels_fear(config, "heldq_ground_truth")
+    detector = _detector(threshold=1.0)
+    assert _learner_settings(config, "heldq_ground_truth", detector)["reward"] == "ground_truth_hits"
+    assert _learner_settings(config, "heldq_cnn", detector)["detector"] == detector.fingerprint()
+
+
+def test_heldq_settings_are_checked():
+    with pytest.raises(ValueError, match="horizon"):
+        HeldQConfig(horizon=0)
+    with pytest.raises(ValueError, match="epsilon"):
+        HeldQConfig(epsilon=1.5)
+    with pytest.raises(ValueError, match="action_repeat"):
+        HeldQConfig(action_repeat=0)
