@@ -183,3 +183,28 @@ def test_heldq_settings_are_checked():
         HeldQConfig(epsilon=1.5)
     with pytest.raises(ValueError, match="action_repeat"):
         HeldQConfig(action_repeat=0)
+
+
+def test_the_rl_stage_trains_grades_and_reloads_both_held_action_q_learners(tmp_path):
+    import json
+
+    from robopain.pipeline.rl import run_rl
+    from robopain.rl.evaluation import EvaluationConfig
+
+    pain = _detector(threshold=1.0)
+    detector = pain.save(tmp_path / "detector.pt")
+    config = RLConfig(
+        task=ONE_BALL,
+        learners=("heldq_cnn", "heldq_ground_truth"),
+        heldq=HeldQConfig(env_steps=240, rounds=1, num_envs=2, horizon=8, action_repeat=2, epochs=1),
+        evaluation=EvaluationConfig(seeds=1, simulations=2, num_envs=2),
+        baselines=("4",),
+        oracle=False,
+    )
+    first = run_rl(config, detector, tmp_path / "rl")
+    learners = tmp_path / "rl" / "learners"
+    assert json.loads((learners / "heldq_ground_truth" / "learner.json").read_text())["reward"] == "ground_truth_hits"
+    assert json.loads((learners / "heldq_cnn" / "learner.json").read_text())["detector"] == pain.fingerprint()
+    again = run_rl(config, detector, tmp_path / "rl", train=False)  # graded from the finished learners
+    for name in config.learners:
+        np.testing.assert_array_equal(first.evaluations[name].hits, again.evaluations[name].hits)

@@ -35,6 +35,7 @@ round's fit; a rerun with the same settings resumes after the last finished roun
 from __future__ import annotations
 
 import csv
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -360,16 +361,19 @@ def train_heldq(
             with torch.no_grad():
                 return safety_logits(network, batch).argmax(-1).numpy()
 
+        started = time.monotonic()
         collector = _Collector(venv, config, rng, greedy if counters["rounds"] > 0 else None)
         observations = collector.run(observations, per_round)
         samples = _concatenate(samples, collector.arrays())
         _write_samples(samples_path, samples)
+        collected = time.monotonic()
         training, held_out = split(samples, config)
         loss = fit(network, optimiser, training, config, generator)
+        seconds = (collected - started, time.monotonic() - collected)
         counters = {"rounds": counters["rounds"] + 1, "env_steps": counters["env_steps"] + per_round}
         payload = {"heldq": settings, "network": network.state_dict(), "optimiser": optimiser.state_dict()}
         _save(checkpoint, {**payload, "counters": counters})
-        _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out))
+        _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out), seconds)
         if progress is not None:
             progress(counters["env_steps"], config.env_steps)
     return network
@@ -379,19 +383,37 @@ def _save(path: Path, payload: dict[str, Any]) -> None:
     write_bytes_atomic(path, lambda handle: torch.save(payload, handle))
 
 
-PROGRESS_COLUMNS = ("round", "env_steps", "samples", "hurt_fraction", "loss", "heldout_loss", "heldout_accuracy")
+PROGRESS_COLUMNS = (
+    "round",
+    "env_steps",
+    "samples",
+    "hurt_fraction",
+    "loss",
+    "heldout_loss",
+    "heldout_accuracy",
+    "collect_seconds",
+    "fit_seconds",
+)
 """``progress.csv``: after each round, the samples so far, the fraction that hurt, the last
-epoch's training loss, and the loss and accuracy on the held-out samples."""
+epoch's training loss, the loss and accuracy on the held-out samples, and the round's
+wall-clock seconds of collection and of fitting."""
 
 
-def _log(path: Path, counters: dict[str, int], samples: dict, loss: float, held_out: tuple[float, float]) -> None:
+def _log(
+    path: Path,
+    counters: dict[str, int],
+    samples: dict,
+    loss: float,
+    held_out: tuple[float, float],
+    seconds: tuple[float, float],
+) -> None:
     new = not path.is_file()
     with path.open("a", newline="") as handle:
         writer = csv.writer(handle)
         if new:
             writer.writerow(PROGRESS_COLUMNS)
         hurt = float(np.mean(samples["hurt"])) if len(samples["hurt"]) else 0.0
-        figures = (hurt, loss, *held_out)
+        figures = (hurt, loss, *held_out, *seconds)
         writer.writerow(
             [counters["rounds"], counters["env_steps"], len(samples["action"])] + [f"{v:.4f}" for v in figures]
         )
