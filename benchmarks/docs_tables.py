@@ -241,24 +241,27 @@ def anticipation_accuracy(rows: tuple[tuple[str, str, str, bool], ...]) -> Calla
 
 def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
     """The one-ball task's hits per simulation of ``(run label, result folder, bold)`` rows: the
-    baselines, the stateful anticipator's policy, its reduction and how often it dodged."""
+    baselines, the stateful anticipator's policy, its reduction against standing still, its
+    ratio to the best blind policy (driving full left or full right from frame 0, whichever
+    is hit less) and how often it dodged."""
 
     def render() -> str:
         lines = [
             "| run | stationary | random | full speed from frame 0 | stateful anticipator | reduction "
-            "| episodes dodged |",
-            "|---|---|---|---|---|---|---|",
+            "| x best blind policy | episodes dodged |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for label, folder, bold in rows:
             table = {row["policy"]: row for row in _read(f"{folder}/evaluation.json")["avoidance"]}
             learned = table["stateful"]
             hits = {name: f"{table[name]['hits per simulation']:.3f}" for name in ("stationary", "random")}
-            blind = table["full right"]["hits per simulation"]
+            blind = min(table[name]["hits per simulation"] for name in ("full right", "full left"))
             ours = _bold(f"{learned['hits per simulation']:.3f}", bold)
             reduction = _bold(f"{learned['reduction vs stationary %']:.0f} %", bold)
+            ratio = f"{learned['hits per simulation'] / blind:.2f}x" if blind else "-"
             lines.append(
                 f"| {label} | {hits['stationary']} | {hits['random']} | {f'{blind:.3f}' if blind else '0'} | "
-                f"{ours} | {reduction} | {learned['episodes dodged %']:.0f} % |"
+                f"{ours} | {reduction} | {ratio} | {learned['episodes dodged %']:.0f} % |"
             )
         return "\n".join(lines)
 

@@ -13,15 +13,16 @@ from stable_baselines3.common.vec_env import VecEnv
 from robopain.pipeline.rl import RLConfig, _feels_fear, _learner_settings, load_agent
 from robopain.rl.fear import FearConfig
 from robopain.rl.held_q import (
+    HeldQAgent,
     HeldQConfig,
     _Collector,
+    greedy_actions,
     heldq_finished,
     is_heldq_checkpoint,
     read_samples,
     safety_logits,
     train_heldq,
 )
-from robopain.rl.reinforce import NetworkAgent
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv
 from tests.rl.test_rewards import _detector
 
@@ -142,7 +143,7 @@ def test_heldq_trains_on_pain_without_ground_truth_resumes_and_refuses_other_set
     assert is_heldq_checkpoint(checkpoint)
     rl_config = RLConfig(task=ONE_BALL)
     agent = load_agent("heldq_cnn", checkpoint, rl_config, BODY)
-    assert isinstance(agent, NetworkAgent) and agent.needs_camera
+    assert isinstance(agent, HeldQAgent) and agent.needs_camera
 
 
 class _Stop(Exception):
@@ -208,3 +209,24 @@ def test_the_rl_stage_trains_grades_and_reloads_both_held_action_q_learners(tmp_
     again = run_rl(config, detector, tmp_path / "rl", train=False)  # graded from the finished learners
     for name in config.learners:
         np.testing.assert_array_equal(first.evaluations[name].hits, again.evaluations[name].hits)
+
+
+class _FixedHurt(torch.nn.Module):
+    """A stand-in network whose P(hurt) of each action is ``hurt`` (rows: the batch)."""
+
+    def __init__(self, hurt: np.ndarray) -> None:
+        super().__init__()
+        self.hurt = torch.as_tensor(hurt, dtype=torch.float32)
+
+    def forward(self, observations, state=None, resets=None):
+        return torch.logit(1 - self.hurt)[None], None
+
+
+def test_the_greedy_policy_keeps_its_last_action_unless_another_is_safer_by_the_margin():
+    hurt = np.array([[0.30, 0.9, 0.9, 0.9, 0.25], [0.30, 0.9, 0.9, 0.9, 0.10], [0.30, 0.9, 0.9, 0.9, 0.25]])
+    last = np.zeros((3, 5), np.float32)
+    last[0, 0] = last[1, 0] = 1.0  # the third row starts an episode: no last action
+    observations = {"last_action": last}
+    network = _FixedHurt(hurt)
+    assert greedy_actions(network, observations, switch_margin=0.0).tolist() == [4, 4, 4]
+    assert greedy_actions(network, observations, switch_margin=0.1).tolist() == [0, 4, 4]

@@ -32,7 +32,14 @@ from robopain.perception.detector import PerturbationDetector
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
-from robopain.rl.held_q import HeldQConfig, heldq_finished, is_heldq_checkpoint, load_heldq_network, train_heldq
+from robopain.rl.held_q import (
+    HeldQAgent,
+    HeldQConfig,
+    heldq_finished,
+    is_heldq_checkpoint,
+    load_heldq_network,
+    train_heldq,
+)
 from robopain.rl.networks import NETWORKS, make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
@@ -261,8 +268,7 @@ def train_learner(
     report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
     try:
         if isinstance(learner, HeldQConfig):
-            network = train_heldq(venv, learner, out_dir, report)
-            return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
+            return HeldQAgent(train_heldq(venv, learner, out_dir, report), name, learner)
         if isinstance(learner, ReinforceConfig):
             network = train_reinforce(venv, learner, out_dir, report)
             return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
@@ -305,7 +311,7 @@ def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfi
     size = config.task.image_size
     if is_heldq_checkpoint(path):
         network, learner = load_heldq_network(path, (6, size, size), len(body.state_labels), 5)
-        return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
+        return HeldQAgent(network, name, learner)
     saved = read_policy_checkpoint(path)
     learner = build(ReinforceConfig, saved["config"])
     network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)

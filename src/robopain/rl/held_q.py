@@ -23,8 +23,7 @@ action, whether any of the next horizon steps hurt)``; its label is exact for "h
 from s" whatever the behaviour before it, so every round's samples stay valid. After each
 round the network (the thesis' variant-1 CNN, :mod:`robopain.rl.networks`, one output
 per action) is fitted by binary cross-entropy on all samples so far, its output the
-log-odds of *not* being hurt, so that the greedy action is its arg-max and
-:class:`robopain.rl.reinforce.NetworkAgent` grades it.
+log-odds of *not* being hurt; :class:`HeldQAgent` grades it.
 
 Files in ``out_dir``: ``samples.npz`` (the samples so far, plain arrays), and
 ``checkpoint.pt`` (settings, network, optimiser and counters, written after every
@@ -48,7 +47,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from robopain.atomic import write_bytes_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data, build
-from robopain.rl.action_repeat import require_action_repeat
+from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
 from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
 
 HINT = "train one with robopain rl run (learner heldq_cnn)"
@@ -80,6 +79,10 @@ class HeldQConfig:
     """Free play between two commitments lasts a uniform 0 to this many decisions."""
     epsilon: float = 0.1
     """After the first round, free play takes a random action with this probability."""
+    switch_margin: float = 0.0
+    """The greedy policy (in free play and when graded) keeps its last action unless another
+    one's P(hurt) is lower by more than this (0: always the least painful action). A margin
+    keeps estimates of near-equal actions from making the robot dither."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
     holdout_envs: int = 1
@@ -102,6 +105,8 @@ class HeldQConfig:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"heldq.epsilon must lie in [0, 1], got {self.epsilon}")
+        if not 0.0 <= self.switch_margin < 1.0:
+            raise ValueError(f"heldq.switch_margin must lie in [0, 1), got {self.switch_margin}")
         if not self.learning_rate > 0:
             raise ValueError(f"heldq.learning_rate must be > 0, got {self.learning_rate}")
 
@@ -212,6 +217,45 @@ def _concatenate(old: dict[str, np.ndarray] | None, new: dict[str, np.ndarray]) 
     if len(new["action"]) == 0:
         return old
     return {key: np.concatenate((old[key], new[key])) for key in SAMPLE_KEYS}
+
+
+def greedy_actions(network: PolicyNetwork, observations: dict[str, np.ndarray], switch_margin: float) -> np.ndarray:
+    """The greedy policy's actions ``int (B,)`` for observations ``(B, ...)``: the action
+    least likely to hurt, unless the last action (``observations["last_action"]``, one-hot;
+    none at an episode's start) is within ``switch_margin`` of it."""
+    with torch.no_grad():
+        hurt = torch.sigmoid(-safety_logits(network, observations)).numpy()
+    best = hurt.argmin(-1)
+    last_action = np.asarray(observations["last_action"])
+    has_last = last_action.max(-1) > 0
+    last = last_action.argmax(-1)
+    rows = np.arange(len(best))
+    keep = has_last & (hurt[rows, last] - hurt[rows, best] <= switch_margin)
+    return np.where(keep, last, best).astype(np.int64)
+
+
+class HeldQAgent:
+    """A held-action Q network as an evaluation agent (:class:`robopain.rl.agents.Agent`):
+    :func:`greedy_actions` every ``config.action_repeat`` steps, held in between."""
+
+    needs_camera = True
+
+    def __init__(self, network: PolicyNetwork, name: str, config: HeldQConfig) -> None:
+        self.network, self.name, self.config = network.eval(), name, config
+        self._repeat = RepeatedActions(config.action_repeat)
+
+    def attach(self, envs) -> None:
+        """A learned policy ignores its envs."""
+        self._repeat.reset()
+
+    def seed(self, seed: int) -> None:
+        """The greedy policy is deterministic."""
+
+    def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return self._repeat.act(self._decide, observations, episode_starts)
+
+    def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        return greedy_actions(self.network, observations, self.config.switch_margin)
 
 
 def safety_logits(network: PolicyNetwork, observations: dict[str, np.ndarray]) -> torch.Tensor:
@@ -358,8 +402,7 @@ def train_heldq(
         rng = np.random.default_rng([config.seed, counters["rounds"]])
 
         def greedy(batch: dict[str, np.ndarray]) -> np.ndarray:
-            with torch.no_grad():
-                return safety_logits(network, batch).argmax(-1).numpy()
+            return greedy_actions(network, batch, config.switch_margin)
 
         started = time.monotonic()
         collector = _Collector(venv, config, rng, greedy if counters["rounds"] > 0 else None)
