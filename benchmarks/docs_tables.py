@@ -487,6 +487,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "one-ball-study-launch": one_ball_task(
         (
             ("default", "anticipate_default", False),
+            ("default, graded 10 x 50", "anticipate_default_10x50", False),
             ("400 videos, 12 epochs", "anticipate_400_sideways", False),
             ("400 videos, 24 epochs", "anticipate_400_sideways_24ep", True),
         )

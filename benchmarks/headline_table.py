@@ -48,13 +48,14 @@ def detection() -> list[tuple[str, str, str, str, str]]:
 
 
 def anticipation() -> list[tuple[str, str, str, str, str]]:
-    rows = anticipation_rows(_read("anticipate_default/evaluation.json"))
-    targets = {"one-ball": "-80 % hits", "stateful: per-frame": ">= 97 %"}
+    # the default's anticipator; its one-ball task graded again on the thesis' 10 x 50
+    sources = {"stateful: per-frame": "anticipate_default", "one-ball": "anticipate_default_10x50"}
+    targets = {"stateful: per-frame": ">= 97 %", "one-ball": "-80 % hits"}
     out = []
-    for result, thesis, ours in rows:
-        target = next((t for key, t in targets.items() if key in result), None)
-        if target:
-            out.append((f"ch. 4: {result}", thesis, ours, target, "anticipate_default"))
+    for key, folder in sources.items():
+        for result, thesis, ours in anticipation_rows(_read(f"{folder}/evaluation.json")):
+            if key in result:
+                out.append((f"ch. 4: {result}", thesis, ours, targets[key], folder))
     speed = _read("anticipation_speed.json")["results"]  # the inference benchmark, on a quiet machine
     out.append(("ch. 4: inference, stateful / sliding window (one CPU thread), steps/s", "66 Hz / 5 Hz",
                 f"{speed['stateful']['steps_per_s']:,.0f} / {speed['window']['steps_per_s']:,.0f}",

@@ -1,12 +1,14 @@
-"""Grade a held-action Q policy at several switch margins on the validation episodes.
+"""Grade a held-action Q policy at several switch margins and decision periods on the validation episodes.
 
     python benchmarks/heldq_margins.py --policy runs/.../learners/heldq_cnn/checkpoint.pt \\
-        --task thesis --margins 0 0.05 0.1 0.2 [--seeds 4] [--json out.json]
+        --task thesis --margins 0 0.05 0.1 0.2 --decide-every 4 16 [--seeds 4] [--json out.json]
 
 The margin (``heldq.switch_margin``) is how much lower another action's P(hurt) must be
-before the greedy policy gives up its last action. Choosing it is a choice, so it is made
-here, on the RL stage's validation episodes (reset seeds from 60,000), never on the graded
-ones. Prints hits per simulation (mean over seeds, and each seed's) for every margin.
+before the greedy policy gives up its last action; the decision period
+(``heldq.action_repeat``) is how many control steps each decision is held. Choosing them
+is a choice, so it is made here, on the RL stage's validation episodes (reset seeds from
+60,000), never on the graded ones. Prints hits per simulation (mean over seeds, and each
+seed's) for every pair.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ def main() -> None:
     parser.add_argument("--policy", type=Path, required=True, help="a held-action Q checkpoint.pt or policy.pt")
     parser.add_argument("--task", default="thesis", choices=("thesis", "tracking"))
     parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.2])
+    parser.add_argument("--decide-every", type=int, nargs="+", default=[], help="control steps (default: trained)")
     parser.add_argument("--seeds", type=int, default=4, help="validation seeds of 50 simulations")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
@@ -38,12 +41,14 @@ def main() -> None:
     size = config.task.image_size
     network, learner = load_heldq_network(args.policy, (6, size, size), len(body.state_labels), 5)
     rows = []
-    for margin in args.margins:
-        agent = HeldQAgent(network, f"margin {margin}", replace(learner, switch_margin=margin))
-        result = evaluate_agent(agent, lambda camera: make_policy_env(config.task, body, camera), protocol)
-        rows.append({"switch_margin": margin, "hits per simulation": float(result.hits.mean()),
-                     "per seed": [float(v) for v in result.seed_means()]})  # fmt: skip
-        print(rows[-1], flush=True)
+    for repeat in args.decide_every or [learner.action_repeat]:
+        for margin in args.margins:
+            settings = replace(learner, switch_margin=margin, action_repeat=repeat)
+            agent = HeldQAgent(network, f"margin {margin}, every {repeat}", settings)
+            result = evaluate_agent(agent, lambda camera: make_policy_env(config.task, body, camera), protocol)
+            rows.append({"switch_margin": margin, "decide_every": repeat, "hits per simulation":
+                         float(result.hits.mean()), "per seed": [float(v) for v in result.seed_means()]})  # fmt: skip
+            print(rows[-1], flush=True)
     if args.json:
         payload = {"policy": str(args.policy), "task": args.task, "validation": vars(protocol), "rows": rows}
         args.json.write_text(json.dumps(payload, indent=2) + "\n")

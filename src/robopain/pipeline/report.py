@@ -136,12 +136,17 @@ def anticipation_rows(anticipate: dict[str, Any] | None) -> list[tuple[str, str,
     avoidance = {row["policy"]: row for row in anticipate["avoidance"]}
     if "stationary" in avoidance:
         still = avoidance["stationary"]["hits per simulation"]
+        blind = min((avoidance[p]["hits per simulation"] for p in ("full right", "full left") if p in avoidance),
+                    default=0.0)  # fmt: skip
         for policy in anticipate["config"]["avoidance_modes"]:
+            hits = avoidance[policy]["hits per simulation"]
+            ratio = f" ({hits / blind:.2f}x)" if blind else ""
             rows.append(
                 (
-                    f"one-ball task: hits per simulation, {policy} avoidance / stationary robot",
+                    f"one-ball task: hits per simulation, {policy} avoidance / stationary robot "
+                    "(x the best blind policy, full speed from the start)",
                     "solved (no figure)",
-                    f"{avoidance[policy]['hits per simulation']:.3f} / {still:.3f}",
+                    f"{hits:.3f} / {still:.3f}{ratio}",
                 )
             )
     return rows
