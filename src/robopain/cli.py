@@ -591,8 +591,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for command, handler in ((rl_run, cmd_rl_run), (rl_evaluate, cmd_rl_evaluate)):
         others = (
-            "paper (the thesis protocol), blind (the blind recipe of the refined task) or fear-thesis "
-            "(the camera learner on the thesis task with the anticipator's fear; see the docs)"
+            "paper (the thesis protocol), blind (the blind recipe of the refined task), fear-thesis "
+            "(the camera learner on the thesis task with the anticipator's fear) or heldq-thesis / "
+            "heldq-tracking (held-action Q on that task; see the docs)"
         )
         _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl", others=others)
         command.add_argument(

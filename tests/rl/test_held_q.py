@@ -230,3 +230,12 @@ def test_the_greedy_policy_keeps_its_last_action_unless_another_is_safer_by_the_
     network = _FixedHurt(hurt)
     assert greedy_actions(network, observations, switch_margin=0.0).tolist() == [4, 4, 4]
     assert greedy_actions(network, observations, switch_margin=0.1).tolist() == [0, 4, 4]
+
+
+@pytest.mark.parametrize("task", ["thesis", "tracking"])
+def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named_for(task):
+    from robopain.pipeline.rl import load_rl_config
+
+    config = load_rl_config(f"heldq-{task}", None, [])
+    assert config.task.task == task and config.learners == ("heldq_cnn",) and config.blindfold
+    assert config.heldq.env_steps <= 1_000_000 and config.evaluation.seeds * config.evaluation.simulations == 500

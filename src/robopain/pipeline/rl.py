@@ -54,7 +54,14 @@ from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 from robopain.sim.video import record_video
 
-PROFILES = {"default": None, "paper": "rl-paper.toml", "blind": "rl-blind.toml", "fear-thesis": "rl-fear-thesis.toml"}
+PROFILES = {
+    "default": None,
+    "paper": "rl-paper.toml",
+    "blind": "rl-blind.toml",
+    "fear-thesis": "rl-fear-thesis.toml",
+    "heldq-thesis": "rl-heldq-thesis.toml",
+    "heldq-tracking": "rl-heldq-tracking.toml",
+}
 LEARNERS = (
     *(f"reinforce_{n}" for n in NETWORKS),
     "ppo_cnn",
