@@ -239,3 +239,19 @@ def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named
     config = load_rl_config(f"heldq-{task}", None, [])
     assert config.task.task == task and config.learners == ("heldq_cnn",) and config.blindfold
     assert config.heldq.env_steps <= 1_000_000 and config.evaluation.seeds * config.evaluation.simulations == 500
+
+
+def test_a_longer_run_continues_a_finished_shorter_one_and_a_shorter_one_is_refused(tmp_path):
+    detector = _detector(threshold=1.0)
+    short = HeldQConfig(env_steps=240, rounds=1, num_envs=2, horizon=8, action_repeat=2, epochs=1)
+    longer = HeldQConfig(**{**short.__dict__, "env_steps": 480, "rounds": 2})
+    train_heldq(_reinforce_venv(detector, False), short, tmp_path)
+    first = read_samples(tmp_path / "samples.npz")["action"].size
+    assert heldq_finished(short, tmp_path) and not heldq_finished(longer, tmp_path)
+    train_heldq(_reinforce_venv(detector, False), longer, tmp_path)
+    assert heldq_finished(longer, tmp_path) and read_samples(tmp_path / "samples.npz")["action"].size > first
+    with pytest.raises(ValueError, match="more rounds"):
+        train_heldq(_reinforce_venv(detector, False), short, tmp_path)
+    other_round_length = HeldQConfig(**{**short.__dict__, "env_steps": 720, "rounds": 2})
+    with pytest.raises(ValueError, match="other settings"):
+        train_heldq(_reinforce_venv(detector, False), other_round_length, tmp_path)

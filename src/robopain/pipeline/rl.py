@@ -35,6 +35,7 @@ from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.held_q import (
     HeldQAgent,
     HeldQConfig,
+    continuation_key,
     heldq_finished,
     is_heldq_checkpoint,
     load_heldq_network,
@@ -203,10 +204,16 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
             "body": asdict(detector.env_config()),
             "reward": config.reward.record() if uses_detector else "ground_truth_hits",
             "detector": detector.fingerprint() if uses_detector else None,
-            "settings": asdict(_learner_config(config, name)),
+            "settings": _settings_record(_learner_config(config, name)),
             **fear,  # recorded only when used: learners trained before fear existed still resume
         }
     )
+
+
+def _settings_record(learner: ReinforceConfig | PPOConfig | HeldQConfig) -> dict[str, Any]:
+    """The learner's settings as its directory records them: held-action Q's with its steps
+    per round in place of its length, so that a longer run continues a shorter one."""
+    return continuation_key(learner) if isinstance(learner, HeldQConfig) else asdict(learner)
 
 
 def _feels_fear(config: RLConfig, name: str) -> bool:

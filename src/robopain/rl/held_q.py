@@ -65,7 +65,9 @@ class HeldQConfig:
     env_steps: int = 300_000
     """Control steps of training, over all envs and rounds."""
     rounds: int = 3
-    """Collect-then-fit rounds, each with ``env_steps / rounds`` steps."""
+    """Collect-then-fit rounds, each with ``env_steps / rounds`` steps. A run continues one
+    of fewer rounds of the same steps per round and other settings (train longer by raising
+    both ``rounds`` and ``env_steps``)."""
     num_envs: int = 8
     """Envs stepped together."""
     action_repeat: int = 4
@@ -347,13 +349,30 @@ def load_heldq_network(
     return network.eval(), config
 
 
+def continuation_key(config: HeldQConfig | dict) -> dict[str, Any]:
+    """What a run must share with the checkpoint it continues: every setting, with
+    ``env_steps`` and ``rounds`` replaced by the steps per round."""
+    settings = dict(as_json_data(config)) if isinstance(config, HeldQConfig) else dict(config)
+    per_round = settings.pop("env_steps") // settings.pop("rounds")
+    return {**settings, "round_steps": per_round}
+
+
+def _continues(saved: dict[str, Any], config: HeldQConfig) -> bool:
+    """Whether ``config`` trains on from the checkpoint ``saved`` (the same run, as long or longer)."""
+    defaults = as_json_data(HeldQConfig())  # settings added since the checkpoint was written take their defaults
+    return (
+        continuation_key({**defaults, **saved["heldq"]}) == continuation_key(config)
+        and saved["counters"]["rounds"] <= config.rounds
+    )
+
+
 def heldq_finished(config: HeldQConfig, out_dir: str | Path) -> bool:
     """Whether ``out_dir`` holds a finished run of ``config`` (all its rounds fitted)."""
     checkpoint = Path(out_dir) / "checkpoint.pt"
     if not checkpoint.is_file():
         return False
     saved = read_heldq_checkpoint(checkpoint)
-    return saved["heldq"] == as_json_data(config) and saved["counters"]["rounds"] >= config.rounds
+    return _continues(saved, config) and saved["counters"]["rounds"] == config.rounds
 
 
 def make_heldq_network(config: HeldQConfig, frame_shape, state_size: int, num_actions: int) -> PolicyNetwork:
@@ -385,8 +404,10 @@ def train_heldq(
     samples = None
     if checkpoint.is_file():
         saved = read_heldq_checkpoint(checkpoint)
-        if saved["heldq"] != settings:
-            raise ValueError(f"{checkpoint} was trained with other settings; remove it or use another --out")
+        if not _continues(saved, config):
+            raise ValueError(
+                f"{checkpoint} was trained with other settings (or for more rounds); remove it or use another --out"
+            )
         network.load_state_dict(saved["network"])
         optimiser.load_state_dict(saved["optimiser"])
         counters = dict(saved["counters"])
