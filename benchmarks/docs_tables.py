@@ -123,6 +123,64 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
     return render
 
 
+def _best_constant(evaluation: dict) -> tuple[str, float]:
+    """The constant action (of ``0``-``4``, ``stationary`` = 2) hit least in an RL evaluation, and its hits."""
+    constants = {n: a["hits"] for n, a in evaluation["agents"].items() if n in ("0", "1", "3", "4")}
+    name = min(constants, key=constants.get)
+    return name, constants[name]
+
+
+def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) -> Callable[[], str]:
+    """Held-action Q on validation episodes, from ``benchmarks/heldq_margins.py`` files:
+    ``(task, env steps label, margins files, baselines evaluation file)`` rows, one line per
+    switch margin, beside the best constant action and the weave on the same episodes."""
+
+    def render() -> str:
+        lines = [
+            "| task | env steps | switch margin | camera | hits/sim | per validation seed | best constant | "
+            "x best constant | weave |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for task, steps, margins, baselines in rows:
+            evaluation = _read(baselines)
+            name, best = _best_constant(evaluation)
+            weave = evaluation["agents"]["weave"]["hits"]
+            for row in (row for path in margins for row in _read(path)["rows"]):
+                hits = row["hits per simulation"]
+                seeds = ", ".join(f"{v:.2f}" for v in row["per seed"])
+                lines.append(
+                    f"| {task} | {steps} | {row['switch_margin']:g} | "
+                    f"{'blindfolded' if row.get('blindfolded') else 'seeing'} | {hits:.3f} | {seeds} | "
+                    f"{best:.3f} ({name}) | {hits / best:.2f}x | {weave:.3f} |"
+                )
+        return "\n".join(lines)
+
+    return render
+
+
+def heldq_rounds(runs: tuple[tuple[str, str], ...]) -> Callable[[], str]:
+    """Each round of held-action Q runs: ``(task, progress.csv file)`` rows."""
+
+    def render() -> str:
+        import csv
+
+        lines = [
+            "| task | round | env steps | samples | hurt | held-out loss | held-out accuracy |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for task, path in runs:
+            with open(RESULTS / path, newline="") as handle:
+                for row in csv.DictReader(handle):
+                    lines.append(
+                        f"| {task} | {row['round']} | {int(row['env_steps']):,} | {int(row['samples']):,} | "
+                        f"{100 * float(row['hurt_fraction']):.0f} % | {float(row['heldout_loss']):.3f} | "
+                        f"{100 * float(row['heldout_accuracy']):.1f} % |"
+                    )
+        return "\n".join(lines)
+
+    return render
+
+
 def rl_throughput() -> str:
     """Env steps per second of the camera learners and their envs, from ``benchmarks/rl_throughput.py``."""
     rates = _read("rl_throughput.json")["env_steps_per_s"]
@@ -517,6 +575,31 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-tracking": eight_ball_agents("rl_tracking"),
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
+    "heldq-validation": heldq_validation(
+        (
+            (
+                "thesis",
+                "600,000",
+                ("heldq_validation/thesis_600k_margins.json",),
+                "rl_thesis_validation_1m/evaluation.json",
+            ),
+            (
+                "thesis",
+                "1,000,000",
+                ("heldq_validation/thesis_1m_margins.json",),
+                "rl_thesis_validation_1m/evaluation.json",
+            ),
+            (
+                "tracking",
+                "600,000",
+                ("heldq_validation/tracking_600k_margins.json", "heldq_validation/tracking_600k_margins_wide.json"),
+                "heldq_validation/tracking_600k/evaluation.json",
+            ),
+        )
+    ),
+    "heldq-rounds": heldq_rounds(
+        (("thesis", "heldq_validation/thesis_progress.csv"), ("tracking", "heldq_validation/tracking_progress.csv"))
+    ),
     "detection-beliefs": detection_beliefs,
     "anticipation-speed": anticipation_speed,
     "cell-speed": cell_speed,

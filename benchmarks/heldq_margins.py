@@ -8,7 +8,7 @@ before the greedy policy gives up its last action; the decision period
 (``heldq.action_repeat``) is how many control steps each decision is held. Choosing them
 is a choice, so it is made here, on the RL stage's validation episodes (reset seeds from
 60,000), never on the graded ones. Prints hits per simulation (mean over seeds, and each
-seed's) for every pair.
+seed's) for every pair, and with ``--blindfold`` the same policy with its camera frames zeroed.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pathlib import Path
 
 from robopain.data.transitions import SafeEnvConfig
 from robopain.pipeline.rl import RLConfig
+from robopain.rl.agents import BlindfoldedAgent
 from robopain.rl.evaluation import evaluate_agent
 from robopain.rl.held_q import HeldQAgent, load_heldq_network
 from robopain.rl.tasks import TaskConfig, make_policy_env
@@ -32,6 +33,7 @@ def main() -> None:
     parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.2])
     parser.add_argument("--decide-every", type=int, nargs="+", default=[], help="control steps (default: trained)")
     parser.add_argument("--seeds", type=int, default=4, help="validation seeds of 50 simulations")
+    parser.add_argument("--blindfold", action="store_true", help="also grade each with its camera frames zeroed")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     config = RLConfig(task=TaskConfig(task=args.task))
@@ -44,11 +46,14 @@ def main() -> None:
     for repeat in args.decide_every or [learner.action_repeat]:
         for margin in args.margins:
             settings = replace(learner, switch_margin=margin, action_repeat=repeat)
-            agent = HeldQAgent(network, f"margin {margin}, every {repeat}", settings)
-            result = evaluate_agent(agent, lambda camera: make_policy_env(config.task, body, camera), protocol)
-            rows.append({"switch_margin": margin, "decide_every": repeat, "hits per simulation":
-                         float(result.hits.mean()), "per seed": [float(v) for v in result.seed_means()]})  # fmt: skip
-            print(rows[-1], flush=True)
+            seeing = HeldQAgent(network, f"margin {margin}, every {repeat}", settings)
+            for agent in (seeing, BlindfoldedAgent(seeing)) if args.blindfold else (seeing,):
+                result = evaluate_agent(agent, lambda camera: make_policy_env(config.task, body, camera), protocol)
+                rows.append({"switch_margin": margin, "decide_every": repeat,
+                             "blindfolded": isinstance(agent, BlindfoldedAgent),
+                             "hits per simulation": float(result.hits.mean()),
+                             "per seed": [float(v) for v in result.seed_means()]})  # fmt: skip
+                print(rows[-1], flush=True)
     if args.json:
         payload = {"policy": str(args.policy), "task": args.task, "validation": vars(protocol), "rows": rows}
         args.json.write_text(json.dumps(payload, indent=2) + "\n")

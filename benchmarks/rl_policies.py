@@ -22,11 +22,12 @@ import json
 import shutil
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import torch
 
-from robopain.config import build
+from robopain.config import as_json_data, build
 from robopain.rl.held_q import HeldQConfig, heldq_finished, read_heldq_checkpoint
 from robopain.rl.ppo import OPTIMIZER_ENTRY
 
@@ -42,8 +43,10 @@ def read_manifest() -> list[dict]:
     return json.loads(MANIFEST.read_text()) if MANIFEST.is_file() else []
 
 
-def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
-    """Copy the learner in ``source`` into the kept policies and list it in the manifest."""
+def add(task: str, learner: str, training_seed: int, source: Path, switch_margin: float | None = None) -> Path:
+    """Copy the learner in ``source`` into the kept policies and list it in the manifest;
+    ``switch_margin`` (held-action Q only) is the margin it acts with, chosen on validation
+    episodes (``benchmarks/heldq_margins.py``; None: the one it trained with)."""
     kinds = [files for files in (PPO_FILES, HELDQ_FILES) if all((source / name).is_file() for name in files)]
     if not kinds or not (source / "learner.json").is_file():
         raise FileNotFoundError(
@@ -56,7 +59,9 @@ def add(task: str, learner: str, training_seed: int, source: Path) -> Path:
     target = FOLDER / task / learner / f"seed{training_seed}"
     target.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(source / "learner.json", target / "learner.json")
-    policy = _keep_ppo(source, target) if kinds[0] == PPO_FILES else _keep_heldq(source, target)
+    if switch_margin is not None and kinds[0] != HELDQ_FILES:
+        raise ValueError("--switch-margin applies to held-action Q learners only")
+    policy = _keep_ppo(source, target) if kinds[0] == PPO_FILES else _keep_heldq(source, target, switch_margin)
     if policy.stat().st_size > MAX_BYTES:
         raise ValueError(f"{policy} is over 5 MB: too large to keep in the repository")
     entry = {"task": task, "learner": learner, "training_seed": training_seed,
@@ -79,11 +84,13 @@ def _keep_ppo(source: Path, target: Path) -> Path:
     return target / "model.zip"
 
 
-def _keep_heldq(source: Path, target: Path) -> Path:
+def _keep_heldq(source: Path, target: Path, switch_margin: float | None) -> Path:
     saved = read_heldq_checkpoint(source / "checkpoint.pt")
-    if not heldq_finished(build(HeldQConfig, saved["heldq"]), source):
+    trained = build(HeldQConfig, saved["heldq"])
+    if not heldq_finished(trained, source):
         raise ValueError(f"{source / 'checkpoint.pt'} has not finished its rounds: finish training first")
-    policy = {key: saved[key] for key in ("heldq", "network", "counters")}  # no optimiser
+    acting = trained if switch_margin is None else replace(trained, switch_margin=switch_margin)
+    policy = {"heldq": as_json_data(acting), "network": saved["network"], "counters": saved["counters"]}
     torch.save(policy, target / "policy.pt")
     return target / "policy.pt"
 
@@ -118,10 +125,11 @@ def main() -> None:
     adding.add_argument("--learner", required=True, help="the name it is graded under, e.g. ppo_cnn_fear")
     adding.add_argument("--training-seed", type=int, required=True)
     adding.add_argument("--from", dest="source", type=Path, required=True, help="the learner's folder")
+    adding.add_argument("--switch-margin", type=float, help="held-action Q: the margin chosen on validation episodes")
     commands.add_parser("check", help="load every kept policy")
     args = parser.parse_args()
     if args.command == "add":
-        print(f"kept {add(args.task, args.learner, args.training_seed, args.source)}")
+        print(f"kept {add(args.task, args.learner, args.training_seed, args.source, args.switch_margin)}")
         return
     problems = check()
     print("\n".join(problems) or f"{len(read_manifest())} policies load")
