@@ -575,6 +575,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-tracking": eight_ball_agents("rl_tracking"),
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
+    "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
     "heldq-validation": heldq_validation(
         (
             (

@@ -71,6 +71,12 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
             out.append((f"ch. 5, {task}: {agent}, hits per simulation (x the best constant action)",
                         "1x (a constant action)" if learner else "-", f"{hits} ({ratio}x)",
                         "<= 0.5x" if learner else "-", folder))  # fmt: skip
+    rows = eight_ball_rows(_read("heldq_tracking_graded/evaluation.json"))
+    for agent, hits, _, ratio in rows:
+        if agent == "heldq_cnn":  # its weave and blindfolded rows are in the docs
+            out.append(("ch. 5, tracking task: heldq_cnn (camera, pain only; training seed 0), hits per simulation "
+                        "(x the best constant action)", "1x (a constant action)", f"{hits} ({ratio}x)",
+                        "<= 0.5x on each of 5 seeds", "heldq_tracking_graded"))  # fmt: skip
     return out
 
 
