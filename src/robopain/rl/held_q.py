@@ -9,8 +9,9 @@ where "a step hurts" reads the training env's reward only: it is negative (the
 perturbation detector's pain, :class:`robopain.rl.rewards.VecIntrinsicReward`; or,
 for the ground-truth upper bound, the simulator's ``-1`` per hit). The policy acts
 greedily on it: every ``action_repeat`` control steps it picks the action whose hold
-it expects least painful and re-decides at the next decision (a rollout policy in
-Bertsekas' sense: it improves on every constant plan its Q evaluates).
+it expects least painful (keeping its last action unless another is safer by
+``switch_margin``) and re-decides at the next decision. This is a rollout policy in
+Bertsekas' sense: with an exact Q it would do at least as well as every constant plan.
 
 Training runs in ``rounds``. In each, the envs alternate between *free play* (a
 random number of decisions, up to ``explore_decisions``, acting as the behaviour
@@ -27,8 +28,9 @@ log-odds of *not* being hurt; :class:`HeldQAgent` grades it.
 
 Files in ``out_dir``: ``samples.npz`` (the samples so far, plain arrays), and
 ``checkpoint.pt`` (settings, network, optimiser and counters, written after every
-round's fit; a rerun with the same settings resumes after the last finished round),
-``progress.csv`` (one row per round).
+round's fit; a rerun with the same settings resumes after the last finished round, and
+one with more rounds of the same length continues a finished run), and ``progress.csv``
+(one row per round, :data:`PROGRESS_COLUMNS`).
 """
 
 from __future__ import annotations
