@@ -23,7 +23,7 @@ from robopain.rl.held_q import (
     safety_logits,
     train_heldq,
 )
-from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv
+from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv, trained_blind_to_ground_truth
 from tests.rl.test_rewards import _detector
 
 SIZE = 8
@@ -126,12 +126,7 @@ def test_heldq_learns_from_what_it_sees_which_held_action_hurts(tmp_path):
 def test_heldq_trains_on_pain_without_ground_truth_resumes_and_refuses_other_settings(tmp_path):
     detector = _detector(threshold=1.0)
     config = HeldQConfig(env_steps=480, rounds=2, num_envs=2, horizon=8, action_repeat=2, epochs=2, seed=3)
-    torch.manual_seed(0)
-    plain = train_heldq(_reinforce_venv(detector, False), config, tmp_path / "plain")
-    torch.manual_seed(0)
-    stripped = train_heldq(_reinforce_venv(detector, True), config, tmp_path / "stripped")
-    for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
-        np.testing.assert_array_equal(a, b)
+    plain = trained_blind_to_ground_truth(train_heldq, config, detector, tmp_path)
     assert heldq_finished(config, tmp_path / "plain")
     assert (tmp_path / "plain" / "progress.csv").read_text().count("\n") == 3  # header and two rounds
     resumed = train_heldq(_reinforce_venv(detector, False), config, tmp_path / "plain")  # finished: no update

@@ -136,15 +136,22 @@ def _parameters(module) -> list[np.ndarray]:
     return [p.detach().numpy().copy() for p in module.parameters()]
 
 
+def trained_blind_to_ground_truth(train, config, detector, out_dir):
+    """``train(venv, config, dir)`` on the pain reward twice, once on envs whose ``info`` has
+    no ground-truth keys; asserts the two networks are bit-identical and returns the first."""
+    torch.manual_seed(0)
+    plain = train(_reinforce_venv(detector, False), config, out_dir / "plain")
+    torch.manual_seed(0)
+    stripped = train(_reinforce_venv(detector, True), config, out_dir / "stripped")
+    for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
+        np.testing.assert_array_equal(a, b)
+    return plain
+
+
 def test_reinforce_trains_resumes_and_never_reads_ground_truth(tmp_path):
     detector = _detector(threshold=1.0)
     config = ReinforceConfig(network="convirnn", env_steps=480, num_envs=2, episodes_per_update=2, seed=3)
-    torch.manual_seed(0)
-    plain = train_reinforce(_reinforce_venv(detector, False), config, tmp_path / "plain")
-    torch.manual_seed(0)
-    stripped = train_reinforce(_reinforce_venv(detector, True), config, tmp_path / "stripped")
-    for a, b in zip(_parameters(plain), _parameters(stripped), strict=True):
-        np.testing.assert_array_equal(a, b)
+    plain = trained_blind_to_ground_truth(train_reinforce, config, detector, tmp_path)
     logged = read_progress(tmp_path / "plain")
     assert len(logged["time/env_steps"]) >= 2 and np.isfinite(logged["train/loss"]).all()
     assert reinforce_finished(config, tmp_path / "plain")
