@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from robopain.pipeline.rl_report import COLUMNS, table_rows
+from robopain.pipeline.rl_report import COLUMNS, best_constant, table_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -123,13 +123,6 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
     return render
 
 
-def _best_constant(evaluation: dict) -> tuple[str, float]:
-    """The constant action (of ``0``-``4``, ``stationary`` = 2) hit least in an RL evaluation, and its hits."""
-    constants = {n: a["hits"] for n, a in evaluation["agents"].items() if n in ("0", "1", "3", "4")}
-    name = min(constants, key=constants.get)
-    return name, constants[name]
-
-
 def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) -> Callable[[], str]:
     """Held-action Q on validation episodes, from ``benchmarks/heldq_margins.py`` files:
     ``(task, env steps label, margins files, baselines evaluation file)`` rows, one line per
@@ -143,7 +136,8 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
         ]
         for task, steps, margins, baselines in rows:
             evaluation = _read(baselines)
-            name, best = _best_constant(evaluation)
+            name = best_constant(evaluation["agents"])
+            best = evaluation["agents"][name]["hits"]
             weave = evaluation["agents"]["weave"]["hits"]
             for row in (row for path in margins for row in _read(path)["rows"]):
                 hits = row["hits per simulation"]
