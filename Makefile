@@ -5,6 +5,9 @@ VENV ?= .venv
 PYTHON ?= python3
 STAMP := $(VENV)/.robopain-installed
 ARGS ?=
+# pytest-xdist workers for make test (each runs torch on one thread); tests marked with one
+# xdist_group (the Ray tests, the tiny study's tests) share a worker
+TEST_WORKERS ?= auto
 
 .PHONY: run test lint docs bench clean
 
@@ -23,7 +26,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check src tests benchmarks
 
 test: lint
-	$(VENV)/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site

@@ -14,6 +14,11 @@ USER_ENVIRONMENT = dict(os.environ)
 
 import robopain  # noqa: E402,F401  (registers the environments, sets up headless GL)
 
+if os.environ.get("PYTEST_XDIST_WORKER"):  # pytest -n: one torch thread per worker, so workers share the cores
+    import torch
+
+    torch.set_num_threads(1)
+
 
 def run_python(code: str, env_overrides: dict[str, str | None] | None = None, timeout: float = 120):
     """Run ``code`` in a fresh interpreter (for import-time and GL behaviour)."""

@@ -186,6 +186,7 @@ def test_cli_bench_rnn_with_a_config_file(tmp_path, capsys):
     assert "multiply" in capsys.readouterr().out
 
 
+@pytest.mark.xdist_group("ray")
 def test_ray_executor_gives_the_sequential_results(tmp_path):
     ray = pytest.importorskip("ray")  # part of the test extra; skipped only outside it
     try:

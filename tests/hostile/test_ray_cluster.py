@@ -17,6 +17,8 @@ from robopain.parallel import run_jobs
 
 from ..pipeline.test_sweep import TINY_BENCH
 
+pytestmark = pytest.mark.xdist_group("ray")  # one Ray test at a time (pytest -n --dist loadgroup)
+
 CELLS = ["rnn", "lstm", "peephole_lstm", "gru", "ugrnn", "plus_rnn", "irnn", "indrnn"]
 #: Ray resolves a loopback address to the machine's own IP unless its clusters are local-only
 #: (this switch, made for single-machine platforms): with it every node and driver stays on 127.0.0.1.

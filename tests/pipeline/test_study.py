@@ -20,6 +20,9 @@ from robopain.pipeline.stages import read_record
 
 from ..perception.conftest import TINY_ANTICIPATE, TINY_DETECT, TINY_RL
 
+# one worker runs every test here (pytest -n --dist loadgroup), so the module's tiny study runs once
+pytestmark = pytest.mark.xdist_group("tiny_study")
+
 TINY_RUN = [
     "--set=simulate.episodes=3",
     "--set=simulate.video_episodes=1",

@@ -106,6 +106,7 @@ def test_a_run_sweep_shares_its_base_stages_and_never_reruns_a_trial(tmp_path, c
     assert "2 trials" in capsys.readouterr().out
 
 
+@pytest.mark.xdist_group("ray")
 def test_a_benchmark_sweep_runs_its_trials_on_ray_tune(tmp_path):
     sweep = SweepConfig(study="bench-rnn", profile="smoke", base=TINY_BENCH, split=("cells",), executor="ray")
     records = run_sweep(sweep, tmp_path)
