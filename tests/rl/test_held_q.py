@@ -16,6 +16,7 @@ from robopain.rl.held_q import (
     HeldQAgent,
     HeldQConfig,
     _Collector,
+    fitted_samples,
     greedy_actions,
     heldq_finished,
     is_heldq_checkpoint,
@@ -105,6 +106,46 @@ def test_each_sample_is_followed_by_its_action_held_and_labelled_by_whether_any_
     # a hold hurts exactly when it holds the hidden side's action, which the frames show
     side = np.where(samples["frames"].reshape(len(samples["action"]), -1).max(1) == 255, 0, 4)
     np.testing.assert_array_equal(samples["hurt"], samples["action"] == side)
+
+
+def test_with_policy_iteration_a_sample_takes_its_action_for_one_decision_then_follows_the_greedy_policy():
+    venv = ScriptedVecEnv(num_envs=3, length=30)
+    config = HeldQConfig(num_envs=3, horizon=7, action_repeat=2, explore_decisions=3, samples_per_hold=3)
+
+    def greedy(observations):  # a stand-in greedy policy: always action 2, which never hurts
+        return np.full(len(observations["state"]), 2, dtype=np.int64)
+
+    collector = _Collector(venv, config, np.random.default_rng(1), greedy, follow=True, round_number=5)
+    collector.run(venv.reset(), 3 * 300)
+    samples = collector.arrays()
+    assert len(samples["action"]) > 30 and set(samples["round"]) == {5}
+    first_actions = []
+    for state, action in zip(samples["state"], samples["action"], strict=True):
+        step_of_episode, env, start = (int(v) for v in state)
+        length = min(config.horizon, venv.length - step_of_episode)
+        taken = venv.taken[env][start : start + length]
+        first_actions.append(action)
+        assert taken[: config.action_repeat] == [action] * min(config.action_repeat, length)
+        assert set(taken[config.action_repeat :]) <= {2}  # then the greedy policy's actions
+    assert set(first_actions) == {0, 1, 2, 3, 4}  # a commitment's first action is drawn at random
+    side = np.where(samples["frames"].reshape(len(samples["action"]), -1).max(1) == 255, 0, 4)
+    np.testing.assert_array_equal(samples["hurt"], samples["action"] == side)  # only the first decision can hurt
+
+
+def test_policy_iteration_fits_the_samples_of_its_last_rounds_only():
+    rounds = np.array([0, 1, 2, 3, 4, 4, 5])  # the rounds the samples so far came from
+
+    def fitted(round_number: int) -> list[int]:
+        so_far = rounds <= round_number
+        samples = {"action": np.flatnonzero(so_far), "round": rounds[so_far]}
+        return fitted_samples(samples, HeldQConfig(improve_from_round=3, improve_window=2), round_number)["action"]
+
+    assert fitted(2).tolist() == [0, 1, 2]  # before policy iteration: every sample
+    assert fitted(3).tolist() == [3]  # not the plain rounds' samples
+    assert fitted(4).tolist() == [3, 4, 5]
+    assert fitted(5).tolist() == [4, 5, 6]
+    with pytest.raises(ValueError, match="improve_from_round"):
+        HeldQConfig(improve_from_round=1)
 
 
 def test_heldq_learns_from_what_it_sees_which_held_action_hurts(tmp_path):
@@ -250,3 +291,18 @@ def test_a_longer_run_continues_a_finished_shorter_one_and_a_shorter_one_is_refu
     other_round_length = HeldQConfig(**{**short.__dict__, "env_steps": 720, "rounds": 2})
     with pytest.raises(ValueError, match="other settings"):
         train_heldq(_reinforce_venv(detector, False), other_round_length, tmp_path)
+    improving_from_two = HeldQConfig(**{**longer.__dict__, "env_steps": 720, "rounds": 3, "improve_from_round": 2})
+    with pytest.raises(ValueError, match="other settings"):  # its second round would have been another one
+        train_heldq(_reinforce_venv(detector, False), improving_from_two, tmp_path)
+    improving = HeldQConfig(**{**improving_from_two.__dict__, "improve_from_round": 3})
+    train_heldq(_reinforce_venv(detector, False), improving, tmp_path)  # plain rounds 1-2, then policy iteration
+    rounds = read_samples(tmp_path / "samples.npz")["round"]
+    assert heldq_finished(improving, tmp_path) and set(rounds) == {1, 2, 3}
+
+
+def test_a_sample_file_from_before_rounds_were_recorded_reads_as_round_zero(tmp_path):
+    old = {"frames": np.zeros((2, 6, 4, 4), np.uint8), "state": np.zeros((2, 3), np.float32),
+           "last_action": np.zeros((2, 5), np.float32), "action": np.array([0, 4]), "hurt": np.array([True, False]),
+           "env": np.array([0, 1])}  # fmt: skip
+    np.savez(tmp_path / "samples.npz", **old)
+    assert read_samples(tmp_path / "samples.npz")["round"].tolist() == [0, 0]

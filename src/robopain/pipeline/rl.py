@@ -33,6 +33,7 @@ from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveA
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.held_q import (
+    IMPROVEMENT_SETTINGS,
     HeldQAgent,
     HeldQConfig,
     continuation_key,
@@ -227,11 +228,19 @@ def _control_step_gamma(learner: ReinforceConfig | PPOConfig) -> float:
     return learner.gamma ** (1.0 / learner.action_repeat)
 
 
-def learner_record(out_dir: Path, settings: dict[str, Any], name: str) -> Path:
+def learner_record(out_dir: Path, settings: dict[str, Any], name: str, unchecked: tuple[str, ...] = ()) -> Path:
     """``out_dir/learner.json``, the settings a learner's directory was trained with; a
-    directory that records other settings is refused (its run cannot be resumed)."""
+    directory that records other settings is refused (its run cannot be resumed). The
+    learner settings named in ``unchecked`` are left to the learner's own checkpoint to check."""
     record = out_dir / "learner.json"
-    if record.is_file() and json.loads(record.read_text()) != settings:
+
+    def compared(recorded: dict[str, Any]) -> dict[str, Any]:
+        if not unchecked:
+            return recorded
+        learner = {k: v for k, v in recorded.get("settings", {}).items() if k not in unchecked}
+        return {**recorded, "settings": learner}
+
+    if record.is_file() and compared(json.loads(record.read_text())) != compared(settings):
         raise ValueError(
             f"{out_dir} holds learner {name!r} trained with other settings; remove it or use another --out"
         )
@@ -258,7 +267,9 @@ def train_learner(
     ``train=False`` only loads a finished learner (an error if there is none)."""
     learner = _learner_config(config, name)
     settings = _learner_settings(config, name, detector)
-    record = learner_record(out_dir, settings, name)
+    # held-action Q's checkpoint says whether a run may turn to policy iteration after its finished rounds
+    unchecked = IMPROVEMENT_SETTINGS if isinstance(learner, HeldQConfig) else ()
+    record = learner_record(out_dir, settings, name, unchecked)
     if not train and not (record.is_file() and _finished(learner, out_dir)):
         raise FileNotFoundError(
             f"no finished learner {name!r} in {out_dir}: train it first (robopain rl run, same settings and --out)"

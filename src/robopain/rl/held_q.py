@@ -26,10 +26,23 @@ round the network (the thesis' variant-1 CNN, :mod:`robopain.rl.networks`, one o
 per action) is fitted by binary cross-entropy on all samples so far, its output the
 log-odds of *not* being hurt; :class:`HeldQAgent` grades it.
 
+Optionally, from round ``improve_from_round`` on, training turns into policy iteration:
+a commitment holds its drawn action for one decision only and then follows the greedy
+policy of the network fitted after the round before, so a label says whether a step
+hurts within ``horizon`` steps of "take a now, then act as that policy does":
+
+    Q_k(s, a) = P(some control step hurts within ``horizon`` steps | s, a for one decision, then pi_{k-1})
+
+and each fit trains on the samples of the last ``improve_window`` rounds only (the
+earlier ones describe other policies). Acting greedily on Q_k improves on pi_{k-1}
+(the rollout argument again), while held actions alone can express no plan that
+changes its mind.
+
 Files in ``out_dir``: ``samples.npz`` (the samples so far, plain arrays), and
 ``checkpoint.pt`` (settings, network, optimiser and counters, written after every
 round's fit; a rerun with the same settings resumes after the last finished round, and
-one with more rounds of the same length continues a finished run), and ``progress.csv``
+one with more rounds of the same length continues a finished run, also into policy
+iteration after the rounds it finished), and ``progress.csv``
 (one row per round, :data:`PROGRESS_COLUMNS`).
 """
 
@@ -39,6 +52,7 @@ import csv
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -53,10 +67,12 @@ from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
 from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
 
 HINT = "train one with robopain rl run (learner heldq_cnn)"
-SAMPLE_KEYS = ("frames", "state", "last_action", "action", "hurt", "env")
+SAMPLE_KEYS = ("frames", "state", "last_action", "action", "hurt", "env", "round")
 """The arrays of ``samples.npz``: the policy observation at a sample's decision
 (``frames uint8 (N, 6, H, W)``, ``state float32 (N, S)``, ``last_action float32 (N, 5)``),
-the held ``action int64 (N,)``, ``hurt bool (N,)`` and the ``env int64 (N,)`` it came from."""
+the ``action int64 (N,)`` taken there, ``hurt bool (N,)``, the ``env int64 (N,)`` and the
+``round int64 (N,)`` (from 1) it came from. A file written before rounds were recorded
+reads as round 0 throughout."""
 OBSERVATION_KEYS = ("frames", "state", "last_action")
 
 
@@ -83,6 +99,16 @@ class HeldQConfig:
     """Free play between two commitments lasts a uniform 0 to this many decisions."""
     epsilon: float = 0.1
     """After the first round, free play takes a random action with this probability."""
+    improve_from_round: int = 0
+    """Policy iteration from this round on (0: never; at least 2, since the first round has
+    no policy to follow): commitments take their drawn action for one decision, then act
+    greedily (see the module docstring)."""
+    improve_window: int = 2
+    """With policy iteration, each fit trains on the samples of the last this many rounds
+    (rounds before ``improve_from_round`` excluded)."""
+    improve_switch_margin: float = 0.3
+    """With policy iteration, the ``switch_margin`` of the greedy policy that its rounds act
+    with (in free play and after a commitment's first decision)."""
     switch_margin: float = 0.0
     """The greedy policy (in free play and when graded) keeps its last action unless another
     one's P(hurt) is lower by more than this (0: always the least painful action). A margin
@@ -99,27 +125,48 @@ class HeldQConfig:
 
     def __post_init__(self) -> None:
         require_action_repeat(self.action_repeat)
-        for name in ("env_steps", "rounds", "num_envs", "horizon", "samples_per_hold", "epochs", "batch_size"):
+        whole_numbers = ("env_steps", "rounds", "num_envs", "horizon", "samples_per_hold", "epochs", "batch_size")
+        for name in (*whole_numbers, "improve_window"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"heldq.{name} must be a whole number >= 1, got {value!r}")
         if not 0 <= self.holdout_envs < self.num_envs:
             raise ValueError(f"heldq.holdout_envs must lie in [0, num_envs), got {self.holdout_envs}")
+        improve = self.improve_from_round
+        if isinstance(improve, bool) or not isinstance(improve, int) or improve < 0 or improve == 1:
+            raise ValueError(
+                f"heldq.improve_from_round must be 0 (no policy iteration) or >= 2, got {self.improve_from_round}"
+            )
         if self.explore_decisions < 0:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"heldq.epsilon must lie in [0, 1], got {self.epsilon}")
-        if not 0.0 <= self.switch_margin < 1.0:
-            raise ValueError(f"heldq.switch_margin must lie in [0, 1), got {self.switch_margin}")
+        for name in ("switch_margin", "improve_switch_margin"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"heldq.{name} must lie in [0, 1), got {getattr(self, name)}")
         if not self.learning_rate > 0:
             raise ValueError(f"heldq.learning_rate must be > 0, got {self.learning_rate}")
 
 
 class _Collector:
-    """One round of free play and commitments on ``venv`` (see the module docstring)."""
+    """One round of free play and commitments on ``venv`` (see the module docstring):
+    ``greedy`` maps observations to the greedy policy's actions (None in the first round);
+    with ``follow`` a commitment follows it after its first decision. Samples are marked
+    with ``round_number``."""
 
-    def __init__(self, venv: VecEnv, config: HeldQConfig, rng: np.random.Generator, greedy) -> None:
+    def __init__(
+        self,
+        venv: VecEnv,
+        config: HeldQConfig,
+        rng: np.random.Generator,
+        greedy,
+        follow: bool = False,
+        round_number: int = 1,
+    ) -> None:
+        if follow and greedy is None:
+            raise ValueError("a commitment can follow the greedy policy only once there is one (round >= 2)")
         self.venv, self.config, self.rng, self.greedy = venv, config, rng, greedy
+        self.follow, self.round_number = follow, round_number
         self.num_actions = int(venv.action_space.n)
         n = venv.num_envs
         self.committed = np.zeros(n, dtype=bool)
@@ -128,7 +175,7 @@ class _Collector:
         self.held_steps = np.zeros(n, dtype=np.int64)
         self.actions = self.rng.integers(self.num_actions, size=n)
         self.pending: list[list[list]] = [[] for _ in range(n)]
-        """Per env, the samples of its commitment still being labelled: ``[observation, steps left, hurt]``."""
+        """Per env, the samples of its commitment still being labelled: ``[observation, action, steps left, hurt]``."""
         self.samples: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
 
     def _free_decisions(self, n: int) -> np.ndarray:
@@ -149,11 +196,15 @@ class _Collector:
         playing = deciding & ~starting
         self.committed[starting], self.held_steps[starting] = True, 0
         self.actions[starting] = self.rng.integers(self.num_actions, size=int(starting.sum()))
+        if self.follow:  # after its first decision, a commitment acts as the greedy policy does
+            following = self.committed & (self.held_steps > 0) & (self.held_steps % repeat == 0)
+            if following.any():
+                self.actions[following] = self.greedy({key: value[following] for key, value in observations.items()})
         sampling = self.committed & (self.held_steps % repeat == 0)
         sampling &= self.held_steps < self.config.samples_per_hold * repeat
         for i in np.flatnonzero(sampling):
             observation = {key: np.array(value[i]) for key, value in observations.items()}
-            self.pending[i].append([observation, self.config.horizon, False])
+            self.pending[i].append([observation, int(self.actions[i]), self.config.horizon, False])
         if playing.any():
             self.actions[playing] = self._behaviour(observations, playing)
             self.free_left[playing] -= 1
@@ -173,12 +224,12 @@ class _Collector:
         for i in np.flatnonzero(self.committed):
             still = []
             for sample in self.pending[i]:
-                sample[1] -= 1
-                sample[2] |= bool(hurt[i])
-                if sample[1] > 0 and not dones[i]:
+                sample[2] -= 1
+                sample[3] |= bool(hurt[i])
+                if sample[2] > 0 and not dones[i]:
                     still.append(sample)
                 else:
-                    self._emit(sample, int(self.actions[i]), i)
+                    self._emit(sample, i)
             self.pending[i] = still
             if not still and (
                 dones[i] or self.held_steps[i] >= self.config.samples_per_hold * self.config.action_repeat
@@ -189,26 +240,29 @@ class _Collector:
         self.since_decision[dones] = 0
         self.free_left[ended_free] = self._free_decisions(int(ended_free.sum()))
 
-    def _emit(self, sample: list, action: int, env: int) -> None:
-        observation, _, hurt = sample
+    def _emit(self, sample: list, env: int) -> None:
+        observation, action, _, hurt = sample
         for key in OBSERVATION_KEYS:
             self.samples[key].append(observation[key])
         self.samples["action"].append(action)
         self.samples["hurt"].append(hurt)
         self.samples["env"].append(env)
+        self.samples["round"].append(self.round_number)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        dtypes = {"action": np.int64, "hurt": bool, "env": np.int64}
+        dtypes = {"action": np.int64, "hurt": bool, "env": np.int64, "round": np.int64}
         return {key: np.asarray(values, dtype=dtypes.get(key)) for key, values in self.samples.items()}
 
 
 def read_samples(path: Path) -> dict[str, np.ndarray]:
     """``samples.npz`` (plain arrays only: ``allow_pickle=False``)."""
     with np.load(path, allow_pickle=False) as saved:
-        missing = [key for key in SAMPLE_KEYS if key not in saved.files]
+        missing = [key for key in SAMPLE_KEYS if key not in saved.files and key != "round"]
         if missing:
             raise ValueError(f"{path} is not a held-action Q sample file (missing {', '.join(missing)}); {HINT}")
-        return {key: saved[key] for key in SAMPLE_KEYS}
+        samples = {key: saved[key] for key in SAMPLE_KEYS if key in saved.files}
+    samples.setdefault("round", np.zeros(len(samples["action"]), dtype=np.int64))
+    return samples
 
 
 def _write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
@@ -316,6 +370,21 @@ def score(network: PolicyNetwork, samples: dict[str, np.ndarray], batch_size: in
     return loss / count, correct / count
 
 
+def improving(config: HeldQConfig, round_number: int) -> bool:
+    """Whether round ``round_number`` (from 1) of ``config`` is one of policy iteration."""
+    return 0 < config.improve_from_round <= round_number
+
+
+def fitted_samples(samples: dict[str, np.ndarray], config: HeldQConfig, round_number: int) -> dict[str, np.ndarray]:
+    """The samples the fit after round ``round_number`` trains on: all of them, or with
+    policy iteration those of its last ``improve_window`` rounds."""
+    if not improving(config, round_number):
+        return samples
+    first = max(config.improve_from_round, round_number - config.improve_window + 1)
+    kept = samples["round"] >= first
+    return {key: value[kept] for key, value in samples.items()}
+
+
 def split(samples: dict[str, np.ndarray], config: HeldQConfig) -> tuple[dict, dict]:
     """``samples`` as (training, held out): the held-out ones came from the last ``holdout_envs`` envs."""
     held_out = samples["env"] >= config.num_envs - config.holdout_envs
@@ -351,6 +420,10 @@ def load_heldq_network(
     return network.eval(), config
 
 
+IMPROVEMENT_SETTINGS = ("improve_from_round", "improve_window", "improve_switch_margin")
+"""Settings that change only the rounds of policy iteration."""
+
+
 def continuation_key(config: HeldQConfig | dict) -> dict[str, Any]:
     """What a run must share with the checkpoint it continues: every setting, with
     ``env_steps`` and ``rounds`` replaced by the steps per round."""
@@ -360,12 +433,15 @@ def continuation_key(config: HeldQConfig | dict) -> dict[str, Any]:
 
 
 def _continues(saved: dict[str, Any], config: HeldQConfig) -> bool:
-    """Whether ``config`` trains on from the checkpoint ``saved`` (the same run, as long or longer)."""
+    """Whether ``config`` trains on from the checkpoint ``saved``: the same run, as long or
+    longer, or one that turns to policy iteration only after the rounds ``saved`` finished."""
     defaults = as_json_data(HeldQConfig())  # settings added since the checkpoint was written take their defaults
-    return (
-        continuation_key({**defaults, **saved["heldq"]}) == continuation_key(config)
-        and saved["counters"]["rounds"] <= config.rounds
-    )
+    theirs, ours = continuation_key({**defaults, **saved["heldq"]}), continuation_key(config)
+    done = saved["counters"]["rounds"]
+    if not improving(build(HeldQConfig, {**defaults, **saved["heldq"]}), done) and not improving(config, done):
+        for name in IMPROVEMENT_SETTINGS:  # their finished rounds were the same plain ones
+            theirs.pop(name), ours.pop(name)
+    return theirs == ours and done <= config.rounds
 
 
 def heldq_finished(config: HeldQConfig, out_dir: str | Path) -> bool:
@@ -422,18 +498,18 @@ def train_heldq(
     venv.seed(config.seed + 1000 * counters["rounds"])
     observations = venv.reset()
     while counters["rounds"] < config.rounds:
+        round_number = counters["rounds"] + 1
         rng = np.random.default_rng([config.seed, counters["rounds"]])
 
-        def greedy(batch: dict[str, np.ndarray]) -> np.ndarray:
-            return greedy_actions(network, batch, config.switch_margin)
-
+        margin = config.improve_switch_margin if improving(config, round_number) else config.switch_margin
         started = time.monotonic()
-        collector = _Collector(venv, config, rng, greedy if counters["rounds"] > 0 else None)
+        behaviour = partial(greedy_actions, network, switch_margin=margin) if round_number > 1 else None
+        collector = _Collector(venv, config, rng, behaviour, improving(config, round_number), round_number)
         observations = collector.run(observations, per_round)
         samples = _concatenate(samples, collector.arrays())
         _write_samples(samples_path, samples)
         collected = time.monotonic()
-        training, held_out = split(samples, config)
+        training, held_out = split(fitted_samples(samples, config, round_number), config)
         loss = fit(network, optimiser, training, config, generator)
         seconds = (collected - started, time.monotonic() - collected)
         counters = {"rounds": counters["rounds"] + 1, "env_steps": counters["env_steps"] + per_round}
