@@ -152,24 +152,66 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
     return render
 
 
-def heldq_rounds(runs: tuple[tuple[str, str], ...]) -> Callable[[], str]:
-    """Each round of held-action Q runs: ``(task, progress.csv file)`` rows."""
+def heldq_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: str = "heldq_cnn") -> Callable[[], str]:
+    """A learner graded once per training seed: ``seeds`` holds ``(training seed,
+    evaluation.json)`` pairs, each grading ``learner`` (and ``<learner>_blindfolded``) on the
+    same episodes as the ``baselines`` evaluation file, which gives the best constant action
+    and the weave. The last row is the mean over training seeds."""
+
+    def render() -> str:
+        reference = _read(baselines)
+        name = best_constant(reference["agents"])
+        best, weave = reference["agents"][name]["hits"], reference["agents"]["weave"]["hits"]
+        lines = [
+            "| training seed | hits/sim | s.d. over graded seeds | hit-free sims | x best constant | x weave | "
+            "blindfolded hits/sim |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        ratios = []
+        for seed, path in seeds:
+            graded = _read(path)
+            if graded["config"]["evaluation"] != reference["config"]["evaluation"]:
+                raise ValueError(f"{path} was graded on other episodes than {baselines}")
+            agent, blind = graded["agents"][learner], graded["agents"].get(f"{learner}_blindfolded")
+            ratios.append(agent["hits"] / best)
+            lines.append(
+                f"| {seed} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | {agent['hit_free']:.1%} | "
+                f"{agent['hits'] / best:.2f} | {agent['hits'] / weave:.2f} | "
+                f"{'' if blind is None else format(blind['hits'], '.3f')} |".replace("%", " %")
+            )
+        mean = sum(ratios) / len(ratios)
+        lines.append(f"| mean of {len(ratios)} | | | | {mean:.2f} | | |")
+        return "\n".join(lines)
+
+    return render
+
+
+def heldq_rounds(runs: tuple[tuple[str, str, int], ...]) -> Callable[[], str]:
+    """Each round of held-action Q runs from a first one: ``(task, progress.csv file, first
+    round)`` rows."""
 
     def render() -> str:
         import csv
 
         lines = [
-            "| task | round | env steps | samples | hurt | held-out loss | held-out accuracy |",
-            "|---|---|---|---|---|---|---|",
+            "| task | round | env steps | samples | hurt, all samples | hurt, the round's | held-out loss | "
+            "held-out accuracy |",
+            "|---|---|---|---|---|---|---|---|",
         ]
-        for task, path in runs:
+        for task, path, first in runs:
             with open(RESULTS / path, newline="") as handle:
-                for row in csv.DictReader(handle):
-                    lines.append(
-                        f"| {task} | {row['round']} | {int(row['env_steps']):,} | {int(row['samples']):,} | "
-                        f"{100 * float(row['hurt_fraction']):.0f} % | {float(row['heldout_loss']):.3f} | "
-                        f"{100 * float(row['heldout_accuracy']):.1f} % |"
-                    )
+                rows = list(csv.DictReader(handle))
+            hurt_so_far = [(int(row["samples"]), int(row["samples"]) * float(row["hurt_fraction"])) for row in rows]
+            for index, row in enumerate(rows):
+                if int(row["round"]) < first:
+                    continue
+                before = hurt_so_far[index - 1] if index else (0, 0.0)
+                this_round = hurt_so_far[index][1] - before[1], hurt_so_far[index][0] - before[0]
+                lines.append(
+                    f"| {task} | {row['round']} | {int(row['env_steps']):,} | {int(row['samples']):,} | "
+                    f"{100 * float(row['hurt_fraction']):.0f} % | {100 * this_round[0] / this_round[1]:.0f} % | "
+                    f"{float(row['heldout_loss']):.3f} | {100 * float(row['heldout_accuracy']):.1f} % |"
+                )
         return "\n".join(lines)
 
     return render
@@ -590,10 +632,20 @@ TABLES: dict[str, Callable[[], str]] = {
                 ("heldq_validation/tracking_600k_margins.json", "heldq_validation/tracking_600k_margins_wide.json"),
                 "heldq_validation/tracking_600k/evaluation.json",
             ),
+            (
+                "tracking",
+                "600,000 + 200,000 policy iteration",
+                ("heldq_validation/tracking_policy_iteration_margins.json",),
+                "heldq_validation/tracking_600k/evaluation.json",
+            ),
         )
     ),
     "heldq-rounds": heldq_rounds(
-        (("thesis", "heldq_validation/thesis_progress.csv"), ("tracking", "heldq_validation/tracking_progress.csv"))
+        (
+            ("thesis", "heldq_validation/thesis_progress.csv", 1),
+            ("tracking", "heldq_validation/tracking_progress.csv", 1),
+            ("tracking, policy iteration", "heldq_validation/tracking_policy_iteration_progress.csv", 7),
+        )
     ),
     "detection-beliefs": detection_beliefs,
     "anticipation-speed": anticipation_speed,
