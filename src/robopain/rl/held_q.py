@@ -49,6 +49,7 @@ iteration after the rounds it finished), and ``progress.csv``
 from __future__ import annotations
 
 import csv
+import io
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,7 +61,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
-from robopain.atomic import write_bytes_atomic
+from robopain.atomic import write_bytes_atomic, write_text_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data, build
 from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
@@ -549,6 +550,7 @@ def _log(
     held_out: tuple[float, float],
     seconds: tuple[float, float],
 ) -> None:
+    _upgrade_progress(path)
     new = not path.is_file()
     with path.open("a", newline="") as handle:
         writer = csv.writer(handle)
@@ -559,3 +561,20 @@ def _log(
         writer.writerow(
             [counters["rounds"], counters["env_steps"], len(samples["action"])] + [f"{v:.4f}" for v in figures]
         )
+
+
+def _upgrade_progress(path: Path) -> None:
+    """Rewrite a ``progress.csv`` written with fewer columns than :data:`PROGRESS_COLUMNS`
+    under today's header, its rows kept and their missing figures left empty."""
+    if not path.is_file():
+        return
+    with path.open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    if not rows or tuple(rows[0]) == PROGRESS_COLUMNS:
+        return
+    if tuple(rows[0]) != PROGRESS_COLUMNS[: len(rows[0])]:
+        raise ValueError(f"{path} is not a held-action Q progress log (header {rows[0]}); move it away to resume")
+    padded = [row + [""] * (len(PROGRESS_COLUMNS) - len(row)) for row in rows[1:]]
+    text = io.StringIO(newline="")
+    csv.writer(text).writerows([PROGRESS_COLUMNS, *padded])
+    write_text_atomic(path, text.getvalue())
