@@ -10,7 +10,11 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-HISTORY = re.compile(r"session [0-9]|issue [0-9]|th[e] issue|issue['’]s|\bth[e] VM\b", re.IGNORECASE)
+HISTORY = re.compile(
+    r"session [0-9]|issue [0-9]|th[e] issue|issue['’]s|\bth[e] VM\b"
+    r"|(this|previous|same|earlier|last|several) sessions?\b",
+    re.IGNORECASE,
+)
 
 
 def test_the_readme_is_a_newcomers_page():
