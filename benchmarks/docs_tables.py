@@ -152,35 +152,59 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
     return render
 
 
+HELDQ_TRACKING_SEEDS = tuple(
+    (seed, f"heldq_tracking_graded/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(5)
+)
+"""``(training seed, evaluation file)`` of the kept tracking held-action Q policies, graded
+on the 10 x 50 graded episodes; seed 0's file holds the baselines too."""
+
+
+def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: str) -> list[dict]:
+    """Per training seed, ``learner``'s figures from its evaluation file in ``seeds`` (with
+    ``<learner>_blindfolded``, None if not graded), and its hits over the best constant
+    action's and the weave's of the ``baselines`` file, which must grade the same episodes."""
+    reference = _read(baselines)
+    best = reference["agents"][best_constant(reference["agents"])]["hits"]
+    weave = reference["agents"]["weave"]["hits"]
+    rows = []
+    for seed, path in seeds:
+        graded = _read(path)
+        if graded["config"]["evaluation"] != reference["config"]["evaluation"]:
+            raise ValueError(f"{path} was graded on other episodes than {baselines}")
+        agent = graded["agents"][learner]
+        rows.append(
+            {
+                "seed": seed,
+                "agent": agent,
+                "blindfolded": graded["agents"].get(f"{learner}_blindfolded"),
+                "x best constant": agent["hits"] / best,
+                "x weave": agent["hits"] / weave,
+            }
+        )
+    return rows
+
+
 def heldq_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: str = "heldq_cnn") -> Callable[[], str]:
-    """A learner graded once per training seed: ``seeds`` holds ``(training seed,
-    evaluation.json)`` pairs, each grading ``learner`` (and ``<learner>_blindfolded``) on the
-    same episodes as the ``baselines`` evaluation file, which gives the best constant action
-    and the weave. The last row is the mean over training seeds."""
+    """A learner graded once per training seed (:func:`graded_seeds`); the last row is the
+    mean ratio over training seeds."""
 
     def render() -> str:
-        reference = _read(baselines)
-        name = best_constant(reference["agents"])
-        best, weave = reference["agents"][name]["hits"], reference["agents"]["weave"]["hits"]
+        rows = graded_seeds(baselines, seeds, learner)
         lines = [
             "| training seed | hits/sim | s.d. over graded seeds | hit-free sims | x best constant | x weave | "
             "blindfolded hits/sim |",
             "|---|---|---|---|---|---|---|",
         ]
-        ratios = []
-        for seed, path in seeds:
-            graded = _read(path)
-            if graded["config"]["evaluation"] != reference["config"]["evaluation"]:
-                raise ValueError(f"{path} was graded on other episodes than {baselines}")
-            agent, blind = graded["agents"][learner], graded["agents"].get(f"{learner}_blindfolded")
-            ratios.append(agent["hits"] / best)
+        for row in rows:
+            agent, blind = row["agent"], row["blindfolded"]
             lines.append(
-                f"| {seed} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | {agent['hit_free']:.1%} | "
-                f"{agent['hits'] / best:.2f} | {agent['hits'] / weave:.2f} | "
-                f"{'' if blind is None else format(blind['hits'], '.3f')} |".replace("%", " %")
+                f"| {row['seed']} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | "
+                f"{100 * agent['hit_free']:.1f} % | {row['x best constant']:.2f} | {row['x weave']:.2f} | "
+                f"{'' if blind is None else format(blind['hits'], '.3f')} |"
             )
-        mean = sum(ratios) / len(ratios)
-        lines.append(f"| mean of {len(ratios)} | | | | {mean:.2f} | | |")
+        mean = sum(row["x best constant"] for row in rows) / len(rows)
+        weave = sum(row["x weave"] for row in rows) / len(rows)
+        lines.append(f"| mean of {len(rows)} | | | | {mean:.2f} | {weave:.2f} | |")
         return "\n".join(lines)
 
     return render

@@ -15,6 +15,7 @@ import json
 import statistics
 from pathlib import Path
 
+from docs_tables import HELDQ_TRACKING_SEEDS, graded_seeds
 from markers import replace_between
 from robopain.pipeline.report import anticipation_rows, detection_rows, eight_ball_rows
 
@@ -71,12 +72,13 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
             out.append((f"ch. 5, {task}: {agent}, hits per simulation (x the best constant action)",
                         "1x (a constant action)" if learner else "-", f"{hits} ({ratio}x)",
                         "<= 0.5x" if learner else "-", folder))  # fmt: skip
-    rows = eight_ball_rows(_read("heldq_tracking_graded/evaluation.json"))
-    for agent, hits, _, ratio in rows:
-        if agent == "heldq_cnn":  # its weave and blindfolded rows are in the docs
-            out.append(("ch. 5, tracking task: heldq_cnn (camera, pain only; training seed 0), hits per simulation "
-                        "(x the best constant action)", "1x (a constant action)", f"{hits} ({ratio}x)",
-                        "<= 0.5x on each of 5 seeds", "heldq_tracking_graded"))  # fmt: skip
+    seeds = [seed for seed in HELDQ_TRACKING_SEEDS if (RESULTS / seed[1]).is_file()]
+    rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], tuple(seeds), "heldq_cnn")
+    ratios = [row["x best constant"] for row in rows]
+    out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only), x the best constant action, each of "
+                f"{len(rows)} training seeds (mean)", "1x (a constant action)",
+                f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f})",
+                "<= 0.5x each, mean <= 0.35x", "heldq_tracking_graded"))  # fmt: skip
     return out
 
 

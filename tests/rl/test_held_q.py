@@ -324,3 +324,19 @@ def test_a_progress_log_of_fewer_columns_gets_todays_header_and_keeps_its_rows(t
     with pytest.raises(ValueError, match="not a held-action Q progress log"):
         _log(path, {"rounds": 2, "env_steps": 200}, samples, 0.5, (0.55, 0.75), (10.0, 2.0))
     assert path.read_text() == "step,reward\n1,2\n"  # nothing lost
+
+
+def test_a_learner_record_leaves_the_policy_iteration_settings_to_the_checkpoint(tmp_path):
+    import json
+
+    from robopain.pipeline.rl import learner_record
+    from robopain.rl.held_q import IMPROVEMENT_SETTINGS
+
+    plain = {"learner": "heldq_cnn", "settings": {"horizon": 64}}
+    (tmp_path / "learner.json").write_text(json.dumps(plain))
+    improving = {"learner": "heldq_cnn", "settings": {"horizon": 64, "improve_from_round": 7}}
+    assert learner_record(tmp_path, improving, "heldq_cnn", IMPROVEMENT_SETTINGS) == tmp_path / "learner.json"
+    with pytest.raises(ValueError, match="other settings"):
+        learner_record(tmp_path, improving, "heldq_cnn")
+    with pytest.raises(ValueError, match="other settings"):  # every other setting is still checked
+        learner_record(tmp_path, {**improving, "settings": {"horizon": 48}}, "heldq_cnn", IMPROVEMENT_SETTINGS)
