@@ -153,7 +153,7 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
 
 
 HELDQ_TRACKING_SEEDS = tuple(
-    (seed, f"heldq_tracking_graded/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(5)
+    (seed, f"heldq_tracking_graded/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(2)
 )
 """``(training seed, evaluation file)`` of the kept tracking held-action Q policies, graded
 on the 10 x 50 graded episodes; seed 0's file holds the baselines too."""
@@ -636,6 +636,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
+    "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS),
     "heldq-validation": heldq_validation(
         (
             (

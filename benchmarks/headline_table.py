@@ -72,13 +72,12 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
             out.append((f"ch. 5, {task}: {agent}, hits per simulation (x the best constant action)",
                         "1x (a constant action)" if learner else "-", f"{hits} ({ratio}x)",
                         "<= 0.5x" if learner else "-", folder))  # fmt: skip
-    seeds = [seed for seed in HELDQ_TRACKING_SEEDS if (RESULTS / seed[1]).is_file()]
-    rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], tuple(seeds), "heldq_cnn")
-    ratios = [row["x best constant"] for row in rows]
+    rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, "heldq_cnn")
+    ratios, weave = [row["x best constant"] for row in rows], [row["x weave"] for row in rows]
     out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only), x the best constant action, each of "
-                f"{len(rows)} training seeds (mean)", "1x (a constant action)",
-                f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f})",
-                "<= 0.5x each, mean <= 0.35x", "heldq_tracking_graded"))  # fmt: skip
+                f"{len(rows)} training seeds (mean; x the blind weave)", "1x (a constant action)",
+                f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f}; "
+                f"{statistics.mean(weave):.2f}x)", "<= 0.5x each, mean <= 0.35x", "heldq_tracking_graded"))  # fmt: skip
     return out
 
 
