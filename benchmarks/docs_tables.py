@@ -153,7 +153,7 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
 
 
 HELDQ_TRACKING_SEEDS = tuple(
-    (seed, f"heldq_tracking_graded/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(2)
+    (seed, f"heldq_tracking_graded/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(5)
 )
 """``(training seed, evaluation file)`` of the kept tracking held-action Q policies, graded
 on the 10 x 50 graded episodes; seed 0's file holds the baselines too."""
