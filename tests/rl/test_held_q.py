@@ -309,11 +309,12 @@ def test_a_sample_file_from_before_rounds_were_recorded_reads_as_round_zero(tmp_
 
 
 def test_a_progress_log_of_fewer_columns_gets_todays_header_and_keeps_its_rows(tmp_path):
-    from robopain.rl.held_q import PROGRESS_COLUMNS, _log
+    from robopain.rl.held_q import PROGRESS_COLUMNS, _log, _upgrade_progress
 
     path = tmp_path / "progress.csv"
     path.write_text(",".join(PROGRESS_COLUMNS[:7]) + "\n1,100,8,0.5000,0.6000,0.6100,0.7000\n")
     samples = {"hurt": np.array([True, False, False]), "action": np.zeros(3)}
+    _upgrade_progress(path)
     _log(path, {"rounds": 2, "env_steps": 200}, samples, 0.5, (0.55, 0.75), (10.0, 2.0))
     with path.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -321,9 +322,10 @@ def test_a_progress_log_of_fewer_columns_gets_todays_header_and_keeps_its_rows(t
     assert rows[0]["heldout_accuracy"] == "0.7000" and rows[0]["collect_seconds"] == ""
     assert rows[1]["round"] == "2" and rows[1]["collect_seconds"] == "10.0000"
     path.write_text("step,reward\n1,2\n")
+    config = HeldQConfig(env_steps=240, rounds=1, num_envs=2, horizon=8, action_repeat=2, epochs=1)
     with pytest.raises(ValueError, match="not a held-action Q progress log"):
-        _log(path, {"rounds": 2, "env_steps": 200}, samples, 0.5, (0.55, 0.75), (10.0, 2.0))
-    assert path.read_text() == "step,reward\n1,2\n"  # nothing lost
+        train_heldq(ScriptedVecEnv(num_envs=2), config, tmp_path)
+    assert path.read_text() == "step,reward\n1,2\n" and not (tmp_path / "checkpoint.pt").exists()  # refused first
 
 
 def test_a_learner_record_leaves_the_policy_iteration_settings_to_the_checkpoint(tmp_path):

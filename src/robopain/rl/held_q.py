@@ -479,6 +479,7 @@ def train_heldq(
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     settings = as_json_data(config)
     checkpoint, samples_path = out_dir / "checkpoint.pt", out_dir / "samples.npz"
+    _upgrade_progress(out_dir / "progress.csv")  # before any work: a log that is not ours is refused
     counters = {"rounds": 0, "env_steps": 0}
     samples = None
     if checkpoint.is_file():
@@ -550,7 +551,6 @@ def _log(
     held_out: tuple[float, float],
     seconds: tuple[float, float],
 ) -> None:
-    _upgrade_progress(path)
     new = not path.is_file()
     with path.open("a", newline="") as handle:
         writer = csv.writer(handle)
@@ -565,7 +565,8 @@ def _log(
 
 def _upgrade_progress(path: Path) -> None:
     """Rewrite a ``progress.csv`` written with fewer columns than :data:`PROGRESS_COLUMNS`
-    under today's header, its rows kept and their missing figures left empty."""
+    under today's header, its rows kept and their missing figures left empty (a ValueError
+    for a file that is no such log)."""
     if not path.is_file():
         return
     with path.open(newline="") as handle:
