@@ -11,6 +11,7 @@ with it, the command exits 1 when a block differs from what its result files giv
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import re
 import sys
@@ -215,8 +216,6 @@ def heldq_rounds(runs: tuple[tuple[str, str, int], ...]) -> Callable[[], str]:
     round)`` rows."""
 
     def render() -> str:
-        import csv
-
         lines = [
             "| task | round | env steps | samples | hurt, all samples | hurt, the round's | held-out loss | "
             "held-out accuracy |",
