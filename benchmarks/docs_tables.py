@@ -124,6 +124,13 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
     return render
 
 
+def _blind_references(evaluation: dict) -> tuple[str, float, float]:
+    """An RL evaluation's best constant action, its hits per simulation and the weave's."""
+    agents = evaluation["agents"]
+    name = best_constant(agents)
+    return name, agents[name]["hits"], agents["weave"]["hits"]
+
+
 def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) -> Callable[[], str]:
     """Held-action Q on validation episodes, from ``benchmarks/heldq_margins.py`` files:
     ``(task, env steps label, margins files, baselines evaluation file)`` rows, one line per
@@ -136,10 +143,7 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
             "|---|---|---|---|---|---|---|---|---|",
         ]
         for task, steps, margins, baselines in rows:
-            evaluation = _read(baselines)
-            name = best_constant(evaluation["agents"])
-            best = evaluation["agents"][name]["hits"]
-            weave = evaluation["agents"]["weave"]["hits"]
+            name, best, weave = _blind_references(_read(baselines))
             for row in (row for path in margins for row in _read(path)["rows"]):
                 hits = row["hits per simulation"]
                 seeds = ", ".join(f"{v:.2f}" for v in row["per seed"])
@@ -165,8 +169,7 @@ def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: st
     ``<learner>_blindfolded``, None if not graded), and its hits over the best constant
     action's and the weave's of the ``baselines`` file, which must grade the same episodes."""
     reference = _read(baselines)
-    best = reference["agents"][best_constant(reference["agents"])]["hits"]
-    weave = reference["agents"]["weave"]["hits"]
+    _, best, weave = _blind_references(reference)
     rows = []
     for seed, path in seeds:
         graded = _read(path)
@@ -224,15 +227,16 @@ def heldq_rounds(runs: tuple[tuple[str, str, int], ...]) -> Callable[[], str]:
         for task, path, first in runs:
             with open(RESULTS / path, newline="") as handle:
                 rows = list(csv.DictReader(handle))
-            hurt_so_far = [(int(row["samples"]), int(row["samples"]) * float(row["hurt_fraction"])) for row in rows]
+            samples = [int(row["samples"]) for row in rows]  # so far, after each round
+            hurt = [count * float(row["hurt_fraction"]) for count, row in zip(samples, rows, strict=True)]
             for index, row in enumerate(rows):
                 if int(row["round"]) < first:
                     continue
-                before = hurt_so_far[index - 1] if index else (0, 0.0)
-                this_round = hurt_so_far[index][1] - before[1], hurt_so_far[index][0] - before[0]
+                new_samples = samples[index] - (samples[index - 1] if index else 0)
+                new_hurt = hurt[index] - (hurt[index - 1] if index else 0.0)
                 lines.append(
-                    f"| {task} | {row['round']} | {int(row['env_steps']):,} | {int(row['samples']):,} | "
-                    f"{100 * float(row['hurt_fraction']):.0f} % | {100 * this_round[0] / this_round[1]:.0f} % | "
+                    f"| {task} | {row['round']} | {int(row['env_steps']):,} | {samples[index]:,} | "
+                    f"{100 * float(row['hurt_fraction']):.0f} % | {100 * new_hurt / new_samples:.0f} % | "
                     f"{float(row['heldout_loss']):.3f} | {100 * float(row['heldout_accuracy']):.1f} % |"
                 )
         return "\n".join(lines)

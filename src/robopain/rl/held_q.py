@@ -436,12 +436,13 @@ def continuation_key(config: HeldQConfig | dict) -> dict[str, Any]:
 def _continues(saved: dict[str, Any], config: HeldQConfig) -> bool:
     """Whether ``config`` trains on from the checkpoint ``saved``: the same run, as long or
     longer, or one that turns to policy iteration only after the rounds ``saved`` finished."""
-    defaults = as_json_data(HeldQConfig())  # settings added since the checkpoint was written take their defaults
-    theirs, ours = continuation_key({**defaults, **saved["heldq"]}), continuation_key(config)
+    # settings added since the checkpoint was written take their defaults
+    trained = build(HeldQConfig, {**as_json_data(HeldQConfig()), **saved["heldq"]})
+    theirs, ours = continuation_key(trained), continuation_key(config)
     done = saved["counters"]["rounds"]
-    if not improving(build(HeldQConfig, {**defaults, **saved["heldq"]}), done) and not improving(config, done):
-        for name in IMPROVEMENT_SETTINGS:  # their finished rounds were the same plain ones
-            theirs.pop(name), ours.pop(name)
+    if not improving(trained, done) and not improving(config, done):  # the finished rounds were plain in both
+        theirs = {k: v for k, v in theirs.items() if k not in IMPROVEMENT_SETTINGS}
+        ours = {k: v for k, v in ours.items() if k not in IMPROVEMENT_SETTINGS}
     return theirs == ours and done <= config.rounds
 
 
