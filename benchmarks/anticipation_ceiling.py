@@ -34,10 +34,8 @@ import mujoco
 import numpy as np
 
 from anticipation_cue import ball_mask  # this folder (the script's own) is on sys.path
-from robopain.atomic import write_json_atomic
-from robopain.config import build
-from robopain.data.transitions import SafeEnvConfig
-from robopain.data.videos import (
+from robopain.anticipate.evaluation import ground_truth_labels
+from robopain.anticipate.videos import (
     VideoConfig,
     VideoData,
     VideoGroundTruth,
@@ -45,7 +43,9 @@ from robopain.data.videos import (
     load_videos,
     make_camera_env,
 )
-from robopain.perception.anticipation_eval import ground_truth_labels
+from robopain.atomic import write_json_atomic
+from robopain.config import build
+from robopain.data.transitions import SafeEnvConfig
 from robopain.sim.launch import GRAVITY, BallLaunch, aimed_velocities
 
 TARGETS = {"issue": 0.97, "thesis": 0.91183}

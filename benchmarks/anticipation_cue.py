@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from robopain.anticipate.videos import load_video_ground_truth, load_videos
 from robopain.atomic import write_json_atomic
-from robopain.data.videos import load_video_ground_truth, load_videos
 
 
 def ball_mask(frames: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ of 64x64 frames on the CPU, in the same run; each round times both modes, and th
 round with the fastest stateful stream is reported (memory does not vary between
 rounds). Targets: stateful >= 1,000 steps/s, >= 5x the window, peak
 inference memory <= 20 % of the window's. The same figures as
-``robopain anticipate benchmark``; see :mod:`robopain.perception.anticipation_speed`.
+``robopain anticipate benchmark``; see :mod:`robopain.anticipate.speed`.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from robopain.anticipate.anticipator import load_anticipator
+from robopain.anticipate.speed import compare_modes, format_comparison
 from robopain.atomic import write_json_atomic
-from robopain.perception.anticipation import load_anticipator
-from robopain.perception.anticipation_speed import compare_modes, format_comparison
 from robopain.provenance import machine
 
 

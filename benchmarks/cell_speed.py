@@ -25,8 +25,8 @@ from pathlib import Path
 
 import torch
 
-from robopain.nn import VECTOR_CELLS, RecurrentStack, make_cell
-from robopain.nn.svdrnn import SVDRNN
+from robopain.cells import VECTOR_CELLS, RecurrentStack, make_cell
+from robopain.cells.svdrnn import SVDRNN
 
 
 def two_layers(name: str, hidden: int) -> RecurrentStack:

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robopain.perception.detector import DetectorSettings, PerturbationDetector
-from robopain.perception.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
-from robopain.perception.noise import NoiseModel
-from robopain.pipeline.detect import DEFAULT_SPEC
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
+from robopain.detect.noise import NoiseModel
 from robopain.provenance import machine
+from robopain.study.detect import DEFAULT_SPEC
 
 
 def make_detector(

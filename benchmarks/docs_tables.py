@@ -18,7 +18,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from robopain.pipeline.rl_report import COLUMNS, best_constant, table_rows
+from robopain.study.rl_report import COLUMNS, best_constant, table_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from docs_tables import HELDQ_TRACKING_SEEDS, graded_seeds
 from markers import replace_between
-from robopain.pipeline.report import anticipation_rows, detection_rows, eight_ball_rows
+from robopain.study.report import anticipation_rows, detection_rows, eight_ball_rows
 
 RESULTS = Path(__file__).resolve().parent / "results"
 START, END = "<!-- headline:start -->", "<!-- headline:end -->"

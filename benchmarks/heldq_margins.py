@@ -19,11 +19,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.pipeline.rl import RLConfig
 from robopain.rl.agents import BlindfoldedAgent
 from robopain.rl.evaluation import evaluate_agent
 from robopain.rl.held_q import HeldQAgent, load_heldq_network
 from robopain.rl.tasks import TaskConfig, make_policy_env
+from robopain.study.rl import RLConfig
 
 
 def main() -> None:

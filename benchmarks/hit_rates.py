@@ -2,7 +2,7 @@
 
     python benchmarks/hit_rates.py [--episodes 200] [--out benchmarks/results/sim_hit_rates]
 
-Runs :func:`robopain.pipeline.simulate.run_simulate` with ``episodes`` per ball count and
+Runs :func:`robopain.study.simulate.run_simulate` with ``episodes`` per ball count and
 policy and no video, writing its ``summary.json`` and ``summary.md`` into ``--out``.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from robopain.pipeline.simulate import SimulateConfig, run_simulate
+from robopain.study.simulate import SimulateConfig, run_simulate
 
 
 def main() -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robopain.perception.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector
 from robopain.rl.rewards import IntrinsicReward
 from robopain.rl.tasks import TaskConfig
 from robopain.sim.policies import make_policy

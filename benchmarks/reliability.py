@@ -29,7 +29,7 @@ from markers import replace_between
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- reliability:start -->", "<!-- reliability:end -->"
-TESTS = ["tests/hostile", "tests/pipeline/test_study.py::test_hostile_file_names_in_a_run_run_no_script_in_its_report"]
+TESTS = ["tests/hostile", "tests/study/test_study.py::test_hostile_file_names_in_a_run_run_no_script_in_its_report"]
 
 #: test (function name, without parameters) -> (what is tried, the outcome when it passes)
 ROWS = {

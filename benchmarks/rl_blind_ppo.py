@@ -27,15 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-import robopain  # noqa: F401  (headless GL before MuJoCo)
-from robopain.perception.detector import PerturbationDetector
-from robopain.pipeline.rl import RLConfig, train_learner
+import robopain.sim  # noqa: F401  (headless GL before MuJoCo)
+from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
 from robopain.rl.networks import NetworkConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent
 from robopain.rl.tasks import make_policy_env
 from robopain.sim.dodgeball import ACTION_NAMES
+from robopain.study.rl import RLConfig, train_learner
 
 
 def action_mix(model, make_env, episodes: int = 20) -> dict[str, list[float]]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from robopain.pipeline.rl_report import plot_training_curves
+from robopain.study.rl_report import plot_training_curves
 
 
 def main() -> None:

@@ -98,8 +98,8 @@ def _keep_heldq(source: Path, target: Path, switch_margin: float | None) -> Path
 def check() -> list[str]:
     """Problems with the kept policies (empty: every one loads as ``robopain rl evaluate`` loads it)."""
     from robopain.data.transitions import SafeEnvConfig
-    from robopain.pipeline.rl import RLConfig, load_agent
     from robopain.rl.tasks import TaskConfig
+    from robopain.study.rl import RLConfig, load_agent
 
     problems = []
     for entry in read_manifest():

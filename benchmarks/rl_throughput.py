@@ -26,7 +26,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from robopain.atomic import write_json_atomic
-from robopain.perception.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector
 from robopain.provenance import machine
 from robopain.rl.ppo import PPOConfig, train_ppo
 from robopain.rl.reinforce import ReinforceConfig, train_reinforce

@@ -26,7 +26,7 @@ import torch
 from stable_baselines3 import PPO
 
 from rl_throughput import pain_venv, steps_per_second  # this folder (the script's own) is on sys.path
-from robopain.perception.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector
 from robopain.rl.ppo import PPOConfig, train_ppo
 from robopain.rl.tasks import TaskConfig
 

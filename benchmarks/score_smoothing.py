@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robopain.perception.anticipation import flag_onsets
-from robopain.perception.detector import PerturbationDetector
-from robopain.perception.evaluation import EvalConfig, auroc, simulate_evaluation
-from robopain.pipeline.bar_detect import evaluation_policies
+from robopain.anticipate.anticipator import flag_onsets
+from robopain.detect.detector import PerturbationDetector
+from robopain.detect.evaluation import EvalConfig, auroc, simulate_evaluation
+from robopain.study.bar_detect import evaluation_policies
 
 
 def main() -> None:

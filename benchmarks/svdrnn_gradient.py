@@ -4,7 +4,7 @@
 
 The ``paper`` profile's add-task model (two SVDRNN layers of 50 units) at its initial
 weights, on the first ``batch`` training sequences: the gradient of the MSE in float32
-and float64, through :func:`robopain.nn.svdrnn.square_svd`'s default path and through
+and float64, through :func:`robopain.cells.svdrnn.square_svd`'s default path and through
 LAPACK's SVD at every step; each one's norm and its relative difference from the
 float64 LAPACK gradient. Also the smallest gap between neighbouring singular values of
 the cell states (relative to the largest), which the SVD's backward pass divides by.
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import torch
 
-from robopain.bench.config import load_bench_config
-from robopain.bench.harness import SequenceModel, load_data
-from robopain.nn import svdrnn
+from robopain.cells import svdrnn
+from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.harness import SequenceModel, load_data
 
 
 def gradient(x, y, seed: int, dtype: torch.dtype, gram_min_ratio: float | None) -> torch.Tensor:

@@ -4,7 +4,7 @@
 
 Times forward + backward + Adam step of the ``paper`` profile's add-task model (two
 SVDRNN layers of 50 units, batch 128, T = 50) on its first training batches, once
-with :func:`robopain.nn.svdrnn.square_svd`'s default (``GRAM_MIN_RATIO``) and once with
+with :func:`robopain.cells.svdrnn.square_svd`'s default (``GRAM_MIN_RATIO``) and once with
 LAPACK's SVD at every step (``gram_min_ratio=None``), interleaved; prints the best
 batch time of each and how many of the per-step SVDs fell back to LAPACK (a batch
 holding an ill-conditioned cell state does). One thread. The cell-speed benchmark's
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import torch
 
-from robopain.bench.config import load_bench_config
-from robopain.bench.harness import SequenceModel, load_data
-from robopain.nn import svdrnn
+from robopain.cells import svdrnn
+from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.harness import SequenceModel, load_data
 
 
 def main() -> None:

@@ -8,11 +8,14 @@ import sys
 
 import pytest
 
-# The environment as the user had it, before importing robopain (and through it
+#: Fixtures shared across test folders (safe data, a trained detector, detector-labelled videos).
+pytest_plugins = ["tests.fixtures"]
+
+# The environment as the user had it, before importing robopain.sim (and through it
 # MuJoCo) set MUJOCO_GL, LP_NUM_THREADS and PYOPENGL_PLATFORM in this process.
 USER_ENVIRONMENT = dict(os.environ)
 
-import robopain  # noqa: E402,F401  (registers the environments, sets up headless GL)
+import robopain.sim  # noqa: E402,F401  (registers the environments, sets up headless GL)
 
 if os.environ.get("PYTEST_XDIST_WORKER"):  # pytest -n: one torch thread per worker, so workers share the cores
     import torch

@@ -8,8 +8,7 @@ import sys
 from pathlib import Path
 
 from robopain.cli import main
-
-from .perception.conftest import TINY_DETECT
+from tests.fixtures import TINY_DETECT
 
 
 def test_detect_run_then_evaluate_the_saved_detector(tmp_path, capsys):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from robopain.config import ConfigError, as_dict, load_config
-from robopain.pipeline.run import RunConfig
+from robopain.study.run import RunConfig
 
 
 def test_defaults_without_file_or_overrides():
@@ -52,8 +52,8 @@ def test_missing_or_corrupt_files_are_clear_errors(tmp_path):
 def test_a_partial_table_keeps_the_fields_own_defaults():
     """``models.train`` defaults to 30 epochs (TrainConfig's own default is 250): overriding
     its seed must not reset the epochs; the same for a default factory's policy."""
-    from robopain.pipeline.anticipate import AnticipateConfig
-    from robopain.pipeline.detect import DetectConfig
+    from robopain.study.anticipate import AnticipateConfig
+    from robopain.study.detect import DetectConfig
 
     detect = load_config(DetectConfig, None, ["models.train.seed=4"])
     assert (detect.models.train.seed, detect.models.train.epochs) == (4, 30)

@@ -7,6 +7,7 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +23,21 @@ def test_the_readme_is_a_newcomers_page():
     assert len(text.splitlines()) <= 300
     for needed in ("make run", "make test", "make docs", "gym.make(", "## Results", "## Commands", "## Layout"):
         assert needed in text, needed
+
+
+def test_the_layout_section_shows_the_tree_in_the_order_of_the_import_layers():
+    text = (ROOT / "README.md").read_text()
+    tree = re.search(r"```text\nsrc/robopain/\n(.*?)\ntests/", text, re.DOTALL).group(1)
+    shown = [name.strip(",") for line in tree.splitlines() if not line.startswith("   ") for name in line.split()
+             if name.endswith(("/", ".py", ".py,"))]  # fmt: skip
+    package = ROOT / "src" / "robopain"
+    entries = {p.name + "/" for p in package.iterdir() if (p / "__init__.py").is_file()}
+    entries |= {p.name for p in package.glob("*.py") if p.name != "__init__.py"}
+    assert sorted(shown) == sorted(entries), "README.md's Layout section must name every package and module"
+    contract = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"][0]
+    layers = [name.strip() for layer in contract["layers"] for name in layer.split("|")]
+    as_layers = [name.removesuffix("/").removesuffix(".py") for name in shown]
+    assert as_layers == layers, "the Layout section lists the packages in the layers contract's order, top down"
 
 
 def test_the_readmes_first_env_example_runs(tmp_path):
@@ -61,7 +77,7 @@ def test_the_docs_generated_tables_are_current():
 
 
 def test_the_docs_build_strictly_and_their_index_opens_in_chromium(tmp_path):
-    from tests.pipeline.test_study import open_in_chromium
+    from tests.study.test_study import open_in_chromium
 
     site = tmp_path / "site"
     environment = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}

@@ -1,7 +1,9 @@
 """robopain: learned robotic pain - benchmarks, perturbation detection, anticipation, RL.
 
-``import robopain`` registers the Gymnasium environments (``robopain/DodgeBall-v0``,
-``robopain/DodgeBall8-v0``) and sets up headless MuJoCo rendering.
+The package root is light: it loads neither MuJoCo nor OpenGL, so the recurrent cells
+(:mod:`robopain.cells`) stay pure PyTorch. ``import robopain.sim`` sets up headless MuJoCo
+rendering and registers the Gymnasium environments (``robopain/DodgeBall-v0``,
+``robopain/DodgeBall8-v0``, ...); every module that simulates imports it.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -10,5 +12,3 @@ try:
     __version__ = version("robopain")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
-
-from robopain import sim  # noqa: E402,F401  (registers the environments)

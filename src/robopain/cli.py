@@ -31,7 +31,34 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from robopain.pipeline.stages import standalone_output
+from robopain.anticipate.anticipator import load_anticipator
+from robopain.anticipate.speed import compare_modes, format_comparison
+from robopain.atomic import write_json_atomic, write_text_atomic
+from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.harness import grid, run_grid
+from robopain.cells.benchmark.report import plot_curves, results_rows, write_tables
+from robopain.config import as_dict
+from robopain.detect.detector import PerturbationDetector
+from robopain.detect.evaluation import EvalConfig, grade, simulate_evaluation
+from robopain.sim.arm_policies import make_arm_policy
+from robopain.sim.bench import format_results, results_json, run_benchmark
+from robopain.sim.dodgeball import DodgeBallEnv
+from robopain.sim.episodes import summarise
+from robopain.sim.policies import make_policy
+from robopain.sim.rotating_bar import RotatingBarEnv
+from robopain.sim.video import record_video
+from robopain.study import detect_report, rl_report
+from robopain.study.anticipate import load_anticipate_config, run_anticipate
+from robopain.study.anticipate_report import AVOIDANCE_COLUMNS
+from robopain.study.bar_detect import evaluation_policies, load_bar_detect_config
+from robopain.study.bar_rl import load_bar_rl_config, run_bar_rl
+from robopain.study.detect import load_detect_config, run_detect
+from robopain.study.report import anticipation_rows, detection_rows, write_study_report
+from robopain.study.rl import load_rl_config, run_rl
+from robopain.study.run import STAGE_NAMES, load_run_config, run_study
+from robopain.study.stages import standalone_output
+from robopain.study.sweep import load_sweep_config, resolve_executor, run_sweep
+from robopain.tables import format_cell
 
 console = Console(width=None if sys.stdout.isatty() else 120, markup=False)  # paths and keys print as they are
 
@@ -109,8 +136,6 @@ def run_directory(args: argparse.Namespace) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from robopain.pipeline.report import anticipation_rows, detection_rows
-    from robopain.pipeline.run import load_run_config, run_study
 
     config = load_run_config(None if args.config else args.profile, args.config, args.set)
     out = run_directory(args)
@@ -131,8 +156,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
 
-    from robopain.pipeline.sweep import load_sweep_config, resolve_executor, run_sweep
-
     sweep = load_sweep_config(None if args.config else args.profile, args.config, args.set)
     sweep = replace(sweep, base=(*sweep.base, *args.base))
     if args.executor or args.address:
@@ -148,19 +171,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from robopain.pipeline.report import write_study_report
 
-    markdown, page = write_study_report(args.run_dir)
+    markdown, page = write_study_report(args.run_dir, STAGE_NAMES)
     console.print(f"wrote {page} and {markdown}")
     return 0
 
 
 def _print_detect(result) -> None:
-    from robopain.pipeline.detect_report import TABLE_COLUMNS, table_rows
-
     episodes = result.body.evaluation_episodes
     title = f"Perturbation detection: {episodes} graded against ground truth (FP/FN: trajectories)"
-    console.print(_table(title, TABLE_COLUMNS, table_rows(result.rows)))
+    console.print(_table(title, detect_report.TABLE_COLUMNS, detect_report.table_rows(result.rows)))
     console.print(f"detector handed on: {result.out_dir / 'detector.pt'} ({' '.join(result.selected)})")
     console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
 
@@ -172,8 +192,6 @@ def detect_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_detect_run(args: argparse.Namespace) -> int:
-    from robopain.pipeline.bar_detect import load_bar_detect_config
-    from robopain.pipeline.detect import load_detect_config, run_detect
 
     profile = None if args.config else args.profile
     arm = args.body == "rotating-bar"
@@ -189,9 +207,6 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 
 
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
-    from robopain.perception.detector import PerturbationDetector
-    from robopain.perception.evaluation import EvalConfig, grade, simulate_evaluation
-    from robopain.pipeline.bar_detect import evaluation_policies
 
     detector = PerturbationDetector.load(args.detector)
     env = detector.env_config()
@@ -221,12 +236,11 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
 
 
 def _print_anticipate(result) -> None:
-    from robopain.pipeline.anticipate_report import AVOIDANCE_COLUMNS, format_cell
 
     summary = result.summary
     rows = []
-    for mode, grade in summary["grades"].items():
-        test, moving = grade["test"]["ground truth"], grade["moving"]["ground truth"]
+    for mode, graded in summary["grades"].items():
+        test, moving = graded["test"]["ground truth"], graded["moving"]["ground truth"]
         rows.append(
             (mode, f"{100 * test['accuracy']:.2f} %", f"{test['auroc']:.4f}", f"{100 * moving['accuracy']:.2f} %")
         )
@@ -243,7 +257,6 @@ def _print_anticipate(result) -> None:
 
 
 def cmd_anticipate_run(args: argparse.Namespace) -> int:
-    from robopain.pipeline.anticipate import load_anticipate_config, run_anticipate
 
     profile = None if args.config else args.profile
     config = load_anticipate_config(profile, args.config, args.set)
@@ -257,15 +270,13 @@ def cmd_anticipate_run(args: argparse.Namespace) -> int:
 
 
 def _print_rl(result) -> None:
-    from robopain.pipeline.rl_report import COLUMNS, table_rows
-
     task = result.summary["config"]["task"]["task"]
-    console.print(_table(f"Eight balls ({task} task): hits per simulation", COLUMNS, table_rows(result.summary)))
+    title = f"Eight balls ({task} task): hits per simulation"
+    console.print(_table(title, rl_report.COLUMNS, rl_report.table_rows(result.summary)))
     console.print(f"report: {result.out_dir / 'evaluation.md'}, figures in {result.out_dir / 'figures'}")
 
 
 def _rl(args: argparse.Namespace, train: bool) -> int:
-    from robopain.pipeline.rl import load_rl_config, run_rl
 
     profile = None if args.config else args.profile
     episodes = getattr(args, "episodes", "graded")
@@ -303,8 +314,6 @@ def cmd_rl_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_rl_bar(args: argparse.Namespace) -> int:
-    from robopain.perception.detector import PerturbationDetector
-    from robopain.pipeline.bar_rl import load_bar_rl_config, run_bar_rl
 
     config = load_bar_rl_config(None if args.config else args.profile, args.config, args.set)
     if not args.detector.is_file():
@@ -323,27 +332,17 @@ def cmd_rl_bar(args: argparse.Namespace) -> int:
 
 
 def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
-    from robopain.perception.anticipation import load_anticipator
-    from robopain.perception.anticipation_speed import compare_modes, format_comparison
 
     model = load_anticipator(args.anticipator)[0] if args.anticipator else None
     report = compare_modes(model=model, window=model.window if model else 5, steps=args.steps, threads=args.threads)
     console.print(format_comparison(report))
     if args.json:
-        from robopain.atomic import write_json_atomic
-
         write_json_atomic(args.json, report)
         console.print(f"wrote {args.json}")
     return 0
 
 
 def cmd_sim_record(args: argparse.Namespace) -> int:
-    from robopain.sim.arm_policies import make_arm_policy
-    from robopain.sim.dodgeball import DodgeBallEnv
-    from robopain.sim.episodes import summarise
-    from robopain.sim.policies import make_policy
-    from robopain.sim.rotating_bar import RotatingBarEnv
-    from robopain.sim.video import record_video
 
     view = {"image_size": args.image_size, "render_mode": "rgb_array", "render_size": (256, 384)}
     if args.env == "rotating-bar":
@@ -369,25 +368,17 @@ def cmd_sim_record(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_bench(args: argparse.Namespace) -> int:
-    from robopain.sim.bench import format_results, results_json, run_benchmark
 
     console.print(f"measuring ({args.rounds} rounds of ~{args.seconds:g} s per figure) ...")
     results = run_benchmark(seconds=args.seconds, rounds=args.rounds, seed=args.seed, peer=not args.no_peer)
     console.print(_table("robopain sim bench (medians over rounds)", ("figure", "value"), format_results(results)))
     if args.json:
-        from robopain.atomic import write_text_atomic
-
         write_text_atomic(args.json, results_json(results))
         console.print(f"wrote {args.json}")
     return 0
 
 
 def cmd_bench_rnn(args: argparse.Namespace) -> int:
-    from robopain.atomic import write_json_atomic
-    from robopain.bench.config import load_bench_config
-    from robopain.bench.harness import grid, run_grid
-    from robopain.bench.report import plot_curves, results_rows, write_tables
-    from robopain.config import as_dict
 
     profile = None if args.config else args.profile
     config = load_bench_config(profile, args.config, args.set)
@@ -445,7 +436,6 @@ def _add_profile_arguments(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from robopain.pipeline.run import STAGE_NAMES
 
     parser = argparse.ArgumentParser(prog="robopain", description="Learned robotic pain: benchmarks and experiments.")
     commands = parser.add_subparsers(dest="command", required=True)

@@ -19,6 +19,7 @@ import re
 import tomllib
 import types
 import typing
+from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -94,9 +95,8 @@ def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, A
     return values
 
 
-def profile_path(name: str, package: str = "robopain.pipeline") -> Path:
+def profile_path(name: str, package: str = "robopain.study") -> Path:
     """The TOML file ``name`` in ``package``'s ``profiles/`` folder."""
-    from importlib import resources
 
     return Path(str(resources.files(package).joinpath("profiles", name)))
 
@@ -107,7 +107,7 @@ def load_profile_config(
     profile: str | None,
     path: str | Path | None,
     overrides: list[str],
-    package: str = "robopain.pipeline",
+    package: str = "robopain.study",
 ) -> T:
     """A named profile or a TOML file (not both), then ``key=value`` overrides.
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Literal
 
+import torch
+
 Executor = Literal["sequential", "ray"]
 
 
@@ -55,8 +57,6 @@ def _one_thread(fn):
     """``fn`` with torch limited to one thread (each Ray task owns one CPU)."""
 
     def wrapped(*args):
-        import torch
-
         torch.set_num_threads(1)
         return fn(*args)
 

@@ -1,28 +1,33 @@
-"""Figures for reports: a headless pyplot, and atomic PNG writes."""
+"""Figures for reports, drawn without a display, and atomic PNG writes.
+
+Figures are :class:`matplotlib.figure.Figure` objects made directly, not through
+``pyplot``: they need no backend, so drawing one changes nothing in the caller's
+matplotlib session (a notebook keeps its own backend and its open figures).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
 
 from robopain.atomic import write_bytes_atomic
 
 
-def pyplot():
-    """``matplotlib.pyplot`` on the non-interactive Agg backend (no display needed)."""
-    import matplotlib
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kwargs: Any) -> tuple[Figure, Any]:
+    """A new figure of ``figsize`` inches and its axes, as ``pyplot.subplots`` returns them.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ``kwargs`` go to :meth:`matplotlib.figure.Figure.subplots` (``squeeze``, ``sharex``, ...).
+    """
+    figure = Figure(figsize=figsize)
+    return figure, figure.subplots(nrows, ncols, **kwargs)
 
-    return plt
 
-
-def save_figure(figure, path: str | Path, dpi: int = 110) -> Path:
-    """Write ``figure`` as a PNG atomically (an old file survives a failed write), then close it."""
+def save_figure(figure: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Write ``figure`` as a PNG atomically (an old file survives a failed write)."""
 
     def write(handle):
         figure.savefig(handle, format="png", dpi=dpi, bbox_inches="tight")
 
-    path = write_bytes_atomic(path, write)
-    pyplot().close(figure)
-    return path
+    return write_bytes_atomic(path, write)

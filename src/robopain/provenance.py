@@ -9,6 +9,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import torch
+
 import robopain
 
 #: Distributions whose versions decide a run's numbers.
@@ -53,7 +55,6 @@ VECTOR_FEATURES = ("avx2", "avx512f", "amx_tile")
 def machine() -> dict[str, Any]:
     """What a timing ran on: the CPU model, its vector features among :data:`VECTOR_FEATURES`,
     the logical CPUs, Python and torch's thread count (benchmarks record it beside their figures)."""
-    import torch  # here, not at the top: the version and git helpers need no torch
 
     model, flags = platform.processor() or platform.machine(), set()
     try:

@@ -25,7 +25,7 @@ PRELUDE = """
 import sys, torch
 torch.set_num_threads(1)
 from pathlib import Path
-import robopain.data.videos, robopain.pipeline.detect, robopain.rl.ppo, robopain.rl.tasks  # the slow imports
+import robopain.anticipate.videos, robopain.study.detect, robopain.rl.ppo, robopain.rl.tasks  # the slow imports
 out = Path(sys.argv[1])
 print("ready", flush=True)
 """
@@ -36,15 +36,15 @@ from robopain.data.transitions import CollectConfig, collect_transitions
 collect_transitions(CollectConfig(transitions=28_800, num_envs=4, seed=3), out / "safe.h5")
 """,
     "videos": """
-from robopain.data.videos import VideoConfig, collect_videos
-from robopain.perception.detector import PerturbationDetector
+from robopain.anticipate.videos import VideoConfig, collect_videos
+from robopain.detect.detector import PerturbationDetector
 detector = PerturbationDetector.load(sys.argv[2])
 collect_videos(VideoConfig(videos=12, num_envs=2, seed=5), detector, out / "videos.h5")
 """,
     "dynamics": """
 from robopain.data.transitions import load_transitions
-from robopain.pipeline.detect import DetectConfig, ModelGridConfig, train_models
-from robopain.perception.dynamics import TrainConfig
+from robopain.study.detect import DetectConfig, ModelGridConfig, train_models
+from robopain.detect.dynamics import TrainConfig
 grid = ModelGridConfig(widths=((16,) * 5, (24,) * 5, (32,) * 5), train=TrainConfig(epochs=4))
 train_models(DetectConfig(models=grid), load_transitions(sys.argv[2]), out)
 """,
@@ -52,7 +52,7 @@ train_models(DetectConfig(models=grid), load_transitions(sys.argv[2]), out)
 from stable_baselines3.common.vec_env import DummyVecEnv
 from robopain.rl.ppo import PPOConfig, train_ppo
 from robopain.rl.rewards import VecIntrinsicReward
-from robopain.perception.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.tasks import TaskConfig
 from robopain.data.transitions import SafeEnvConfig
@@ -109,7 +109,7 @@ def model_weights(folder: Path) -> dict[str, list[np.ndarray]]:
 def inputs(tmp_path_factory) -> dict[str, Path]:
     """A detector file and a safe-data file the jobs read."""
     from robopain.data.transitions import collect_transitions
-    from tests.perception.conftest import SMALL_COLLECT
+    from tests.fixtures import SMALL_COLLECT
     from tests.rl.test_rewards import _detector
 
     folder = tmp_path_factory.mktemp("inputs")

@@ -19,12 +19,12 @@ from robopain.cli import main
 from robopain.config import build
 from robopain.data.rounds import RoundWriter
 from robopain.data.transitions import TransitionDataError, collect_transitions, load_transitions
-from robopain.perception.detector import PerturbationDetector
-from robopain.pipeline.rl import RLConfig, load_agent
-from robopain.pipeline.simulate import SimulateConfig
-from robopain.pipeline.stages import Stage, StageError, digest, run_stages
+from robopain.detect.detector import PerturbationDetector
 from robopain.rl.ppo import PPOConfig, ppo_finished, train_ppo
-from tests.perception.conftest import SMALL_COLLECT
+from robopain.study.rl import RLConfig, load_agent
+from robopain.study.simulate import SimulateConfig
+from robopain.study.stages import Stage, StageError, digest, run_stages
+from tests.fixtures import SMALL_COLLECT
 from tests.rl.test_learners import BODY, ONE_BALL, _reinforce_venv
 from tests.rl.test_rewards import _detector
 
@@ -266,7 +266,7 @@ def test_values_that_used_to_fail_late_are_refused_naming_their_key(override, ca
 
 
 def test_a_second_command_on_a_locked_output_directory_stops_at_once(tmp_path, capsys):
-    from robopain.pipeline.stages import standalone_output
+    from robopain.study.stages import standalone_output
 
     with standalone_output(tmp_path / "out"):
         assert main(["rl", "evaluate", "--out", str(tmp_path / "out"), "--detector", str(tmp_path / "none.pt")]) == 2

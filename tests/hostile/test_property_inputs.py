@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robopain.config import ConfigError
-from robopain.pipeline.run import RunConfig, load_run_config
 from robopain.sim import DodgeBallEnv, RotatingBarEnv
+from robopain.study.run import RunConfig, load_run_config
 
 
 def examples(default: int) -> int:

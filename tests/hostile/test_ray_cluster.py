@@ -14,8 +14,7 @@ import pytest
 
 from robopain.cli import main
 from robopain.parallel import run_jobs
-
-from ..pipeline.test_sweep import TINY_BENCH
+from tests.study.test_sweep import TINY_BENCH
 
 pytestmark = pytest.mark.xdist_group("ray")  # one Ray test at a time (pytest -n --dist loadgroup)
 

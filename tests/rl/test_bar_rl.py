@@ -11,13 +11,13 @@ import torch
 from robopain.cli import main
 from robopain.config import load_config
 from robopain.data.bar_body import BarBodyConfig
-from robopain.perception.detector import DetectorSettings, PerturbationDetector
-from robopain.perception.dynamics import DynamicsModel, ModelSpec
-from robopain.pipeline.bar_rl import BarRLConfig, run_bar_rl
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
 from robopain.rl.ppo import train_ppo
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
-from tests.perception.test_bar_detection import WithoutGroundTruth
+from robopain.study.bar_rl import BarRLConfig, run_bar_rl
+from tests.detect.test_bar_detection import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
 
 BODY = BarBodyConfig()

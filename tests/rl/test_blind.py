@@ -7,10 +7,10 @@ import json
 
 import numpy as np
 
-from robopain.pipeline.rl import RLConfig, load_agent, load_rl_config, run_rl
 from robopain.rl.evaluation import EvaluationConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
 from robopain.rl.tasks import make_policy_vec_env
+from robopain.study.rl import RLConfig, load_agent, load_rl_config, run_rl
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv
 from tests.rl.test_rewards import _detector
 

@@ -114,7 +114,7 @@ def test_a_video_of_an_agent_replays_its_graded_episodes(tmp_path):
 
 
 def test_the_stage_grades_validation_episodes_apart_from_the_graded_ones(tmp_path):
-    from robopain.pipeline.rl import RLConfig, run_rl
+    from robopain.study.rl import RLConfig, run_rl
     from tests.rl.test_rewards import _detector
 
     detector = _detector(threshold=1.0).save(tmp_path / "detector.pt")

@@ -9,7 +9,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from robopain.perception.anticipation import AnticipatorSpec, CollisionAnticipator, StreamingAnticipator
+from robopain.anticipate.anticipator import AnticipatorSpec, CollisionAnticipator, StreamingAnticipator
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.oracle import OracleConfig
 
@@ -105,7 +105,7 @@ def test_bad_fear_settings_and_anticipators_are_refused(tmp_path):
     assert not FearConfig().enabled
     with pytest.raises(FileNotFoundError, match="robopain anticipate run"):
         load_fear_anticipator(FearConfig(anticipator=str(tmp_path / "missing.pt")), 64)
-    from robopain.perception.anticipation import save_anticipator
+    from robopain.anticipate.anticipator import save_anticipator
 
     window = save_anticipator(CollisionAnticipator(AnticipatorSpec(image_size=SIZE), "window"), tmp_path / "w.pt")
     with pytest.raises(ValueError, match="stateful"):
@@ -120,8 +120,8 @@ def test_bad_fear_settings_and_anticipators_are_refused(tmp_path):
 
 @pytest.mark.parametrize("task", ["thesis", "tracking"])
 def test_each_fear_profile_records_videos_of_the_task_it_is_named_for(task):
-    from robopain.pipeline.anticipate import load_anticipate_config
     from robopain.rl.tasks import TASK_LAUNCHES, TaskConfig
+    from robopain.study.anticipate import load_anticipate_config
 
     config = load_anticipate_config(f"fear-{task}", None, [])
     for videos in (config.videos, config.moving_videos):
@@ -133,10 +133,10 @@ def test_each_fear_profile_records_videos_of_the_task_it_is_named_for(task):
 def test_the_rl_stage_shapes_a_seeing_learner_by_fear_grades_it_blindfolded_and_films_it(tmp_path):
     import json
 
-    from robopain.perception.anticipation import save_anticipator
-    from robopain.pipeline.rl import RLConfig, run_rl
+    from robopain.anticipate.anticipator import save_anticipator
     from robopain.rl.evaluation import EvaluationConfig
     from robopain.rl.ppo import PPOConfig
+    from robopain.study.rl import RLConfig, run_rl
     from tests.rl.test_blind import TINY_PPO
     from tests.rl.test_learners import ONE_BALL
     from tests.rl.test_rewards import _detector

@@ -10,7 +10,6 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
-from robopain.pipeline.rl import RLConfig, _feels_fear, _learner_settings, load_agent
 from robopain.rl.fear import FearConfig
 from robopain.rl.held_q import (
     HeldQAgent,
@@ -24,6 +23,7 @@ from robopain.rl.held_q import (
     safety_logits,
     train_heldq,
 )
+from robopain.study.rl import RLConfig, _feels_fear, _learner_settings, load_agent
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv, trained_blind_to_ground_truth
 from tests.rl.test_rewards import _detector
 
@@ -225,8 +225,8 @@ def test_heldq_settings_are_checked():
 def test_the_rl_stage_trains_grades_and_reloads_both_held_action_q_learners(tmp_path):
     import json
 
-    from robopain.pipeline.rl import run_rl
     from robopain.rl.evaluation import EvaluationConfig
+    from robopain.study.rl import run_rl
 
     pain = _detector(threshold=1.0)
     detector = pain.save(tmp_path / "detector.pt")
@@ -270,7 +270,7 @@ def test_the_greedy_policy_keeps_its_last_action_unless_another_is_safer_by_the_
 
 @pytest.mark.parametrize("task", ["thesis", "tracking"])
 def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named_for(task):
-    from robopain.pipeline.rl import load_rl_config
+    from robopain.study.rl import load_rl_config
 
     config = load_rl_config(f"heldq-{task}", None, [])
     assert config.task.task == task and config.learners == ("heldq_cnn",) and config.blindfold
@@ -331,8 +331,8 @@ def test_a_progress_log_of_fewer_columns_gets_todays_header_and_keeps_its_rows(t
 def test_a_learner_record_leaves_the_policy_iteration_settings_to_the_checkpoint(tmp_path):
     import json
 
-    from robopain.pipeline.rl import learner_record
     from robopain.rl.held_q import IMPROVEMENT_SETTINGS
+    from robopain.study.rl import learner_record
 
     plain = {"learner": "heldq_cnn", "settings": {"horizon": 64}}
     (tmp_path / "learner.json").write_text(json.dumps(plain))

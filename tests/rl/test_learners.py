@@ -8,9 +8,8 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.perception.detector import DetectorSettings, PerturbationDetector
-from robopain.perception.dynamics import DynamicsModel, ModelSpec
-from robopain.pipeline.rl import RLConfig, load_agent
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.logs import read_progress
 from robopain.rl.networks import NETWORKS, encode, frame_encoder, make_network
 from robopain.rl.observations import PolicyObservation
@@ -18,7 +17,8 @@ from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
 from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
 from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig, VecIntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
-from tests.perception.test_ground_truth_boundary import WithoutGroundTruth
+from robopain.study.rl import RLConfig, load_agent
+from tests.detect.test_ground_truth_boundary import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
 
 TASK = TaskConfig(task="tracking", image_size=16)
@@ -220,7 +220,7 @@ def test_ppo_trains_on_the_pain_reward_without_ground_truth_and_checkpoints(tmp_
 
 
 def test_ppo_shaped_by_fear_never_reads_ground_truth(tmp_path):
-    from robopain.perception.anticipation import AnticipatorSpec, CollisionAnticipator
+    from robopain.anticipate.anticipator import AnticipatorSpec, CollisionAnticipator
     from robopain.rl.fear import FearConfig, VecFear
 
     detector = _detector(threshold=1.0)

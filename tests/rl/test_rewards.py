@@ -7,10 +7,10 @@ import pytest
 import torch
 
 from robopain.data.transitions import SafeEnvConfig
-from robopain.perception.detector import DetectorSettings, PerturbationDetector
-from robopain.perception.dynamics import DynamicsModel, ModelSpec
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig, thesis_returns
-from tests.perception.test_ground_truth_boundary import WithoutGroundTruth
+from tests.detect.test_ground_truth_boundary import WithoutGroundTruth
 
 
 def _detector(threshold: float) -> PerturbationDetector:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 STEP_ASYNC_AFTER_PARENT_RENDERED = """
-import gymnasium as gym, numpy as np, robopain
+import gymnasium as gym, numpy as np, robopain.sim
 env = gym.make("robopain/DodgeBall-v0")
 observation, _ = env.reset(seed=0)          # the parent has made an EGL context
 assert observation["image"].std() > 0
@@ -41,7 +41,7 @@ def test_sync_make_vec_steps_both_envs():
 @pytest.mark.parametrize("preset, expected", [(None, "egl"), ("osmesa", "osmesa"), ("disable", "disable")])
 def test_mujoco_gl_defaults_to_egl_and_a_user_value_is_kept(python, preset, expected):
     result = python(
-        "import os, robopain; print(os.environ['MUJOCO_GL'], os.environ['LP_NUM_THREADS'])", {"MUJOCO_GL": preset}
+        "import os, robopain.sim; print(os.environ['MUJOCO_GL'], os.environ['LP_NUM_THREADS'])", {"MUJOCO_GL": preset}
     )
     if preset == "osmesa" and result.returncode != 0:
         assert "libOSMesa" in result.stderr  # not installed here: the clear error instead
@@ -52,7 +52,7 @@ def test_mujoco_gl_defaults_to_egl_and_a_user_value_is_kept(python, preset, expe
 
 def test_importing_mujoco_first_still_renders_headless(python):
     code = (
-        "import mujoco, robopain, gymnasium as gym\n"
+        "import mujoco, robopain.sim, gymnasium as gym\n"
         "o, _ = gym.make('robopain/DodgeBall-v0').reset(seed=0)\n"
         "print(o['image'].std() > 0)"
     )
@@ -63,7 +63,7 @@ def test_importing_mujoco_first_still_renders_headless(python):
 
 def test_missing_gl_library_gives_a_clear_error_naming_it(python):
     # libOSMesa is not part of the project's set-up: asking for it must fail clearly.
-    result = python("import robopain", {"MUJOCO_GL": "osmesa"})
+    result = python("import robopain.sim", {"MUJOCO_GL": "osmesa"})
     if result.returncode == 0:
         pytest.skip("OSMesa is installed on this machine")
     assert "RenderingUnavailableError" in result.stderr
@@ -72,7 +72,6 @@ def test_missing_gl_library_gives_a_clear_error_naming_it(python):
 
 def test_without_any_gl_physics_still_runs_and_rendering_explains(python):
     code = """
-import robopain
 from robopain.sim import DodgeBallEnv
 from robopain.sim.render import RenderingUnavailableError
 env = DodgeBallEnv(1, camera_observation=False); env.reset(seed=0); env.step(0)

@@ -1,2 +1,2 @@
-"""Datasets: MNIST from its original IDX files, safe transitions, detector-labelled videos,
-and the crash-safe round files both are written with."""
+"""The robot's own data on disk: safe transitions, the HDF5 header every data file gets,
+the crash-safe round files datasets are written with, and the arm's body settings."""

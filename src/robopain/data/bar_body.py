@@ -2,7 +2,7 @@
 
 :class:`BarBodyConfig` has the interface of :class:`robopain.data.transitions.SafeEnvConfig`
 (Dodge Ball's body), so the same collector, trainer, calibration and evaluation
-(:mod:`robopain.pipeline.detect`) run on the arm: safe data from the scene **without
+(:mod:`robopain.study.detect`) run on the arm: safe data from the scene **without
 the bar** (task ``none``: no target, episodes end at the time limit), random joint
 targets held for a few steps; graded on episodes with the bar turning, the arm
 moving randomly or reaching its target (ground truth: the bar's contacts).
@@ -13,7 +13,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM
+from robopain.sim.arm_policies import ARM_POLICY_NAMES, make_arm_policy
+from robopain.sim.rotating_bar import ARM_STATE_LABELS, RotatingBarEnv
+from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_prefix
 
 
 @dataclass(frozen=True)
@@ -54,14 +56,11 @@ class BarBodyConfig:
 
     @property
     def state_labels(self) -> tuple[str, ...]:
-        from robopain.sim.rotating_bar import ARM_STATE_LABELS
-        from robopain.sim.rotating_bar_scene import arm_prefix
 
         return tuple(f"{arm_prefix(a)}_{label}" for a in range(self.num_arms) for label in ARM_STATE_LABELS)
 
     @property
     def policy_names(self) -> tuple[str, ...]:
-        from robopain.sim.arm_policies import ARM_POLICY_NAMES
 
         return ARM_POLICY_NAMES
 
@@ -72,7 +71,6 @@ class BarBodyConfig:
 
     def make_env(self, bar: bool = False, camera: bool = False, task: str = "none", **kwargs: Any):
         """A ``RotatingBarEnv`` of this body; by default the safe one (no bar, no task, state only)."""
-        from robopain.sim.rotating_bar import RotatingBarEnv
 
         return RotatingBarEnv(task=task, bar=bar, camera_observation=camera, **self._env_kwargs(), **kwargs)
 
@@ -82,7 +80,6 @@ class BarBodyConfig:
 
     def make_policy(self, name: str, env):
         """Evaluation policy ``name`` for ``env`` (:data:`robopain.sim.arm_policies.ARM_POLICY_NAMES`)."""
-        from robopain.sim.arm_policies import make_arm_policy
 
         return make_arm_policy(name, env)
 

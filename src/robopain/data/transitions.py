@@ -53,6 +53,8 @@ import robopain
 from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, missing_file_message
 from robopain.sim.checks import PHYSICS_TIMESTEP, require_positive, require_time_limit, substeps_of
+from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
+from robopain.sim.policies import POLICY_NAMES, make_policy
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -105,13 +107,11 @@ class SafeEnvConfig:
 
     @property
     def state_labels(self) -> tuple[str, ...]:
-        from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS
 
         return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
 
     def make_env(self, num_balls: int = 0, camera: bool = False, **kwargs: Any):
         """A ``DodgeBallEnv`` with these settings (``num_balls=0``: safe); state only unless ``camera``."""
-        from robopain.sim.dodgeball import DodgeBallEnv
 
         return DodgeBallEnv(num_balls, camera_observation=camera, **asdict(self), **kwargs)
 
@@ -122,13 +122,11 @@ class SafeEnvConfig:
     @property
     def policy_names(self) -> tuple[str, ...]:
         """Evaluation policies :meth:`make_policy` knows."""
-        from robopain.sim.policies import POLICY_NAMES
 
         return POLICY_NAMES
 
     def make_policy(self, name: str, env=None):
         """Evaluation policy ``name`` (:data:`robopain.sim.policies.POLICY_NAMES`)."""
-        from robopain.sim.policies import make_policy
 
         return make_policy(name)
 

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from robopain.rl.observations import PolicyView
+from robopain.sim.arm_policies import make_arm_policy
 from robopain.sim.dodgeball import ACTION_NAMES, STATE_LABELS
 from robopain.sim.policies import make_policy
 
@@ -160,7 +161,6 @@ class ArmPolicyAgent:
 
     def attach(self, envs: Sequence[gym.Env]) -> None:
         """Builds one policy per env (``reach`` uses the arm's kinematic model, never contacts)."""
-        from robopain.sim.arm_policies import make_arm_policy
 
         self._policies = [make_arm_policy(self.name, env.unwrapped) for env in envs]
 

@@ -1,6 +1,6 @@
 """Fear: the collision anticipator's "hit soon" probability as a learned reward signal.
 
-The anticipator of chapter 4 (:class:`robopain.perception.anticipation.CollisionAnticipator`,
+The anticipator of chapter 4 (:class:`robopain.anticipate.anticipator.CollisionAnticipator`,
 stateful mode) learns from the perturbation detector's labels alone which camera
 frames come shortly before a hit. Trained on videos of the task a learner faces (the
 robot moving, every ball in view; ``robopain anticipate run --profile fear-thesis``),
@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from robopain.perception.anticipation import CollisionAnticipator, load_anticipator
+from robopain.anticipate.anticipator import CollisionAnticipator, load_anticipator
 
 FearForm = Literal["potential", "penalty"]
 

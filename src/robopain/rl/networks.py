@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from robopain.nn import IRNN, LSTM, ConvLSTM, RecurrentStack
+from robopain.cells import IRNN, LSTM, ConvLSTM, RecurrentStack
 
 NETWORKS = ("feedforward", "cnn", "convlstm", "convirnn")
 

@@ -33,6 +33,7 @@ from typing import Literal
 import numpy as np
 import torch
 from gymnasium import spaces
+from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -143,8 +144,6 @@ class PPOConfig:
 
 def _algorithm(config: PPOConfig):
     if config.recurrent:
-        from sb3_contrib import RecurrentPPO
-
         return RecurrentPPO, "MultiInputLstmPolicy"
     return PPO, "MultiInputPolicy"
 

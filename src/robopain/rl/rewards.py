@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from robopain.perception.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector
 
 
 @dataclass(frozen=True)

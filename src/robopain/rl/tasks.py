@@ -25,6 +25,7 @@ import gymnasium as gym
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from robopain.data.transitions import SafeEnvConfig
+from robopain.rl.observations import PolicyObservation
 from robopain.sim.launch import TRACKING_LAUNCH, BallLaunch
 
 TASK_LAUNCHES: dict[str, BallLaunch] = {
@@ -67,7 +68,6 @@ class TaskConfig:
 def make_policy_env(task: TaskConfig, body: SafeEnvConfig, camera: bool = True, **env_kwargs) -> gym.Env:
     """One env of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
     observations (frames only, and rendering only, if ``camera``)."""
-    from robopain.rl.observations import PolicyObservation
 
     return PolicyObservation(task.make_env(body, camera, **env_kwargs), frames=camera)
 
@@ -79,8 +79,6 @@ class _PolicyEnvFactory:
         self.task, self.body, self.camera, self.env_kwargs = task, body, camera, env_kwargs
 
     def __call__(self) -> gym.Env:
-        import robopain  # noqa: F401  (a fresh worker: headless GL before MuJoCo)
-
         return make_policy_env(self.task, self.body, self.camera, **self.env_kwargs)
 
 

@@ -1,7 +1,7 @@
 """MuJoCo benchmarks with the Gymnasium API.
 
-Importing this package configures headless rendering (see :mod:`robopain.sim.render`)
-before MuJoCo creates any OpenGL context, and registers the environments:
+Importing this package configures headless rendering (see :mod:`robopain.sim.gl`)
+before it imports MuJoCo, and registers the environments:
 
 * ``robopain/DodgeBall-v0``: Dodge Ball with one ball;
 * ``robopain/DodgeBall8-v0``: Dodge Ball with eight balls (thesis chapter 5);
@@ -13,10 +13,15 @@ before MuJoCo creates any OpenGL context, and registers the environments:
   ``robopain/RotatingBarTwoArms-v0``: two arms, fixed targets.
 """
 
-from robopain.sim.render import configure_headless_gl, import_mujoco
+from robopain.sim.gl import RenderingUnavailableError, configure_headless_gl, missing_gl_message
 
 configure_headless_gl()
-import_mujoco()
+try:  # MuJoCo loads its OpenGL backend here: a missing library fails with an unrelated-looking error
+    import mujoco  # noqa: E402,F401
+except ImportError:
+    raise
+except Exception as error:  # noqa: BLE001 - PyOpenGL raises AttributeError, OSError, ...
+    raise RenderingUnavailableError(missing_gl_message(error)) from error
 
 import gymnasium  # noqa: E402
 

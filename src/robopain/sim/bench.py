@@ -37,7 +37,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-import robopain  # noqa: F401  (registers the environments)
+import robopain.sim  # noqa: F401  (registers the environments)
+from robopain.sim.arm_policies import make_arm_policy
 
 ONE_BALL_ID = "robopain/DodgeBall-v0"
 EIGHT_BALL_ID = "robopain/DodgeBall8-v0"
@@ -126,7 +127,6 @@ def _record_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
 
 def _record_bar_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
     """Seeds and held random arm actions for ~``seconds`` of Rotating Bar stepping."""
-    from robopain.sim.arm_policies import make_arm_policy
 
     env = gym.make(env_id, camera_observation=False)
     policy, rng = make_arm_policy("random", env.unwrapped), np.random.default_rng(seed)
@@ -274,7 +274,7 @@ def _time_hopper(render: bool, seconds: float, seed: int, fast_visuals: bool = F
 
 
 MEMORY_PROBE = """
-import gymnasium as gym, robopain
+import gymnasium as gym, robopain.sim
 def rss():
     with open('/proc/self/status') as f:
         fields = dict(line.split(':', 1) for line in f)

@@ -1,15 +1,4 @@
-"""Headless MuJoCo rendering: GL set-up and a lazy, fork-safe camera renderer.
-
-MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` when ``mujoco`` first creates a
-context, and Mesa's llvmpipe reads ``LP_NUM_THREADS`` when it creates its screen.
-:func:`configure_headless_gl` therefore runs when :mod:`robopain.sim` is imported,
-before any renderer exists:
-
-* ``MUJOCO_GL=egl`` unless the user already chose a backend (their value is kept);
-* ``LP_NUM_THREADS=0`` unless set: llvmpipe's worker threads are slower at 64x64
-  images, and a process forked after its parent made an EGL context with worker
-  threads hangs when it makes its own (this is what ``AsyncVectorEnv`` does with
-  the default ``fork`` start method).
+"""A lazy, fork-safe MuJoCo camera renderer (headless: see :mod:`robopain.sim.gl`).
 
 :class:`CameraRenderer` creates its OpenGL context on first use, not at
 construction, and makes a new one when it finds itself in a forked child, so an
@@ -19,73 +8,13 @@ environment built in a parent process can still be used after a fork.
 from __future__ import annotations
 
 import os
-import sys
 
+import mujoco
 import numpy as np
 
-HEADLESS_GL_DEFAULTS: dict[str, str] = {"MUJOCO_GL": "egl", "LP_NUM_THREADS": "0"}
+from robopain.sim.gl import RenderingUnavailableError, missing_gl_message
 
-
-class RenderingUnavailableError(RuntimeError):
-    """No OpenGL context could be created for offscreen rendering."""
-
-
-def configure_headless_gl() -> None:
-    """Set the headless rendering defaults that the user has not set themselves.
-
-    If ``mujoco`` was imported before robopain with ``MUJOCO_GL`` unset, MuJoCo has
-    already picked GLFW, which needs a display; without one, its renderer is pointed
-    at the EGL context instead (what setting ``MUJOCO_GL=egl`` first would have done).
-    """
-    backend_was_chosen = "MUJOCO_GL" in os.environ
-    for name, value in HEADLESS_GL_DEFAULTS.items():
-        os.environ.setdefault(name, value)
-    if not backend_was_chosen and "mujoco" in sys.modules and not os.environ.get("DISPLAY"):
-        _use_egl_in_loaded_mujoco()
-
-
-def import_mujoco():
-    """Import ``mujoco``, turning a GL back-end failure at import time into a clear error.
-
-    MuJoCo loads its OpenGL back-end when it is imported; a missing library (e.g.
-    ``MUJOCO_GL=osmesa`` without libOSMesa) fails there with an unrelated-looking
-    ``AttributeError`` from PyOpenGL.
-    """
-    try:
-        import mujoco
-    except ImportError:
-        raise
-    except Exception as error:  # noqa: BLE001 - PyOpenGL raises AttributeError, OSError, ...
-        raise RenderingUnavailableError(_missing_gl_message(error)) from error
-    return mujoco
-
-
-def _use_egl_in_loaded_mujoco() -> None:
-    try:
-        from mujoco.egl import GLContext as EGLContext
-        from mujoco.rendering.classic import gl_context
-    except ImportError:  # no EGL here, or another MuJoCo layout: the renderer's error explains
-        return
-    gl_context.GLContext = EGLContext
-
-
-def _missing_gl_message(error: BaseException) -> str:
-    backend = os.environ.get("MUJOCO_GL", "")
-    libraries = {
-        "egl": (
-            "libEGL.so.1 and Mesa's EGL driver (Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
-        ),
-        "osmesa": "libOSMesa.so (Debian/Ubuntu: apt-get install libosmesa6)",
-        "glx": "an X display and libGL.so.1 (set DISPLAY, or use MUJOCO_GL=egl)",
-    }
-    needed = libraries.get(backend.lower(), "a working OpenGL library for this backend")
-    return (
-        f"MuJoCo could not create an offscreen OpenGL context with MUJOCO_GL={backend!r}: "
-        f"{type(error).__name__}: {error}. Headless rendering needs {needed}. "
-        "robopain sets MUJOCO_GL=egl when it is unset; MUJOCO_GL=osmesa selects the "
-        "OSMesa backend, and MUJOCO_GL=disable allows physics-only use "
-        "(DodgeBallEnv(camera_observation=False)) without any GL."
-    )
+__all__ = ["CameraRenderer", "RenderingUnavailableError"]
 
 
 class CameraRenderer:
@@ -118,12 +47,10 @@ class CameraRenderer:
         # In a forked child the inherited context belongs to the parent: drop the
         # reference without freeing it and make a context of our own.
         self._renderer = None
-        import mujoco
-
         try:
             self._renderer = mujoco.Renderer(self._model, self.height, self.width)
         except Exception as error:  # noqa: BLE001 - every backend fails differently
-            raise RenderingUnavailableError(_missing_gl_message(error)) from error
+            raise RenderingUnavailableError(missing_gl_message(error)) from error
         self._owner_pid = os.getpid()
         return self._renderer
 

@@ -1,0 +1,1 @@
+"""The recurrent-cell sequence benchmark of thesis chapter 2: MNIST, the five tasks, the harness, the report."""

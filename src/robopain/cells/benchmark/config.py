@@ -1,0 +1,71 @@
+"""Configuration of the sequence benchmark; profiles live in ``profiles/*.toml``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from robopain.cells import VECTOR_CELLS
+from robopain.cells.benchmark.tasks import TASKS
+from robopain.config import load_profile_config
+
+
+@dataclass(frozen=True)
+class RNNBenchConfig:
+    """The grid of cells x tasks x seeds and how each run trains (thesis section 2.3)."""
+
+    cells: tuple[str, ...] = tuple(VECTOR_CELLS)
+    """Cells to compare (names of robopain.cells.VECTOR_CELLS)."""
+    tasks: tuple[str, ...] = ("add",)
+    """Tasks: add, multiply, xor, seq_mnist, perm_seq_mnist."""
+    seeds: int = 10
+    """Seeds per cell and task (0 .. seeds-1)."""
+    epochs: int = 10
+    """Training epochs per run."""
+    steps: int = 50
+    """Sequence length T of the synthetic tasks (MNIST is always 784)."""
+    train_size: int = 10000
+    """Training sequences of a synthetic task."""
+    validation_size: int = 1000
+    """Validation sequences of a synthetic task."""
+    mnist_size: int | None = None
+    """Use only the first N training (and N/10 validation) MNIST images; None: all."""
+    batch_size: int = 128
+    """Minibatch size."""
+    hidden_size: int = 50
+    """Units in each of the recurrent layers."""
+    layers: int = 2
+    """Recurrent layers before the task head."""
+    learning_rate: float = 1e-4
+    """Adam learning rate."""
+    mnist_dir: str | None = None
+    """Directory with the MNIST IDX files; None: the mdsdata package."""
+    verify_mnist: bool = True
+    """Check the MNIST files' canonical MD5 checksums."""
+
+    def __post_init__(self) -> None:
+        for cell in self.cells:
+            if cell not in VECTOR_CELLS:
+                raise ValueError(f"cells: unknown cell {cell!r}; choose from {', '.join(VECTOR_CELLS)}")
+        for task in self.tasks:
+            if task not in TASKS:
+                raise ValueError(f"tasks: unknown task {task!r}; choose from {', '.join(TASKS)}")
+        if not self.cells or not self.tasks:
+            raise ValueError("cells and tasks must not be empty")
+        for name in ("seeds", "epochs", "train_size", "validation_size", "batch_size", "hidden_size", "layers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.steps < 2:
+            raise ValueError(f"steps must be >= 2, got {self.steps}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        if self.mnist_size is not None and self.mnist_size < 1:
+            raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")
+
+
+PROFILES = {"smoke": "smoke.toml", "paper": "paper.toml"}  # profile -> TOML in cells/benchmark/profiles
+
+
+def load_bench_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RNNBenchConfig:
+    """A profile or a TOML file (not both), then ``key=value`` overrides."""
+    return load_profile_config(RNNBenchConfig, PROFILES, profile, path, overrides, package="robopain.cells.benchmark")

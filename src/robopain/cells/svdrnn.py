@@ -1,0 +1,113 @@
+"""SVDRNN (thesis section 2.4, eq. 2.12): an LSTM whose cell state is an m x m matrix.
+
+The cell state ``C_t`` is a matrix; the output is read from its singular values:
+
+    R_{t-1} = U_{t-1} diag(h_{t-1}) V_{t-1}^T              (recurrent term, m x m)
+    I = sigma(P_i(x_t) + R_{t-1} + b_i),  F = sigma(P_f(x_t) + R_{t-1} + b_f)
+    o = sigma(W_o x_t + V_o h_{t-1} + b_o)                  (vector, m)
+    C_t = F * C_{t-1} + I * tanh(P_c(x_t) + R_{t-1} + b_c)
+    U_t, S_t, V_t^T = SVD(C_t)
+    h_t = o * sigma(S_t)
+
+``P_*(x)`` is a learned linear map of the input to an m x m matrix: the thesis'
+``W diag(h^{l-1})`` for an input of size m, generalised to any input size. Because
+``U`` and ``V`` come from an SVD, ``U diag(h) V^T`` is the SVD of a unique matrix
+(sign flips of paired singular vectors cancel). State ``(h, C, U, V)``; ``U`` and
+``V`` start as identities. Gradients through the SVD need distinct singular values,
+which random cell states have almost surely; a zero input at the first step is not
+random: it gives a zero cell state, whose singular values are all tied, and a
+non-finite gradient (about half of the xor sequences start so, and every sequential
+MNIST image starts with a zero pixel).
+
+The SVD of the whole batch of cell states is the cell's cost (see
+:func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
+about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices (a whole training
+batch of the paper add task 1.34x, ``benchmarks/svdrnn_speed.py``), and falls back
+to ``torch.linalg.svd`` for a batch with an ill-conditioned matrix, where squaring
+``C`` would cost accuracy.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from robopain.cells.base import RecurrentCell, State, orthogonal_blocks, xavier_normal_blocks
+
+#: ``square_svd`` uses the eigendecomposition of ``C^T C`` only when every matrix has
+#: ``s_min^2 > GRAM_MIN_RATIO * s_max^2`` (condition number below about 32): float32
+#: eigenvalues carry an absolute error of roughly ``m * eps * s_max^2``, so this keeps
+#: the smallest one's relative error below about 0.3 %.
+GRAM_MIN_RATIO = 1e-3
+
+
+def square_svd(c: Tensor, min_ratio: float | None = GRAM_MIN_RATIO) -> tuple[Tensor, Tensor, Tensor]:
+    """SVD ``c = U diag(S) V^T`` of a batch of square matrices ``(..., m, m)``.
+
+    Returns ``(U, S, V)`` (``V``, not ``V^T``) with ``S`` descending, like
+    ``torch.linalg.svd`` up to the signs of paired singular vectors. The singular values
+    come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``, differentiable
+    through both; when any matrix of the batch has ``S_min^2 <= min_ratio * S_max^2``
+    (or is not finite) the whole batch goes to ``torch.linalg.svd`` instead, as every
+    batch does with ``min_ratio=None``.
+    """
+    if min_ratio is None:
+        return _lapack_svd(c)
+    eigenvalues, v = torch.linalg.eigh(c.mT @ c)  # ascending
+    if not bool((eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]).all()):
+        return _lapack_svd(c)
+    singular = eigenvalues.flip(-1).sqrt()
+    v = v.flip(-1)
+    return (c @ v) / singular.unsqueeze(-2), singular, v
+
+
+def _lapack_svd(c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    u, singular, vh = torch.linalg.svd(c)
+    return u, singular, vh.mT
+
+
+class SVDRNN(RecurrentCell):
+    def __init__(self, input_size: int, hidden_size: int, gram_min_ratio: float | None = GRAM_MIN_RATIO) -> None:
+        """``gram_min_ratio``: :func:`square_svd`'s ``min_ratio`` (None: LAPACK's SVD at every step)."""
+        super().__init__(input_size, hidden_size)
+        self.gram_min_ratio = gram_min_ratio
+        m = hidden_size
+        self.matrix_inputs = nn.Linear(input_size, 3 * m * m)  # P_i, P_f, P_c and their biases
+        self.output_inputs = nn.Linear(input_size, m)  # W_o, b_o
+        self.output_recurrent = nn.Parameter(torch.empty(m, m))  # V_o
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        xavier_normal_blocks(self.matrix_inputs.weight, 3)
+        nn.init.zeros_(self.matrix_inputs.bias)
+        xavier_normal_blocks(self.output_inputs.weight, 1)
+        nn.init.zeros_(self.output_inputs.bias)
+        orthogonal_blocks(self.output_recurrent, 1)
+
+    def initial_state(self, batch_size: int, like: Tensor) -> State:
+        m = self.hidden_size
+        eye = torch.eye(m, dtype=like.dtype, device=like.device).expand(batch_size, m, m).clone()
+        return like.new_zeros(batch_size, m), like.new_zeros(batch_size, m, m), eye, eye.clone()
+
+    def project_input(self, x: Tensor) -> Tensor:
+        # One matmul with the two maps' weights stacked: concatenating the small weights
+        # costs less than concatenating the (T, B, 3 m^2 + m) outputs.
+        weight = torch.cat([self.matrix_inputs.weight, self.output_inputs.weight])
+        bias = torch.cat([self.matrix_inputs.bias, self.output_inputs.bias])
+        return nn.functional.linear(x, weight, bias)
+
+    def step(self, projected: Tensor, state: State) -> tuple[Tensor, State]:
+        h, c, u, v = state
+        m = self.hidden_size
+        batch = projected.shape[0]
+        # split, not two slices: a slice's backward writes a zero tensor of all the gates
+        matrix_part, output_part = projected.split([3 * m * m, m], dim=-1)
+        matrices = matrix_part.reshape(batch, 3, m, m)
+        recurrent = (u * h.unsqueeze(-2)) @ v.mT  # U diag(h) V^T
+        input_gate = torch.sigmoid(matrices[:, 0] + recurrent)
+        forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
+        c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
+        output_gate = torch.sigmoid(output_part + h @ self.output_recurrent.T)
+        u, singular, v = square_svd(c, self.gram_min_ratio)
+        h = output_gate * torch.sigmoid(singular)
+        return h, (h, c, u, v)

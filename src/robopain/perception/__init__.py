@@ -1,1 +1,0 @@
-"""Self-supervised perception: the dynamics model, the perturbation detector, anticipation."""

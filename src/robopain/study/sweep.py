@@ -1,0 +1,383 @@
+"""``robopain sweep``: grids of a study's settings, one trial per point, on Ray Tune or in-process.
+
+A sweep takes a base config of one study - ``run`` (the stage ``until`` of the whole
+study, and every stage it depends on) or ``bench-rnn`` (the recurrent-cell sequence
+benchmark) - and makes one trial per point of
+
+- ``split``: list-valued keys of the base, one trial per element (e.g. the paper's
+  three widths x two activations x three dropouts: its 18 dynamics models), times
+- ``grid``: keys and the values each takes (e.g. ``rl.ppo.seed = [0, 1, 2]``).
+
+Each trial runs in ``trials/<id>/`` (``id``: a digest of the trial's settings) and
+ends by writing ``result.json``; a trial with one is never run again, and an
+interrupted one resumes (its stages are cached like any run's). ``run`` trials
+share the work no trial changes: the stages they need whose settings (and those of
+the stages they depend on) no trial changes run once in ``base/``, and each trial
+starts as a hard-linked copy of it. The rows of every
+trial are gathered in ``sweep.csv`` / ``sweep.md`` (``sweep.json``).
+
+Trials run as Ray Tune trials (``executor = "ray"``: a local Ray instance, or the
+cluster at ``address``; the sweep directory must then be on storage every node
+sees) or one after another in this process (``"sequential"``); ``"auto"`` takes
+Ray when it is installed (``pip install 'robopain[ray]'``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+
+from robopain.atomic import write_json_atomic, write_text_atomic
+from robopain.cells.benchmark.config import RNNBenchConfig, load_bench_config
+from robopain.cells.benchmark.harness import final_metrics, run_grid
+from robopain.config import ConfigError, as_json_data, build, load_profile_config, set_dotted
+from robopain.parallel import init_ray
+from robopain.study.report import selected_rows
+from robopain.study.run import STAGE_NAMES, RunConfig, load_run_config, needed_for, run_study, study_stages
+from robopain.study.stages import clear, dependents
+from robopain.tables import csv_records, format_cell, markdown_table
+
+SweepExecutor = Literal["auto", "ray", "sequential"]
+RETRIES = 2
+"""Times Ray Tune reruns a trial that failed (its node died, it ran out of memory) before it
+counts as failed; a trial's stages resume from what they had written."""
+PROFILES = {
+    "dynamics18": "sweep-dynamics18.toml",
+    "rnn-paper": "sweep-rnn-paper.toml",
+    "rl-ppo": "sweep-rl-ppo.toml",
+}
+"""Built-in sweeps (``study/profiles/sweep-*.toml``)."""
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A sweep: a base config of one study and the settings its trials vary."""
+
+    study: Literal["run", "bench-rnn"] = "run"
+    """``run``: the whole study (:class:`robopain.study.run.RunConfig`); ``bench-rnn``: the
+    sequence benchmark (:class:`robopain.cells.benchmark.config.RNNBenchConfig`)."""
+    profile: str | None = None
+    """The base: a profile of the study (run: small, paper; bench-rnn: smoke, paper); None: its defaults."""
+    base: tuple[str, ...] = ()
+    """``KEY=VALUE`` overrides of the base."""
+    split: tuple[str, ...] = ()
+    """List-valued keys of the base: one trial per element of each (their product)."""
+    grid: Any = None
+    """A table ``KEY = [values]``: one trial per value of each (their product, times ``split``'s)."""
+    until: str = "report"
+    """``run``: the stage each trial is for; it runs that stage and those it depends on."""
+    cpus_per_trial: int = 1
+    """CPUs Ray gives each trial (torch uses as many threads)."""
+    executor: SweepExecutor = "auto"
+    """``auto`` (Ray if installed), ``ray`` or ``sequential``."""
+    address: str | None = None
+    """Ray cluster address; None starts a local instance."""
+
+    def __post_init__(self) -> None:
+        grid = self.grid or {}
+        if not isinstance(grid, dict) or any(not isinstance(v, list) or not v for v in grid.values()):
+            raise ValueError("grid must be a table of KEY = [value, ...] with at least one value each")
+        overlap = set(grid) & set(self.split)
+        if overlap:
+            raise ValueError(f"{sorted(overlap)} are both in split and in grid; keep each key in one")
+        if not grid and not self.split:
+            raise ValueError("a sweep needs split keys or a grid (or both)")
+        if self.cpus_per_trial < 1:
+            raise ValueError(f"cpus_per_trial must be >= 1, got {self.cpus_per_trial}")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One point of a sweep: the settings it sets on the base config."""
+
+    settings: dict[str, Any]
+    id: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        digest = hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode()).hexdigest()
+        object.__setattr__(self, "id", digest[:12])
+
+    @property
+    def label(self) -> str:
+        return " ".join(f"{key}={json.dumps(value)}" for key, value in self.settings.items())
+
+
+class SweepError(RuntimeError):
+    """Trials failed; the finished ones are kept."""
+
+
+def load_sweep_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> SweepConfig:
+    """A built-in sweep or a TOML file (not both), then ``key=value`` overrides."""
+    if not profile and not path:
+        raise ConfigError(f"give a sweep: --profile {'|'.join(PROFILES)} or --config FILE.toml")
+    return load_profile_config(SweepConfig, PROFILES, profile, path, overrides)
+
+
+def _study_class(study: str) -> type:
+    if study == "run":
+        return RunConfig
+
+    return RNNBenchConfig
+
+
+def base_config(sweep: SweepConfig) -> Any:
+    if sweep.study == "run":
+        return load_run_config(sweep.profile, None, list(sweep.base))
+
+    return load_bench_config(sweep.profile, None, list(sweep.base))
+
+
+def _dotted(values: dict[str, Any], key: str) -> Any:
+    node: Any = values
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise ConfigError(f"sweep key {key!r} is not a setting of the study")
+        node = node[part]
+    return node
+
+
+def trials(sweep: SweepConfig, base: Any) -> list[Trial]:
+    """Every trial of the sweep, in grid order."""
+    values = as_json_data(base)
+    axes: list[list[tuple[str, Any]]] = []
+    for key in sweep.split:
+        elements = _dotted(values, key)
+        if not isinstance(elements, list) or not elements:
+            raise ConfigError(f"split key {key!r} must be a non-empty list in the base config, got {elements!r}")
+        axes.append([(key, [element]) for element in elements])
+    for key, options in (sweep.grid or {}).items():
+        _dotted(values, key)
+        axes.append([(key, option) for option in options])
+    return [Trial(dict(point)) for point in itertools.product(*axes)]
+
+
+def trial_config(trial: Trial, base: Any, study: str) -> Any:
+    """The base config with the trial's settings (validated like any config)."""
+    values = as_json_data(base)
+    for key, value in trial.settings.items():
+        set_dotted(values, key, value)
+    try:
+        return build(_study_class(study), values)
+    except ConfigError as error:
+        raise ConfigError(f"trial {trial.label}: {error}") from error
+
+
+def touched_stages(base: Any, config: Any) -> set[str]:
+    """The study's stages whose settings differ between two run configs."""
+
+    pairs = zip(study_stages(base), study_stages(config), strict=True)
+    return {old.name for old, new in pairs if as_json_data(old.config) != as_json_data(new.config)}
+
+
+# --- running one trial ----------------------------------------------------------------------------
+
+
+def run_metrics(run_dir: Path) -> dict[str, Any]:
+    """One row of a study run's headline numbers (the parts it has run)."""
+
+    row: dict[str, Any] = {}
+    detect = _read(run_dir / "detect" / "evaluation.json")
+    if detect:
+        for graded in selected_rows(detect):  # the handed-on detector, with our threshold (no ground truth)
+            if graded["threshold rule"].startswith("ours"):
+                keys = ("FP", "FN", "hits", "AUROC", "trajectory AUROC", "validation loss")
+                row |= {key: graded[key] for key in keys}
+    anticipate = _read(run_dir / "anticipate" / "evaluation.json")
+    if anticipate:
+        for mode, grades in anticipate["grades"].items():
+            row[f"{mode} accuracy"] = grades["test"]["ground truth"]["accuracy"]
+    rl = _read(run_dir / "rl" / "evaluation.json")
+    if rl:
+        row |= {f"hits {name}": figures["hits"] for name, figures in rl["agents"].items()}
+    return row
+
+
+def _read(path: Path) -> Any | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def bench_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (task, cell): the mean and s.d. over seeds of each metric's last epoch."""
+
+    rows = []
+    for (task, cell), metrics in final_metrics(records).items():
+        row: dict[str, Any] = {"task": task, "cell": cell}
+        for name, (mean, sd) in metrics.items():
+            row |= {name: mean, f"{name} sd": sd}
+        rows.append(row)
+    return rows
+
+
+def _link_copy(source: Path, target: Path) -> None:
+    """``source``'s tree at ``target``, files hard-linked where the filesystem allows."""
+
+    def link(src: str, dst: str) -> None:
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+    shutil.copytree(source, target, copy_function=link, ignore=shutil.ignore_patterns(".lock"))  # a lock each
+
+
+def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: int | None = None) -> dict[str, Any]:
+    """Run (or resume) one trial into ``out_dir/trials/<id>``; its ``result.json`` record."""
+
+    if threads:
+        torch.set_num_threads(threads)
+    out_dir = Path(out_dir)
+    trial_dir = out_dir / "trials" / trial.id
+    base = base_config(sweep)
+    config = trial_config(trial, base, sweep.study)
+    start = time.perf_counter()
+    if sweep.study == "run":
+        if not (trial_dir / "run").exists() and (out_dir / "base").is_dir():
+            partial = trial_dir / ".partial"
+            shutil.rmtree(partial, ignore_errors=True)  # a copy interrupted before
+            _link_copy(out_dir / "base", partial)
+            stages = study_stages(config)
+            redo = dependents(stages, touched_stages(base, config))
+            for stage in stages:
+                if stage.name in redo:
+                    clear(stage, partial)
+            partial.rename(trial_dir / "run")
+        run_study(config, trial_dir / "run", only=needed_for(sweep.until))
+        rows = [run_metrics(trial_dir / "run")]
+    else:
+        rows = bench_rows(run_grid(config, trial_dir / "runs"))
+    record = {"id": trial.id, "settings": trial.settings, "rows": rows, "seconds": time.perf_counter() - start}
+    write_json_atomic(trial_dir / "result.json", record)
+    return record
+
+
+def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
+    record = _read(out_dir / "trials" / trial.id / "result.json")
+    return record if record and record.get("settings") == trial.settings else None
+
+
+# --- the sweep ------------------------------------------------------------------------------------
+
+
+def prepare_base(sweep: SweepConfig, base: Any, all_trials: list[Trial], out_dir: Path) -> list[str]:
+    """``run`` sweeps: run once, in ``base/``, the stages the trials need (``until`` and what it
+    depends on) that no trial's settings change, directly or through a stage it depends on;
+    returns their names (none: nothing shared)."""
+    if sweep.study != "run":
+        return []
+
+    touched = set().union(*(touched_stages(base, trial_config(t, base, "run")) for t in all_trials))
+    shared = needed_for(sweep.until) - dependents(study_stages(base), touched)
+    if shared:
+        run_study(base, out_dir / "base", only=shared)
+    return [name for name in STAGE_NAMES if name in shared]
+
+
+def resolve_executor(sweep: SweepConfig) -> str:
+    if sweep.executor != "auto":
+        return sweep.executor
+    if sweep.address:
+        return "ray"
+    try:
+        import ray.tune  # noqa: F401
+    except ImportError:
+        return "sequential"
+    return "ray"
+
+
+def run_sweep(
+    sweep: SweepConfig, out_dir: str | Path, progress: Callable[[int, int, str], None] | None = None
+) -> list[dict[str, Any]]:
+    """Run every unfinished trial, then gather every trial's rows; the trial records in grid order."""
+    out_dir = Path(out_dir)
+    base = base_config(sweep)
+    all_trials = trials(sweep, base)
+    if sweep.study == "run":
+        needed_for(sweep.until)  # a stage of the study
+    for trial in all_trials:
+        trial_config(trial, base, sweep.study)  # every point valid before anything runs
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out_dir / "sweep_config.json", as_json_data(sweep))
+    records = {trial.id: finished_trial(out_dir, trial) for trial in all_trials}
+    todo = [trial for trial in all_trials if records[trial.id] is None]
+    done = len(all_trials) - len(todo)
+    if progress:
+        progress(done, len(all_trials), f"{done} finished trials reused")
+    if todo:
+        prepare_base(sweep, base, todo, out_dir)
+    executor = resolve_executor(sweep)
+    failures: list[str] = []
+    if executor == "sequential":
+        for trial in todo:
+            try:
+                records[trial.id] = run_trial(sweep, trial, out_dir)
+            except (ValueError, RuntimeError, OSError) as error:  # the next trials still run, as on Ray
+                failures.append(f"  {trial.label}: {error}")
+            done += 1
+            if progress:
+                progress(done, len(all_trials), trial.label)
+    elif todo:
+        failures = _run_on_tune(sweep, todo, out_dir)
+        records |= {trial.id: finished_trial(out_dir, trial) for trial in todo}
+        if progress:
+            progress(sum(r is not None for r in records.values()), len(all_trials), "Ray Tune trials done")
+    finished = [records[trial.id] for trial in all_trials if records[trial.id] is not None]
+    write_tables(finished, list(sweep.split) + list(sweep.grid or {}), out_dir)
+    if failures:
+        raise SweepError(
+            f"{len(failures)} of {len(all_trials)} trials failed (the others are in {out_dir / 'sweep.md'}):\n"
+            + "\n".join(failures)
+        )
+    return finished
+
+
+def _tune_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """A Ray Tune trial: ``config["trial"]`` holds the sweep, the trial's settings and the sweep directory."""
+    point = config["trial"]
+    sweep = build(SweepConfig, point["sweep"])
+    record = run_trial(sweep, Trial(point["settings"]), point["out_dir"], threads=sweep.cpus_per_trial)
+    return {"rows": len(record["rows"]), "seconds": record["seconds"]}
+
+
+def _run_on_tune(sweep: SweepConfig, todo: list[Trial], out_dir: Path) -> list[str]:
+    """The trials as Ray Tune trials; a line per failed trial."""
+    hint = "pip install 'robopain[ray]' (or --executor sequential)"
+    init_ray(sweep.address, hint)
+    try:
+        from ray import tune
+    except ImportError:
+        raise RuntimeError(f"sweeps on Ray need Ray Tune: {hint}") from None
+    points = [{"settings": t.settings, "sweep": as_json_data(sweep), "out_dir": str(out_dir.resolve())} for t in todo]
+    tuner = tune.Tuner(
+        tune.with_resources(_tune_trial, {"cpu": sweep.cpus_per_trial}),
+        param_space={"trial": tune.grid_search(points)},
+        run_config=tune.RunConfig(
+            name="tune",
+            storage_path=str((out_dir / "ray").resolve()),
+            verbose=0,
+            failure_config=tune.FailureConfig(max_failures=RETRIES),  # e.g. a node lost mid-trial
+        ),
+    )
+    results = tuner.fit()
+    return [f"  {Trial(r.config['trial']['settings']).label}: {r.error}" for r in results if r.error]
+
+
+def write_tables(records: list[dict[str, Any]], keys: list[str], out_dir: Path) -> None:
+    """``sweep.json``, ``sweep.csv`` and ``sweep.md``: a row per trial row, its settings first."""
+    rows = [{**{k: json.dumps(record["settings"][k]) for k in keys}, **row} for record in records
+            for row in record["rows"]]  # fmt: skip
+    columns = list(dict.fromkeys(column for row in rows for column in row))
+    write_json_atomic(out_dir / "sweep.json", {"trials": records})
+    write_text_atomic(out_dir / "sweep.csv", csv_records(columns, rows))
+    cells = ([format_cell(row.get(column, "")) for column in columns] for row in rows)
+    lines = [f"# Sweep: {len(records)} trials", "", *markdown_table(columns, cells)]
+    write_text_atomic(out_dir / "sweep.md", "\n".join(lines) + "\n")

@@ -1,0 +1,226 @@
+"""Beliefs, scores, streaming, calibration and persistence of the perturbation detector."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from robopain.detect.belief import EnsembleBelief, MCDropoutBelief, PointBelief
+from robopain.detect.calibration import calibrate_from_safe, gumbel_threshold, safe_trajectories, thesis_threshold
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.noise import NoiseConfig
+
+
+def _transitions(data, split="test", rows=200):
+    s = data.splits[split]
+    return s.state[:rows], s.action[:rows], s.next_state[:rows]
+
+
+def test_mc_dropout_is_one_batched_forward_not_one_call_per_pass(trained):
+    calls = {0: [], 1: []}
+
+    def record(index):
+        return lambda module, args, out: calls[index].append(out.shape)
+
+    hooks = [trained.model.hidden[index].register_forward_hook(record(index)) for index in calls]
+    belief = MCDropoutBelief(trained.model, passes=64)
+    size = trained.model.state_size
+    mean, variance = belief(torch.zeros(10, size), torch.zeros(10, dtype=torch.int64))
+    for hook in hooks:
+        hook.remove()
+    width = trained.model.hidden[0].out_features
+    assert calls[0] == [(10, width)]  # before the first dropout mask every pass computes the same
+    assert len(calls[1]) == 1 and calls[1][0][:2] == (64, 10)
+    assert mean.shape == variance.shape == (10, size) and variance.min() > 0
+
+
+def test_mc_dropout_moments_match_the_passes(trained):
+    torch.manual_seed(0)
+    state, action = torch.randn(4, trained.model.state_size), torch.tensor([0, 1, 2, 3])
+    belief = MCDropoutBelief(trained.model, passes=32)
+    torch.manual_seed(7)
+    mean, variance = belief(state, action)
+    torch.manual_seed(7)
+    passes = trained.model.to_state(state, trained.model.predict_standardised(state, action, 32, stochastic=True))
+    assert torch.allclose(mean, passes.mean(0), atol=1e-5)
+    assert torch.allclose(variance, passes.var(0, correction=0), rtol=1e-3, atol=1e-9)
+
+
+def test_ensemble_moments_are_over_members(safe_data, trained):
+    from robopain.detect.dynamics import ModelSpec, TrainConfig, train_model
+
+    other = train_model(
+        ModelSpec((16, 16, 16, 16, 16)), safe_data.splits["train"], safe_data.splits["validation"], 5, TrainConfig(1)
+    )
+    belief = EnsembleBelief([trained.model, other.model])
+    state, action = torch.randn(3, trained.model.state_size), torch.tensor([0, 2, 4])
+    predictions = torch.stack([trained.model(state, action), other.model(state, action)])
+    mean, variance = belief(state, action)
+    assert torch.allclose(mean, predictions.mean(0)) and torch.allclose(variance, predictions.var(0, correction=0))
+    with pytest.raises(ValueError, match=">= 2 models"):
+        EnsembleBelief([trained.model])
+
+
+def test_thesis_score_is_eqs_3_3_and_3_4(safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(score="thesis", passes=16))
+    state, action, next_state = _transitions(safe_data, rows=5)
+    torch.manual_seed(1)
+    scores = detector.raw_scores(state, action, next_state)
+    torch.manual_seed(1)
+    mean, variance = detector.belief(torch.as_tensor(state), torch.as_tensor(action))
+    scale = trained.model.delta_std.double()
+    delta = (mean.double() - torch.as_tensor(next_state).double()) / scale
+    tau = torch.exp(delta.abs() - 2 * variance.double() / scale**2)
+    np.testing.assert_allclose(scores, tau.norm(dim=1).numpy(), rtol=1e-6)
+
+
+def test_normalised_score_needs_the_noise_model_and_is_about_one_on_safe_data(safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=16))
+    with pytest.raises(RuntimeError, match="fit_noise"):
+        detector.raw_scores(*_transitions(safe_data))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=3))
+    scores = detector.raw_scores(*_transitions(safe_data, rows=2000))
+    assert 0.5 < np.median(scores) < 1.5
+
+
+def test_a_kick_scores_far_above_the_body_noise(safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=16))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=3))
+    state, action, next_state = _transitions(safe_data, rows=50)
+    kicked = next_state.copy()
+    kicked[:, 8] -= 0.5  # a 0.5 m/s push along -y, as a ball would give
+    quiet, kick = detector.raw_scores(state, action, next_state), detector.raw_scores(state, action, kicked)
+    assert kick.min() > quiet.max() and np.median(kick) > 5 * np.median(quiet)
+
+
+def test_streaming_steps_equal_the_batched_trajectory_score(safe_data, trained):
+    # a deterministic belief (an ensemble), so one-at-a-time and batched calls see the same beliefs
+    detector = PerturbationDetector(EnsembleBelief([trained.model, trained.model]), DetectorSettings(smoothing=0.5))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
+    detector.set_threshold(1.5)
+    states, actions = safe_trajectories(safe_data.splits["test"])[0]
+    states, actions = states[:21], actions[:20]
+    batched = detector.score_trajectory(states, actions)
+    for _ in range(2):  # reset() starts the running score afresh
+        detector.reset()
+        streamed = [detector.step(states[t], int(actions[t]), states[t + 1]) for t in range(20)]
+        np.testing.assert_allclose([score for score, _ in streamed], batched, rtol=1e-6)
+        assert [flag for _, flag in streamed] == list(batched > 1.5)
+    with pytest.raises(ValueError, match="expected state"):
+        detector.raw_scores(states[:3], actions[:2], states[1:4])
+    broken = states[1:4].copy()
+    broken[1, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        detector.raw_scores(states[:3], actions[:3], broken)
+
+
+def test_smoothing_is_an_exponential_moving_average(trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(smoothing=0.25))
+    np.testing.assert_allclose(detector.smooth(np.array([4.0, 0.0, 0.0])), [4.0, 3.0, 2.25])
+    thesis = PerturbationDetector.from_models([trained.model], DetectorSettings(score="thesis", smoothing=0.25))
+    np.testing.assert_array_equal(thesis.smooth(np.array([4.0, 0.0])), [4.0, 0.0])  # eqs 3.3-3.4 have no smoothing
+
+
+def test_save_and_load_give_the_same_scores(tmp_path, safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=8))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=1))
+    detector.set_threshold(2.5, {"method": "test"})
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "detector.pt"))
+    assert loaded.threshold == 2.5 and loaded.threshold_info == {"method": "test"}
+    transitions = _transitions(safe_data, rows=20)
+    torch.manual_seed(0)
+    a = detector.raw_scores(*transitions)
+    torch.manual_seed(0)
+    np.testing.assert_allclose(loaded.raw_scores(*transitions), a)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        PerturbationDetector.load(tmp_path / "missing.pt")
+
+
+def test_gumbel_threshold_has_its_stated_false_alarm_rate():
+    rng = np.random.default_rng(0)
+    maxima = np.exp(rng.gumbel(0.5, 0.2, size=20_000))
+    info = gumbel_threshold(maxima[:2000], false_alarm_rate=0.01, log=True)
+    exceed = np.mean(maxima[2000:] > info["threshold"])
+    assert 0.006 < exceed < 0.015
+    with pytest.raises(ValueError, match=">= 5 safe trajectories"):
+        gumbel_threshold(maxima[:3], 0.01)
+    with pytest.raises(ValueError, match="false_alarm_rate"):
+        gumbel_threshold(maxima, 0.0)
+
+
+def test_calibration_from_safe_data_sets_the_threshold(safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=8))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=1))
+    info = calibrate_from_safe(detector, safe_trajectories(safe_data.splits["test"]), 0.001)
+    assert detector.threshold == info["threshold"] > info["largest_safe_maximum"] * 0.5
+    assert detector.threshold_info["method"].startswith("gumbel")
+
+
+def test_thesis_rule_is_just_above_the_largest_collision_free_score():
+    info = thesis_threshold(np.array([1.0, 7.5, 3.0]))
+    assert info["threshold"] > 7.5 and math.isclose(info["threshold"], 7.5)
+    with pytest.raises(ValueError, match="collision-free"):
+        thesis_threshold(np.array([]))
+
+
+def test_continuous_actions_work_end_to_end(tmp_path):
+    """Any env with a state vector and an action: here a noisy 4-D point pushed by a 2-D force."""
+    from robopain.data.transitions import TransitionSplit
+    from robopain.detect.dynamics import ModelSpec, TrainConfig, train_model
+
+    rng = np.random.default_rng(0)
+
+    def split(n, episode_length=50):
+        state = rng.normal(size=(n, 4)).astype(np.float32)
+        action = rng.uniform(-1, 1, size=(n, 2)).astype(np.float32)
+        next_state = state.copy()
+        next_state[:, :2] += 0.1 * action + 0.01 * rng.normal(size=(n, 2))
+        next_state[:, 2:] += 0.01 * rng.normal(size=(n, 2))
+        return TransitionSplit(state, action, next_state.astype(np.float32), np.arange(n) // episode_length)
+
+    train, validation = split(4000), split(500)
+    trained = train_model(ModelSpec((32, 32, 32, 32, 32), "tanh", 0.1), train, validation, 0, TrainConfig(epochs=8))
+    assert not trained.model.discrete and trained.model.action_size == 2
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(passes=16))
+    detector.fit_noise(train, NoiseConfig(epochs=4))
+    test = split(200)
+    kicked = test.next_state.copy()
+    kicked[:, 2] += 0.3  # an unexplained push on an unactuated coordinate
+    quiet = detector.raw_scores(test.state, test.action, test.next_state)
+    assert np.median(detector.raw_scores(test.state, test.action, kicked)) > 5 * np.median(quiet)
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "continuous.pt"))
+    score, _ = loaded.step(test.state[0], test.action[0], test.next_state[0])
+    assert np.isfinite(score)
+
+
+def test_a_point_belief_is_the_dropout_off_prediction_with_no_variance(tmp_path, safe_data, trained):
+    state, action, _ = (torch.as_tensor(x) for x in _transitions(safe_data, rows=30))
+    mean, variance = PointBelief([trained.model])(state, action)
+    torch.testing.assert_close(mean, trained.model(state, action, stochastic=False))
+    assert torch.equal(variance, torch.zeros_like(mean))
+    pair_mean, _ = PointBelief([trained.model, trained.model])(state, action)
+    torch.testing.assert_close(pair_mean, mean)
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    assert isinstance(detector.belief, PointBelief)
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
+    transitions = _transitions(safe_data, rows=50)
+    scores = detector.raw_scores(*transitions)
+    np.testing.assert_array_equal(detector.raw_scores(*transitions), scores)  # deterministic: no passes
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "point.pt"))
+    assert loaded.settings.belief == "point" and isinstance(loaded.belief, PointBelief)
+    np.testing.assert_allclose(loaded.raw_scores(*transitions), scores)
+    with pytest.raises(ValueError, match="belief must be one of"):
+        DetectorSettings(belief="dropout")
+
+
+def test_the_detect_config_takes_the_belief_kind_and_names_a_bad_one():
+    from robopain.config import ConfigError
+    from robopain.study.detect import load_detect_config
+
+    assert load_detect_config(None, None, []).belief == "point"
+    assert load_detect_config(None, None, ["belief=sampled"]).belief == "sampled"
+    with pytest.raises((ConfigError, ValueError), match="belief"):
+        load_detect_config(None, None, ["belief=dropout"])

@@ -1,0 +1,94 @@
+"""The deep dynamics model: architecture, standardisation, dropout that stays on, training, checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from robopain.detect.dynamics import (
+    DynamicsModel,
+    ModelSpec,
+    TrainConfig,
+    load_model,
+    paper_grid,
+    save_model,
+    train_model,
+    validation_loss,
+)
+from tests.fixtures import same_weights
+
+
+def test_the_paper_grid_is_the_thesis_18_models():
+    grid = paper_grid()
+    assert len(grid) == 18 and len({spec.name for spec in grid}) == 18
+    assert {spec.widths for spec in grid} == {(60, 40, 30, 20, 20), (120, 80, 60, 40, 40), (30, 20, 15, 10, 10)}
+    assert {spec.dropout for spec in grid} == {0.6, 0.45, 0.3}
+
+
+def test_architecture_five_hidden_layers_and_xavier_init():
+    model = DynamicsModel(13, 5, ModelSpec())
+    assert [layer.out_features for layer in model.hidden] == [60, 40, 30, 20, 20]
+    assert model.hidden[0].in_features == 13 + 5 and model.output.out_features == 13
+    big = DynamicsModel(13, 5, ModelSpec((400, 400, 400, 400, 400)))
+    std = big.hidden[1].weight.std().item()
+    assert std == pytest.approx((2 / (400 + 400)) ** 0.5, rel=0.05)  # Xavier normal
+    assert all(torch.all(layer.bias == 0) for layer in big.hidden)
+
+
+def test_standardisation_comes_from_the_training_split(safe_data):
+    train = safe_data.splits["train"]
+    model = DynamicsModel(train.state.shape[1], 5, ModelSpec())
+    model.fit_standardisation(train)
+    assert torch.allclose(model.state_mean, torch.as_tensor(train.state, dtype=torch.float64).mean(0).float())
+    state = torch.as_tensor(train.state[:4])
+    target = model.standardised_delta(state, torch.as_tensor(train.next_state[:4]))
+    assert torch.allclose(model.to_state(state, target), torch.as_tensor(train.next_state[:4]), atol=1e-5)
+
+
+def test_dropout_stays_on_in_eval_mode_only_when_asked(trained):
+    model = trained.model.eval()
+    state, action = torch.zeros(3, model.state_size), torch.tensor([0, 2, 4])
+    state[:, 3] = 1.0
+    deterministic = [model(state, action) for _ in range(2)]
+    assert torch.equal(*deterministic)
+    passes = model.predict_standardised(state, action, passes=8, stochastic=True)
+    assert passes.shape == (8, 3, model.state_size)
+    assert passes.var(0).min() > 0  # every pass drew its own masks, even after model.eval()
+
+
+def test_training_lowers_the_validation_loss_and_keeps_the_best_epoch(safe_data, trained):
+    untrained = DynamicsModel(trained.model.state_size, 5, trained.model.spec)
+    untrained.fit_standardisation(safe_data.splits["train"])
+    before = validation_loss(untrained, safe_data.splits["validation"])
+    assert trained.best_validation_loss < before
+    assert trained.best_validation_loss == min(trained.history["validation_loss"])
+    assert validation_loss(trained.model, safe_data.splits["validation"]) == pytest.approx(trained.best_validation_loss)
+
+
+def test_same_seed_same_model(safe_data):
+    spec, config = ModelSpec((8, 8, 8, 8, 8)), TrainConfig(epochs=1, seed=5)
+    a, b = (train_model(spec, safe_data.splits["train"], safe_data.splits["validation"], 5, config) for _ in range(2))
+    assert a.history == b.history
+    assert same_weights(a.model, b.model)
+
+
+def test_checkpoint_round_trip_and_bad_files(tmp_path, trained):
+    path = save_model(trained, tmp_path / "model.pt", source="data-v1")
+    loaded = load_model(path)
+    assert loaded.source == "data-v1" and loaded.model.spec == trained.model.spec
+    state, action = torch.zeros(2, trained.model.state_size), torch.tensor([1, 3])
+    assert torch.equal(loaded.model(state, action), trained.model(state, action))
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_model(tmp_path / "missing.pt")
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="not a readable"):
+        load_model(tmp_path / "bad.pt")
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"widths": ()}, "widths"), ({"activation": "relu"}, "activation"), ({"dropout": 1.0}, "dropout")],
+)
+def test_invalid_specs_are_rejected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ModelSpec(**kwargs)
