@@ -44,8 +44,8 @@ from robopain.anticipate.videos import (
     make_camera_env,
 )
 from robopain.atomic import write_json_atomic
+from robopain.bodies import DodgeBallBody
 from robopain.config import build
-from robopain.data.transitions import SafeEnvConfig
 from robopain.sim.launch import GRAVITY, BallLaunch, aimed_velocities
 
 TARGETS = {"issue": 0.97, "thesis": 0.91183}
@@ -121,7 +121,7 @@ def ball_in_view(data: VideoData, truth: VideoGroundTruth, split: str, frames: l
 
 
 def hit_share_by_offset(
-    env_config: SafeEnvConfig, launch: BallLaunch, data: VideoData, truth: VideoGroundTruth
+    env_config: DodgeBallBody, launch: BallLaunch, data: VideoData, truth: VideoGroundTruth
 ) -> dict[str, list[float | None]]:
     """Share of hit videos among all of ``data``'s videos whose launch velocity offset along x, y or z
     lies in the low, middle or high third of its range (None for an empty third). The launches are
@@ -163,7 +163,7 @@ def main() -> None:
     graded = frame_labels(data, truth, args.split)
     longest = max(len(x) for x in graded)
     prior = np.pad(prior, (0, max(longest - len(prior), 0)))  # no training video that long: answer "no hit"
-    env_config, video_config = build(SafeEnvConfig, data.attrs["env"]), build(VideoConfig, data.attrs["config"])
+    env_config, video_config = build(DodgeBallBody, data.attrs["env"]), build(VideoConfig, data.attrs["config"])
     env = make_camera_env(env_config, video_config)
     latest = {
         name: max((k for k in range(longest + 1) if oracle_accuracy(graded, prior, k) >= target), default=None)

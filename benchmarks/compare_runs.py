@@ -3,9 +3,10 @@
     python benchmarks/compare_runs.py runs/before runs/after [--stages simulate detect anticipate rl]
 
 For each stage folder, every ``*.csv`` result table (training curves under ``metrics/`` and
-``learners/`` are left out: they are logs, not results) is compared byte for byte, and
-every ``evaluation.json`` value by value with its timing figures left out (keys naming
-seconds, rates or the inference benchmark, which differ from run to run on any machine).
+``learners/`` are left out: they are logs, not results) is compared cell for cell, and
+every ``evaluation.json`` and ``summary.json`` value by value, with the timing figures left out of both (columns
+and keys naming seconds, rates or the inference benchmark, which differ from run to run on
+any machine) and each run directory's own path read as ``<run>``.
 Prints one line per file, ``same`` or where it first differs; exits 1 if any differs or
 is missing from one of the two.
 """
@@ -13,23 +14,35 @@ is missing from one of the two.
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
 import re
 import sys
 from pathlib import Path
 from typing import Any
 
-#: Keys whose values are wall-clock measurements, not results.
-TIMING = re.compile(r"seconds|per_s$|steps_per_s|ms_per_step|benchmark|wall", re.IGNORECASE)
+#: The JSON result files of a stage (the simulate stage's summary, every other stage's evaluation).
+RESULT_JSON = ("evaluation.json", "summary.json")
+#: Keys and columns whose values are wall-clock measurements, not results ("calibration s": seconds).
+TIMING = re.compile(r"seconds|per_s$|steps_per_s|ms_per_step|benchmark|wall|\ss$", re.IGNORECASE)
 
 
-def without_timing(value: Any) -> Any:
-    """``value`` (parsed JSON) with every key naming a timing figure removed, recursively."""
+def without_timing(value: Any, run_dir: Path) -> Any:
+    """``value`` (parsed JSON) with every key naming a timing figure removed, recursively, and
+    ``run_dir`` in its strings replaced by ``<run>``."""
     if isinstance(value, dict):
-        return {k: without_timing(v) for k, v in value.items() if not TIMING.search(k)}
+        return {k: without_timing(v, run_dir) for k, v in value.items() if not TIMING.search(k)}
     if isinstance(value, list):
-        return [without_timing(v) for v in value]
-    return value
+        return [without_timing(v, run_dir) for v in value]
+    return value.replace(str(run_dir), "<run>") if isinstance(value, str) else value
+
+
+def table_without_timing(path: Path) -> list[list[str]]:
+    """The rows of the CSV file at ``path``, its timing columns left out."""
+    rows = list(csv.reader(io.StringIO(path.read_text())))
+    kept = [i for i, name in enumerate(rows[0] if rows else []) if not TIMING.search(name)]
+    return [[row[i] for i in kept if i < len(row)] for row in rows]
 
 
 def first_difference(a: Any, b: Any, where: str = "") -> str | None:
@@ -57,19 +70,22 @@ def result_files(run_dir: Path, stage: str) -> set[Path]:
     """The result tables of ``stage`` in ``run_dir``, relative to it."""
     folder = run_dir / stage
     tables = {p for p in folder.rglob("*.csv") if not {"metrics", "learners"} & set(p.relative_to(folder).parts)}
-    return {p.relative_to(run_dir) for p in tables | set(folder.rglob("evaluation.json"))}
+    summaries = {p for name in RESULT_JSON for p in folder.rglob(name)}
+    return {p.relative_to(run_dir) for p in tables | summaries}
 
 
 def compare(first: Path, second: Path, relative: Path) -> str | None:
     """Where ``relative`` differs between the two run directories, or None."""
     a, b = first / relative, second / relative
     if relative.suffix == ".json":
-        return first_difference(without_timing(json.loads(a.read_text())), without_timing(json.loads(b.read_text())))
-    lines_a, lines_b = a.read_text().splitlines(), b.read_text().splitlines()
-    for number, (x, y) in enumerate(zip(lines_a, lines_b, strict=False), 1):
+        return first_difference(
+            without_timing(json.loads(a.read_text()), first), without_timing(json.loads(b.read_text()), second)
+        )
+    rows_a, rows_b = table_without_timing(a), table_without_timing(b)
+    for number, (x, y) in enumerate(zip(rows_a, rows_b, strict=False), 1):
         if x != y:
-            return f"line {number}: {x!r} against {y!r}"
-    return None if len(lines_a) == len(lines_b) else f"{len(lines_a)} lines against {len(lines_b)}"
+            return f"row {number}: {x} against {y}"
+    return None if len(rows_a) == len(rows_b) else f"{len(rows_a)} rows against {len(rows_b)}"
 
 
 def main() -> int:

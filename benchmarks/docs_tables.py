@@ -18,6 +18,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import torch
+
 from robopain.study.rl_report import COLUMNS, best_constant, table_rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,6 +165,26 @@ HELDQ_TRACKING_SEEDS = tuple(
 """``(training seed, evaluation file)`` of the kept tracking held-action Q policies, graded
 on the 10 x 50 graded episodes; seed 0's file holds the baselines too."""
 
+HELDQ_TRACKING_MARGINS: dict[int, tuple[str, ...]] = {
+    0: ("heldq_validation/tracking_600k_margins.json", "heldq_validation/tracking_600k_margins_wide.json"),
+    **{seed: (f"heldq_validation/tracking_seed{seed}_margins.json",) for seed in range(1, 5)},
+}
+"""Per training seed, the ``benchmarks/heldq_margins.py`` files its switch margin was chosen from."""
+
+
+def chosen_margin(margins: tuple[str, ...]) -> float:
+    """The switch margin with the fewest hits per simulation on the validation episodes (seeing)."""
+    rows = [row for path in margins for row in _read(path)["rows"] if not row.get("blindfolded")]
+    return min(rows, key=lambda row: row["hits per simulation"])["switch_margin"]
+
+
+def kept_margin(task: str, learner: str, seed: int) -> float:
+    """The switch margin the kept policy ``(task, learner, seed)`` of ``rl_policies.json`` acts with."""
+    kept = [
+        e for e in _read("rl_policies.json") if (e["task"], e["learner"], e["training_seed"]) == (task, learner, seed)
+    ]
+    return torch.load(ROOT / kept[0]["path"], weights_only=True)["heldq"]["switch_margin"]
+
 
 def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: str) -> list[dict]:
     """Per training seed, ``learner``'s figures from its evaluation file in ``seeds`` (with
@@ -188,27 +210,35 @@ def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: st
     return rows
 
 
-def heldq_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: str = "heldq_cnn") -> Callable[[], str]:
-    """A learner graded once per training seed (:func:`graded_seeds`); the last row is the
-    mean ratio over training seeds."""
+def heldq_seeds(
+    baselines: str, seeds: tuple[tuple[int, str], ...], margins: dict[int, tuple[str, ...]], learner: str = "heldq_cnn"
+) -> Callable[[], str]:
+    """A held-action Q learner graded once per training seed (:func:`graded_seeds`), with the
+    switch margin each seed's validation episodes chose (which its kept policy must act
+    with); the last row is the mean ratio over training seeds."""
 
     def render() -> str:
         rows = graded_seeds(baselines, seeds, learner)
         lines = [
-            "| training seed | hits/sim | s.d. over graded seeds | hit-free sims | x best constant | x weave | "
-            "blindfolded hits/sim |",
-            "|---|---|---|---|---|---|---|",
+            "| training seed | switch margin (chosen on validation) | hits/sim | s.d. over graded seeds "
+            "| hit-free sims | x best constant | x weave | blindfolded hits/sim |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for row in rows:
             agent, blind = row["agent"], row["blindfolded"]
+            margin = chosen_margin(margins[row["seed"]])
+            if kept_margin("tracking", learner, row["seed"]) != margin:
+                raise ValueError(
+                    f"the kept {learner} of seed {row['seed']} does not act with its chosen margin {margin}"
+                )
             lines.append(
-                f"| {row['seed']} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | "
+                f"| {row['seed']} | {margin:g} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | "
                 f"{100 * agent['hit_free']:.1f} % | {row['x best constant']:.2f} | {row['x weave']:.2f} | "
                 f"{'' if blind is None else format(blind['hits'], '.3f')} |"
             )
         mean = sum(row["x best constant"] for row in rows) / len(rows)
         weave = sum(row["x weave"] for row in rows) / len(rows)
-        lines.append(f"| mean of {len(rows)} | | | | {mean:.2f} | {weave:.2f} | |")
+        lines.append(f"| mean of {len(rows)} | | | | | {mean:.2f} | {weave:.2f} | |")
         return "\n".join(lines)
 
     return render
@@ -639,7 +669,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
-    "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS),
+    "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(
         (
             (
@@ -659,6 +689,15 @@ TABLES: dict[str, Callable[[], str]] = {
                 "600,000",
                 ("heldq_validation/tracking_600k_margins.json", "heldq_validation/tracking_600k_margins_wide.json"),
                 "heldq_validation/tracking_600k/evaluation.json",
+            ),
+            *(
+                (
+                    f"tracking, training seed {seed}",
+                    "600,000",
+                    HELDQ_TRACKING_MARGINS[seed],
+                    "heldq_validation/tracking_600k/evaluation.json",
+                )
+                for seed in range(1, 5)
             ),
             (
                 "tracking",

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.sim.dodgeball import ACTION_NAMES
 from robopain.sim.episodes import run_episode
 from robopain.sim.policies import STOP_ACTION
@@ -34,7 +34,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, nargs="+", default=[10, 20, 30, 40])
     parser.add_argument("--seed", type=int, default=50_000)
     args = parser.parse_args()
-    env = SafeEnvConfig().make_env(num_balls=1)
+    env = DodgeBallBody().make_env(num_balls=1)
     print("| dodge starts at frame | side | episodes hit |\n|---|---|---|")
     plans = [(None, "never moves")] + [(f, side) for f in args.frames for side in ("full left", "full right")]
     for frame, side in plans:

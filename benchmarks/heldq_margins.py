@@ -18,7 +18,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.rl.agents import BlindfoldedAgent
 from robopain.rl.evaluation import evaluate_agent
 from robopain.rl.held_q import HeldQAgent, load_heldq_network
@@ -39,7 +39,7 @@ def main() -> None:
     config = RLConfig(task=TaskConfig(task=args.task))
     protocol = replace(config.validation, seeds=args.seeds)
     record = args.policy.with_name("learner.json")  # the body it was trained on, beside it
-    body = SafeEnvConfig(**json.loads(record.read_text())["body"]) if record.is_file() else SafeEnvConfig()
+    body = DodgeBallBody(**json.loads(record.read_text())["body"]) if record.is_file() else DodgeBallBody()
     size = config.task.image_size
     network, learner = load_heldq_network(args.policy, (6, size, size), len(body.state_labels), 5)
     rows = []

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.rl.tasks import TaskConfig
 from robopain.sim.dodgeball_scene import ROBOT_CAMERA
 from robopain.sim.policies import make_policy
@@ -43,7 +43,7 @@ def _in_view(env, ball_ids: np.ndarray) -> np.ndarray:
 
 def measure(task: TaskConfig, policy_name: str, episodes: int, window: tuple[float, float]) -> dict:
     """Hits of ``policy_name`` and how many had their ball in view during ``window`` (s before the hit)."""
-    env = task.make_env(SafeEnvConfig(), camera=False).unwrapped
+    env = task.make_env(DodgeBallBody(), camera=False).unwrapped
     policy = make_policy(policy_name)
     rng = np.random.default_rng(0)
     early, late = (round(seconds / env.control_period) for seconds in (window[1], window[0]))

@@ -2,6 +2,8 @@
 
     python benchmarks/rl_policies.py add --task thesis --learner ppo_cnn_fear --training-seed 0 \\
         --from runs/rl-fear-thesis-s0/learners/ppo_cnn
+    python benchmarks/rl_policies.py set-margin --task tracking --learner heldq_cnn --training-seed 4 \\
+        --switch-margin 0.45
     python benchmarks/rl_policies.py check
 
 ``add`` copies a trained learner's policy into the repository, the optimiser's state (needed only
@@ -12,7 +14,9 @@ settings it was trained with: task, body, reward). They go into
 ``benchmarks/results/rl_policies.json``, a list of ``{"task", "learner", "training_seed",
 "path"}``. Each path is gradable with ``robopain rl evaluate --set task.task=TASK --set
 "learners=[]" --policy NAME=PATH``. ``check`` loads every listed policy as that command would
-and fails on one that is missing, over 5 MB or does not load.
+and fails on one that is missing, over 5 MB or does not load. ``set-margin`` changes the switch
+margin a kept held-action Q policy acts with (to the one chosen on its own validation episodes),
+its network untouched.
 """
 
 from __future__ import annotations
@@ -95,9 +99,23 @@ def _keep_heldq(source: Path, target: Path, switch_margin: float | None) -> Path
     return target / "policy.pt"
 
 
+def set_margin(task: str, learner: str, training_seed: int, switch_margin: float) -> Path:
+    """Make the kept held-action Q policy ``(task, learner, training_seed)`` act with ``switch_margin``."""
+    listed = [
+        e for e in read_manifest() if (e["task"], e["learner"], e["training_seed"]) == (task, learner, training_seed)
+    ]
+    if not listed or not listed[0]["path"].endswith("policy.pt"):
+        raise ValueError(f"no kept held-action Q policy for task {task!r}, learner {learner!r}, seed {training_seed}")
+    path = ROOT / listed[0]["path"]
+    saved = read_heldq_checkpoint(path)
+    acting = replace(build(HeldQConfig, saved["heldq"]), switch_margin=switch_margin)
+    torch.save({**saved, "heldq": as_json_data(acting)}, path)
+    return path
+
+
 def check() -> list[str]:
     """Problems with the kept policies (empty: every one loads as ``robopain rl evaluate`` loads it)."""
-    from robopain.data.transitions import SafeEnvConfig
+    from robopain.bodies import DodgeBallBody
     from robopain.rl.tasks import TaskConfig
     from robopain.study.rl import RLConfig, load_agent
 
@@ -109,7 +127,7 @@ def check() -> list[str]:
             continue
         if path.stat().st_size > MAX_BYTES:
             problems.append(f"{entry['path']}: over 5 MB")
-        body = SafeEnvConfig(**json.loads((path.parent / "learner.json").read_text())["body"])
+        body = DodgeBallBody(**json.loads((path.parent / "learner.json").read_text())["body"])
         try:
             load_agent(entry["learner"], path, RLConfig(task=TaskConfig(task=entry["task"])), body)
         except (ValueError, OSError) as error:
@@ -126,10 +144,19 @@ def main() -> None:
     adding.add_argument("--training-seed", type=int, required=True)
     adding.add_argument("--from", dest="source", type=Path, required=True, help="the learner's folder")
     adding.add_argument("--switch-margin", type=float, help="held-action Q: the margin chosen on validation episodes")
+    margin = commands.add_parser("set-margin", help="change the switch margin a kept held-action Q policy acts with")
+    margin.add_argument("--task", required=True, choices=("thesis", "tracking"))
+    margin.add_argument("--learner", required=True)
+    margin.add_argument("--training-seed", type=int, required=True)
+    margin.add_argument("--switch-margin", type=float, required=True, help="the margin chosen on validation episodes")
     commands.add_parser("check", help="load every kept policy")
     args = parser.parse_args()
     if args.command == "add":
         print(f"kept {add(args.task, args.learner, args.training_seed, args.source, args.switch_margin)}")
+        return
+    if args.command == "set-margin":
+        path = set_margin(args.task, args.learner, args.training_seed, args.switch_margin)
+        print(f"{path} acts with switch margin {args.switch_margin:g}")
         return
     problems = check()
     print("\n".join(problems) or f"{len(read_manifest())} policies load")

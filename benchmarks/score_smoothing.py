@@ -31,7 +31,6 @@ import torch
 from robopain.anticipate.anticipator import flag_onsets
 from robopain.detect.detector import PerturbationDetector
 from robopain.detect.evaluation import EvalConfig, auroc, simulate_evaluation
-from robopain.study.bar_detect import evaluation_policies
 
 
 def main() -> None:
@@ -55,7 +54,7 @@ def main() -> None:
     if detector.settings.score != "normalised":
         raise SystemExit(f"{args.detector} uses the {detector.settings.score} score; smoothing applies to 'normalised'")
     body = detector.env_config()
-    policies = evaluation_policies(body)
+    policies = body.evaluation_policies
     trajectories = simulate_evaluation(EvalConfig(args.simulations, policies, args.seed), body)
     raw = [detector.raw_scores(t.states[:-1], t.actions, t.states[1:]) for t in trajectories]
     contact = np.concatenate([t.contact for t in trajectories])

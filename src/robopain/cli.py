@@ -50,7 +50,7 @@ from robopain.sim.video import record_video
 from robopain.study import detect_report, rl_report
 from robopain.study.anticipate import load_anticipate_config, run_anticipate
 from robopain.study.anticipate_report import AVOIDANCE_COLUMNS
-from robopain.study.bar_detect import evaluation_policies, load_bar_detect_config
+from robopain.study.bar_detect import load_bar_detect_config
 from robopain.study.bar_rl import load_bar_rl_config, run_bar_rl
 from robopain.study.detect import load_detect_config, run_detect
 from robopain.study.report import anticipation_rows, detection_rows, write_study_report
@@ -136,7 +136,6 @@ def run_directory(args: argparse.Namespace) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-
     config = load_run_config(None if args.config else args.profile, args.config, args.set)
     out = run_directory(args)
     start = time.perf_counter()
@@ -155,7 +154,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-
     sweep = load_sweep_config(None if args.config else args.profile, args.config, args.set)
     sweep = replace(sweep, base=(*sweep.base, *args.base))
     if args.executor or args.address:
@@ -171,7 +169,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-
     markdown, page = write_study_report(args.run_dir, STAGE_NAMES)
     console.print(f"wrote {page} and {markdown}")
     return 0
@@ -192,7 +189,6 @@ def detect_overrides(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_detect_run(args: argparse.Namespace) -> int:
-
     profile = None if args.config else args.profile
     arm = args.body == "rotating-bar"
     load = load_bar_detect_config if arm else load_detect_config
@@ -207,7 +203,6 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 
 
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
-
     detector = PerturbationDetector.load(args.detector)
     env = detector.env_config()
     if len(env.state_labels) != detector.belief.state_size:
@@ -215,7 +210,7 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
             f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
             f"{len(env.state_labels)}-D; it was not made by robopain detect run"
         )
-    policies = args.policies or evaluation_policies(env)
+    policies = args.policies or env.evaluation_policies
     config = EvalConfig(simulations=args.simulations, policies=tuple(policies), seed=args.seed)
     with _progress() as progress:
         trajectories = simulate_evaluation(config, env, progress=_TaskProgress(progress))
@@ -236,7 +231,6 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
 
 
 def _print_anticipate(result) -> None:
-
     summary = result.summary
     rows = []
     for mode, graded in summary["grades"].items():
@@ -257,7 +251,6 @@ def _print_anticipate(result) -> None:
 
 
 def cmd_anticipate_run(args: argparse.Namespace) -> int:
-
     profile = None if args.config else args.profile
     config = load_anticipate_config(profile, args.config, args.set)
     out = args.out or Path("runs") / f"anticipate-{profile or args.config.stem}"
@@ -277,7 +270,6 @@ def _print_rl(result) -> None:
 
 
 def _rl(args: argparse.Namespace, train: bool) -> int:
-
     profile = None if args.config else args.profile
     episodes = getattr(args, "episodes", "graded")
     grading = [] if train or episodes == "validation" else ["evaluation.seeds=10", "evaluation.simulations=50"]
@@ -314,7 +306,6 @@ def cmd_rl_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_rl_bar(args: argparse.Namespace) -> int:
-
     config = load_bar_rl_config(None if args.config else args.profile, args.config, args.set)
     if not args.detector.is_file():
         raise FileNotFoundError(
@@ -332,7 +323,6 @@ def cmd_rl_bar(args: argparse.Namespace) -> int:
 
 
 def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
-
     model = load_anticipator(args.anticipator)[0] if args.anticipator else None
     report = compare_modes(model=model, window=model.window if model else 5, steps=args.steps, threads=args.threads)
     console.print(format_comparison(report))
@@ -343,7 +333,6 @@ def cmd_anticipate_benchmark(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_record(args: argparse.Namespace) -> int:
-
     view = {"image_size": args.image_size, "render_mode": "rgb_array", "render_size": (256, 384)}
     if args.env == "rotating-bar":
         env = RotatingBarEnv(args.arms, task=args.task, **view)
@@ -368,7 +357,6 @@ def cmd_sim_record(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_bench(args: argparse.Namespace) -> int:
-
     console.print(f"measuring ({args.rounds} rounds of ~{args.seconds:g} s per figure) ...")
     results = run_benchmark(seconds=args.seconds, rounds=args.rounds, seed=args.seed, peer=not args.no_peer)
     console.print(_table("robopain sim bench (medians over rounds)", ("figure", "value"), format_results(results)))
@@ -379,7 +367,6 @@ def cmd_sim_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_rnn(args: argparse.Namespace) -> int:
-
     profile = None if args.config else args.profile
     config = load_bench_config(profile, args.config, args.set)
     out = args.out or Path("runs") / f"bench-rnn-{profile or args.config.stem}"
@@ -436,7 +423,6 @@ def _add_profile_arguments(
 
 
 def build_parser() -> argparse.ArgumentParser:
-
     parser = argparse.ArgumentParser(prog="robopain", description="Learned robotic pain: benchmarks and experiments.")
     commands = parser.add_subparsers(dest="command", required=True)
 

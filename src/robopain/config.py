@@ -97,7 +97,6 @@ def apply_overrides(values: dict[str, Any], overrides: list[str]) -> dict[str, A
 
 def profile_path(name: str, package: str = "robopain.study") -> Path:
     """The TOML file ``name`` in ``package``'s ``profiles/`` folder."""
-
     return Path(str(resources.files(package).joinpath("profiles", name)))
 
 

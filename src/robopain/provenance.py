@@ -55,7 +55,6 @@ VECTOR_FEATURES = ("avx2", "avx512f", "amx_tile")
 def machine() -> dict[str, Any]:
     """What a timing ran on: the CPU model, its vector features among :data:`VECTOR_FEATURES`,
     the logical CPUs, Python and torch's thread count (benchmarks record it beside their figures)."""
-
     model, flags = platform.processor() or platform.machine(), set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():

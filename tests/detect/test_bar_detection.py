@@ -8,8 +8,8 @@ import gymnasium as gym
 import h5py
 import numpy as np
 
+from robopain.bodies import ArmBody
 from robopain.cli import main
-from robopain.data.bar_body import BarBodyConfig
 from robopain.data.transitions import collect_transitions, load_transitions
 from robopain.detect.detector import PerturbationDetector
 from robopain.sim.rotating_bar import GROUND_TRUTH_INFO_KEYS
@@ -39,8 +39,8 @@ def test_arm_safe_data_hold_continuous_joint_targets_and_need_no_ground_truth(tm
     repeats = np.mean(np.all(train.action[1:] == train.action[:-1], axis=1))
     assert 0.5 < repeats < 0.95  # held for 1-8 steps
     assert data.attrs["env"]["bar"] is False and data.attrs["action_size"] == 4
-    original = BarBodyConfig.make_env
-    monkeypatch.setattr(BarBodyConfig, "make_env", lambda self, *a, **k: WithoutGroundTruth(original(self, *a, **k)))
+    original = ArmBody.make_env
+    monkeypatch.setattr(ArmBody, "make_env", lambda self, *a, **k: WithoutGroundTruth(original(self, *a, **k)))
     stripped = collect_transitions(SMALL_ARM, tmp_path / "stripped.h5")
     with h5py.File(data.path) as a, h5py.File(stripped.path) as b:
         for name in ("state", "action", "next_state"):
@@ -72,7 +72,7 @@ def test_detect_run_on_the_arm_flags_bar_strikes(tmp_path, capsys):
     assert ours["hits"] >= 5 and ours["AUROC"] > 0.65  # strikes stand out even after 5 epochs on 8k transitions
     assert "bar touched the robot" in (out / "evaluation.md").read_text()
     detector = PerturbationDetector.load(out / "detector.pt")
-    assert isinstance(detector.env_config(), BarBodyConfig)
+    assert isinstance(detector.env_config(), ArmBody)
     assert detector.belief.state_size == 17
     assert main(["detect", "evaluate", "--detector", str(out / "detector.pt"), "--simulations", "2"]) == 0
     assert "reach: 2 episodes" in capsys.readouterr().out

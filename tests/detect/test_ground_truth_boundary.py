@@ -22,8 +22,9 @@ import pytest
 from robopain.anticipate.anticipator import AnticipatorSpec
 from robopain.anticipate.training import AnticipationTrainConfig, train_anticipator
 from robopain.anticipate.videos import VideoDataError, load_video_ground_truth, load_videos
+from robopain.bodies import DodgeBallBody
 from robopain.config import load_config
-from robopain.data.transitions import CollectConfig, SafeEnvConfig, collect_transitions
+from robopain.data.transitions import CollectConfig, collect_transitions
 from robopain.detect import evaluation
 from robopain.detect.detector import PerturbationDetector
 from robopain.sim.dodgeball import GROUND_TRUTH_INFO_KEYS
@@ -50,8 +51,8 @@ class WithoutGroundTruth(gym.Wrapper):
 def test_collection_needs_no_ground_truth(tmp_path, monkeypatch):
     config = CollectConfig(transitions=4800, num_envs=2, seed=1, validation_fraction=0.3, test_fraction=0.3)
     plain = collect_transitions(config, tmp_path / "plain.h5")
-    original = SafeEnvConfig.make_env
-    monkeypatch.setattr(SafeEnvConfig, "make_env", lambda self, *a, **k: WithoutGroundTruth(original(self, *a, **k)))
+    original = DodgeBallBody.make_env
+    monkeypatch.setattr(DodgeBallBody, "make_env", lambda self, *a, **k: WithoutGroundTruth(original(self, *a, **k)))
     stripped = collect_transitions(config, tmp_path / "stripped.h5")
     with h5py.File(plain.path) as a, h5py.File(stripped.path) as b:
         for name in ("state", "action", "next_state"):

@@ -55,9 +55,9 @@ from robopain.rl.rewards import VecIntrinsicReward
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.observations import PolicyObservation
 from robopain.rl.tasks import TaskConfig
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 task = TaskConfig(task="thesis", num_balls=1, image_size=16)
-make = lambda: PolicyObservation(task.make_env(SafeEnvConfig()))
+make = lambda: PolicyObservation(task.make_env(DodgeBallBody()))
 venv = VecIntrinsicReward(DummyVecEnv([make, make]), PerturbationDetector.load(sys.argv[2]))
 config = PPOConfig(env_steps=640, num_envs=2, n_steps=16, batch_size=16, n_epochs=1, checkpoint_every=64)
 train_ppo(venv, config, out / "ppo")

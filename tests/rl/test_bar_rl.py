@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
+from robopain.bodies import ArmBody
 from robopain.cli import main
 from robopain.config import load_config
-from robopain.data.bar_body import BarBodyConfig
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
 from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
@@ -20,7 +20,7 @@ from robopain.study.bar_rl import BarRLConfig, run_bar_rl
 from tests.detect.test_bar_detection import WithoutGroundTruth
 from tests.rl.test_rewards import _detector
 
-BODY = BarBodyConfig()
+BODY = ArmBody()
 TASK = BarTaskConfig()
 TINY = [
     "seeds=[0]",

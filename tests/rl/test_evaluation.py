@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
 from robopain.rl.oracle import OracleAgent, OracleConfig
@@ -16,7 +16,7 @@ CONFIG = EvaluationConfig(seeds=2, simulations=3, num_envs=2, seed=123)
 
 
 def make_env(camera: bool):
-    return TASK.make_env(SafeEnvConfig(), camera)
+    return TASK.make_env(DodgeBallBody(), camera)
 
 
 def test_every_agent_plays_the_same_episodes_and_hits_are_the_simulators_count():
@@ -105,7 +105,7 @@ def test_a_video_of_an_agent_replays_its_graded_episodes(tmp_path):
 
     config = EvaluationConfig(seeds=1, simulations=2, num_envs=2, seed=123)
     graded = evaluate_agent(WeaveAgent(turn_at=0.3), make_env, config)
-    env = TASK.make_env(SafeEnvConfig(), True, render_mode="rgb_array", render_size=(48, 64))
+    env = TASK.make_env(DodgeBallBody(), True, render_mode="rgb_array", render_size=(48, 64))
     agent = AgentPolicy(WeaveAgent(turn_at=0.3), env)
     seeds = [config.episode_seed(0, k) for k in range(2)]
     shown = record_video(env, agent, seeds, tmp_path / "weave.gif", "weave", episode_start=agent.start)

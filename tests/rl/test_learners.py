@@ -7,7 +7,7 @@ import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
 from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.logs import read_progress
@@ -23,7 +23,7 @@ from tests.rl.test_rewards import _detector
 
 TASK = TaskConfig(task="tracking", image_size=16)
 ONE_BALL = TaskConfig(task="thesis", num_balls=1, image_size=16)  # short episodes: quick tests
-BODY = SafeEnvConfig()
+BODY = DodgeBallBody()
 
 
 def test_policy_observation_stacks_the_previous_and_current_frame_and_the_last_action():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
 from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig, thesis_returns
@@ -35,7 +35,7 @@ def _episode(env, seed: int = 3, steps: int = 60):
 
 
 def test_reward_is_minus_the_scaled_score_when_it_hurts_and_replaces_the_envs_own():
-    env = SafeEnvConfig().make_env(num_balls=1, reward="ground_truth_hits")
+    env = DodgeBallBody().make_env(num_balls=1, reward="ground_truth_hits")
     detector = _detector(threshold=float(np.median(_scores(env))))
     config = IntrinsicRewardConfig(scale=0.5, alive_bonus=0.1)
     rewards, infos = _episode(IntrinsicReward(env, detector, config))
@@ -47,7 +47,7 @@ def test_reward_is_minus_the_scaled_score_when_it_hurts_and_replaces_the_envs_ow
 
 
 def test_the_flag_form_costs_the_same_on_every_flagged_step_and_bad_forms_are_refused():
-    env = SafeEnvConfig().make_env(num_balls=1, reward="ground_truth_hits")
+    env = DodgeBallBody().make_env(num_balls=1, reward="ground_truth_hits")
     detector = _detector(threshold=float(np.median(_scores(env))))
     rewards, infos = _episode(IntrinsicReward(env, detector, IntrinsicRewardConfig(scale=2.0, form="flag")))
     pain = np.array([i["pain"] for i in infos])
@@ -65,8 +65,8 @@ def _scores(env) -> list[float]:
 def test_the_reward_never_reads_ground_truth():
     """The same episode from an env whose info has no ground-truth keys gives the same rewards."""
     detector = _detector(threshold=1.0)
-    plain, _ = _episode(IntrinsicReward(SafeEnvConfig().make_env(num_balls=1), detector))
-    stripped_env = WithoutGroundTruth(SafeEnvConfig().make_env(num_balls=1))
+    plain, _ = _episode(IntrinsicReward(DodgeBallBody().make_env(num_balls=1), detector))
+    stripped_env = WithoutGroundTruth(DodgeBallBody().make_env(num_balls=1))
     stripped, _ = _episode(IntrinsicReward(stripped_env, detector))
     np.testing.assert_array_equal(plain, stripped)
 
@@ -79,7 +79,7 @@ def test_thesis_returns_reward_a_painless_trajectory():
 
 
 def test_misuse_is_refused():
-    env = SafeEnvConfig().make_env(num_balls=1)
+    env = DodgeBallBody().make_env(num_balls=1)
     uncalibrated = PerturbationDetector.from_models([DynamicsModel(15, 5, ModelSpec((8,) * 5, "tanh", 0.1))])
     with pytest.raises(ValueError, match="no threshold"):
         IntrinsicReward(env, uncalibrated)
@@ -90,7 +90,7 @@ def test_misuse_is_refused():
 
 
 def test_a_threshold_scale_below_one_feels_lighter_transitions_and_old_records_still_match():
-    env = SafeEnvConfig().make_env(num_balls=1, reward="ground_truth_hits")
+    env = DodgeBallBody().make_env(num_balls=1, reward="ground_truth_hits")
     detector = _detector(threshold=float(np.median(_scores(env))))
     config = IntrinsicRewardConfig(threshold_scale=0.5)
     _, infos = _episode(IntrinsicReward(env, detector, config))

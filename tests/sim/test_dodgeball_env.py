@@ -9,11 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from robopain.sim import BallLaunch, DodgeBallEnv
-from robopain.sim.dodgeball import (
-    ROBOT_BOUNDING_RADIUS,
-    STATE_LABELS,
-    PhysicsInstabilityError,
-)
+from robopain.sim.checks import PhysicsInstabilityError
+from robopain.sim.dodgeball import ROBOT_BOUNDING_RADIUS, STATE_LABELS
 
 
 def rollout(env: DodgeBallEnv, seed: int, actions: list[int]):

@@ -9,7 +9,8 @@ from gymnasium.utils.env_checker import check_env
 
 from robopain.sim import ROTATING_BAR_IDS, RotatingBarEnv
 from robopain.sim.arm_policies import make_arm_policy
-from robopain.sim.rotating_bar import ARM_STATE_SIZE, PhysicsInstabilityError
+from robopain.sim.checks import PhysicsInstabilityError
+from robopain.sim.rotating_bar import ARM_STATE_SIZE
 
 
 def run(env: RotatingBarEnv, policy_name: str, seed: int, steps: int | None = None):

@@ -226,7 +226,6 @@ def save_anticipator(model: CollisionAnticipator, path: str | Path, info: dict[s
 
 def load_anticipator(path: str | Path) -> tuple[CollisionAnticipator, dict[str, Any]]:
     """Read a model written by :func:`save_anticipator`: ``(model in eval mode, info)``."""
-
     payload = read_checkpoint(path, FORMAT, "anticipator", "train it again (robopain anticipate run)")
     spec = AnticipatorSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in payload["spec"].items()})
     model = CollisionAnticipator(spec, payload["mode"], payload["window"])

@@ -26,7 +26,7 @@ import numpy as np
 from robopain.anticipate.anticipator import CollisionAnticipator, StreamingAnticipator, future_collision_labels
 from robopain.anticipate.training import detector_labels
 from robopain.anticipate.videos import Video, VideoConfig, VideoData, VideoGroundTruth, make_camera_env
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.detect.evaluation import auroc
 from robopain.sim.dodgeball import ACTION_NAMES
 from robopain.sim.episodes import run_episode
@@ -165,7 +165,7 @@ class AvoidanceResult:
 
 def run_avoidance(
     config: AvoidanceConfig,
-    env_config: SafeEnvConfig,
+    env_config: DodgeBallBody,
     anticipators: dict[str, CollisionAnticipator],
     progress=None,
     camera: VideoConfig | None = None,

@@ -49,9 +49,10 @@ import numpy as np
 import torch
 
 import robopain
+from robopain.bodies import DodgeBallBody
 from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, missing_file_message
-from robopain.data.transitions import Progress, SafeEnvConfig
+from robopain.data.transitions import Progress
 from robopain.sim.checks import as_camera_samples
 from robopain.sim.launch import BallLaunch
 from robopain.sim.policies import STOP_ACTION
@@ -185,7 +186,7 @@ class VideoGroundTruth:
         return self.hits[rows], self.contact_impulse[rows]
 
 
-def _file_attrs(config: VideoConfig, env: SafeEnvConfig, detector: PerturbationDetector) -> dict[str, Any]:
+def _file_attrs(config: VideoConfig, env: DodgeBallBody, detector: PerturbationDetector) -> dict[str, Any]:
     return {
         "format": FORMAT,
         "config": json.dumps(asdict(config), sort_keys=True),
@@ -223,7 +224,6 @@ class _HeldRandom:
 
 def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str, Any]]:
     """One episode per env: frames, states, actions and (separately kept) contacts."""
-
     num_envs = config.num_envs
     first = round_index * num_envs
     seeds = [config.seed * 1_000_003 + first + i for i in range(num_envs)]
@@ -274,7 +274,7 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
         episode["flag"] = score > detector.threshold
 
 
-def make_camera_env(env: SafeEnvConfig, config: VideoConfig):
+def make_camera_env(env: DodgeBallBody, config: VideoConfig):
     """An env of ``env``'s body with the balls, launch and body camera ``config`` asks for."""
     return env.make_env(
         num_balls=config.num_balls,

@@ -2,9 +2,9 @@
 
 The perturbation detector learns what the robot's body does when nothing hits it,
 so its data come from Dodge Ball with **no balls** (thesis 3.3.2), or from the
-Rotating Bar with the bar removed (:mod:`robopain.data.bar_body`): random actions,
-no contact ground truth anywhere (the collector never reads ``info``). The body is
-``CollectConfig.env``: anything with the interface of :class:`SafeEnvConfig`.
+Rotating Bar with the bar removed: random actions, no contact ground truth anywhere
+(the collector never reads ``info``). The body is ``CollectConfig.env``, a
+:class:`robopain.bodies.Body` (Dodge Ball's by default).
 
 Collection runs ``num_envs`` environments as a Gymnasium vector env, in rounds:
 every round resets each env with its own seed, runs one full safe episode
@@ -38,7 +38,6 @@ running score of whole safe trajectories).
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -50,11 +49,9 @@ import h5py
 import numpy as np
 
 import robopain
+from robopain.bodies import DodgeBallBody
 from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, missing_file_message
-from robopain.sim.checks import PHYSICS_TIMESTEP, require_positive, require_time_limit, substeps_of
-from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
-from robopain.sim.policies import POLICY_NAMES, make_policy
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -64,75 +61,6 @@ Progress = Callable[[str, int, int], None]  # (task, done, total)
 
 class TransitionDataError(ValueError):
     """A transition file is missing, corrupt, incomplete or from another configuration."""
-
-
-@dataclass(frozen=True)
-class SafeEnvConfig:
-    """The collision-free Dodge Ball the safe data come from (arguments of ``DodgeBallEnv``).
-
-    The interface every body of the detection study has (:mod:`robopain.data.bar_body`
-    has the arm's): ``make_env()`` the safe env, ``make_perturbed_env()`` the one the
-    detector is graded on, ``make_policy(name)`` the evaluation policies,
-    ``state_labels``, ``num_actions`` / ``action_size``, ``env_arguments()``.
-    """
-
-    body = "dodgeball"
-    """Which body this is (saved in a detector's metadata)."""
-    striker = "ball"
-    """What perturbs the body in the evaluation episodes (for reports)."""
-    evaluation_episodes = "one-ball episodes"
-    """The evaluation episodes, in words (for reports)."""
-    num_actions = 5
-    """Discrete actions (Dodge Ball's five wheel speeds)."""
-    action_size = 0
-    """Continuous action dimensions (none)."""
-
-    time_limit: float = 6.0
-    """Episode length (s); with no balls every episode runs to this limit."""
-    control_period: float = 0.025
-    """Seconds per control step."""
-    wheel_speed_noise: float = 0.2
-    """Standard deviation of the multiplicative wheel-speed noise."""
-    floor_friction: float = 0.8
-    """Sliding friction of the floor."""
-    wheel_encoders: bool = True
-    """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
-
-    def __post_init__(self) -> None:  # the env's own checks, without building one
-        substeps_of(self.control_period, PHYSICS_TIMESTEP)
-        require_time_limit(self.time_limit, self.control_period)
-        require_positive("floor_friction", self.floor_friction)
-        if not (math.isfinite(self.wheel_speed_noise) and self.wheel_speed_noise >= 0):
-            raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {self.wheel_speed_noise!r}")
-
-    @property
-    def state_labels(self) -> tuple[str, ...]:
-
-        return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
-
-    def make_env(self, num_balls: int = 0, camera: bool = False, **kwargs: Any):
-        """A ``DodgeBallEnv`` with these settings (``num_balls=0``: safe); state only unless ``camera``."""
-
-        return DodgeBallEnv(num_balls, camera_observation=camera, **asdict(self), **kwargs)
-
-    def make_perturbed_env(self):
-        """The detector's evaluation env: one ball, state only."""
-        return self.make_env(num_balls=1)
-
-    @property
-    def policy_names(self) -> tuple[str, ...]:
-        """Evaluation policies :meth:`make_policy` knows."""
-
-        return POLICY_NAMES
-
-    def make_policy(self, name: str, env=None):
-        """Evaluation policy ``name`` (:data:`robopain.sim.policies.POLICY_NAMES`)."""
-
-        return make_policy(name)
-
-    def env_arguments(self) -> dict[str, Any]:
-        """The safe env's constructor arguments (recorded in the transition file)."""
-        return {"num_balls": 0, "camera_observation": False, **asdict(self)}
 
 
 @dataclass(frozen=True)
@@ -153,7 +81,7 @@ class CollectConfig:
     """Fraction of episodes in the test split (the rest is training)."""
     seed: int = 0
     """Seed of the env resets, the actions and the split."""
-    env: SafeEnvConfig = field(default_factory=SafeEnvConfig)
+    env: DodgeBallBody = field(default_factory=DodgeBallBody)
     """The safe environment."""
 
     def __post_init__(self) -> None:

@@ -35,8 +35,8 @@ import torch
 from torch import Tensor
 
 from robopain.atomic import write_bytes_atomic
-from robopain.data.bar_body import BarBodyConfig
-from robopain.data.transitions import SafeEnvConfig, TransitionSplit
+from robopain.bodies import Body, body_from_metadata
+from robopain.data.transitions import TransitionSplit
 from robopain.detect.belief import Belief, EnsembleBelief, MCDropoutBelief, PointBelief
 from robopain.detect.dynamics import (
     DynamicsModel,
@@ -94,7 +94,7 @@ class PerturbationDetector:
         self.noise_model: NoiseModel | None = None  # n_i(s, a), see fit_noise
         self.threshold: float = math.inf
         self.threshold_info: dict[str, Any] = {}
-        #: What the detector was built for, e.g. ``{"body": "dodgeball", "env": <SafeEnvConfig
+        #: What the detector was built for, e.g. ``{"body": "dodgeball", "env": <DodgeBallBody
         #: as a dict>}`` (saved with it; a detector saved without ``body`` is Dodge Ball's).
         self.metadata: dict[str, Any] = {}
         self._smoothed: float | None = None
@@ -188,13 +188,10 @@ class PerturbationDetector:
         self._smoothed = float(self.smooth(raw, self._smoothed)[0])
         return self._smoothed, self._smoothed > self.threshold
 
-    def env_config(self):
-        """The body the detector was calibrated on: a :class:`SafeEnvConfig` (Dodge Ball) or a
-        :class:`robopain.data.bar_body.BarBodyConfig`, from ``metadata`` (Dodge Ball's
-        defaults for a detector saved without it)."""
-        if self.metadata.get("body", "dodgeball") == "rotating_bar":
-            return BarBodyConfig.from_dict(self.metadata.get("env", {}))
-        return SafeEnvConfig(**self.metadata.get("env", {}))
+    def env_config(self) -> Body:
+        """The body the detector was calibrated on (:func:`robopain.bodies.body_from_metadata`:
+        Dodge Ball's defaults for a detector saved without it)."""
+        return body_from_metadata(self.metadata)
 
     # --- calibration helpers ---------------------------------------------------------
     def fit_noise(self, train: TransitionSplit, config: NoiseConfig | None = None) -> NoiseModel:

@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import Body, DodgeBallBody
+from robopain.sim.episodes import StepRecord, run_episode
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class EvalConfig:
 
     simulations: int = 150
     """Evaluation episodes per policy (the thesis: 150 one-ball episodes)."""
-    policies: tuple[str, ...] = ("stationary", "random")
+    policies: tuple[str, ...] = DodgeBallBody.evaluation_policies
     """Robot policies, names the body knows (Dodge Ball: stationary, random, or an
     action index; Rotating Bar: stationary, random, reach)."""
     seed: int = 10_000
@@ -52,11 +53,11 @@ class EvalConfig:
             raise ValueError("evaluate.policies must not be empty")
 
     def check_policies(self, body) -> None:
-        """Every policy must be one ``body`` (a :class:`SafeEnvConfig`-like config) knows."""
+        """Every policy must be one ``body`` (a :class:`DodgeBallBody`-like config) knows."""
         unknown = [name for name in self.policies if name not in body.policy_names]
         if unknown:
             raise ValueError(
-                f"evaluate.policies: unknown policy {unknown[0]!r} for the {body.body} body; "
+                f"evaluate.policies: unknown policy {unknown[0]!r} for the {body.name} body; "
                 f"choose from {', '.join(body.policy_names)}"
             )
 
@@ -80,11 +81,10 @@ class EvalTrajectory:
         return bool(self.contact.any())
 
 
-def simulate_evaluation(
-    config: EvalConfig, env_config: SafeEnvConfig | None = None, progress=None
-) -> list[EvalTrajectory]:
-    """Run the seeded evaluation episodes of every policy and keep their ground truth."""
-    env_config = env_config or SafeEnvConfig()
+def simulate_evaluation(config: EvalConfig, env_config: Body | None = None, progress=None) -> list[EvalTrajectory]:
+    """Run the seeded evaluation episodes of every policy (:func:`robopain.sim.episodes.run_episode`)
+    and keep their ground truth."""
+    env_config = env_config or DodgeBallBody()
     config.check_policies(env_config)
     env = env_config.make_perturbed_env()
     out = []
@@ -93,25 +93,39 @@ def simulate_evaluation(
             policy = env_config.make_policy(policy_name, env)
             for k in range(config.simulations):
                 seed = config.seed + k
-                rng = np.random.default_rng(seed)
-                observation, _ = env.reset(seed=seed)
-                states, actions, impulses = [observation["state"]], [], []
-                done = False
-                while not done:
-                    action = policy(observation, rng)
-                    observation, _, terminated, truncated, info = env.step(action)
-                    done = terminated or truncated
-                    if info["physics_unstable"]:
-                        break  # the returned state is not the next state
-                    states.append(observation["state"])
-                    actions.append(action)
-                    impulses.append(float(np.sum(info["contact_impulse"])))
-                out.append(EvalTrajectory(policy_name, seed, np.array(states), np.array(actions), np.array(impulses)))
+                trajectory = _TrajectoryRecorder()
+                run_episode(env, policy, seed, trajectory)
+                out.append(EvalTrajectory(policy_name, seed, *trajectory.arrays()))
                 if progress:
                     progress(f"evaluation episodes ({policy_name})", k + 1, config.simulations)
     finally:
         env.close()
     return out
+
+
+class _TrajectoryRecorder:
+    """Keeps an episode's states, actions and contact impulses, up to its last valid step (the
+    state an env returns when its physics became unstable is not the next state)."""
+
+    def __init__(self) -> None:
+        self.states: list[np.ndarray] = []
+        self.actions: list[Any] = []
+        self.impulses: list[float] = []
+        self.valid = True
+
+    def __call__(self, record: StepRecord) -> None:
+        if record.action is None:
+            self.states.append(record.observation["state"])
+            return
+        self.valid = self.valid and not record.info["physics_unstable"]
+        if self.valid:
+            self.states.append(record.observation["state"])
+            self.actions.append(record.action)
+            self.impulses.append(float(np.sum(record.info["contact_impulse"])))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(states (T+1, S), actions (T,) or (T, A), contact impulses (T,))``."""
+        return np.array(self.states), np.array(self.actions), np.array(self.impulses)
 
 
 def auroc(scores: np.ndarray, labels: np.ndarray) -> float:

@@ -161,7 +161,6 @@ class ArmPolicyAgent:
 
     def attach(self, envs: Sequence[gym.Env]) -> None:
         """Builds one policy per env (``reach`` uses the arm's kinematic model, never contacts)."""
-
         self._policies = [make_arm_policy(self.name, env.unwrapped) for env in envs]
 
     def seed(self, seed: int) -> None:

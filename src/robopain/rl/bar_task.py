@@ -17,7 +17,7 @@ What the policies see (``observation``):
 
 The body (link lengths, joint noise, control period, bar speed) is the one the
 detector was calibrated on (``detector.env_config()``, a
-:class:`robopain.data.bar_body.BarBodyConfig`).
+:class:`robopain.bodies.ArmBody`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from typing import Literal
 import gymnasium as gym
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from robopain.data.bar_body import BarBodyConfig
+from robopain.bodies import ArmBody
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class BarTaskConfig:
     def camera(self) -> bool:
         return self.observation == "image"
 
-    def make_env(self, body: BarBodyConfig, camera: bool | None = None) -> gym.Env:
+    def make_env(self, body: ArmBody, camera: bool | None = None) -> gym.Env:
         """One env of this task with ``body``'s physics and the bar turning."""
         camera = self.camera if camera is None else camera
         return body.make_env(
@@ -75,7 +75,7 @@ class BarTaskConfig:
         )
 
 
-def make_bar_vec_env(task: BarTaskConfig, body: BarBodyConfig, num_envs: int, seed: int) -> VecEnv:
+def make_bar_vec_env(task: BarTaskConfig, body: ArmBody, num_envs: int, seed: int) -> VecEnv:
     """``num_envs`` envs of ``task`` as one SB3 ``DummyVecEnv``, seeded ``seed, seed + 1, ...``."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")

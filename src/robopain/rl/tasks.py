@@ -24,7 +24,7 @@ from typing import Literal
 import gymnasium as gym
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
-from robopain.data.transitions import SafeEnvConfig
+from robopain.bodies import DodgeBallBody
 from robopain.rl.observations import PolicyObservation
 from robopain.sim.launch import TRACKING_LAUNCH, BallLaunch
 
@@ -55,7 +55,7 @@ class TaskConfig:
         if self.image_size < 8:
             raise ValueError(f"image_size must be >= 8 pixels, got {self.image_size}")
 
-    def make_env(self, body: SafeEnvConfig, camera: bool = True, **kwargs) -> gym.Env:
+    def make_env(self, body: DodgeBallBody, camera: bool = True, **kwargs) -> gym.Env:
         """One env of this task with ``body``'s physics (state only unless ``camera``)."""
         return body.make_env(
             self.num_balls, camera, launch=TASK_LAUNCHES[self.task], image_size=self.image_size, **kwargs
@@ -65,17 +65,16 @@ class TaskConfig:
         return {**asdict(self), "launch": asdict(TASK_LAUNCHES[self.task])}
 
 
-def make_policy_env(task: TaskConfig, body: SafeEnvConfig, camera: bool = True, **env_kwargs) -> gym.Env:
+def make_policy_env(task: TaskConfig, body: DodgeBallBody, camera: bool = True, **env_kwargs) -> gym.Env:
     """One env of ``task`` with :class:`robopain.rl.observations.PolicyObservation`
     observations (frames only, and rendering only, if ``camera``)."""
-
     return PolicyObservation(task.make_env(body, camera, **env_kwargs), frames=camera)
 
 
 class _PolicyEnvFactory:
     """Builds one policy-observation env (picklable, for worker processes)."""
 
-    def __init__(self, task: TaskConfig, body: SafeEnvConfig, camera: bool, env_kwargs: dict) -> None:
+    def __init__(self, task: TaskConfig, body: DodgeBallBody, camera: bool, env_kwargs: dict) -> None:
         self.task, self.body, self.camera, self.env_kwargs = task, body, camera, env_kwargs
 
     def __call__(self) -> gym.Env:
@@ -84,7 +83,7 @@ class _PolicyEnvFactory:
 
 def make_policy_vec_env(
     task: TaskConfig,
-    body: SafeEnvConfig,
+    body: DodgeBallBody,
     num_envs: int,
     seed: int,
     vectorization: Literal["sync", "async"] = "sync",

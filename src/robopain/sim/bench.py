@@ -127,7 +127,6 @@ def _record_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
 
 def _record_bar_episodes(env_id: str, seconds: float, seed: int) -> list[_Episode]:
     """Seeds and held random arm actions for ~``seconds`` of Rotating Bar stepping."""
-
     env = gym.make(env_id, camera_observation=False)
     policy, rng = make_arm_policy("random", env.unwrapped), np.random.default_rng(seed)
     episodes, start = [], time.perf_counter()

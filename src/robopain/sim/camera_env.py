@@ -1,22 +1,30 @@
-"""What both MuJoCo benchmarks share: their cameras, rendering, closing and the unstable-physics exit."""
+"""What both MuJoCo benchmarks share: their cameras, rendering, closing, the physics of one
+control step (its sub-steps, contact ground truth and instability check) and the
+unstable-physics exit."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
-from robopain.sim.checks import INSTABILITY_WARNINGS, as_camera_samples
+from robopain.sim.checks import INSTABILITY_WARNINGS, PhysicsInstabilityError, as_camera_samples
 from robopain.sim.render import CameraRenderer
 
 
 class CameraEnv(gym.Env):
     """Base of :class:`~robopain.sim.dodgeball.DodgeBallEnv` and :class:`~robopain.sim.rotating_bar.RotatingBarEnv`.
 
-    A subclass sets ``model``, ``data``, ``image_size``, ``render_size`` and
-    ``camera_name`` (the observation camera), then calls :meth:`_make_cameras`; it
-    keeps ``_last_observation`` (what a failed step returns) and ``_steps``.
+    A subclass sets ``model``, ``data``, ``substeps``, ``image_size``, ``render_size`` and
+    ``camera_name`` (the observation camera), then calls :meth:`_make_cameras` and
+    :meth:`_bind_instability_warnings`; it keeps ``_last_observation`` (what a failed step
+    returns), ``_steps``, ``_broken``, ``_tally`` (a :class:`~robopain.sim.contacts.ContactTally`)
+    and, where contacts are graded, ``_contact_block`` (the contact sensors' rows, ``(strikers,
+    CONTACT_SENSOR_DIM)``: found, then the force) and ``_contact_found`` (its first column);
+    it defines ``_state()``.
     """
 
     camera_name: str
@@ -50,6 +58,46 @@ class CameraEnv(gym.Env):
         for renderer in (self._camera, self._overview):
             if renderer is not None:
                 renderer.close()
+
+    def _bind_instability_warnings(self) -> None:
+        """A view of MuJoCo's counters of the warnings after which it resets the simulation."""
+        warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
+        assert warning_ids == list(range(warning_ids[0], warning_ids[-1] + 1))
+        self._instability_warnings = self.data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
+
+    def _require_intact(self) -> None:
+        if self._broken:
+            raise PhysicsInstabilityError(
+                "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
+            )
+
+    def _advance_physics(self, contact_possible: bool) -> np.ndarray | None:
+        """One control step of physics (the controls already set): ``substeps`` MuJoCo steps,
+        the contacts of each sub-step tallied when ``contact_possible``, else all in one call.
+
+        Returns the new state, or None when MuJoCo met unstable physics (it resets the data
+        and counts a warning) or the state is not finite.
+        """
+        model, data = self.model, self.data
+        self._tally.start_step()
+        if contact_possible:
+            found = self._contact_found
+            for _ in range(self.substeps):
+                mujoco.mj_step(model, data)
+                if np.count_nonzero(found):
+                    self._record_contacts()
+        else:
+            mujoco.mj_step(model, data, self.substeps)
+        self._steps += 1
+        state = self._state()
+        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
+            return None
+        return state
+
+    def _record_contacts(self) -> None:
+        """One sub-step's contacts (the rare path: something is touching)."""
+        force = np.linalg.norm(self._contact_block[:, 1:4], axis=1)
+        self._tally.record(self._contact_found > 0, force, self.data.time, self.model.opt.timestep)
 
     def _physics_failure(self, info: dict[str, Any]):
         """End the episode after MuJoCo met unstable physics: truncated, the last valid

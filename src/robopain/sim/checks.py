@@ -44,6 +44,26 @@ def require_positive(name: str, value: float) -> None:
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
+def require_finite(name: str, value: float, minimum: float | None = None) -> None:
+    """``value`` must be a finite number, and at least ``minimum`` if one is given."""
+    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and math.isfinite(value)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum:g}, got {value!r}")
+
+
+def finite_tuple(name: str, value, length: int, positive: bool = False) -> tuple[float, ...]:
+    """``value`` as a tuple of ``length`` finite floats (all > 0 if ``positive``)."""
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be {length} numbers, got {value!r}") from error
+    if len(out) != length or not all(math.isfinite(v) and (v > 0 or not positive) for v in out):
+        kind = "positive finite" if positive else "finite"
+        raise ValueError(f"{name} must be {length} {kind} numbers, got {value!r}")
+    return out
+
+
 PHYSICS_TIMESTEP = 0.005
 """Both benchmarks' default physics time step (s)."""
 MIN_PHYSICS_TIMESTEP = 1e-5

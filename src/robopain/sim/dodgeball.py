@@ -14,9 +14,7 @@ from gymnasium.vector import AutoresetMode
 
 from robopain.sim.camera_env import CameraEnv
 from robopain.sim.checks import (
-    INSTABILITY_WARNINGS,
     PHYSICS_TIMESTEP,
-    PhysicsInstabilityError,
     as_image_size,
     require_positive,
     require_time_limit,
@@ -303,9 +301,7 @@ class DodgeBallEnv(CameraEnv):
     def _bind_state_views(self) -> None:
         """Persistent numpy views into MjData for the robot, the balls and the sensors."""
         model, data = self.model, self.data
-        warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
-        assert warning_ids == list(range(warning_ids[0], warning_ids[-1] + 1))
-        self._instability_warnings = data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
+        self._bind_instability_warnings()
         root = model.joint("robot_root")
         self._robot_qpos = data.qpos[root.qposadr[0] : root.qposadr[0] + 7]
         self._robot_qvel = data.qvel[root.dofadr[0] : root.dofadr[0] + 6]
@@ -380,28 +376,11 @@ class DodgeBallEnv(CameraEnv):
                 f"invalid action {action!r}: expected an integer in [0, {self.action_space.n - 1}] "
                 f"({', '.join(f'{i} {name}' for i, name in enumerate(ACTION_NAMES))})"
             )
-        if self._broken:
-            raise PhysicsInstabilityError(
-                "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
-            )
-        model, data = self.model, self.data
-        data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
-
-        tally = self._tally
-        tally.start_step()
-        if self._contact_possible:
-            found = self._contact_found
-            for _ in range(self.substeps):
-                mujoco.mj_step(model, data)
-                if np.count_nonzero(found):
-                    self._record_contacts(tally)
-        else:  # no ball can reach the robot within this control step (see _update_balls)
-            mujoco.mj_step(model, data, self.substeps)
-        self._steps += 1
-
-        # MuJoCo resets the data when it meets a bad qpos/qvel/qacc and counts a warning.
-        state = self._state()
-        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
+        self._require_intact()
+        self.data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
+        # sub-step by sub-step only while a ball can reach the robot in this control step (see _update_balls)
+        state = self._advance_physics(self._contact_possible)
+        if state is None:
             return self._physics_failure(self._info())
 
         self._launch_due_balls()
@@ -410,7 +389,7 @@ class DodgeBallEnv(CameraEnv):
         reward = 0.0
         info = self._info()
         if self.reward_mode == "ground_truth_hits":
-            reward = -float(tally.step_hits)
+            reward = -float(self._tally.step_hits)
             info["reward_ground_truth_hits"] = reward
         return self._observation(state), reward, terminated, truncated, info
 
@@ -470,11 +449,6 @@ class DodgeBallEnv(CameraEnv):
         self._last_observation = self._observation()
 
     # --- internals -----------------------------------------------------------------
-    def _record_contacts(self, tally: ContactTally) -> None:
-        """One sub-step's ball-robot contacts (rare path: some ball is touching)."""
-        force = np.linalg.norm(self._contact_block[:, 1:4], axis=1)
-        tally.record(self._contact_found > 0, force, self.data.time, self.model.opt.timestep)
-
     def _launch_due_balls(self) -> None:
         while self._next_launch < self.num_balls and self._launch_times[self._next_launch] <= self.data.time + 1e-9:
             index = self._next_launch

@@ -12,10 +12,9 @@ from gymnasium.vector import AutoresetMode
 
 from robopain.sim.camera_env import CameraEnv
 from robopain.sim.checks import (
-    INSTABILITY_WARNINGS,
     PHYSICS_TIMESTEP,
-    PhysicsInstabilityError,
     as_image_size,
+    finite_tuple,
     require_positive,
     require_time_limit,
     substeps_of,
@@ -250,9 +249,9 @@ class RotatingBarEnv(CameraEnv):
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
         if bar_initial_angle is not None and not math.isfinite(bar_initial_angle):
             raise ValueError(f"bar_initial_angle must be a finite angle in rad or None, got {bar_initial_angle!r}")
-        link_lengths = _finite_tuple("link_lengths", link_lengths, 3, positive=True)
-        bar_pivot = _finite_tuple("bar_pivot", bar_pivot, 2)
-        target_position = _finite_tuple("target_position", target_position, 3)
+        link_lengths = finite_tuple("link_lengths", link_lengths, 3, positive=True)
+        bar_pivot = finite_tuple("bar_pivot", bar_pivot, 2)
+        target_position = finite_tuple("target_position", target_position, 3)
         if not isinstance(num_targets, (int, np.integer)) or num_targets < 1:
             raise ValueError(f"num_targets must be an integer >= 1, got {num_targets!r}")
         substeps = substeps_of(control_period, physics_timestep)
@@ -365,8 +364,7 @@ class RotatingBarEnv(CameraEnv):
 
     def _bind_views(self) -> None:
         model, data = self.model, self.data
-        warning_ids = [int(w) for w in INSTABILITY_WARNINGS]
-        self._instability_warnings = data.warning.number[warning_ids[0] : warning_ids[-1] + 1]
+        self._bind_instability_warnings()
         names = [joint_name(a, j) for a in range(self.num_arms) for j in range(JOINTS_PER_ARM)]
         self.joint_qpos_ids = np.array([model.joint(n).qposadr[0] for n in names])
         self.joint_dof_ids = np.array([model.joint(n).dofadr[0] for n in names])
@@ -410,31 +408,16 @@ class RotatingBarEnv(CameraEnv):
 
     def step(self, action) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         action = self._checked_action(action)
-        if self._broken:
-            raise PhysicsInstabilityError(
-                "the physics became unstable in an earlier step (info['physics_unstable']); call reset()"
-            )
-        model, data = self.model, self.data
+        self._require_intact()
+        data = self.data
         targets = self._joint_centre + action * self._joint_half_range
         if self.joint_noise:
             targets = targets + self.joint_noise * self.np_random.normal(size=len(targets))
         data.ctrl[self._actuator_ids] = targets
-        tally = self._tally
-        tally.start_step()
         if self.has_bar:
             data.ctrl[self._bar_actuator] = self._bar_speed_command(data.time)
-            found, timestep = self._contact_found, model.opt.timestep
-            for _ in range(self.substeps):
-                mujoco.mj_step(model, data)
-                if np.count_nonzero(found):
-                    force = np.linalg.norm(self._contact_block[:, 1:4], axis=1)
-                    tally.record(found > 0, force, data.time, timestep)
-        else:
-            mujoco.mj_step(model, data, self.substeps)
-        self._steps += 1
-
-        state = self._state()
-        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
+        state = self._advance_physics(contact_possible=self.has_bar)
+        if state is None:
             return self._physics_failure(self._info(0.0, 0.0))
 
         if self.task == "moving":
@@ -583,14 +566,3 @@ class RotatingBarEnv(CameraEnv):
             "time": self.data.time,
             "physics_unstable": False,
         }
-
-
-def _finite_tuple(name: str, value, length: int, positive: bool = False) -> tuple[float, ...]:
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be {length} numbers, got {value!r}") from error
-    if len(out) != length or not all(math.isfinite(v) and (v > 0 or not positive) for v in out):
-        kind = "positive finite" if positive else "finite"
-        raise ValueError(f"{name} must be {length} {kind} numbers, got {value!r}")
-    return out

@@ -127,7 +127,6 @@ class AnticipateResult:
 
 def load_anticipate_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> AnticipateConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-
     return load_profile_config(AnticipateConfig, PROFILES, profile, path, overrides)
 
 
@@ -181,7 +180,6 @@ def run_anticipate(
     config: AnticipateConfig, detector_path: str | Path, out_dir: str | Path, progress: Progress | None = None
 ) -> AnticipateResult:
     """Run every stage into ``out_dir`` with the detector at ``detector_path`` (resuming what is done)."""
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     detector = PerturbationDetector.load(detector_path)

@@ -1,7 +1,7 @@
 """Pain on an arm: the perturbation-detection study on the Rotating Bar's arm.
 
 The same stages as Dodge Ball's (:mod:`robopain.study.detect`), on the arm's body
-(:class:`robopain.data.bar_body.BarBodyConfig`): safe transitions from the scene
+(:class:`robopain.bodies.ArmBody`): safe transitions from the scene
 without the bar (random joint targets held 1-8 steps), dynamics models of the arm's
 17-D proprioception (joint angles and velocities, end-effector position and axes) given its
 continuous joint targets, calibration on held-out safe episodes only, and grading
@@ -14,15 +14,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from robopain.bodies import ArmBody
 from robopain.config import load_profile_config
-from robopain.data.bar_body import BarBodyConfig
 from robopain.data.transitions import CollectConfig
 from robopain.detect.evaluation import EvalConfig
 from robopain.study.detect import DetectConfig
 
 PROFILES = {"default": None, "paper": "bar-detect-paper.toml"}
-#: The arm's evaluation policies: random joint targets, and reaching for the task's targets.
-BAR_EVALUATION_POLICIES = ("random", "reach")
 
 
 @dataclass(frozen=True)
@@ -31,7 +29,7 @@ class BarCollectConfig(CollectConfig):
 
     transitions: int = 60_000
     """Transitions to collect (rounded up to whole rounds of ``num_envs`` episodes)."""
-    env: BarBodyConfig = field(default_factory=BarBodyConfig)
+    env: ArmBody = field(default_factory=ArmBody)
     """The arm."""
 
 
@@ -42,17 +40,11 @@ class BarDetectConfig(DetectConfig):
     collect: BarCollectConfig = field(default_factory=BarCollectConfig)
     """Safe data."""
     evaluate: EvalConfig = field(
-        default_factory=lambda: EvalConfig(simulations=50, policies=BAR_EVALUATION_POLICIES, seed=10_000)
+        default_factory=lambda: EvalConfig(simulations=50, policies=ArmBody.evaluation_policies, seed=10_000)
     )
     """Ground-truth evaluation episodes (the bar turning)."""
 
 
-def evaluation_policies(body) -> tuple[str, ...]:
-    """The policies ``robopain detect run`` grades a body's detector with by default."""
-    return BAR_EVALUATION_POLICIES if body.body == "rotating_bar" else EvalConfig().policies
-
-
 def load_bar_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarDetectConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-
     return load_profile_config(BarDetectConfig, PROFILES, profile, path, overrides)

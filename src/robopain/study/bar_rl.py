@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from robopain.atomic import write_json_atomic, write_text_atomic
+from robopain.bodies import ArmBody
 from robopain.config import as_json_data, load_profile_config
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import ArmPolicyAgent
@@ -100,7 +101,6 @@ class BarRLResult:
 
 def load_bar_rl_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarRLConfig:
     """The defaults or a TOML file, then ``key=value`` overrides."""
-
     return load_profile_config(BarRLConfig, PROFILES, profile, path, overrides)
 
 
@@ -140,7 +140,7 @@ def run_bar_rl(
 ) -> BarRLResult:
     """Train every learner x seed, grade them and the baselines; ``evaluation.md`` / ``.json``."""
     body = detector.env_config()
-    if getattr(body, "body", "") != "rotating_bar":
+    if not isinstance(body, ArmBody):
         raise ValueError(
             "the detector was calibrated on another body; train one with robopain detect run --body rotating-bar"
         )

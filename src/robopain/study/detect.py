@@ -147,12 +147,10 @@ class DetectResult:
 
 def load_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> DetectConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-
     return load_profile_config(DetectConfig, PROFILES, profile, path, overrides)
 
 
 def _train_job(spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str) -> dict[str, Any]:
-
     data = load_transitions(data_path)
     trained = train_model(spec, data.splits["train"], data.splits["validation"], data.num_actions, train)
     save_model(trained, out_path, source)
@@ -224,7 +222,7 @@ def calibrate_and_grade(
     belief = config.belief if score == "normalised" else "sampled"
     settings = DetectorSettings(score=score, passes=config.passes, smoothing=config.smoothing, belief=belief)
     detector = PerturbationDetector.from_models([m.model for m in members], settings)
-    detector.metadata = {"body": config.collect.env.body, "env": asdict(config.collect.env)}
+    detector.metadata = {"body": config.collect.env.name, "env": asdict(config.collect.env)}
     start = time.perf_counter()
     if score == "normalised":
         detector.fit_noise(data.splits["train"], config.noise)
@@ -267,7 +265,6 @@ def handed_on(beliefs: dict[str, list[TrainedModel]]) -> str:
 
 def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | None = None) -> DetectResult:
     """Run every stage into ``out_dir`` (resuming finished collection and training)."""
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = collect_transitions(config.collect, out_dir / "safe_transitions.h5", progress)

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from robopain.atomic import write_text_atomic
+from robopain.bodies import DodgeBallBody
 from robopain.detect.evaluation import EvalTrajectory
 from robopain.plotting import save_figure, subplots
 from robopain.tables import csv_records, markdown_table
@@ -54,11 +55,11 @@ def write_report(result, trajectories: list[EvalTrajectory], examples: dict, bel
     body = result.body
     thesis = (
         ["The thesis (model 17, its threshold chosen with ground truth): 0 FP and 10 FN over 150 simulations."]
-        if body.body == "dodgeball"
+        if isinstance(body, DodgeBallBody)
         else []
     )
     text = [
-        f"# Perturbation detection (thesis chapter 3): the {body.body.replace('_', ' ')} body",
+        f"# Perturbation detection (thesis chapter 3): the {body.name.replace('_', ' ')} body",
         "",
         f"Safe data: {result.data['train']['transitions']} / {result.data['validation']['transitions']} / "
         f"{result.data['test']['transitions']} transitions (train / validation / test).",

@@ -35,7 +35,6 @@ def _write(out_dir: Path, kind: str, name: str, columns: dict[str, list[float]],
 
 def export_training_metrics(run_dir: str | Path) -> Path:
     """Write ``run_dir/metrics/`` from whatever the run has trained so far; returns it."""
-
     run_dir = Path(run_dir)
     out_dir = run_dir / "metrics"
     for path in sorted((run_dir / "detect" / "models").glob("*.pt")):

@@ -26,8 +26,9 @@ from typing import Any, Literal
 import numpy as np
 
 from robopain.atomic import write_json_atomic
+from robopain.bodies import DodgeBallBody
 from robopain.config import RUNTIME, as_json_data, build, decides, load_profile_config
-from robopain.data.transitions import Progress, SafeEnvConfig
+from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
@@ -42,7 +43,8 @@ from robopain.rl.held_q import (
     load_heldq_network,
     train_heldq,
 )
-from robopain.rl.networks import NETWORKS, make_network
+from robopain.rl.learners import LEARNER_SPECS
+from robopain.rl.networks import make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
 from robopain.rl.reinforce import (
@@ -65,22 +67,8 @@ PROFILES = {
     "heldq-thesis": "rl-heldq-thesis.toml",
     "heldq-tracking": "rl-heldq-tracking.toml",
 }
-LEARNERS = (
-    *(f"reinforce_{n}" for n in NETWORKS),
-    "ppo_cnn",
-    "ppo_lstm",
-    "ppo_blind",
-    "ppo_ground_truth",
-    "heldq_cnn",
-    "heldq_ground_truth",
-)
-BLIND_LEARNERS = ("ppo_blind",)
-"""Learners that see no camera frames (state and last action only)."""
-GROUND_TRUTH_LEARNERS = ("ppo_ground_truth", "heldq_ground_truth")
-"""Learners rewarded by the simulator's hits (the upper bounds), not by the detector."""
-HELDQ_LEARNERS = ("heldq_cnn", "heldq_ground_truth")
-"""Held-action Q learners (:mod:`robopain.rl.held_q`): they read only whether a step's
-reward is negative, so fear shaping, which moves every step's reward, is not added to theirs."""
+LEARNERS = tuple(LEARNER_SPECS)
+"""Every learner's name (:data:`robopain.rl.learners.LEARNER_SPECS`)."""
 BASELINES = ("stationary", "random", "0", "1", "3", "4")
 """The thesis' six baselines: the five constant actions (2 is ``stationary``) and uniform random."""
 REFERENCES = ("weave",)
@@ -177,23 +165,23 @@ class RLResult:
 
 def load_rl_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RLConfig:
     """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-
     return load_profile_config(RLConfig, PROFILES, profile, path, overrides)
 
 
 def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig | HeldQConfig:
     """The learner's own settings: the stage's ``reinforce``, ``ppo`` or ``heldq`` table, set for ``name``."""
-    if name in HELDQ_LEARNERS:
+    spec = LEARNER_SPECS[name]
+    if spec.algorithm == "heldq":
         return config.heldq
-    if name.startswith("reinforce_"):
-        return replace(config.reinforce, network=name.removeprefix("reinforce_"))
-    ppo = replace(config.ppo, recurrent=name == "ppo_lstm")
-    return replace(ppo, extractor="combined") if name in BLIND_LEARNERS else ppo  # the trunk needs frames
+    if spec.algorithm == "reinforce":
+        return replace(config.reinforce, network=spec.network)
+    ppo = replace(config.ppo, recurrent=spec.recurrent)
+    return ppo if spec.sees else replace(ppo, extractor="combined")  # the CNN trunk needs frames
 
 
 def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetector) -> dict[str, Any]:
     """What decides a learner's training: resuming requires the same."""
-    uses_detector = name not in GROUND_TRUTH_LEARNERS
+    uses_detector = LEARNER_SPECS[name].reward == "pain"
     task = config.task.describe()
     if config.training_start_spread:  # recorded only when used: learners trained before it existed still resume
         task["training_start_spread"] = config.training_start_spread
@@ -218,9 +206,9 @@ def _settings_record(learner: ReinforceConfig | PPOConfig | HeldQConfig) -> dict
 
 
 def _feels_fear(config: RLConfig, name: str) -> bool:
-    """Whether learner ``name``'s reward has the fear term: when configured, for every learner
-    that sees, held-action Q excepted (:data:`HELDQ_LEARNERS`)."""
-    return config.fear.enabled and name not in (*BLIND_LEARNERS, *HELDQ_LEARNERS)
+    """Whether learner ``name``'s reward has the fear term: when configured, for the learners
+    whose spec feels fear (:attr:`robopain.rl.learners.LearnerSpec.feels_fear`)."""
+    return config.fear.enabled and LEARNER_SPECS[name].feels_fear
 
 
 def _control_step_gamma(learner: ReinforceConfig | PPOConfig) -> float:
@@ -276,12 +264,13 @@ def train_learner(
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
-    ground_truth = name in GROUND_TRUTH_LEARNERS
+    spec = LEARNER_SPECS[name]
+    ground_truth = spec.reward == "ground_truth"
     env_kwargs = {"reward": "ground_truth_hits"} if ground_truth else {}
     if config.training_start_spread:
         env_kwargs["start_x_spread"] = config.training_start_spread
     body = detector.env_config()
-    camera = name not in BLIND_LEARNERS
+    camera = spec.sees
     venv = make_policy_vec_env(
         config.task, body, learner.num_envs, learner.seed, config.vectorization, camera, **env_kwargs
     )
@@ -302,7 +291,7 @@ def train_learner(
         venv.close()
 
 
-def load_agent(name: str, path: str | Path, config: RLConfig, body: SafeEnvConfig):
+def load_agent(name: str, path: str | Path, config: RLConfig, body: DodgeBallBody):
     """A saved policy as an evaluation agent, for ``config.task``'s observations: a PPO
     ``model.zip`` with the ``ppo_config.json`` its training wrote beside it, or a
     Monte-Carlo policy-gradient or held-action Q ``checkpoint.pt``. None is unpickled: only tensors and
@@ -404,7 +393,7 @@ def run_rl(
 def record_videos(
     config: RLConfig,
     protocol: EvaluationConfig,
-    body: SafeEnvConfig,
+    body: DodgeBallBody,
     learned: list,
     evaluations: dict[str, AgentEvaluation],
     contenders: list,

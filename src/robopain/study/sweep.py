@@ -126,14 +126,12 @@ def load_sweep_config(profile: str | None, path: str | Path | None, overrides: l
 def _study_class(study: str) -> type:
     if study == "run":
         return RunConfig
-
     return RNNBenchConfig
 
 
 def base_config(sweep: SweepConfig) -> Any:
     if sweep.study == "run":
         return load_run_config(sweep.profile, None, list(sweep.base))
-
     return load_bench_config(sweep.profile, None, list(sweep.base))
 
 
@@ -174,7 +172,6 @@ def trial_config(trial: Trial, base: Any, study: str) -> Any:
 
 def touched_stages(base: Any, config: Any) -> set[str]:
     """The study's stages whose settings differ between two run configs."""
-
     pairs = zip(study_stages(base), study_stages(config), strict=True)
     return {old.name for old, new in pairs if as_json_data(old.config) != as_json_data(new.config)}
 
@@ -184,7 +181,6 @@ def touched_stages(base: Any, config: Any) -> set[str]:
 
 def run_metrics(run_dir: Path) -> dict[str, Any]:
     """One row of a study run's headline numbers (the parts it has run)."""
-
     row: dict[str, Any] = {}
     detect = _read(run_dir / "detect" / "evaluation.json")
     if detect:
@@ -208,7 +204,6 @@ def _read(path: Path) -> Any | None:
 
 def bench_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (task, cell): the mean and s.d. over seeds of each metric's last epoch."""
-
     rows = []
     for (task, cell), metrics in final_metrics(records).items():
         row: dict[str, Any] = {"task": task, "cell": cell}
@@ -232,7 +227,6 @@ def _link_copy(source: Path, target: Path) -> None:
 
 def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: int | None = None) -> dict[str, Any]:
     """Run (or resume) one trial into ``out_dir/trials/<id>``; its ``result.json`` record."""
-
     if threads:
         torch.set_num_threads(threads)
     out_dir = Path(out_dir)
