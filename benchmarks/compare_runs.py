@@ -7,8 +7,8 @@ For each stage folder, every ``*.csv`` result table (training curves under ``met
 every ``evaluation.json`` and ``summary.json`` value by value, with the timing figures left out of both (columns
 and keys naming seconds, rates or the inference benchmark, which differ from run to run on
 any machine) and each run directory's own path read as ``<run>``.
-Prints one line per file, ``same`` or where it first differs; exits 1 if any differs or
-is missing from one of the two.
+Prints one line per file, ``same`` or where it first differs; exits 1 if any differs, is
+missing from one of the two, or a stage has no result files in either.
 """
 
 from __future__ import annotations
@@ -100,6 +100,9 @@ def main() -> int:
     differing = 0
     for stage in args.stages:
         files_a, files_b = result_files(args.first, stage), result_files(args.second, stage)
+        if not files_a and not files_b:
+            differing += 1
+            print(f"{stage}/: no result files in either run (has the stage run?)")
         for relative in sorted(files_a | files_b):
             if relative not in files_a or relative not in files_b:
                 found = f"only in {args.first if relative in files_a else args.second}"
