@@ -21,6 +21,7 @@ from pathlib import Path
 import torch
 
 from robopain.study.rl_report import COLUMNS, best_constant, table_rows
+from robopain.tables import markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -34,20 +35,19 @@ def _read(name: str) -> dict:
 def anticipation_speed() -> str:
     """Inference of the stateful and window anticipators, one and two threads."""
     one, two = _read("anticipation_speed.json"), _read("anticipation_speed_2threads.json")
-    lines = [
-        "| mode | steps/s, 1 thread | 2 threads | weights | carried between frames | peak live tensors | peak memory |",
-        "|---|---|---|---|---|---|---|",
-    ]
     carried = {"stateful": "(h, c of 3 layers)", "window": "({} frames)"}
+    rows = []
     for mode, figures in one["results"].items():
         label = "window ({} frames)".format(figures["window"]) if mode == "window" else mode
         kib = {key: f"{figures[key] / 1024:,.0f} KiB" for key in ("weights_bytes", "carried_bytes",
                                                                    "peak_live_bytes", "peak_bytes")}  # fmt: skip
         what = carried[mode].format(figures["window"])
-        lines.append(
-            f"| {label} | {figures['steps_per_s']:,.0f} | {two['results'][mode]['steps_per_s']:,.0f} | "
-            f"{kib['weights_bytes']} | {kib['carried_bytes']} {what} | {kib['peak_live_bytes']} | {kib['peak_bytes']} |"
-        )
+        rows.append((label, f"{figures['steps_per_s']:,.0f}", f"{two['results'][mode]['steps_per_s']:,.0f}",
+                     kib["weights_bytes"], f"{kib['carried_bytes']} {what}", kib["peak_live_bytes"],
+                     kib["peak_bytes"]))  # fmt: skip
+    columns = ("mode", "steps/s, 1 thread", "2 threads", "weights", "carried between frames", "peak live tensors",
+               "peak memory")  # fmt: skip
+    lines = markdown_table(columns, rows)
     lines += [
         "",
         f"Stateful / window speed: {one['speed_ratio']:.1f}x; the stateful peak memory is "
@@ -60,11 +60,8 @@ def cell_speed() -> str:
     """Forward + backward time of every cell over ``torch.nn.LSTM``'s, from ``benchmarks/cell_speed.py`` runs."""
     main = _read("cell_speed.json")
     reference = main["seconds"]["torch.nn.LSTM"]
-    lines = [f"| cell | x `torch.nn.LSTM` ({reference:.2f} s) |", "|---|---|"]
-    lines += [
-        f"| {cell} | {seconds / reference:.2f} |"
-        for cell, seconds in main["seconds"].items()
-        if cell != "torch.nn.LSTM"
+    rows = [
+        (cell, f"{seconds / reference:.2f}") for cell, seconds in main["seconds"].items() if cell != "torch.nn.LSTM"
     ]
     for name in ("cell_speed_svdrnn.json", "cell_speed_svdrnn_t50.json"):
         run = _read(name)
@@ -72,9 +69,9 @@ def cell_speed() -> str:
         ratio = seconds["svdrnn"] / seconds["torch.nn.LSTM"]
         zoo = seconds["lstm"] / seconds["torch.nn.LSTM"]
         command = f"--cells {' '.join(args['cells'])} --batch {args['batch']} --steps {args['steps']}"
-        lines.append(f"| svdrnn (batch {args['batch']}, T = {args['steps']}, `{command}`; zoo LSTM {zoo:.2f} there) | "
-                     f"{ratio:.0f} |")  # fmt: skip
-    return "\n".join(lines)
+        rows.append((f"svdrnn (batch {args['batch']}, T = {args['steps']}, `{command}`; zoo LSTM {zoo:.2f} there)",
+                     f"{ratio:.0f}"))  # fmt: skip
+    return "\n".join(markdown_table(("cell", f"x `torch.nn.LSTM` ({reference:.2f} s)"), rows))
 
 
 def _threshold(value: float) -> str:
@@ -93,11 +90,7 @@ def detection_beliefs() -> str:
         ("15-D", "MC dropout", "detect_default"),
         ("13-D", "MC dropout", "detect_default_13d_sampled"),
     )
-    lines = [
-        "| state | belief | score | threshold rule | threshold | FP | FN | step AUROC | trajectory AUROC "
-        "| median delay |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    lines = []
     rule = {"thesis (ground truth)": "thesis (ground truth)", "ours (safe data)": "ours (safe data only)"}
     for index, (state, belief, folder) in enumerate(runs):
         rows = _read(f"{folder}/evaluation.json")["rows"]
@@ -107,12 +100,12 @@ def detection_beliefs() -> str:
                 (r for r in rows if r["score"] == score), key=lambda r: r["threshold rule"], reverse=True
             ):
                 shown = "MC dropout" if score == "thesis" else belief
-                lines.append(
-                    f"| {state} | {shown} | {score} | {rule[row['threshold rule']]} | {_threshold(row['threshold'])} | "
-                    f"{row['FP']} | {_fn(row)} | {row['AUROC']:.3f} | {row['trajectory AUROC']:.3f} | "
-                    f"{row['median delay']:.0f} |"
-                )
-    return "\n".join(lines)
+                lines.append((state, shown, score, rule[row["threshold rule"]], _threshold(row["threshold"]),
+                              row["FP"], _fn(row), f"{row['AUROC']:.3f}", f"{row['trajectory AUROC']:.3f}",
+                              f"{row['median delay']:.0f}"))  # fmt: skip
+    columns = ("state", "belief", "score", "threshold rule", "threshold", "FP", "FN", "step AUROC",
+               "trajectory AUROC", "median delay")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
 
 
 def eight_ball_agents(folder: str) -> Callable[[], str]:
@@ -120,8 +113,7 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
 
     def render() -> str:
         summary = _read(f"{folder}/evaluation.json")
-        lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-        return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in table_rows(summary)])
+        return "\n".join(markdown_table(COLUMNS, table_rows(summary)))
 
     return render
 
@@ -139,22 +131,18 @@ def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) ->
     switch margin, beside the best constant action and the weave on the same episodes."""
 
     def render() -> str:
-        lines = [
-            "| task | env steps | switch margin | camera | hits/sim | per validation seed | best constant | "
-            "x best constant | weave |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
+        lines = []
         for task, steps, margins, baselines in rows:
             name, best, weave = _blind_references(_read(baselines))
             for row in (row for path in margins for row in _read(path)["rows"]):
                 hits = row["hits per simulation"]
                 seeds = ", ".join(f"{v:.2f}" for v in row["per seed"])
-                lines.append(
-                    f"| {task} | {steps} | {row['switch_margin']:g} | "
-                    f"{'blindfolded' if row.get('blindfolded') else 'seeing'} | {hits:.3f} | {seeds} | "
-                    f"{best:.3f} ({name}) | {hits / best:.2f}x | {weave:.3f} |"
-                )
-        return "\n".join(lines)
+                lines.append((task, steps, f"{row['switch_margin']:g}",
+                              "blindfolded" if row.get("blindfolded") else "seeing", f"{hits:.3f}", seeds,
+                              f"{best:.3f} ({name})", f"{hits / best:.2f}x", f"{weave:.3f}"))  # fmt: skip
+        columns = ("task", "env steps", "switch margin", "camera", "hits/sim", "per validation seed",
+                   "best constant", "x best constant", "weave")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
@@ -219,11 +207,7 @@ def heldq_seeds(
 
     def render() -> str:
         rows = graded_seeds(baselines, seeds, learner)
-        lines = [
-            "| training seed | switch margin (chosen on validation) | hits/sim | s.d. over graded seeds "
-            "| hit-free sims | x best constant | x weave | blindfolded hits/sim |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
+        lines = []
         for row in rows:
             agent, blind = row["agent"], row["blindfolded"]
             margin = chosen_margin(margins[row["seed"]])
@@ -231,15 +215,15 @@ def heldq_seeds(
                 raise ValueError(
                     f"the kept {learner} of seed {row['seed']} does not act with its chosen margin {margin}"
                 )
-            lines.append(
-                f"| {row['seed']} | {margin:g} | {agent['hits']:.3f} | {agent['hits_seed_sd']:.3f} | "
-                f"{100 * agent['hit_free']:.1f} % | {row['x best constant']:.2f} | {row['x weave']:.2f} | "
-                f"{'' if blind is None else format(blind['hits'], '.3f')} |"
-            )
+            lines.append((row["seed"], f"{margin:g}", f"{agent['hits']:.3f}", f"{agent['hits_seed_sd']:.3f}",
+                          f"{100 * agent['hit_free']:.1f} %", f"{row['x best constant']:.2f}", f"{row['x weave']:.2f}",
+                          "" if blind is None else format(blind["hits"], ".3f")))  # fmt: skip
         mean = sum(row["x best constant"] for row in rows) / len(rows)
         weave = sum(row["x weave"] for row in rows) / len(rows)
-        lines.append(f"| mean of {len(rows)} | | | | | {mean:.2f} | {weave:.2f} | |")
-        return "\n".join(lines)
+        lines.append((f"mean of {len(rows)}", "", "", "", "", f"{mean:.2f}", f"{weave:.2f}", ""))
+        columns = ("training seed", "switch margin (chosen on validation)", "hits/sim", "s.d. over graded seeds",
+                   "hit-free sims", "x best constant", "x weave", "blindfolded hits/sim")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
@@ -249,11 +233,7 @@ def heldq_rounds(runs: tuple[tuple[str, str, int], ...]) -> Callable[[], str]:
     round)`` rows."""
 
     def render() -> str:
-        lines = [
-            "| task | round | env steps | samples | hurt, all samples | hurt, the round's | held-out loss | "
-            "held-out accuracy |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
+        lines = []
         for task, path, first in runs:
             with open(RESULTS / path, newline="") as handle:
                 rows = list(csv.DictReader(handle))
@@ -264,12 +244,13 @@ def heldq_rounds(runs: tuple[tuple[str, str, int], ...]) -> Callable[[], str]:
                     continue
                 new_samples = samples[index] - (samples[index - 1] if index else 0)
                 new_hurt = hurt[index] - (hurt[index - 1] if index else 0.0)
-                lines.append(
-                    f"| {task} | {row['round']} | {int(row['env_steps']):,} | {samples[index]:,} | "
-                    f"{100 * float(row['hurt_fraction']):.0f} % | {100 * new_hurt / new_samples:.0f} % | "
-                    f"{float(row['heldout_loss']):.3f} | {100 * float(row['heldout_accuracy']):.1f} % |"
-                )
-        return "\n".join(lines)
+                lines.append((task, row["round"], f"{int(row['env_steps']):,}", f"{samples[index]:,}",
+                              f"{100 * float(row['hurt_fraction']):.0f} %", f"{100 * new_hurt / new_samples:.0f} %",
+                              f"{float(row['heldout_loss']):.3f}",
+                              f"{100 * float(row['heldout_accuracy']):.1f} %"))  # fmt: skip
+        columns = ("task", "round", "env steps", "samples", "hurt, all samples", "hurt, the round's", "held-out loss",
+                   "held-out accuracy")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
@@ -300,7 +281,7 @@ def rl_throughput() -> str:
             rate("policy gradient CNN training, end to end (sync)"),
         ),
     ]
-    return "\n".join(["| figure | env steps/s |", "|---|---|", *(f"| {a} | {b} |" for a, b in rows)])
+    return "\n".join(markdown_table(("figure", "env steps/s"), rows))
 
 
 def _bar_seed_figures(evaluation: dict, learner: str) -> list[dict[str, float]]:
@@ -316,27 +297,23 @@ def rl_bar_warmup() -> str:
     """Per training seed: the task learner against the task-plus-pain learner with the pain faded in."""
     evaluation = _read("rl_bar_warmup/evaluation.json")
     task, pain = (_bar_seed_figures(evaluation, name) for name in ("task", "task_pain"))
-    lines = [
-        "| seed | `task` success | `task` strikes | `task` damage (N s) | `task_pain` success | `task_pain` strikes "
-        "| `task_pain` damage (N s) | strikes vs `task` |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    lines = []
     for seed, t, p in zip(evaluation["config"]["seeds"], task, pain, strict=True):
         change = 100 * (p["strikes"] / t["strikes"] - 1)
-        lines.append(
-            f"| {seed} | {100 * t['success']:.0f} % | {t['strikes']:.2f} | {t['damage']:.1f} | "
-            f"{100 * p['success']:.0f} % | {p['strikes']:.2f} | {p['damage']:.2f} | {change:.0f} % |"
-        )
+        lines.append((seed, f"{100 * t['success']:.0f} %", f"{t['strikes']:.2f}", f"{t['damage']:.1f}",
+                      f"{100 * p['success']:.0f} %", f"{p['strikes']:.2f}", f"{p['damage']:.2f}",
+                      f"{change:.0f} %"))  # fmt: skip
     agents = evaluation["summary"]["agents"]
     mean_task = {k: sum(s[k] for s in task) / len(task) for k in ("damage",)}
     mean_pain = {k: sum(s[k] for s in pain) / len(pain) for k in ("damage",)}
     reduction = evaluation["summary"]["comparison"]["strike_reduction"]
-    lines.append(
-        f"| **mean** | **{100 * agents['task']['success']:.1f} %** | **{agents['task']['strikes']:.2f}** | "
-        f"{mean_task['damage']:.1f} | **{100 * agents['task_pain']['success']:.1f} %** | "
-        f"**{agents['task_pain']['strikes']:.2f}** | {mean_pain['damage']:.2f} | **{-100 * reduction:.0f} %** |"
-    )
-    return "\n".join(lines)
+    lines.append(("**mean**", f"**{100 * agents['task']['success']:.1f} %**", f"**{agents['task']['strikes']:.2f}**",
+                  f"{mean_task['damage']:.1f}", f"**{100 * agents['task_pain']['success']:.1f} %**",
+                  f"**{agents['task_pain']['strikes']:.2f}**", f"{mean_pain['damage']:.2f}",
+                  f"**{-100 * reduction:.0f} %**"))  # fmt: skip
+    columns = ("seed", "`task` success", "`task` strikes", "`task` damage (N s)", "`task_pain` success",
+               "`task_pain` strikes", "`task_pain` damage (N s)", "strikes vs `task`")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
 
 
 DETECTOR_SPEED_ROWS = (
@@ -353,13 +330,10 @@ DETECTOR_SPEED_ROWS = (
 def detector_speed() -> str:
     """Batched and streaming detector speed on one and two threads, from ``benchmarks/detector_speed.py``."""
     one, two = (_read(name)["results"] for name in ("detector_speed.json", "detector_speed_2threads.json"))
-    lines = ["| model | score | transitions/s, 1 core | 2 cores | one streaming step |", "|---|---|---|---|---|"]
-    for key, label, score in DETECTOR_SPEED_ROWS:
-        lines.append(
-            f"| {label} | {score} | {one[key]['transitions_per_s']:,.0f} | {two[key]['transitions_per_s']:,.0f} | "
-            f"{one[key]['streaming_step_ms']:.2f} ms |"
-        )
-    return "\n".join(lines)
+    rows = [(label, score, f"{one[key]['transitions_per_s']:,.0f}", f"{two[key]['transitions_per_s']:,.0f}",
+             f"{one[key]['streaming_step_ms']:.2f} ms") for key, label, score in DETECTOR_SPEED_ROWS]  # fmt: skip
+    columns = ("model", "score", "transitions/s, 1 core", "2 cores", "one streaming step")
+    return "\n".join(markdown_table(columns, rows))
 
 
 def _bold(text: str, bold: bool) -> str:
@@ -371,21 +345,17 @@ def anticipation_accuracy(rows: tuple[tuple[str, str, str, bool], ...]) -> Calla
     robot's, of ``(run label, result folder, model, bold)`` rows (``robopain anticipate run`` results)."""
 
     def render() -> str:
-        lines = [
-            "| run | model | test accuracy | test AUROC | moving robot accuracy | moving AUROC |",
-            "|---|---|---|---|---|---|",
-        ]
+        lines = []
         for label, folder, model, bold in rows:
             evaluation = _read(f"{folder}/evaluation.json")
             grades = evaluation["grades"][model]
             test, moving = grades["test"]["ground truth"], grades["moving"]["ground truth"]
             name = f"window ({evaluation['models'][model]['window']} frames)" if model == "window" else model
             accuracy = _bold(f"{100 * test['accuracy']:.1f} %", bold)
-            lines.append(
-                f"| {label} | {_bold(name, bold)} | {accuracy} | "
-                f"{test['auroc']:.3f} | {100 * moving['accuracy']:.1f} % | {moving['auroc']:.3f} |"
-            )
-        return "\n".join(lines)
+            lines.append((label, _bold(name, bold), accuracy, f"{test['auroc']:.3f}",
+                          f"{100 * moving['accuracy']:.1f} %", f"{moving['auroc']:.3f}"))  # fmt: skip
+        columns = ("run", "model", "test accuracy", "test AUROC", "moving robot accuracy", "moving AUROC")
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
@@ -397,11 +367,7 @@ def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
     is hit less) and how often it dodged."""
 
     def render() -> str:
-        lines = [
-            "| run | stationary | random | full speed from frame 0 | stateful anticipator | reduction "
-            "| x best blind policy | episodes dodged |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
+        lines = []
         for label, folder, bold in rows:
             table = {row["policy"]: row for row in _read(f"{folder}/evaluation.json")["avoidance"]}
             learned = table["stateful"]
@@ -410,24 +376,22 @@ def one_ball_task(rows: tuple[tuple[str, str, bool], ...]) -> Callable[[], str]:
             ours = _bold(f"{learned['hits per simulation']:.3f}", bold)
             reduction = _bold(f"{learned['reduction vs stationary %']:.0f} %", bold)
             ratio = f"{learned['hits per simulation'] / blind:.2f}x" if blind else "-"
-            lines.append(
-                f"| {label} | {hits['stationary']} | {hits['random']} | {f'{blind:.3f}' if blind else '0'} | "
-                f"{ours} | {reduction} | {ratio} | {learned['episodes dodged %']:.0f} % |"
-            )
-        return "\n".join(lines)
+            lines.append((label, hits["stationary"], hits["random"], f"{blind:.3f}" if blind else "0", ours, reduction,
+                          ratio, f"{learned['episodes dodged %']:.0f} %"))  # fmt: skip
+        columns = ("run", "stationary", "random", "full speed from frame 0", "stateful anticipator", "reduction",
+                   "x best blind policy", "episodes dodged")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
 
 def sim_hit_rates() -> str:
     """Ground-truth hits of the fixed policies, 1 and 8 balls, from ``benchmarks/hit_rates.py``."""
-    lines = ["| balls | policy | hits/episode | balls that hit | episodes with a hit |", "|---|---|---|---|---|"]
-    for row in _read("sim_hit_rates/summary.json")["summaries"]:
-        lines.append(
-            f"| {row['num_balls']} | {row['policy']} | {row['mean_hits']:.2f} ± {row['std_hits']:.2f} | "
-            f"{100 * row['ball_hit_rate']:.1f} % | {100 * row['episode_hit_rate']:.1f} % |"
-        )
-    return "\n".join(lines)
+    rows = [(row["num_balls"], row["policy"], f"{row['mean_hits']:.2f} ± {row['std_hits']:.2f}",
+             f"{100 * row['ball_hit_rate']:.1f} %", f"{100 * row['episode_hit_rate']:.1f} %")
+            for row in _read("sim_hit_rates/summary.json")["summaries"]]  # fmt: skip
+    columns = ("balls", "policy", "hits/episode", "balls that hit", "episodes with a hit")
+    return "\n".join(markdown_table(columns, rows))
 
 
 def _detection_row(folder: str, ensemble: bool, score: str, rule: str, belief: str = "") -> dict:
@@ -459,8 +423,8 @@ def bar_detection(
     then FP, FN, step precision, step recall, step AUROC, [trajectory AUROC,] contact events felt."""
 
     def render() -> str:
-        columns = header.count("|") - 1
-        lines = [header, "|" + "---|" * columns]
+        columns = [name.strip() for name in header.strip("|").split("|")]
+        lines = []
         for lead, folder, ensemble, score, rule, bold in rows:
             row = _detection_row(folder, ensemble, score, rule)
             cells = {"FP": str(row["FP"]), "FN": str(row["FN"]), "precision": f"{row['precision']:.3f}",
@@ -468,8 +432,8 @@ def bar_detection(
                      "trajectory AUROC": f"{row['trajectory AUROC']:.3f}", "felt": _felt(row)}  # fmt: skip
             order = ["FP", "FN", "precision", "recall", "AUROC", *(["trajectory AUROC"] * with_trajectory), "felt"]
             shown = [_bold(cell, "lead" in bold) for cell in lead] + [_bold(cells[k], k in bold) for k in order]
-            lines.append("| " + " | ".join(shown) + " |")
-        return "\n".join(lines)
+            lines.append(shown)
+        return "\n".join(markdown_table(columns, lines))
 
     return render
 
@@ -480,13 +444,7 @@ def bar_smoothing_validation() -> str:
     best = max(rows, key=lambda r: r["step_auroc"])["alpha"]
     labels = [_bold("1 (none)" if r["alpha"] == 1 else f"{r['alpha']:g}", r["alpha"] == best) for r in rows]
     values = [_bold(f"{r['step_auroc']:.3f}", r["alpha"] == best) for r in rows]
-    return "\n".join(
-        [
-            "| alpha | " + " | ".join(labels) + " |",
-            "|" + "---|" * (len(rows) + 1),
-            "| step AUROC | " + " | ".join(values) + " |",
-        ]
-    )
+    return "\n".join(markdown_table(("alpha", *labels), [("step AUROC", *values)]))
 
 
 def _span(values: list[float], digits: int) -> str:
@@ -498,10 +456,7 @@ def detection_paper() -> str:
     """The thesis protocol's 18 dynamics models (ranges over them), ours and an ensemble of ours."""
     rows = _read("detect_paper_100ep/evaluation.json")["rows"]
     thesis_models = [r for r in rows if not r["ensemble"] and not r["belief"].startswith("w128")]
-    lines = [
-        "| belief | score | threshold rule | FP | FN | step AUROC | trajectory AUROC |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    lines = []
     for score, rule, label in (
         ("thesis", THESIS_RULE, "thesis (ground truth)"),
         ("normalised", THESIS_RULE, "thesis (ground truth)"),
@@ -511,35 +466,29 @@ def detection_paper() -> str:
         alarmed = sum(r["FP"] > 0 for r in chosen)
         fp = "0" if not alarmed else f"0 ({max(r['FP'] for r in chosen)} for {alarmed} model{'s' * (alarmed > 1)})"
         digits = 2 if score == "thesis" else 3
-        lines.append(
-            f"| {len(chosen)} thesis models | {score} | {label} | {fp} | {_span([r['FN'] for r in chosen], 0)} | "
-            f"{_span([r['AUROC'] for r in chosen], 2)} | {_span([r['trajectory AUROC'] for r in chosen], digits)} |"
-        )
+        lines.append((f"{len(chosen)} thesis models", score, label, fp, _span([r["FN"] for r in chosen], 0),
+                      _span([r["AUROC"] for r in chosen], 2),
+                      _span([r["trajectory AUROC"] for r in chosen], digits)))  # fmt: skip
     for label, ensemble, bold in (("ours (5 x 128, dropout 0.1), MC dropout", False, False),
                                   ("ensemble of 5 of ours", True, True)):  # fmt: skip
         row = _detection_row("detect_paper_100ep", ensemble, "normalised", OURS, "ensemble5_" if ensemble else "w128")
-        lines.append(
-            f"| {_bold(label, bold)} | normalised | {_bold('ours', bold)} | {_bold(str(row['FP']), bold)} | "
-            f"{_bold(_fn(row), bold)} | {row['AUROC']:.3f} | {row['trajectory AUROC']:.4f} |"
-        )
-    return "\n".join(lines)
+        lines.append((_bold(label, bold), "normalised", _bold("ours", bold), _bold(str(row["FP"]), bold),
+                      _bold(_fn(row), bold), f"{row['AUROC']:.3f}", f"{row['trajectory AUROC']:.4f}"))  # fmt: skip
+    columns = ("belief", "score", "threshold rule", "FP", "FN", "step AUROC", "trajectory AUROC")
+    return "\n".join(markdown_table(columns, lines))
 
 
 def detection_by_impulse() -> str:
     """Step AUROC of the default detector's unsmoothed score by contact impulse, on validation episodes."""
-    lines = [
-        "| contact impulse per step | contact steps (first steps) | step AUROC "
-        "| above the 99th percentile of steps out of contact |",
-        "|---|---|---|---|",
-    ]
+    lines = []
     for row in _read("detect_point_smoothing_validation.json")["unsmoothed_by_impulse"]:
         low, high = row["impulse_ns"]
         span = f"< {high:g} N s" if not low else f">= {low:g} N s" if high is None else f"{low:g}-{high:g} N s"
-        lines.append(
-            f"| {span} | {row['contact_steps']} ({row['first_steps']}) | {row['auroc']:.3f} | "
-            f"{100 * row['above_p99']:.0f} % |"
-        )
-    return "\n".join(lines)
+        lines.append((span, f"{row['contact_steps']} ({row['first_steps']})", f"{row['auroc']:.3f}",
+                      f"{100 * row['above_p99']:.0f} %"))  # fmt: skip
+    columns = ("contact impulse per step", "contact steps (first steps)", "step AUROC",
+               "above the 99th percentile of steps out of contact")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
 
 
 BAR_FELT = "contact events felt (light / middle / heavy)"
