@@ -17,6 +17,7 @@ import argparse
 import csv
 import io
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -63,7 +64,8 @@ def first_difference(a: Any, b: Any, where: str = "") -> str | None:
             if found:
                 return found
         return None
-    return None if a == b else f"{where}: {a!r} against {b!r}"
+    both_nan = isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
+    return None if a == b or both_nan else f"{where}: {a!r} against {b!r}"
 
 
 def result_files(run_dir: Path, stage: str) -> set[Path]:

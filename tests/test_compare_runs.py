@@ -13,7 +13,8 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "compare_runs.py"
 def make_run(root: Path, fp: int, seconds: float) -> Path:
     (root / "detect").mkdir(parents=True)
     (root / "detect" / "evaluation.csv").write_text(f"belief,FP,calibration s\r\npoint,{fp},{seconds}\r\n")
-    evaluation = {"rows": [{"FP": fp, "calibration s": seconds}], "data": {"path": str(root / "detect" / "x.h5")},
+    evaluation = {"rows": [{"FP": fp, "calibration s": seconds, "dodged": float("nan")}],
+                  "data": {"path": str(root / "detect" / "x.h5")},
                   "benchmark": {"steps_per_s": seconds}}  # fmt: skip
     (root / "detect" / "evaluation.json").write_text(json.dumps(evaluation))
     return root
