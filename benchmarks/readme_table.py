@@ -41,7 +41,7 @@ def table(results: dict) -> str:
         ("peer: `Hopper-v5` physics only",
          f"{f['hopper_physics']:,.0f} steps/s (Dodge Ball {f['ratio_vs_hopper_physics']:.1f}x)", ""),
         ("resident memory of a process with one stepped camera env",
-         f"{m['rss_one_env_mb']:.0f} MB ({m['rss_after_import_mb']:.0f} MB after `import robopain`)", "<= 150 MB"),
+         f"{m['rss_one_env_mb']:.0f} MB ({m['rss_after_import_mb']:.0f} MB after `import robopain.sim`)", "<= 150 MB"),
         ("of which anonymous / file-backed (shared-library code)",
          f"{m['rss_one_env_anonymous_mb']:.0f} MB / {m['rss_one_env_file_backed_mb']:.0f} MB", ""),
         ("Rotating Bar, 64x64 workspace camera, random arm", f"{f['bar_camera']:,.0f} steps/s", ">= 800"),

@@ -289,7 +289,7 @@ print(*before, *rss())
 
 
 def measure_memory(env_id: str = ONE_BALL_ID) -> dict[str, float]:
-    """Resident memory (MB) of a fresh process: after ``import robopain``, and with one
+    """Resident memory (MB) of a fresh process: after ``import robopain.sim``, and with one
     camera env stepped 300 times; split into anonymous memory and file-backed pages
     (shared-library code such as Mesa's libLLVM, shared by every process mapping it)."""
     if not os.path.exists("/proc/self/status"):
