@@ -1,4 +1,4 @@
-"""The lower layers stay light: the package root and the recurrent cells load no simulator.
+"""The lower layers stay light: the package root, the recurrent cells and their sweeps load no simulator.
 
 The import contracts themselves (layers, no cycles, pure-PyTorch cells) are checked by
 ``lint-imports`` in ``make lint``; these tests check what a user sees at run time, in a
@@ -24,6 +24,7 @@ print(heavy, os.environ.get("MUJOCO_GL"), os.environ.get("LP_NUM_THREADS"))
         "robopain",
         "robopain.cells",
         "robopain.cells.benchmark.harness, robopain.cells.benchmark.report, robopain.cells.benchmark.mnist",
+        "robopain.study.sweep, robopain.study.sweep_bench",  # what a Ray worker of a benchmark sweep loads
     ],
 )
 def test_the_root_and_the_cells_load_neither_mujoco_nor_opengl_nor_touch_the_gl_settings(python, modules):

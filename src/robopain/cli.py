@@ -58,9 +58,13 @@ from robopain.study.rl import load_rl_config, run_rl
 from robopain.study.run import STAGE_NAMES, load_run_config, run_study
 from robopain.study.stages import standalone_output
 from robopain.study.sweep import load_sweep_config, resolve_executor, run_sweep
+from robopain.study.sweep_bench import BENCH_SWEEP
+from robopain.study.sweep_run import RUN_SWEEP
 from robopain.tables import format_cell
 
 console = Console(width=None if sys.stdout.isatty() else 120, markup=False)  # paths and keys print as they are
+SWEPT_STUDIES = {study.name: study for study in (RUN_SWEEP, BENCH_SWEEP)}
+"""The studies ``robopain sweep`` runs, by :attr:`SweepConfig.study`."""
 
 
 def _progress() -> Progress:
@@ -162,7 +166,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with standalone_output(out), _progress() as progress:
         task = progress.add_task(f"trials ({resolve_executor(sweep)})", total=None)
-        records = run_sweep(sweep, out, lambda done, total, _what: progress.update(task, completed=done, total=total))
+
+        def advance(done: int, total: int, _what: str) -> None:
+            progress.update(task, completed=done, total=total)
+
+        records = run_sweep(sweep, SWEPT_STUDIES[sweep.study], out, advance)
     console.print((out / "sweep.md").read_text())
     console.print(f"{len(records)} trials: {out / 'sweep.csv'} ({time.perf_counter() - start:.0f} s)")
     return 0

@@ -11,16 +11,9 @@ from robopain.cli import main
 from robopain.config import ConfigError
 from robopain.study.run import RunConfig
 from robopain.study.stages import read_record
-from robopain.study.sweep import (
-    SweepConfig,
-    SweepError,
-    base_config,
-    load_sweep_config,
-    run_sweep,
-    touched_stages,
-    trial_config,
-    trials,
-)
+from robopain.study.sweep import SweepConfig, SweepError, load_sweep_config, run_sweep, trial_config, trials
+from robopain.study.sweep_bench import BENCH_SWEEP
+from robopain.study.sweep_run import RUN_SWEEP, touched_stages
 
 from .test_study import TINY_RUN
 
@@ -32,22 +25,22 @@ TINY_BENCH = ("cells=['rnn', 'lstm']", "tasks=['add']", "seeds=1", "epochs=1", "
 def test_split_keys_and_the_grid_multiply_into_trials():
     sweep = SweepConfig(study="run", profile="paper", split=("detect.models.widths", "detect.models.activations",
                         "detect.models.dropouts"), grid={"detect.passes": [16, 64]})  # fmt: skip
-    points = trials(sweep, base_config(sweep))
+    points = trials(sweep, RUN_SWEEP.base_config(sweep))
     assert len(points) == 3 * 2 * 3 * 2 and len({t.id for t in points}) == len(points)
     first = points[0].settings
     assert first == {"detect.models.widths": [[60, 40, 30, 20, 20]], "detect.models.activations": ["leaky_relu"],
                      "detect.models.dropouts": [0.6], "detect.passes": 16}  # fmt: skip
-    config = trial_config(points[0], base_config(sweep), "run")
+    config = trial_config(points[0], RUN_SWEEP.base_config(sweep))
     assert [spec.name for spec in config.detect.models.specs()][0] == "w60-40-30-20-20_leaky_relu_p0.6"
 
 
 def test_the_paper_dynamics_sweep_is_the_thesis_18_models():
     sweep = load_sweep_config("dynamics18", None, [])
-    points = trials(sweep, base_config(sweep))
-    configs = [trial_config(point, base_config(sweep), "run") for point in points]
+    points = trials(sweep, RUN_SWEEP.base_config(sweep))
+    configs = [trial_config(point, RUN_SWEEP.base_config(sweep)) for point in points]
     assert len(points) == 18
     assert all(len(c.detect.models.specs()) == 1 and not c.detect.models.ensemble for c in configs)
-    assert touched_stages(base_config(sweep), configs[0]) == {"dynamics"}
+    assert touched_stages(RUN_SWEEP.base_config(sweep), configs[0]) == {"dynamics"}
 
 
 def test_bad_sweeps_are_refused_with_the_reason(tmp_path):
@@ -63,18 +56,20 @@ def test_bad_sweeps_are_refused_with_the_reason(tmp_path):
         trials(SweepConfig(split=("detect.passes",)), RunConfig())
     sweep = SweepConfig(grid={"detect.passes": [0]})
     with pytest.raises(ConfigError, match="trial detect.passes=0: invalid config"):
-        trial_config(trials(sweep, RunConfig())[0], RunConfig(), "run")
+        trial_config(trials(sweep, RunConfig())[0], RunConfig())
     with pytest.raises(ConfigError, match="give a sweep"):
         load_sweep_config(None, None, [])
     with pytest.raises(ConfigError, match="no stage 'detectr'; the stages are simulate, safe_data"):
-        run_sweep(SweepConfig(grid={"detect.passes": [8]}, until="detectr"), tmp_path / "sweep")
+        run_sweep(SweepConfig(grid={"detect.passes": [8]}, until="detectr"), RUN_SWEEP, tmp_path / "sweep")
+    with pytest.raises(ConfigError, match="of the 'run' study, not of 'bench-rnn'"):
+        run_sweep(SweepConfig(grid={"detect.passes": [8]}), BENCH_SWEEP, tmp_path / "sweep")
     assert not (tmp_path / "sweep").exists()  # refused before anything is written
 
 
 def test_touched_stages_are_those_whose_settings_change():
     base = RunConfig()
     sweep = SweepConfig(grid={"rl.ppo.seed": [3], "anticipate.avoidance.seeds": [2]})
-    assert touched_stages(base, trial_config(trials(sweep, base)[0], base, "run")) == {"rl_train", "anticipation"}
+    assert touched_stages(base, trial_config(trials(sweep, base)[0], base)) == {"rl_train", "anticipation"}
 
 
 def test_a_run_sweep_shares_its_base_stages_and_never_reruns_a_trial(tmp_path, capsys):
@@ -109,7 +104,7 @@ def test_a_run_sweep_shares_its_base_stages_and_never_reruns_a_trial(tmp_path, c
 @pytest.mark.xdist_group("ray")
 def test_a_benchmark_sweep_runs_its_trials_on_ray_tune(tmp_path):
     sweep = SweepConfig(study="bench-rnn", profile="smoke", base=TINY_BENCH, split=("cells",), executor="ray")
-    records = run_sweep(sweep, tmp_path)
+    records = run_sweep(sweep, BENCH_SWEEP, tmp_path)
     assert [record["settings"] for record in records] == [{"cells": ["rnn"]}, {"cells": ["lstm"]}]
     assert [row["cell"] for record in records for row in record["rows"]] == ["rnn", "lstm"]
     assert (tmp_path / "ray" / "tune").is_dir()  # Tune's own experiment records
@@ -121,6 +116,6 @@ def test_a_failed_trial_is_reported_and_the_others_are_kept(tmp_path):
     sweep = SweepConfig(study="bench-rnn", profile="smoke", base=(*TINY_BENCH, f"mnist_dir='{missing}'"),
                         grid={"tasks": [["add"], ["seq_mnist"]]}, executor="sequential")  # fmt: skip
     with pytest.raises(SweepError, match=r'1 of 2 trials failed[\s\S]*tasks=\["seq_mnist"\]: .*no-mnist'):
-        run_sweep(sweep, tmp_path / "sweep")
+        run_sweep(sweep, BENCH_SWEEP, tmp_path / "sweep")
     table = (tmp_path / "sweep" / "sweep.md").read_text()
     assert "# Sweep: 1 trials" in table and "add" in table

@@ -29,7 +29,7 @@ from robopain.anticipate.videos import Video, VideoConfig, VideoData, VideoGroun
 from robopain.bodies import DodgeBallBody
 from robopain.detect.evaluation import auroc
 from robopain.sim.dodgeball import ACTION_NAMES
-from robopain.sim.episodes import run_episode
+from robopain.sim.episodes import episode_seed, run_episode
 from robopain.sim.policies import STOP_ACTION, make_policy
 
 #: Fixed policies beside the anticipators: the thesis' stationary and random robot, and
@@ -98,6 +98,11 @@ def grade_videos(
     }
 
 
+SEED_STRIDE = 1000
+"""Reset seeds between one seed's first episode and the next seed's (the most simulations a
+seed can have; fixed, so that a seed's episodes do not change with ``simulations``)."""
+
+
 @dataclass(frozen=True)
 class AvoidanceConfig:
     """The one-ball avoidance evaluation (thesis 4.4)."""
@@ -119,13 +124,17 @@ class AvoidanceConfig:
     def __post_init__(self) -> None:
         if self.seeds < 1 or self.simulations < 1:
             raise ValueError(f"seeds and simulations must be >= 1, got {self.seeds} and {self.simulations}")
+        if self.simulations > SEED_STRIDE:
+            raise ValueError(
+                f"simulations must be <= {SEED_STRIDE} (the seeds' episodes would overlap), got {self.simulations}"
+            )
         if self.start_frame < 0:
             raise ValueError(f"start_frame must be >= 0, got {self.start_frame}")
         if not 0 < self.threshold < 1:
             raise ValueError(f"threshold must be in (0, 1), got {self.threshold}")
 
     def episode_seed(self, seed_index: int, simulation: int) -> int:
-        return self.seed + 1000 * seed_index + simulation
+        return episode_seed(self.seed, seed_index, simulation, stride=SEED_STRIDE)
 
 
 class AvoidancePolicy:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from robopain.bodies import Body, DodgeBallBody
-from robopain.sim.episodes import StepRecord, run_episode
+from robopain.sim.episodes import StepRecord, episode_seed, run_episode
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def simulate_evaluation(config: EvalConfig, env_config: Body | None = None, prog
         for policy_name in config.policies:
             policy = env_config.make_policy(policy_name, env)
             for k in range(config.simulations):
-                seed = config.seed + k
+                seed = episode_seed(config.seed, 0, k, stride=config.simulations)  # one evaluation seed
                 trajectory = _TrajectoryRecorder()
                 run_episode(env, policy, seed, trajectory)
                 out.append(EvalTrajectory(policy_name, seed, *trajectory.arrays()))

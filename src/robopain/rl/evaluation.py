@@ -7,20 +7,21 @@ ground truth at the episode's end (Dodge Ball: ``info["total_hits"]``; Rotating
 Bar: ``info["total_strikes"]``, with the task's ``info["success"]``): this module
 grades, it never trains.
 
-Episodes run in rounds of ``num_envs``, one per env; an env whose episode has
-ended waits for the round's others (its actions are ignored).
+Episodes run in rounds of ``num_envs``, one per env, in
+:func:`robopain.sim.episodes.play_episodes`; an env whose episode has ended waits for the
+round's others (its actions are ignored).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
 from robopain.rl.agents import Agent
-from robopain.sim.episodes import episode_hits
+from robopain.sim.episodes import BatchPolicy, episode_seed, play_episodes
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,7 @@ class EvaluationConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
     def episode_seed(self, seed: int, simulation: int) -> int:
-        return self.seed + seed * self.simulations + simulation
+        return episode_seed(self.seed, seed, simulation, stride=self.simulations)
 
     @property
     def reset_seeds(self) -> range:
@@ -84,6 +85,7 @@ def evaluate_agent(
     envs = [make_env(agent.needs_camera) for _ in range(config.num_envs)]
     try:
         agent.attach(envs)
+        discrete = isinstance(envs[0].action_space, gym.spaces.Discrete)
         shape = (config.seeds, config.simulations)
         hits, damage, steps = np.zeros(shape, dtype=np.int64), np.zeros(shape), np.zeros(shape, dtype=np.int64)
         success = np.zeros(shape, dtype=bool)
@@ -92,11 +94,11 @@ def evaluate_agent(
             agent.seed(config.seed + seed)
             for first in range(0, config.simulations, config.num_envs):
                 simulations = list(range(first, min(first + config.num_envs, config.simulations)))
-                results = _play_round(
-                    agent, envs[: len(simulations)], [config.episode_seed(seed, k) for k in simulations]
-                )
+                round_seeds = [config.episode_seed(seed, k) for k in simulations]
+                results = play_episodes(envs[: len(simulations)], _batched(agent, discrete), round_seeds)
                 for k, result in zip(simulations, results, strict=True):
-                    hits[seed, k], damage[seed, k], steps[seed, k], success[seed, k] = result
+                    hits[seed, k], damage[seed, k] = result.hits, result.damage
+                    steps[seed, k], success[seed, k] = result.steps, result.success
                 done += len(simulations)
                 if progress is not None:
                     progress(done, total)
@@ -106,25 +108,13 @@ def evaluate_agent(
             env.close()
 
 
-def _play_round(agent: Agent, envs: Sequence[gym.Env], seeds: list[int]) -> list[tuple[int, float, int, bool]]:
-    """One episode per env from ``seeds``: ``(total hits, damage, steps, task success)`` each."""
-    first = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
-    observations = {key: np.stack([o[key] for o in first]) for key in first[0]}
-    running = np.ones(len(envs), dtype=bool)
-    starts = np.ones(len(envs), dtype=bool)
-    results: list[tuple[int, float, int, bool]] = [(0, 0.0, 0, False)] * len(envs)
-    discrete = isinstance(envs[0].action_space, gym.spaces.Discrete)
-    step = 0
-    while running.any():
-        actions = np.asarray(agent.act(observations, starts))
-        starts[:] = False
-        step += 1
-        for i in np.flatnonzero(running):
-            observation, _, terminated, truncated, info = envs[i].step(int(actions[i]) if discrete else actions[i])
-            for key in observations:
-                observations[key][i] = observation[key]
-            if terminated or truncated:
-                running[i] = False
-                hits, _ = episode_hits(info)
-                results[i] = (hits, float(info["damage"]), step, bool(info.get("success", False)))
-    return results
+def _batched(agent: Agent, discrete: bool) -> BatchPolicy:
+    """The agent as a :data:`BatchPolicy`: called for every env of the round (ended ones too),
+    with each observation key stacked along a leading env axis."""
+
+    def act(observations: list[dict[str, np.ndarray]], starts: np.ndarray, running: np.ndarray) -> list:
+        stacked = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+        actions = np.asarray(agent.act(stacked, starts))
+        return [int(a) for a in actions] if discrete else list(actions)
+
+    return act

@@ -1,4 +1,8 @@
-"""Run episodes with a fixed policy and summarise their ground-truth hits.
+"""The one episode loop, the one rule for evaluation seeds, and ground-truth hit summaries.
+
+:func:`play_episodes` runs one episode per env, side by side, for every evaluation
+in robopain: detection grading, the one-ball task and reinforcement-learning grading
+(:func:`run_episode` is its one-env form). :func:`episode_seed` numbers their episodes.
 
 Works for both benchmarks: Dodge Ball's hits are ball-robot contacts, the Rotating
 Bar's are bar strikes on the arms (:func:`episode_hits` reads either ``info``).
@@ -6,7 +10,7 @@ Bar's are bar strikes on the arms (:func:`episode_hits` reads either ``info``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -30,6 +34,7 @@ class EpisodeResult:
     terminated: bool
     truncated: bool
     physics_unstable: bool
+    success: bool = False  # the episode's task was completed (Rotating Bar tasks; Dodge Ball has none)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -51,24 +56,82 @@ def episode_hits(info: dict[str, Any]) -> tuple[int, int]:
     return int(info["total_hits"]), int(info["balls_hit"])
 
 
+def episode_seed(first: int, seed: int, simulation: int, stride: int) -> int:
+    """The reset seed of simulation ``simulation`` of evaluation seed ``seed``:
+    ``first + stride * seed + simulation`` (``stride``: at least the simulations per seed,
+    so that no two episodes share a seed)."""
+    if not 0 <= simulation < stride:
+        raise ValueError(f"simulation {simulation} is outside 0..{stride - 1}: episodes of two seeds would overlap")
+    return first + stride * seed + simulation
+
+
+BatchPolicy = Callable[[list[dict[str, np.ndarray]], np.ndarray, np.ndarray], Sequence[Any]]
+"""``policy(observations, starts, running) -> actions``: an action per env from each env's
+latest observation (as the env returned it); ``starts`` bool ``(B,)`` marks first steps of
+episodes, ``running`` bool ``(B,)`` the envs still playing (the others' actions are ignored)."""
+
+
+def each_env(policy: Policy, seeds: Sequence[int]) -> BatchPolicy:
+    """A :data:`BatchPolicy` playing ``policy`` in every running env, with one random
+    generator per episode seeded by the episode's reset seed."""
+    rngs = [np.random.default_rng(seed) for seed in seeds]
+
+    def act(observations: list[dict[str, np.ndarray]], starts: np.ndarray, running: np.ndarray) -> list[Any]:
+        return [policy(o, rng) if alive else None for o, rng, alive in zip(observations, rngs, running, strict=True)]
+
+    return act
+
+
+def play_episodes(
+    envs: Sequence[DodgeBallEnv | RotatingBarEnv],
+    policy: BatchPolicy,
+    seeds: Sequence[int],
+    on_step: Callable[[int, StepRecord], None] | None = None,
+) -> list[EpisodeResult]:
+    """One episode per env, side by side: env ``i`` resets with ``seeds[i]``, then every
+    control step ``policy`` acts for all envs and each running env steps, until all have
+    terminated or truncated (an env that ended waits for the others). ``on_step(i, record)``
+    after env ``i``'s reset and each of its steps. The results, env for env."""
+    if len(envs) != len(seeds) or not envs:
+        raise ValueError(f"play_episodes needs one seed per env, got {len(envs)} envs and {len(seeds)} seeds")
+    observations, infos = [], []
+    for i, (env, seed) in enumerate(zip(envs, seeds, strict=True)):
+        observation, info = env.reset(seed=seed)
+        observations.append(observation)
+        infos.append(info)
+        if on_step is not None:
+            on_step(i, StepRecord(observation, None, info))
+    running = np.ones(len(envs), dtype=bool)
+    starts = np.ones(len(envs), dtype=bool)
+    steps = np.zeros(len(envs), dtype=np.int64)
+    ends = [(False, False)] * len(envs)
+    while running.any():
+        actions = policy(observations, starts.copy(), running.copy())
+        starts[:] = False
+        for i in np.flatnonzero(running):
+            observations[i], _, terminated, truncated, infos[i] = envs[i].step(actions[i])
+            steps[i] += 1
+            if on_step is not None:
+                on_step(i, StepRecord(observations[i], actions[i], infos[i]))
+            if terminated or truncated:
+                running[i] = False
+                ends[i] = (bool(terminated), bool(truncated))
+    return [_result(seed, int(n), info, *end) for seed, n, info, end in zip(seeds, steps, infos, ends, strict=True)]
+
+
 def run_episode(
     env: DodgeBallEnv | RotatingBarEnv,
     policy: Policy,
     seed: int,
     on_step: Callable[[StepRecord], None] | None = None,
 ) -> EpisodeResult:
-    """Run one episode from ``env.reset(seed=seed)`` until it terminates or truncates."""
-    rng = np.random.default_rng(seed)
-    observation, info = env.reset(seed=seed)
-    if on_step is not None:
-        on_step(StepRecord(observation, None, info))
-    steps, terminated, truncated = 0, False, False
-    while not (terminated or truncated):
-        action = policy(observation, rng)
-        observation, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        if on_step is not None:
-            on_step(StepRecord(observation, action, info))
+    """One episode of ``policy`` from ``env.reset(seed=seed)`` (:func:`play_episodes` with one env);
+    ``on_step(record)`` after the reset and each step."""
+    record = None if on_step is None else lambda _i, step: on_step(step)
+    return play_episodes([env], each_env(policy, [seed]), [seed], record)[0]
+
+
+def _result(seed: int, steps: int, info: dict[str, Any], terminated: bool, truncated: bool) -> EpisodeResult:
     hits, struck = episode_hits(info)
     return EpisodeResult(
         seed=seed,
@@ -77,9 +140,10 @@ def run_episode(
         hits=hits,
         balls_hit=struck,
         damage=float(info["damage"]),
-        terminated=bool(terminated),
-        truncated=bool(truncated),
+        terminated=terminated,
+        truncated=truncated,
         physics_unstable=bool(info["physics_unstable"]),
+        success=bool(info.get("success", False)),
     )
 
 

@@ -20,6 +20,11 @@ Trials run as Ray Tune trials (``executor = "ray"``: a local Ray instance, or th
 cluster at ``address``; the sweep directory must then be on storage every node
 sees) or one after another in this process (``"sequential"``); ``"auto"`` takes
 Ray when it is installed (``pip install 'robopain[ray]'``).
+
+This module knows no study: what a sweep needs of one (its config, how a trial runs,
+what it shares) is a :class:`SweptStudy`, one per sweepable study in its own module
+(:mod:`robopain.study.sweep_run`, :mod:`robopain.study.sweep_bench`), so that a Ray
+worker running a trial imports that study alone.
 """
 
 from __future__ import annotations
@@ -27,8 +32,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import os
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,13 +41,8 @@ from typing import Any, Literal
 import torch
 
 from robopain.atomic import write_json_atomic, write_text_atomic
-from robopain.cells.benchmark.config import RNNBenchConfig, load_bench_config
-from robopain.cells.benchmark.harness import final_metrics, run_grid
 from robopain.config import ConfigError, as_json_data, build, load_profile_config, set_dotted
 from robopain.parallel import init_ray
-from robopain.study.report import selected_rows
-from robopain.study.run import STAGE_NAMES, RunConfig, load_run_config, needed_for, run_study, study_stages
-from robopain.study.stages import clear, dependents
 from robopain.tables import csv_records, format_cell, markdown_table
 
 SweepExecutor = Literal["auto", "ray", "sequential"]
@@ -123,16 +121,28 @@ def load_sweep_config(profile: str | None, path: str | Path | None, overrides: l
     return load_profile_config(SweepConfig, PROFILES, profile, path, overrides)
 
 
-def _study_class(study: str) -> type:
-    if study == "run":
-        return RunConfig
-    return RNNBenchConfig
+@dataclass(frozen=True)
+class SweptStudy:
+    """What a sweep needs of a study: its config, how one trial runs, and what trials share.
 
+    The functions are module-level functions of the study's sweep module, so that Ray
+    sends them to its workers by reference.
+    """
 
-def base_config(sweep: SweepConfig) -> Any:
-    if sweep.study == "run":
-        return load_run_config(sweep.profile, None, list(sweep.base))
-    return load_bench_config(sweep.profile, None, list(sweep.base))
+    name: str
+    """The study's name in :attr:`SweepConfig.study`."""
+    load_config: Callable[[str | None, str | Path | None, list[str]], Any]
+    """``(profile, path, overrides) -> config``: the sweep's base."""
+    run_trial: Callable[[SweepConfig, Any, Any, Path, Path], list[dict[str, Any]]]
+    """``(sweep, base, config, trial_dir, out_dir) -> rows``: run (or resume) one trial in
+    ``trial_dir``; its table rows."""
+    prepare: Callable[[SweepConfig, Any, list[Any], Path], None] | None = None
+    """``(sweep, base, trial configs, out_dir)``: work the trials share, run once before them."""
+    check: Callable[[SweepConfig], None] | None = None
+    """Refuses a sweep the study cannot run (raises :class:`ConfigError`), before anything is written."""
+
+    def base_config(self, sweep: SweepConfig) -> Any:
+        return self.load_config(sweep.profile, None, list(sweep.base))
 
 
 def _dotted(values: dict[str, Any], key: str) -> Any:
@@ -159,99 +169,38 @@ def trials(sweep: SweepConfig, base: Any) -> list[Trial]:
     return [Trial(dict(point)) for point in itertools.product(*axes)]
 
 
-def trial_config(trial: Trial, base: Any, study: str) -> Any:
+def trial_config(trial: Trial, base: Any) -> Any:
     """The base config with the trial's settings (validated like any config)."""
     values = as_json_data(base)
     for key, value in trial.settings.items():
         set_dotted(values, key, value)
     try:
-        return build(_study_class(study), values)
+        return build(type(base), values)
     except ConfigError as error:
         raise ConfigError(f"trial {trial.label}: {error}") from error
-
-
-def touched_stages(base: Any, config: Any) -> set[str]:
-    """The study's stages whose settings differ between two run configs."""
-    pairs = zip(study_stages(base), study_stages(config), strict=True)
-    return {old.name for old, new in pairs if as_json_data(old.config) != as_json_data(new.config)}
 
 
 # --- running one trial ----------------------------------------------------------------------------
 
 
-def run_metrics(run_dir: Path) -> dict[str, Any]:
-    """One row of a study run's headline numbers (the parts it has run)."""
-    row: dict[str, Any] = {}
-    detect = _read(run_dir / "detect" / "evaluation.json")
-    if detect:
-        for graded in selected_rows(detect):  # the handed-on detector, with our threshold (no ground truth)
-            if graded["threshold rule"].startswith("ours"):
-                keys = ("FP", "FN", "hits", "AUROC", "trajectory AUROC", "validation loss")
-                row |= {key: graded[key] for key in keys}
-    anticipate = _read(run_dir / "anticipate" / "evaluation.json")
-    if anticipate:
-        for mode, grades in anticipate["grades"].items():
-            row[f"{mode} accuracy"] = grades["test"]["ground truth"]["accuracy"]
-    rl = _read(run_dir / "rl" / "evaluation.json")
-    if rl:
-        row |= {f"hits {name}": figures["hits"] for name, figures in rl["agents"].items()}
-    return row
-
-
-def _read(path: Path) -> Any | None:
-    return json.loads(path.read_text()) if path.is_file() else None
-
-
-def bench_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (task, cell): the mean and s.d. over seeds of each metric's last epoch."""
-    rows = []
-    for (task, cell), metrics in final_metrics(records).items():
-        row: dict[str, Any] = {"task": task, "cell": cell}
-        for name, (mean, sd) in metrics.items():
-            row |= {name: mean, f"{name} sd": sd}
-        rows.append(row)
-    return rows
-
-
-def _link_copy(source: Path, target: Path) -> None:
-    """``source``'s tree at ``target``, files hard-linked where the filesystem allows."""
-
-    def link(src: str, dst: str) -> None:
-        try:
-            os.link(src, dst)
-        except OSError:
-            shutil.copy2(src, dst)
-
-    shutil.copytree(source, target, copy_function=link, ignore=shutil.ignore_patterns(".lock"))  # a lock each
-
-
-def run_trial(sweep: SweepConfig, trial: Trial, out_dir: str | Path, threads: int | None = None) -> dict[str, Any]:
+def run_trial(
+    sweep: SweepConfig, study: SweptStudy, trial: Trial, out_dir: str | Path, threads: int | None = None
+) -> dict[str, Any]:
     """Run (or resume) one trial into ``out_dir/trials/<id>``; its ``result.json`` record."""
     if threads:
         torch.set_num_threads(threads)
     out_dir = Path(out_dir)
     trial_dir = out_dir / "trials" / trial.id
-    base = base_config(sweep)
-    config = trial_config(trial, base, sweep.study)
+    base = study.base_config(sweep)
     start = time.perf_counter()
-    if sweep.study == "run":
-        if not (trial_dir / "run").exists() and (out_dir / "base").is_dir():
-            partial = trial_dir / ".partial"
-            shutil.rmtree(partial, ignore_errors=True)  # a copy interrupted before
-            _link_copy(out_dir / "base", partial)
-            stages = study_stages(config)
-            redo = dependents(stages, touched_stages(base, config))
-            for stage in stages:
-                if stage.name in redo:
-                    clear(stage, partial)
-            partial.rename(trial_dir / "run")
-        run_study(config, trial_dir / "run", only=needed_for(sweep.until))
-        rows = [run_metrics(trial_dir / "run")]
-    else:
-        rows = bench_rows(run_grid(config, trial_dir / "runs"))
+    rows = study.run_trial(sweep, base, trial_config(trial, base), trial_dir, out_dir)
     record = {"id": trial.id, "settings": trial.settings, "rows": rows, "seconds": time.perf_counter() - start}
     write_json_atomic(trial_dir / "result.json", record)
     return record
+
+
+def _read(path: Path) -> Any | None:
+    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
@@ -260,20 +209,6 @@ def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
 
 
 # --- the sweep ------------------------------------------------------------------------------------
-
-
-def prepare_base(sweep: SweepConfig, base: Any, all_trials: list[Trial], out_dir: Path) -> list[str]:
-    """``run`` sweeps: run once, in ``base/``, the stages the trials need (``until`` and what it
-    depends on) that no trial's settings change, directly or through a stage it depends on;
-    returns their names (none: nothing shared)."""
-    if sweep.study != "run":
-        return []
-
-    touched = set().union(*(touched_stages(base, trial_config(t, base, "run")) for t in all_trials))
-    shared = needed_for(sweep.until) - dependents(study_stages(base), touched)
-    if shared:
-        run_study(base, out_dir / "base", only=shared)
-    return [name for name in STAGE_NAMES if name in shared]
 
 
 def resolve_executor(sweep: SweepConfig) -> str:
@@ -289,16 +224,22 @@ def resolve_executor(sweep: SweepConfig) -> str:
 
 
 def run_sweep(
-    sweep: SweepConfig, out_dir: str | Path, progress: Callable[[int, int, str], None] | None = None
+    sweep: SweepConfig,
+    study: SweptStudy,
+    out_dir: str | Path,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every unfinished trial, then gather every trial's rows; the trial records in grid order."""
+    """Run every unfinished trial of ``sweep`` (a sweep of ``study``), then gather every
+    trial's rows; the trial records in grid order."""
+    if study.name != sweep.study:
+        raise ConfigError(f"this sweep is of the {sweep.study!r} study, not of {study.name!r}")
     out_dir = Path(out_dir)
-    base = base_config(sweep)
+    base = study.base_config(sweep)
     all_trials = trials(sweep, base)
-    if sweep.study == "run":
-        needed_for(sweep.until)  # a stage of the study
+    if study.check:
+        study.check(sweep)
     for trial in all_trials:
-        trial_config(trial, base, sweep.study)  # every point valid before anything runs
+        trial_config(trial, base)  # every point valid before anything runs
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / "sweep_config.json", as_json_data(sweep))
     records = {trial.id: finished_trial(out_dir, trial) for trial in all_trials}
@@ -306,21 +247,21 @@ def run_sweep(
     done = len(all_trials) - len(todo)
     if progress:
         progress(done, len(all_trials), f"{done} finished trials reused")
-    if todo:
-        prepare_base(sweep, base, todo, out_dir)
+    if todo and study.prepare:
+        study.prepare(sweep, base, [trial_config(trial, base) for trial in todo], out_dir)
     executor = resolve_executor(sweep)
     failures: list[str] = []
     if executor == "sequential":
         for trial in todo:
             try:
-                records[trial.id] = run_trial(sweep, trial, out_dir)
+                records[trial.id] = run_trial(sweep, study, trial, out_dir)
             except (ValueError, RuntimeError, OSError) as error:  # the next trials still run, as on Ray
                 failures.append(f"  {trial.label}: {error}")
             done += 1
             if progress:
                 progress(done, len(all_trials), trial.label)
     elif todo:
-        failures = _run_on_tune(sweep, todo, out_dir)
+        failures = _run_on_tune(sweep, study, todo, out_dir)
         records |= {trial.id: finished_trial(out_dir, trial) for trial in todo}
         if progress:
             progress(sum(r is not None for r in records.values()), len(all_trials), "Ray Tune trials done")
@@ -334,16 +275,18 @@ def run_sweep(
     return finished
 
 
-def _tune_trial(config: dict[str, Any]) -> dict[str, Any]:
+def _tune_trial(config: dict[str, Any], study: SweptStudy) -> dict[str, Any]:
     """A Ray Tune trial: ``config["trial"]`` holds the sweep, the trial's settings and the sweep directory."""
     point = config["trial"]
     sweep = build(SweepConfig, point["sweep"])
-    record = run_trial(sweep, Trial(point["settings"]), point["out_dir"], threads=sweep.cpus_per_trial)
+    record = run_trial(sweep, study, Trial(point["settings"]), point["out_dir"], threads=sweep.cpus_per_trial)
     return {"rows": len(record["rows"]), "seconds": record["seconds"]}
 
 
-def _run_on_tune(sweep: SweepConfig, todo: list[Trial], out_dir: Path) -> list[str]:
-    """The trials as Ray Tune trials; a line per failed trial."""
+def _run_on_tune(sweep: SweepConfig, study: SweptStudy, todo: list[Trial], out_dir: Path) -> list[str]:
+    """The trials as Ray Tune trials; a line per failed trial. ``study`` travels to the
+    workers through Ray's object store (its functions by reference: a worker imports that
+    study's module and nothing else of robopain's studies)."""
     hint = "pip install 'robopain[ray]' (or --executor sequential)"
     init_ray(sweep.address, hint)
     try:
@@ -352,7 +295,7 @@ def _run_on_tune(sweep: SweepConfig, todo: list[Trial], out_dir: Path) -> list[s
         raise RuntimeError(f"sweeps on Ray need Ray Tune: {hint}") from None
     points = [{"settings": t.settings, "sweep": as_json_data(sweep), "out_dir": str(out_dir.resolve())} for t in todo]
     tuner = tune.Tuner(
-        tune.with_resources(_tune_trial, {"cpu": sweep.cpus_per_trial}),
+        tune.with_resources(tune.with_parameters(_tune_trial, study=study), {"cpu": sweep.cpus_per_trial}),
         param_space={"trial": tune.grid_search(points)},
         run_config=tune.RunConfig(
             name="tune",
