@@ -51,11 +51,11 @@ import torch
 import robopain
 from robopain.bodies import DodgeBallBody
 from robopain.data.header import check_settings, read_failure, read_header
-from robopain.data.rounds import Column, RoundWriter, missing_file_message
+from robopain.data.rounds import Column, RoundWriter, episode_reset_seed, missing_file_message
 from robopain.data.transitions import Progress
 from robopain.sim.checks import as_camera_samples
 from robopain.sim.launch import BallLaunch
-from robopain.sim.policies import STOP_ACTION
+from robopain.sim.policies import STOP_ACTION, HeldRandom
 
 if TYPE_CHECKING:
     from robopain.detect.detector import PerturbationDetector
@@ -207,31 +207,13 @@ def episode_splits(config: VideoConfig) -> np.ndarray:
     return codes
 
 
-class _HeldRandom:
-    """Uniform random actions, each held for 1..max_hold steps."""
-
-    def __init__(self, rng: np.random.Generator, num_actions: int, max_hold: int) -> None:
-        self.rng, self.num_actions, self.max_hold = rng, num_actions, max_hold
-        self.action, self.left = 0, 0
-
-    def __call__(self) -> int:
-        if self.left == 0:
-            self.action = int(self.rng.integers(self.num_actions))
-            self.left = int(self.rng.integers(1, self.max_hold + 1))
-        self.left -= 1
-        return self.action
-
-
 def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str, Any]]:
     """One episode per env: frames, states, actions and (separately kept) contacts."""
     num_envs = config.num_envs
     first = round_index * num_envs
-    seeds = [config.seed * 1_000_003 + first + i for i in range(num_envs)]
-    num_actions = int(envs.single_action_space.n)
-    movers = [
-        _HeldRandom(np.random.default_rng([config.seed, 0, first + i]), num_actions, config.max_action_hold)
-        for i in range(num_envs)
-    ]
+    seeds = [episode_reset_seed(config.seed, first + i) for i in range(num_envs)]
+    movers = [HeldRandom(envs.single_action_space, config.max_action_hold) for _ in range(num_envs)]
+    rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(num_envs)]
     observation, _ = envs.reset(seed=seeds)
     episodes = [
         {"seed": s, "frames": [observation["image"][i]], "state": [observation["state"][i]], "action": [],
@@ -241,7 +223,8 @@ def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str,
     alive = np.ones(num_envs, dtype=bool)
     while alive.any():
         actions = np.array(
-            [movers[i]() if config.policy == "random" else STOP_ACTION for i in range(num_envs)], dtype=np.int64
+            [movers[i](None, rngs[i]) if config.policy == "random" else STOP_ACTION for i in range(num_envs)],
+            dtype=np.int64,
         )
         observation, _, terminated, truncated, info = envs.step(actions)
         for i in np.flatnonzero(alive):

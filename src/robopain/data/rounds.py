@@ -1,7 +1,8 @@
 """Crash-safe datasets written round by round: the one resumable writer of robopain's HDF5 data.
 
 A dataset (safe transitions, labelled videos) is collected in rounds, each drawn from
-the collection's seed and the round's index alone. :class:`RoundWriter` writes every
+the collection's seed and the round's index alone (episode ``e`` resets with
+:func:`episode_reset_seed`). :class:`RoundWriter` writes every
 round to a file of its own in ``<path>.rounds/`` (``round_000000.h5``, ...), each
 written to a temporary name and renamed into place when complete: a SIGKILL at any
 point loses at most the round being written, never a finished one, and no HDF5 file is
@@ -43,6 +44,12 @@ class Column:
     shape: tuple[int, ...] = ()
     counter: str = "rows"
     options: dict[str, Any] = field(default_factory=lambda: {"chunks": True})
+
+
+def episode_reset_seed(seed: int, episode: int) -> int:
+    """The reset seed of episode ``episode`` (counted over all rounds) of a collection seeded
+    ``seed``: apart from another collection's episodes for any seed below 1,000,003."""
+    return seed * 1_000_003 + episode
 
 
 def rounds_folder(path: str | Path) -> Path:

@@ -51,7 +51,8 @@ import numpy as np
 import robopain
 from robopain.bodies import DodgeBallBody
 from robopain.data.header import check_settings, read_failure, read_header
-from robopain.data.rounds import Column, RoundWriter, missing_file_message
+from robopain.data.rounds import Column, RoundWriter, episode_reset_seed, missing_file_message
+from robopain.sim.policies import HeldRandom
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -163,24 +164,19 @@ def _episode_splits(config: CollectConfig, episodes: np.ndarray) -> np.ndarray:
 
 
 def _round_actions(config: CollectConfig, round_index: int, action_space: gym.Space) -> np.ndarray:
-    """Held random actions of one round: ``int64 (episode_steps, num_envs)`` for a discrete
-    action space, ``float32 (episode_steps, num_envs, A)`` for a box."""
+    """Held random actions of one round (:class:`robopain.sim.policies.HeldRandom`, hold
+    first): ``int64 (episode_steps, num_envs)`` for a discrete action space,
+    ``float32 (episode_steps, num_envs, A)`` for a box."""
     rng = np.random.default_rng([config.seed, 0, round_index])
     steps, envs = config.episode_steps, config.num_envs
-    discrete = isinstance(action_space, gym.spaces.Discrete)
-    if discrete:
+    if isinstance(action_space, gym.spaces.Discrete):
         actions = np.empty((steps, envs), dtype=np.int64)
     else:
         actions = np.empty((steps, envs, *action_space.shape), dtype=np.float32)
     for env in range(envs):
-        t = 0
-        while t < steps:
-            hold = int(rng.integers(1, config.max_action_hold + 1))
-            if discrete:
-                actions[t : t + hold, env] = rng.integers(int(action_space.n))
-            else:
-                actions[t : t + hold, env] = rng.uniform(action_space.low, action_space.high)
-            t += hold
+        mover = HeldRandom(action_space, config.max_action_hold, hold_first=True)
+        for t in range(steps):
+            actions[t, env] = mover(None, rng)
     return actions
 
 
@@ -194,7 +190,7 @@ def _make_vector_env(config: CollectConfig):
 def _collect_round(envs, config: CollectConfig, round_index: int) -> dict[str, np.ndarray]:
     """One safe episode per env; rows grouped by episode, in time order."""
     num_envs, steps = config.num_envs, config.episode_steps
-    seeds = [config.seed * 1_000_003 + round_index * num_envs + i for i in range(num_envs)]
+    seeds = [episode_reset_seed(config.seed, round_index * num_envs + i) for i in range(num_envs)]
     observation, _ = envs.reset(seed=seeds)
     actions = _round_actions(config, round_index, envs.single_action_space)
     states = np.empty((steps + 1, num_envs, observation["state"].shape[1]), dtype=np.float32)

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from robopain.sim.policies import HeldRandom
 from robopain.sim.rotating_bar import HOME_POSE, RotatingBarEnv
 from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM
 
@@ -32,27 +33,10 @@ def make_arm_policy(name: str, env: RotatingBarEnv, max_hold: int = 8) -> ArmPol
         home = env.normalised_action(np.array(HOME_POSE * env.num_arms))
         return lambda observation, rng: home.copy()
     if name == "random":
-        return HeldRandomPolicy(env.action_space.shape[0], max_hold)
+        return HeldRandom(env.action_space, max_hold)
     if name == "reach":
         return ReachPolicy(env)
     raise ValueError(f"unknown arm policy {name!r}: choose one of {', '.join(ARM_POLICY_NAMES)}")
-
-
-class HeldRandomPolicy:
-    """Uniform random normalised targets, each held for a uniform 1..``max_hold`` steps."""
-
-    def __init__(self, size: int, max_hold: int = 8) -> None:
-        if max_hold < 1:
-            raise ValueError(f"max_hold must be >= 1, got {max_hold}")
-        self.size, self.max_hold = size, max_hold
-        self._action, self._left = np.zeros(size), 0
-
-    def __call__(self, observation: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
-        if self._left == 0:
-            self._action = rng.uniform(-1.0, 1.0, self.size)
-            self._left = int(rng.integers(1, self.max_hold + 1))
-        self._left -= 1
-        return self._action.copy()
 
 
 class ReachPolicy:
