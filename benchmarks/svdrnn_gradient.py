@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from robopain.cells import svdrnn
-from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.config import BENCH_PROFILES
 from robopain.cells.benchmark.harness import SequenceModel, load_data
 
 
@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    train_x, train_y, _, _ = load_data(load_bench_config("paper", None, []), "add", 0)
+    train_x, train_y, _, _ = load_data(BENCH_PROFILES.load("paper", None, []), "add", 0)
     x, y = train_x[: args.batch], train_y[: args.batch]
     paths = {"eigh of C^T C (default)": svdrnn.GRAM_MIN_RATIO, "LAPACK SVD": None}
     grads = {

@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 
 from robopain.cells import svdrnn
-from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.config import BENCH_PROFILES
 from robopain.cells.benchmark.harness import SequenceModel, load_data
 
 
@@ -33,7 +33,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    config = load_bench_config("paper", None, [])
+    config = BENCH_PROFILES.load("paper", None, [])
     train_x, train_y, _, _ = load_data(config, "add", 0)
     paths = {"eigh of C^T C (default)": svdrnn.GRAM_MIN_RATIO, "LAPACK SVD every step": None}
     models, optimisers = {}, {}

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from robopain.config import ConfigError, as_dict, load_config
-from robopain.study.run import RunConfig
+from robopain.config import ConfigError, Profiles, as_dict, load_config
+from robopain.study.run import RUN_PROFILES, RunConfig
+from robopain.study.simulate import SimulateConfig
 
 
 def test_defaults_without_file_or_overrides():
@@ -59,3 +60,20 @@ def test_a_partial_table_keeps_the_fields_own_defaults():
     assert (detect.models.train.seed, detect.models.train.epochs) == (4, 30)
     anticipate = load_config(AnticipateConfig, None, ["moving_videos.videos=3"])
     assert (anticipate.moving_videos.videos, anticipate.moving_videos.policy) == (3, "random")
+
+
+def test_profiles_are_a_file_a_file_per_table_or_the_defaults(tmp_path):
+    profiles = Profiles(
+        RunConfig, {"none": None, "one": "simulate-paper.toml", "tables": {"simulate": "simulate-paper.toml"}}
+    )
+    paper = Profiles(SimulateConfig, {"paper": "simulate-paper.toml"}).load("paper", None, [])
+    assert profiles.names == ("none", "one", "tables")
+    assert profiles.load("none", None, []) == profiles.load(None, None, []) == RunConfig()
+    assert profiles.load("tables", None, ["detect.passes=8"]).simulate == paper
+    assert RUN_PROFILES.load("paper", None, []).simulate == paper
+    with pytest.raises(ConfigError, match="unknown config key 'episodes'"):
+        profiles.load("one", None, [])  # a simulate file is not a whole run's config
+    with pytest.raises(ConfigError, match="unknown profile 'huge'; choose one of none, one, tables"):
+        profiles.load("huge", None, [])
+    with pytest.raises(ConfigError, match="give either --profile or --config, not both"):
+        profiles.load("none", tmp_path / "run.toml", [])

@@ -34,7 +34,7 @@ from rich.table import Table
 from robopain.anticipate.anticipator import load_anticipator
 from robopain.anticipate.speed import compare_modes, format_comparison
 from robopain.atomic import write_json_atomic, write_text_atomic
-from robopain.cells.benchmark.config import load_bench_config
+from robopain.cells.benchmark.config import BENCH_PROFILES
 from robopain.cells.benchmark.harness import grid, run_grid
 from robopain.cells.benchmark.report import plot_curves, results_rows, write_tables
 from robopain.config import as_dict
@@ -48,16 +48,16 @@ from robopain.sim.policies import make_policy
 from robopain.sim.rotating_bar import RotatingBarEnv
 from robopain.sim.video import record_video
 from robopain.study import detect_report, rl_report
-from robopain.study.anticipate import load_anticipate_config, run_anticipate
+from robopain.study.anticipate import ANTICIPATE_PROFILES, run_anticipate
 from robopain.study.anticipate_report import AVOIDANCE_COLUMNS
-from robopain.study.bar_detect import load_bar_detect_config
-from robopain.study.bar_rl import load_bar_rl_config, run_bar_rl
-from robopain.study.detect import load_detect_config, run_detect
+from robopain.study.bar_detect import BAR_DETECT_PROFILES
+from robopain.study.bar_rl import BAR_RL_PROFILES, run_bar_rl
+from robopain.study.detect import DETECT_PROFILES, run_detect
 from robopain.study.report import anticipation_rows, detection_rows, write_study_report
-from robopain.study.rl import load_rl_config, run_rl
-from robopain.study.run import STAGE_NAMES, load_run_config, run_study
+from robopain.study.rl import RL_PROFILES, run_rl
+from robopain.study.run import RUN_PROFILES, STAGE_NAMES, run_study
 from robopain.study.stages import standalone_output
-from robopain.study.sweep import load_sweep_config, resolve_executor, run_sweep
+from robopain.study.sweep import SWEEP_PROFILES, load_sweep_config, resolve_executor, run_sweep
 from robopain.study.sweep_bench import BENCH_SWEEP
 from robopain.study.sweep_run import RUN_SWEEP
 from robopain.tables import format_cell
@@ -140,7 +140,7 @@ def run_directory(args: argparse.Namespace) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    config = load_run_config(None if args.config else args.profile, args.config, args.set)
+    config = RUN_PROFILES.load(None if args.config else args.profile, args.config, args.set)
     out = run_directory(args)
     start = time.perf_counter()
     with _progress() as progress:
@@ -199,7 +199,7 @@ def detect_overrides(args: argparse.Namespace) -> list[str]:
 def cmd_detect_run(args: argparse.Namespace) -> int:
     profile = None if args.config else args.profile
     arm = args.body == "rotating-bar"
-    load = load_bar_detect_config if arm else load_detect_config
+    load = BAR_DETECT_PROFILES.load if arm else DETECT_PROFILES.load
     config = load(profile, args.config, detect_overrides(args))
     out = args.out or Path("runs") / f"{'bar-' if arm else ''}detect-{profile or args.config.stem}"
     start = time.perf_counter()
@@ -260,7 +260,7 @@ def _print_anticipate(result) -> None:
 
 def cmd_anticipate_run(args: argparse.Namespace) -> int:
     profile = None if args.config else args.profile
-    config = load_anticipate_config(profile, args.config, args.set)
+    config = ANTICIPATE_PROFILES.load(profile, args.config, args.set)
     out = args.out or Path("runs") / f"anticipate-{profile or args.config.stem}"
     start = time.perf_counter()
     with standalone_output(out), _progress() as progress:
@@ -281,7 +281,7 @@ def _rl(args: argparse.Namespace, train: bool) -> int:
     profile = None if args.config else args.profile
     episodes = getattr(args, "episodes", "graded")
     grading = [] if train or episodes == "validation" else ["evaluation.seeds=10", "evaluation.simulations=50"]
-    config = load_rl_config(profile, args.config, [*grading, *args.set])
+    config = RL_PROFILES.load(profile, args.config, [*grading, *args.set])
     out = args.out or Path("runs") / f"rl-{profile or args.config.stem}"
     start = time.perf_counter()
     saved = dict(_name_and_path(item) for item in getattr(args, "policy", []))
@@ -314,7 +314,7 @@ def cmd_rl_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_rl_bar(args: argparse.Namespace) -> int:
-    config = load_bar_rl_config(None if args.config else args.profile, args.config, args.set)
+    config = BAR_RL_PROFILES.load(None if args.config else args.profile, args.config, args.set)
     if not args.detector.is_file():
         raise FileNotFoundError(
             f"detector {args.detector} not found; calibrate one on the arm first "
@@ -376,7 +376,7 @@ def cmd_sim_bench(args: argparse.Namespace) -> int:
 
 def cmd_bench_rnn(args: argparse.Namespace) -> int:
     profile = None if args.config else args.profile
-    config = load_bench_config(profile, args.config, args.set)
+    config = BENCH_PROFILES.load(profile, args.config, args.set)
     out = args.out or Path("runs") / f"bench-rnn-{profile or args.config.stem}"
     executor = "ray" if (args.ray or args.address) else "sequential"
     start = time.perf_counter()
@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="run the whole study, stage by stage (small embedded default)")
     run.add_argument(
-        "--profile", choices=("small", "paper"), default="small", help="small (minutes, default) or paper (CPU-days)"
+        "--profile", choices=RUN_PROFILES.names, default="small", help="small (minutes, default) or paper (CPU-days)"
     )
     run.add_argument("--config", type=Path, help="TOML file with the run configuration (instead of a profile)")
     run.add_argument(
@@ -459,7 +459,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=cmd_run)
 
     sweep = commands.add_parser("sweep", help="a grid of a study's settings, one trial per point, on Ray Tune")
-    sweep.add_argument("--profile", choices=("dynamics18", "rnn-paper", "rl-ppo"), help="a built-in sweep")
+    sweep.add_argument("--profile", choices=SWEEP_PROFILES.names, help="a built-in sweep")
     sweep.add_argument("--config", type=Path, help="a sweep TOML file (study, profile, base, split, grid, until)")
     sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override, e.g. until=dynamics")
     sweep.add_argument(

@@ -100,27 +100,51 @@ def profile_path(name: str, package: str = "robopain.study") -> Path:
     return Path(str(resources.files(package).joinpath("profiles", name)))
 
 
-def load_profile_config(
-    cls: type[T],
-    profiles: dict[str, str | None],
-    profile: str | None,
-    path: str | Path | None,
-    overrides: list[str],
-    package: str = "robopain.study",
-) -> T:
-    """A named profile or a TOML file (not both), then ``key=value`` overrides.
+ProfileFiles = str | dict[str, str] | None
+"""What a profile is made of: one TOML file, a TOML file per top-level table (a study made
+of studies), or None (the dataclass defaults)."""
 
-    ``profiles`` maps each profile name to a TOML file in ``package``'s ``profiles/``
-    folder, or to None for the dataclass defaults.
+
+@dataclasses.dataclass(frozen=True)
+class Profiles(typing.Generic[T]):
+    """A config class and its named profiles: the one loader of every study's config.
+
+    ``files`` maps each profile name to its :data:`ProfileFiles`, found in ``package``'s
+    ``profiles/`` folder. ``Profiles(DetectConfig, {"default": None, "paper":
+    "detect-paper.toml"}).load("paper", None, ["passes=8"])`` reads the paper profile and
+    sets ``passes``.
     """
-    if profile and path:
-        raise ConfigError("give either --profile or --config, not both")
-    if profile:
-        if profile not in profiles:
-            raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(profiles)} or pass --config FILE")
-        if profiles[profile] is not None:
-            path = profile_path(profiles[profile], package)
-    return load_config(cls, path, overrides)
+
+    config_class: type[T]
+    files: dict[str, ProfileFiles]
+    package: str = "robopain.study"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.files)
+
+    def load(self, profile: str | None, path: str | Path | None, overrides: list[str]) -> T:
+        """A named profile or a TOML file (not both; neither: the defaults), then ``key=value`` overrides."""
+        if profile and path:
+            raise ConfigError("give either --profile or --config, not both")
+        if path is not None:
+            values = read_toml(path)
+        elif profile is None:
+            values = {}
+        elif profile not in self.files:
+            raise ConfigError(
+                f"unknown profile {profile!r}; choose one of {', '.join(self.files)} or pass --config FILE"
+            )
+        else:
+            values = self._read(self.files[profile])
+        return build(self.config_class, apply_overrides(values, overrides))
+
+    def _read(self, files: ProfileFiles) -> dict[str, Any]:
+        if files is None:
+            return {}
+        if isinstance(files, str):
+            return read_toml(profile_path(files, self.package))
+        return {table: read_toml(profile_path(name, self.package)) for table, name in files.items()}
 
 
 def build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:

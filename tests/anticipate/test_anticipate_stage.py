@@ -15,7 +15,7 @@ from robopain.data.header import recorded_settings
 from robopain.sim import BallLaunch, DodgeBallEnv
 from robopain.sim.episodes import run_episode
 from robopain.sim.policies import make_policy
-from robopain.study.anticipate import STUDY_LAUNCH, AnticipateConfig, load_anticipate_config
+from robopain.study.anticipate import ANTICIPATE_PROFILES, STUDY_LAUNCH, AnticipateConfig
 from robopain.study.stages import changed_keys
 from tests.fixtures import TINY_ANTICIPATE
 
@@ -71,13 +71,13 @@ def test_bad_configs_and_a_missing_detector_are_named(tmp_path, capsys):
     assert load_config(AnticipateConfig, None, both).videos.launch.aim_from == "ball"
     with pytest.raises(ConfigError, match="moving_videos.policy"):
         load_config(AnticipateConfig, None, ["moving_videos.policy=stationary"])
-    assert load_anticipate_config("paper", None, []).videos.videos == 2800
+    assert ANTICIPATE_PROFILES.load("paper", None, []).videos.videos == 2800
 
 
 def test_the_study_launch_is_the_default_and_older_records_keep_the_benchmark_launch():
     config = AnticipateConfig()
     assert config.videos.launch == config.moving_videos.launch == STUDY_LAUNCH
-    benchmark = load_anticipate_config("benchmark-launch", None, [])
+    benchmark = ANTICIPATE_PROFILES.load("benchmark-launch", None, [])
     assert benchmark.videos.launch == benchmark.moving_videos.launch == BallLaunch()
     assert benchmark.moving_videos == replace(config.moving_videos, launch=BallLaunch())  # the rest kept
     # a video file or stage record from before `launch` existed has no launch key: it was the benchmark's

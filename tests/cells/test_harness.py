@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from robopain.cells.benchmark import harness
-from robopain.cells.benchmark.config import RNNBenchConfig, load_bench_config
+from robopain.cells.benchmark.config import BENCH_PROFILES, RNNBenchConfig
 from robopain.cells.benchmark.harness import RunKey, run_grid, train_run
 from robopain.cells.benchmark.report import plot_curves, write_tables
 from robopain.cli import main
@@ -149,13 +149,13 @@ def test_tables_and_figures(tmp_path):
 
 
 def test_profiles_are_config_files_and_bad_values_name_the_key():
-    smoke, paper = load_bench_config("smoke", None, []), load_bench_config("paper", None, [])
+    smoke, paper = BENCH_PROFILES.load("smoke", None, []), BENCH_PROFILES.load("paper", None, [])
     assert paper.hidden_size == 50 and paper.learning_rate == 1e-4 and paper.epochs == 10 and paper.seeds == 10
     assert paper.layers == 2 and smoke.epochs < paper.epochs
     with pytest.raises(ConfigError, match="unknown cell 'lstn'"):
-        load_bench_config("smoke", None, ["cells=['lstn']"])
+        BENCH_PROFILES.load("smoke", None, ["cells=['lstn']"])
     with pytest.raises(ValueError, match="unknown profile"):
-        load_bench_config("huge", None, [])
+        BENCH_PROFILES.load("huge", None, [])
 
 
 def test_ray_executor_without_ray_explains_how_to_install_it(tmp_path, monkeypatch):

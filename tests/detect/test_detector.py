@@ -218,9 +218,9 @@ def test_a_point_belief_is_the_dropout_off_prediction_with_no_variance(tmp_path,
 
 def test_the_detect_config_takes_the_belief_kind_and_names_a_bad_one():
     from robopain.config import ConfigError
-    from robopain.study.detect import load_detect_config
+    from robopain.study.detect import DETECT_PROFILES
 
-    assert load_detect_config(None, None, []).belief == "point"
-    assert load_detect_config(None, None, ["belief=sampled"]).belief == "sampled"
+    assert DETECT_PROFILES.load(None, None, []).belief == "point"
+    assert DETECT_PROFILES.load(None, None, ["belief=sampled"]).belief == "sampled"
     with pytest.raises((ConfigError, ValueError), match="belief"):
-        load_detect_config(None, None, ["belief=dropout"])
+        DETECT_PROFILES.load(None, None, ["belief=dropout"])

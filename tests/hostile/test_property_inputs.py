@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from robopain.config import ConfigError
 from robopain.sim import DodgeBallEnv, RotatingBarEnv
-from robopain.study.run import RunConfig, load_run_config
+from robopain.study.run import RUN_PROFILES, RunConfig
 
 
 def examples(default: int) -> int:
@@ -144,7 +144,7 @@ KEYS = st.one_of(st.sampled_from(RUN_KEYS), st.text(max_size=12), st.sampled_fro
 @given(KEYS, VALUES)
 def test_a_set_override_is_accepted_or_refused_naming_its_key(key, value):
     try:
-        config = load_run_config(None, None, [f"{key}={value}"])
+        config = RUN_PROFILES.load(None, None, [f"{key}={value}"])
     except ConfigError as error:
         named = f"{key}={value}".partition("=")[0].strip().split(".")[0]  # the key as the parser splits it
         message = str(error)

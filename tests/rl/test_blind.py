@@ -10,7 +10,7 @@ import numpy as np
 from robopain.rl.evaluation import EvaluationConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
 from robopain.rl.tasks import make_policy_vec_env
-from robopain.study.rl import RLConfig, load_agent, load_rl_config, run_rl
+from robopain.study.rl import RL_PROFILES, RLConfig, load_agent, run_rl
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv
 from tests.rl.test_rewards import _detector
 
@@ -61,7 +61,7 @@ def test_the_rl_stage_trains_and_grades_ppo_blind_and_regrades_its_saved_model(t
 
 
 def test_the_blind_profile_is_the_recipe_the_readme_reports():
-    config = load_rl_config("blind", None, [])
+    config = RL_PROFILES.load("blind", None, [])
     assert config.learners == ("ppo_blind",) and config.training_start_spread == 1.2
     ppo = config.ppo
     assert (ppo.env_steps, ppo.action_repeat, ppo.ent_coef, ppo.ent_anneal) == (3_000_000, 4, 0.05, 0.7)

@@ -121,9 +121,9 @@ def test_bad_fear_settings_and_anticipators_are_refused(tmp_path):
 @pytest.mark.parametrize("task", ["thesis", "tracking"])
 def test_each_fear_profile_records_videos_of_the_task_it_is_named_for(task):
     from robopain.rl.tasks import TASK_LAUNCHES, TaskConfig
-    from robopain.study.anticipate import load_anticipate_config
+    from robopain.study.anticipate import ANTICIPATE_PROFILES
 
-    config = load_anticipate_config(f"fear-{task}", None, [])
+    config = ANTICIPATE_PROFILES.load(f"fear-{task}", None, [])
     for videos in (config.videos, config.moving_videos):
         assert videos.launch == TASK_LAUNCHES[task]
         assert videos.num_balls == TaskConfig().num_balls and videos.policy == "random"

@@ -270,9 +270,9 @@ def test_the_greedy_policy_keeps_its_last_action_unless_another_is_safer_by_the_
 
 @pytest.mark.parametrize("task", ["thesis", "tracking"])
 def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named_for(task):
-    from robopain.study.rl import load_rl_config
+    from robopain.study.rl import RL_PROFILES
 
-    config = load_rl_config(f"heldq-{task}", None, [])
+    config = RL_PROFILES.load(f"heldq-{task}", None, [])
     assert config.task.task == task and config.learners == ("heldq_cnn",) and config.blindfold
     assert config.heldq.env_steps <= 1_000_000 and config.evaluation.seeds * config.evaluation.simulations == 500
 

@@ -264,16 +264,16 @@ def test_hostile_file_names_in_a_run_run_no_script_in_its_report(tiny_run, tmp_p
 
 
 def test_the_paper_profile_composes_every_section_of_the_thesis_protocol():
-    from robopain.study.run import load_run_config, study_stages
+    from robopain.study.run import RUN_PROFILES, study_stages
 
-    config = load_run_config("paper", None, [])
+    config = RUN_PROFILES.load("paper", None, [])
     assert config.simulate.episodes == 200
     assert len(config.detect.models.specs()) == 19 and config.detect.models.train.epochs == 250
     assert config.anticipate.videos.videos == 2800 and len(config.rl.learners) == 7
     assert config.rl.evaluation.seeds == 10 and config.rl.evaluation.simulations == 50
     assert [stage.name for stage in study_stages(config)] == list(STAGE_NAMES)
     with pytest.raises(ValueError, match="unknown profile 'huge'"):
-        load_run_config("huge", None, [])
+        RUN_PROFILES.load("huge", None, [])
 
 
 def test_run_refuses_an_unknown_stage_to_force(tmp_path, capsys):
@@ -316,8 +316,8 @@ def test_every_study_setting_decides_a_stage_and_names_only_real_stages():
 )
 def test_a_changed_setting_changes_the_cache_key_of_the_stages_it_decides(override, stages):
     from robopain.config import as_json_data
-    from robopain.study.run import RunConfig, load_run_config, study_stages
+    from robopain.study.run import RUN_PROFILES, RunConfig, study_stages
 
     before = {s.name: as_json_data(s.config) for s in study_stages(RunConfig())}
-    after = {s.name: as_json_data(s.config) for s in study_stages(load_run_config(None, None, [override]))}
+    after = {s.name: as_json_data(s.config) for s in study_stages(RUN_PROFILES.load(None, None, [override]))}
     assert {name for name in before if before[name] != after[name]} == stages

@@ -45,20 +45,13 @@ from robopain.anticipate.videos import (
     load_video_ground_truth,
 )
 from robopain.atomic import write_json_atomic
-from robopain.config import decides, load_profile_config
+from robopain.config import Profiles, decides
 from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
 from robopain.sim.launch import BallLaunch
 from robopain.study.anticipate_report import write_report
 
 #: profile -> TOML in study/profiles (None: the defaults)
-PROFILES = {
-    "default": None,
-    "paper": "anticipate-paper.toml",
-    "benchmark-launch": "anticipate-benchmark-launch.toml",
-    "fear-thesis": "anticipate-fear-thesis.toml",
-    "fear-tracking": "anticipate-fear-tracking.toml",
-}
 THESIS_RESULT = {"per-frame test accuracy": 0.91183, "inference Hz": 66, "window inference Hz": 5}
 
 STUDY_LAUNCH = BallLaunch(aim_from="launch_point", position_std=(0.2, 0.0, 0.0), velocity_spread=(0.0, 0.0, 0.0))
@@ -125,9 +118,17 @@ class AnticipateResult:
     summary: dict[str, Any]
 
 
-def load_anticipate_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> AnticipateConfig:
-    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    return load_profile_config(AnticipateConfig, PROFILES, profile, path, overrides)
+ANTICIPATE_PROFILES = Profiles(
+    AnticipateConfig,
+    {
+        "default": None,
+        "paper": "anticipate-paper.toml",
+        "benchmark-launch": "anticipate-benchmark-launch.toml",
+        "fear-thesis": "anticipate-fear-thesis.toml",
+        "fear-tracking": "anticipate-fear-tracking.toml",
+    },
+)
+"""The anticipation study's profiles (``study/profiles``); None: the defaults."""
 
 
 def _source(data: VideoData) -> str:

@@ -12,15 +12,12 @@ randomly, or reaching a target in the bar's sweep).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from robopain.bodies import ArmBody
-from robopain.config import load_profile_config
+from robopain.config import Profiles
 from robopain.data.transitions import CollectConfig
 from robopain.detect.evaluation import EvalConfig
 from robopain.study.detect import DetectConfig
-
-PROFILES = {"default": None, "paper": "bar-detect-paper.toml"}
 
 
 @dataclass(frozen=True)
@@ -45,6 +42,5 @@ class BarDetectConfig(DetectConfig):
     """Ground-truth evaluation episodes (the bar turning)."""
 
 
-def load_bar_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarDetectConfig:
-    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    return load_profile_config(BarDetectConfig, PROFILES, profile, path, overrides)
+BAR_DETECT_PROFILES = Profiles(BarDetectConfig, {"default": None, "paper": "bar-detect-paper.toml"})
+"""The Rotating Bar detection study's profiles (``study/profiles``); None: the defaults."""

@@ -27,7 +27,7 @@ import numpy as np
 
 from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.bodies import ArmBody
-from robopain.config import as_json_data, load_profile_config
+from robopain.config import Profiles, as_json_data
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import ArmPolicyAgent
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
@@ -40,7 +40,6 @@ from robopain.tables import markdown_table
 
 BAR_LEARNERS = ("task", "task_pain")
 BAR_BASELINES = ("reach", "stationary")
-PROFILES = {"default": None}
 
 
 @dataclass(frozen=True)
@@ -99,9 +98,8 @@ class BarRLResult:
     summary: dict[str, Any]
 
 
-def load_bar_rl_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> BarRLConfig:
-    """The defaults or a TOML file, then ``key=value`` overrides."""
-    return load_profile_config(BarRLConfig, PROFILES, profile, path, overrides)
+BAR_RL_PROFILES = Profiles(BarRLConfig, {"default": None})
+"""The Rotating Bar RL study's profiles; None: the defaults."""
 
 
 def _settings(config: BarRLConfig, learner: str, seed: int, detector: PerturbationDetector) -> dict[str, Any]:

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from robopain.atomic import copy_file_atomic, write_json_atomic
-from robopain.config import RUNTIME, decides, load_profile_config
+from robopain.config import RUNTIME, Profiles, decides
 from robopain.data.transitions import CollectConfig, TransitionData, collect_transitions, describe, load_transitions
 from robopain.detect.calibration import calibrate_from_safe, safe_trajectories, thesis_threshold
 from robopain.detect.detector import SCORE_KINDS, BeliefKind, DetectorSettings, PerturbationDetector
@@ -51,7 +51,6 @@ from robopain.study.detect_report import write_report
 from robopain.study.simulate import Progress
 
 THESIS_RESULT = {"simulations": 150, "FP": 0, "FN": 10}  # model 17, thesis 3.4.2
-PROFILES = {"default": None, "paper": "detect-paper.toml"}  # profile -> TOML in study/profiles (None: defaults)
 
 
 #: Our default architecture: wider than the thesis' and with light dropout, it predicts
@@ -145,9 +144,8 @@ class DetectResult:
     belief_kind: str = "sampled"  # ``config.belief``: how every detector's models make a belief
 
 
-def load_detect_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> DetectConfig:
-    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    return load_profile_config(DetectConfig, PROFILES, profile, path, overrides)
+DETECT_PROFILES = Profiles(DetectConfig, {"default": None, "paper": "detect-paper.toml"})
+"""The detection study's profiles (``study/profiles``); None: the defaults."""
 
 
 def _train_job(spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str) -> dict[str, Any]:

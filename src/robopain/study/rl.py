@@ -27,7 +27,7 @@ import numpy as np
 
 from robopain.atomic import write_json_atomic
 from robopain.bodies import DodgeBallBody
-from robopain.config import RUNTIME, as_json_data, build, decides, load_profile_config
+from robopain.config import RUNTIME, Profiles, as_json_data, build, decides
 from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
@@ -59,14 +59,6 @@ from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
 from robopain.sim.video import record_video
 from robopain.study.rl_report import write_report
 
-PROFILES = {
-    "default": None,
-    "paper": "rl-paper.toml",
-    "blind": "rl-blind.toml",
-    "fear-thesis": "rl-fear-thesis.toml",
-    "heldq-thesis": "rl-heldq-thesis.toml",
-    "heldq-tracking": "rl-heldq-tracking.toml",
-}
 LEARNERS = tuple(LEARNER_SPECS)
 """Every learner's name (:data:`robopain.rl.learners.LEARNER_SPECS`)."""
 BASELINES = ("stationary", "random", "0", "1", "3", "4")
@@ -163,9 +155,18 @@ class RLResult:
     summary: dict[str, Any]
 
 
-def load_rl_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RLConfig:
-    """A profile (``default`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    return load_profile_config(RLConfig, PROFILES, profile, path, overrides)
+RL_PROFILES = Profiles(
+    RLConfig,
+    {
+        "default": None,
+        "paper": "rl-paper.toml",
+        "blind": "rl-blind.toml",
+        "fear-thesis": "rl-fear-thesis.toml",
+        "heldq-thesis": "rl-heldq-thesis.toml",
+        "heldq-tracking": "rl-heldq-tracking.toml",
+    },
+)
+"""The RL study's profiles (``study/profiles``); None: the defaults."""
 
 
 def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig | HeldQConfig:

@@ -31,15 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from robopain.atomic import write_json_atomic
-from robopain.config import (
-    ConfigError,
-    apply_overrides,
-    as_json_data,
-    build,
-    profile_path,
-    read_toml,
-    stage_settings,
-)
+from robopain.config import ConfigError, Profiles, as_json_data, stage_settings
 from robopain.data.transitions import collect_transitions
 from robopain.detect.detector import PerturbationDetector
 from robopain.provenance import provenance, seeds
@@ -50,17 +42,6 @@ from robopain.study.report import write_study_report
 from robopain.study.rl import RLConfig, run_rl, train_learner
 from robopain.study.simulate import Progress, SimulateConfig, run_simulate
 from robopain.study.stages import Announce, Stage, StageOutcome, ancestors, run_stages
-
-PROFILES: dict[str, dict[str, str] | None] = {
-    "small": None,
-    "paper": {
-        "simulate": "simulate-paper.toml",
-        "detect": "detect-paper.toml",
-        "anticipate": "anticipate-paper.toml",
-        "rl": "rl-paper.toml",
-    },
-}
-"""``small``: the embedded defaults (minutes); ``paper``: every section's thesis protocol (CPU-days)."""
 
 
 @dataclass(frozen=True)
@@ -77,18 +58,19 @@ class RunConfig:
     """The intrinsic-reward RL stages (rl_train, rl_evaluation), rewarded by the detector."""
 
 
-def load_run_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RunConfig:
-    """A profile (``small`` or ``paper``) or a TOML file (not both), then ``key=value`` overrides."""
-    if profile and path:
-        raise ConfigError("give either --profile or --config, not both")
-    if path is not None:
-        values = read_toml(path)
-    elif profile in (None, *PROFILES):
-        sections = PROFILES[profile or "small"] or {}
-        values = {section: read_toml(profile_path(name)) for section, name in sections.items()}
-    else:
-        raise ConfigError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or pass --config FILE")
-    return build(RunConfig, apply_overrides(values, overrides))
+RUN_PROFILES = Profiles(
+    RunConfig,
+    {
+        "small": None,
+        "paper": {
+            "simulate": "simulate-paper.toml",
+            "detect": "detect-paper.toml",
+            "anticipate": "anticipate-paper.toml",
+            "rl": "rl-paper.toml",
+        },
+    },
+)
+"""``small``: the embedded defaults (minutes); ``paper``: every section's thesis protocol (CPU-days)."""
 
 
 DETECTOR = "detect/detector.pt"

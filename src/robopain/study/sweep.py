@@ -41,7 +41,7 @@ from typing import Any, Literal
 import torch
 
 from robopain.atomic import write_json_atomic, write_text_atomic
-from robopain.config import ConfigError, as_json_data, build, load_profile_config, set_dotted
+from robopain.config import ConfigError, Profiles, as_json_data, build, set_dotted
 from robopain.parallel import init_ray
 from robopain.tables import csv_records, format_cell, markdown_table
 
@@ -49,12 +49,6 @@ SweepExecutor = Literal["auto", "ray", "sequential"]
 RETRIES = 2
 """Times Ray Tune reruns a trial that failed (its node died, it ran out of memory) before it
 counts as failed; a trial's stages resume from what they had written."""
-PROFILES = {
-    "dynamics18": "sweep-dynamics18.toml",
-    "rnn-paper": "sweep-rnn-paper.toml",
-    "rl-ppo": "sweep-rl-ppo.toml",
-}
-"""Built-in sweeps (``study/profiles/sweep-*.toml``)."""
 
 
 @dataclass(frozen=True)
@@ -114,11 +108,18 @@ class SweepError(RuntimeError):
     """Trials failed; the finished ones are kept."""
 
 
+SWEEP_PROFILES = Profiles(
+    SweepConfig,
+    {"dynamics18": "sweep-dynamics18.toml", "rnn-paper": "sweep-rnn-paper.toml", "rl-ppo": "sweep-rl-ppo.toml"},
+)
+"""Built-in sweeps (``study/profiles/sweep-*.toml``)."""
+
+
 def load_sweep_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> SweepConfig:
-    """A built-in sweep or a TOML file (not both), then ``key=value`` overrides."""
+    """A built-in sweep or a TOML file (not both: a sweep has no defaults), then ``key=value`` overrides."""
     if not profile and not path:
-        raise ConfigError(f"give a sweep: --profile {'|'.join(PROFILES)} or --config FILE.toml")
-    return load_profile_config(SweepConfig, PROFILES, profile, path, overrides)
+        raise ConfigError(f"give a sweep: --profile {'|'.join(SWEEP_PROFILES.names)} or --config FILE.toml")
+    return SWEEP_PROFILES.load(profile, path, overrides)
 
 
 @dataclass(frozen=True)
@@ -131,8 +132,8 @@ class SweptStudy:
 
     name: str
     """The study's name in :attr:`SweepConfig.study`."""
-    load_config: Callable[[str | None, str | Path | None, list[str]], Any]
-    """``(profile, path, overrides) -> config``: the sweep's base."""
+    profiles: Profiles
+    """The study's config class and profiles (a sweep's base is one of them, or the defaults)."""
     run_trial: Callable[[SweepConfig, Any, Any, Path, Path], list[dict[str, Any]]]
     """``(sweep, base, config, trial_dir, out_dir) -> rows``: run (or resume) one trial in
     ``trial_dir``; its table rows."""
@@ -142,7 +143,7 @@ class SweptStudy:
     """Refuses a sweep the study cannot run (raises :class:`ConfigError`), before anything is written."""
 
     def base_config(self, sweep: SweepConfig) -> Any:
-        return self.load_config(sweep.profile, None, list(sweep.base))
+        return self.profiles.load(sweep.profile, None, list(sweep.base))
 
 
 def _dotted(values: dict[str, Any], key: str) -> Any:

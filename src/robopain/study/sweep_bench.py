@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from robopain.cells.benchmark.config import RNNBenchConfig, load_bench_config
+from robopain.cells.benchmark.config import BENCH_PROFILES, RNNBenchConfig
 from robopain.cells.benchmark.harness import final_metrics, run_grid
 from robopain.study.sweep import SweepConfig, SweptStudy
 
@@ -29,5 +29,5 @@ def run_trial(
     return bench_rows(run_grid(config, trial_dir / "runs"))
 
 
-BENCH_SWEEP = SweptStudy(name="bench-rnn", load_config=load_bench_config, run_trial=run_trial)
+BENCH_SWEEP = SweptStudy(name="bench-rnn", profiles=BENCH_PROFILES, run_trial=run_trial)
 """The sequence benchmark, as a sweep sees it."""

@@ -12,7 +12,7 @@ from typing import Any
 
 from robopain.config import as_json_data
 from robopain.study.report import selected_rows
-from robopain.study.run import RunConfig, load_run_config, needed_for, run_study, study_stages
+from robopain.study.run import RUN_PROFILES, RunConfig, needed_for, run_study, study_stages
 from robopain.study.stages import clear, dependents
 from robopain.study.sweep import SweepConfig, SweptStudy
 
@@ -90,7 +90,7 @@ def run_trial(sweep: SweepConfig, base: RunConfig, config: RunConfig, trial_dir:
 
 RUN_SWEEP = SweptStudy(
     name="run",
-    load_config=load_run_config,
+    profiles=RUN_PROFILES,
     run_trial=run_trial,
     prepare=prepare_base,
     check=check_until,

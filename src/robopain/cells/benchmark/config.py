@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from robopain.cells import VECTOR_CELLS
 from robopain.cells.benchmark.tasks import TASKS
-from robopain.config import load_profile_config
+from robopain.config import Profiles
 
 
 @dataclass(frozen=True)
@@ -63,9 +62,7 @@ class RNNBenchConfig:
             raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")
 
 
-PROFILES = {"smoke": "smoke.toml", "paper": "paper.toml"}  # profile -> TOML in cells/benchmark/profiles
-
-
-def load_bench_config(profile: str | None, path: str | Path | None, overrides: list[str]) -> RNNBenchConfig:
-    """A profile or a TOML file (not both), then ``key=value`` overrides."""
-    return load_profile_config(RNNBenchConfig, PROFILES, profile, path, overrides, package="robopain.cells.benchmark")
+BENCH_PROFILES = Profiles(
+    RNNBenchConfig, {"smoke": "smoke.toml", "paper": "paper.toml"}, package="robopain.cells.benchmark"
+)
+"""The sequence benchmark's profiles (``cells/benchmark/profiles``); None: the defaults."""
