@@ -35,11 +35,8 @@ from robopain.anticipate.anticipator import load_anticipator
 from robopain.anticipate.speed import compare_modes, format_comparison
 from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.cells.benchmark.config import BENCH_PROFILES
-from robopain.cells.benchmark.harness import grid, run_grid
-from robopain.cells.benchmark.report import plot_curves, results_rows, write_tables
-from robopain.config import as_dict
+from robopain.cells.benchmark.harness import grid
 from robopain.detect.detector import PerturbationDetector
-from robopain.detect.evaluation import EvalConfig, grade, simulate_evaluation
 from robopain.sim.arm_policies import make_arm_policy
 from robopain.sim.bench import format_results, results_json, run_benchmark
 from robopain.sim.dodgeball import DodgeBallEnv
@@ -52,7 +49,8 @@ from robopain.study.anticipate import ANTICIPATE_PROFILES, run_anticipate
 from robopain.study.anticipate_report import AVOIDANCE_COLUMNS
 from robopain.study.bar_detect import BAR_DETECT_PROFILES
 from robopain.study.bar_rl import BAR_RL_PROFILES, run_bar_rl
-from robopain.study.detect import DETECT_PROFILES, run_detect
+from robopain.study.bench_rnn import run_bench_rnn
+from robopain.study.detect import DETECT_PROFILES, grade_saved_detector, run_detect
 from robopain.study.report import anticipation_rows, detection_rows, write_study_report
 from robopain.study.rl import RL_PROFILES, run_rl
 from robopain.study.run import RUN_PROFILES, STAGE_NAMES, run_study
@@ -211,19 +209,10 @@ def cmd_detect_run(args: argparse.Namespace) -> int:
 
 
 def cmd_detect_evaluate(args: argparse.Namespace) -> int:
-    detector = PerturbationDetector.load(args.detector)
-    env = detector.env_config()
-    if len(env.state_labels) != detector.belief.state_size:
-        raise ValueError(
-            f"{args.detector} expects a {detector.belief.state_size}-D state but its env settings give "
-            f"{len(env.state_labels)}-D; it was not made by robopain detect run"
-        )
-    policies = args.policies or env.evaluation_policies
-    config = EvalConfig(simulations=args.simulations, policies=tuple(policies), seed=args.seed)
     with _progress() as progress:
-        trajectories = simulate_evaluation(config, env, progress=_TaskProgress(progress))
-    scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
-    metrics = grade(trajectories, scores, detector.threshold)
+        detector, metrics = grade_saved_detector(
+            args.detector, args.simulations, args.seed, tuple(args.policies or ()), _TaskProgress(progress)
+        )
     row = metrics.as_row()
     console.print(
         _table(
@@ -381,20 +370,16 @@ def cmd_bench_rnn(args: argparse.Namespace) -> int:
     executor = "ray" if (args.ray or args.address) else "sequential"
     start = time.perf_counter()
     with standalone_output(out), _progress() as progress:
-        write_json_atomic(out / "config.json", as_dict(config))
         task = progress.add_task(f"cells x tasks x seeds ({executor})", total=len(grid(config)))
-        records = run_grid(
+        result = run_bench_rnn(
             config, out, executor, args.address, lambda done, _total, _what: progress.update(task, completed=done)
         )
-    write_json_atomic(out / "results.json", records)
-    write_tables(records, out)
-    figures = plot_curves(records, out)
-    rows = results_rows(records)
-    columns = tuple(dict.fromkeys(key for row in rows for key in row))
+    columns = tuple(dict.fromkeys(key for row in result.rows for key in row))
+    rows = [tuple(row.get(c, "") for c in columns) for row in result.rows]
+    console.print(_table("final epoch, mean ± s.d. over seeds", columns, rows))
     console.print(
-        _table("final epoch, mean ± s.d. over seeds", columns, [tuple(r.get(c, "") for c in columns) for r in rows])
+        f"{out}: results.md, results.csv, {len(result.figures)} figures ({time.perf_counter() - start:.0f} s)"
     )
-    console.print(f"{out}: results.md, results.csv, {len(figures)} figures ({time.perf_counter() - start:.0f} s)")
     return 0
 
 

@@ -44,7 +44,7 @@ from robopain.detect.dynamics import (
     save_model,
     train_model,
 )
-from robopain.detect.evaluation import EvalConfig, grade, simulate_evaluation
+from robopain.detect.evaluation import DetectionMetrics, EvalConfig, grade, simulate_evaluation
 from robopain.detect.noise import NoiseConfig
 from robopain.parallel import Executor, run_jobs
 from robopain.study.detect_report import write_report
@@ -302,3 +302,26 @@ def run_detect(config: DetectConfig, out_dir: str | Path, progress: Progress | N
     )
     write_report(result, trajectories, examples, beliefs)
     return result
+
+
+def grade_saved_detector(
+    path: str | Path,
+    simulations: int,
+    seed: int,
+    policies: tuple[str, ...] = (),
+    progress: Progress | None = None,
+) -> tuple[PerturbationDetector, DetectionMetrics]:
+    """The detector saved at ``path``, graded with its own threshold on ``simulations``
+    fresh episodes per policy (from reset seed ``seed``) of the body it was calibrated on;
+    ``policies`` default to the body's :attr:`robopain.bodies.Body.evaluation_policies`."""
+    detector = PerturbationDetector.load(path)
+    body = detector.env_config()
+    if len(body.state_labels) != detector.belief.state_size:
+        raise ValueError(
+            f"{path} expects a {detector.belief.state_size}-D state but its env settings give "
+            f"{len(body.state_labels)}-D; it was not made by robopain detect run"
+        )
+    config = EvalConfig(simulations=simulations, policies=policies or body.evaluation_policies, seed=seed)
+    trajectories = simulate_evaluation(config, body, progress=progress)
+    scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
+    return detector, grade(trajectories, scores, detector.threshold)
