@@ -20,7 +20,6 @@ robopain rl evaluate [--profile default|paper|blind] [--config FILE] [--set ...]
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import time
@@ -51,7 +50,7 @@ from robopain.study.bar_detect import BAR_DETECT_PROFILES
 from robopain.study.bar_rl import BAR_RL_PROFILES, run_bar_rl
 from robopain.study.bench_rnn import run_bench_rnn
 from robopain.study.detect import DETECT_PROFILES, grade_saved_detector, run_detect
-from robopain.study.report import anticipation_rows, detection_rows, write_study_report
+from robopain.study.report import headline_rows, write_study_report
 from robopain.study.rl import RL_PROFILES, run_rl
 from robopain.study.run import RUN_PROFILES, STAGE_NAMES, run_study
 from robopain.study.stages import standalone_output
@@ -144,10 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     with _progress() as progress:
         stages = _StageProgress(progress)
         outcomes = run_study(config, out, stages, tuple(args.force), stages.announce)
-    detect = json.loads((out / "detect" / "evaluation.json").read_text())
-    anticipate = json.loads((out / "anticipate" / "evaluation.json").read_text())
-    rows = detection_rows(detect) + anticipation_rows(anticipate)
-    console.print(_table("This run beside the thesis", ("result", "thesis", "this run"), rows))
+    console.print(_table("This run beside the thesis", ("result", "thesis", "this run"), headline_rows(out)))
     ran = sum(outcome.status == "ran" for outcome in outcomes)
     console.print(f"{ran} of {len(outcomes)} stages ran, {len(outcomes) - ran} cached")
     console.print(f"report: {out / 'report.html'} and {out / 'report.md'}")

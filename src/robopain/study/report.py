@@ -109,6 +109,14 @@ def detection_rows(detect: dict[str, Any] | None) -> list[tuple[str, str, str]]:
     return rows
 
 
+def headline_rows(run_dir: Path) -> list[tuple[str, str, str]]:
+    """(result, thesis, this run) rows of a run directory's detection and anticipation
+    (``not run yet`` for a part it has not run)."""
+    detect = _json(run_dir / "detect" / "evaluation.json")
+    anticipate = _json(run_dir / "anticipate" / "evaluation.json")
+    return detection_rows(detect) + anticipation_rows(anticipate)
+
+
 def anticipation_rows(anticipate: dict[str, Any] | None) -> list[tuple[str, str, str]]:
     if anticipate is None:
         return [("collision anticipation", "91.183 % per frame", "not run yet")]
