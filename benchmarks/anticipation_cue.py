@@ -21,6 +21,7 @@ import torch
 
 from robopain.anticipate.videos import load_video_ground_truth, load_videos
 from robopain.atomic import write_json_atomic
+from robopain.tables import markdown_table
 
 
 def ball_mask(frames: np.ndarray) -> np.ndarray:
@@ -72,13 +73,13 @@ def main() -> None:
     train, held_out = data.videos("train"), data.videos("validation") + data.videos("test")
     rows = []
     print(f"{args.videos}: {len(train)} training, {len(held_out)} held-out videos")
-    print("| frame | held-out accuracy | majority class |\n|---|---|---|")
     for t in args.frames:
         test = dataset(held_out, data, truth, t)
         accuracy = held_out_accuracy(dataset(train, data, truth, t), test)
         majority = float(max(test[1].mean(), 1 - test[1].mean()))
         rows.append({"frame": t, "held-out accuracy": accuracy, "majority class": majority, "videos": len(test[1])})
-        print(f"| {t} | {100 * accuracy:.1f} % | {100 * majority:.1f} % |")
+    cells = ((r["frame"], f"{100 * r['held-out accuracy']:.1f} %", f"{100 * r['majority class']:.1f} %") for r in rows)
+    print("\n".join(markdown_table(("frame", "held-out accuracy", "majority class"), cells)))
     write_json_atomic(args.json, {"videos": str(args.videos), "rows": rows})
     print(f"wrote {args.json}")
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from docs_tables import HELDQ_TRACKING_SEEDS, graded_seeds
 from markers import replace_between
 from robopain.study.report import anticipation_rows, detection_rows, eight_ball_rows
+from robopain.tables import markdown_table
 
 RESULTS = Path(__file__).resolve().parent / "results"
 START, END = "<!-- headline:start -->", "<!-- headline:end -->"
@@ -89,11 +90,8 @@ def simulator() -> list[tuple[str, str, str, str, str]]:
 
 def table() -> str:
     rows = [*simulator(), *sequence_rows(), *detection(), *anticipation(), *eight_balls()]
-    lines = ["| result | thesis | robopain | target | result file (`benchmarks/results/`) |", "|---|---|---|---|---|"]
-    lines += [
-        f"| {result} | {thesis} | {ours} | {target} | `{where}` |" for result, thesis, ours, target, where in rows
-    ]
-    return "\n".join(lines)
+    columns = ("result", "thesis", "robopain", "target", "result file (`benchmarks/results/`)")
+    return "\n".join(markdown_table(columns, ((*row[:4], f"`{row[4]}`") for row in rows)))
 
 
 def main() -> None:

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from markers import replace_between
+from robopain.tables import markdown_table
 
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
@@ -52,10 +53,8 @@ def table(results: dict) -> str:
         f"MuJoCo {results['mujoco']}, Gymnasium {results['gymnasium']}; medians of {results['rounds']} interleaved "
         f"rounds of ~{results['seconds']:g} s.",
         "",
-        "| figure | measured | target |",
-        "|---|---|---|",
+        *markdown_table(("figure", "measured", "target"), rows),
     ]
-    lines += [f"| {name} | {value} | {target} |" for name, value, target in rows]
     return "\n".join(lines)
 
 
