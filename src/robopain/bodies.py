@@ -25,8 +25,6 @@ from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 from robopain.sim.arm_policies import ARM_POLICY_NAMES, make_arm_policy
 from robopain.sim.checks import (
     PHYSICS_TIMESTEP,
-    finite_tuple,
-    require_finite,
     require_positive,
     require_time_limit,
     substeps_of,
@@ -34,6 +32,7 @@ from robopain.sim.checks import (
 from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
 from robopain.sim.policies import POLICY_NAMES, make_policy
 from robopain.sim.rotating_bar import ARM_STATE_LABELS, RotatingBarEnv
+from robopain.sim.rotating_bar_config import RotatingBarConfig
 from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_prefix
 
 
@@ -180,16 +179,11 @@ class ArmBody:
     evaluation_task: Literal["fixed", "sequence", "moving"] = "fixed"
     """The task of the evaluation episodes (what the ``reach`` policy reaches for)."""
 
-    def __post_init__(self) -> None:  # the env's own checks of these values, without building one
-        if self.num_arms not in (1, 2) or isinstance(self.num_arms, bool):
-            raise ValueError(f"num_arms must be 1 or 2, got {self.num_arms!r}")
-        substeps_of(self.control_period, PHYSICS_TIMESTEP)
-        require_time_limit(self.time_limit, self.control_period)
-        require_finite("joint_noise", self.joint_noise, minimum=0)
-        require_finite("bar_angular_velocity", self.bar_angular_velocity)
-        finite_tuple("link_lengths", self.link_lengths, 3, positive=True)
+    def __post_init__(self) -> None:  # the env's own checks, of both envs, without building one
         if self.evaluation_task not in ARM_EVALUATION_TASKS:
             raise ValueError(f"evaluation_task must be one of {ARM_EVALUATION_TASKS}, got {self.evaluation_task!r}")
+        RotatingBarConfig(task="none", bar=False, camera_observation=False, **self._env_kwargs())
+        RotatingBarConfig(task=self.evaluation_task, bar=True, camera_observation=False, **self._env_kwargs())
 
     @property
     def action_size(self) -> int:

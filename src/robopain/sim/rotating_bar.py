@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -11,15 +11,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from robopain.sim.camera_env import CameraEnv
-from robopain.sim.checks import (
-    PHYSICS_TIMESTEP,
-    as_image_size,
-    finite_tuple,
-    require_positive,
-    require_time_limit,
-    substeps_of,
-)
 from robopain.sim.contacts import ContactTally
+from robopain.sim.rotating_bar_config import RENDER_MODES, RotatingBarConfig
 from robopain.sim.rotating_bar_scene import (
     BAR_JOINT,
     CONTACT_SENSOR_DIM,
@@ -27,8 +20,6 @@ from robopain.sim.rotating_bar_scene import (
     JOINT_RANGES,
     JOINTS_PER_ARM,
     OVERVIEW_CAMERA,
-    PEDESTAL_RADIUS,
-    TURRET_HEIGHT,
     WORKSPACE_CAMERA,
     BarSceneParameters,
     arm_prefix,
@@ -36,8 +27,6 @@ from robopain.sim.rotating_bar_scene import (
     joint_name,
 )
 
-TaskLevel = Literal["fixed", "sequence", "moving", "none"]
-TASK_LEVELS: tuple[TaskLevel, ...] = ("fixed", "sequence", "moving", "none")
 #: Per-arm state entries (``arm<k>_`` prefixed in ``env.state_labels``).
 ARM_STATE_LABELS: tuple[str, ...] = (
     *(f"{j}_q" for j in JOINT_NAMES),
@@ -52,11 +41,6 @@ GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
 )  # fmt: skip
 STRIKE_SEPARATION = 0.1  # s without contact before the bar can strike the same arm again
 HOME_POSE: tuple[float, ...] = (0.0, math.pi / 2, 0.0, 0.0)  # arm straight up, clear of the bar (rad)
-ARM_CLEARANCE = 0.05  # m between the bar's sweep and an arm's pedestal
-
-
-MIN_BAR_SIZE = 1e-3
-"""The smallest length, width or thickness of the bar (m): below it MuJoCo cannot give it a mass."""
 
 
 class RotatingBarEnv(CameraEnv):
@@ -125,7 +109,8 @@ class RotatingBarEnv(CameraEnv):
     and ``joint_high`` (rad), ``joint_qpos_ids`` / ``joint_dof_ids`` (MuJoCo addresses),
     ``ee_site_ids``, ``arm_bases``, and :meth:`normalised_action` (angles to an action).
 
-    Args:
+    Args (after ``num_arms``, keywords; held and checked by
+    :class:`robopain.sim.rotating_bar_config.RotatingBarConfig`, ``env.config``):
         num_arms: 1, or 2 for the two-arm variant.
         task: task complexity level (see above).
         image_size: camera resolution, an int or ``(height, width)`` in pixels.
@@ -166,152 +151,67 @@ class RotatingBarEnv(CameraEnv):
         render_size: ``(height, width)`` of the side view in pixels.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
     camera_name = WORKSPACE_CAMERA
     overview_name = OVERVIEW_CAMERA
 
-    def __init__(
-        self,
-        num_arms: int = 1,
-        *,
-        task: TaskLevel = "fixed",
-        image_size: int | tuple[int, int] = 64,
-        camera_observation: bool = True,
-        camera_samples: int = 0,
-        observe_bar: bool = False,
-        bar: bool = True,
-        bar_angular_velocity: float = 1.5,
-        bar_angular_acceleration: float = 0.0,
-        bar_max_angular_velocity: float = 6.0,
-        bar_initial_angle: float | None = None,
-        bar_length: float = 0.7,
-        bar_width: float = 0.04,
-        bar_thickness: float = 0.04,
-        bar_height: float = 0.3,
-        bar_pivot: tuple[float, float] = (0.5, 0.0),
-        link_lengths: tuple[float, float, float] = (0.35, 0.3, 0.1),
-        base_height: float = 0.15,
-        arm_spacing: float = 0.6,
-        joint_noise: float = 0.02,
-        initial_noise: float = 0.05,
-        target_position: tuple[float, float, float] = (0.45, 0.2, 0.3),
-        num_targets: int = 3,
-        target_orbit_radius: float = 0.1,
-        target_orbit_speed: float = 0.6,
-        success_radius: float = 0.05,
-        hold_time: float = 0.2,
-        distance_weight: float = 1.0,
-        success_bonus: float = 10.0,
-        control_period: float = 0.025,
-        physics_timestep: float = PHYSICS_TIMESTEP,
-        time_limit: float = 8.0,
-        render_mode: str | None = None,
-        render_size: int | tuple[int, int] = (240, 320),
-    ) -> None:
-        if num_arms not in (1, 2) or isinstance(num_arms, bool):
-            raise ValueError(f"num_arms must be 1 or 2, got {num_arms!r}")
-        if task not in TASK_LEVELS:
-            raise ValueError(f"task must be one of {TASK_LEVELS}, got {task!r}")
-        self.image_size = as_image_size(image_size, "image_size")
-        self.render_size = as_image_size(render_size, "render_size")
-        for name, value in (
-            ("bar_max_angular_velocity", bar_max_angular_velocity),
-            ("bar_length", bar_length),
-            ("bar_width", bar_width),
-            ("bar_thickness", bar_thickness),
-            ("bar_height", bar_height),
-            ("base_height", base_height),
-            ("arm_spacing", arm_spacing),
-            ("target_orbit_radius", target_orbit_radius),
-            ("success_radius", success_radius),
-            ("hold_time", hold_time),
-            ("control_period", control_period),
-            ("physics_timestep", physics_timestep),
-            ("time_limit", time_limit),
-        ):
-            require_positive(name, value)
-        for name, value in (("bar_length", bar_length), ("bar_width", bar_width), ("bar_thickness", bar_thickness)):
-            if value < MIN_BAR_SIZE:
-                raise ValueError(f"{name} must be at least {MIN_BAR_SIZE} m (MuJoCo needs a mass), got {value!r}")
-        for name, value in (
-            ("bar_angular_velocity", bar_angular_velocity),
-            ("bar_angular_acceleration", bar_angular_acceleration),
-            ("target_orbit_speed", target_orbit_speed),
-            ("distance_weight", distance_weight),
-            ("success_bonus", success_bonus),
-            ("joint_noise", joint_noise),
-            ("initial_noise", initial_noise),
-        ):
-            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        for name, value in (("joint_noise", joint_noise), ("initial_noise", initial_noise)):
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0, got {value!r}")
-        if bar_initial_angle is not None and not math.isfinite(bar_initial_angle):
-            raise ValueError(f"bar_initial_angle must be a finite angle in rad or None, got {bar_initial_angle!r}")
-        link_lengths = finite_tuple("link_lengths", link_lengths, 3, positive=True)
-        bar_pivot = finite_tuple("bar_pivot", bar_pivot, 2)
-        target_position = finite_tuple("target_position", target_position, 3)
-        if not isinstance(num_targets, (int, np.integer)) or num_targets < 1:
-            raise ValueError(f"num_targets must be an integer >= 1, got {num_targets!r}")
-        substeps = substeps_of(control_period, physics_timestep)
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-
+    def __init__(self, num_arms: int = 1, **settings: Any) -> None:
+        config = RotatingBarConfig(num_arms=num_arms, **settings)  # checks every value, names a bad one
+        self.config = config
+        self.image_size, self.render_size = config.image_size, config.render_size
         self.num_arms = int(num_arms)
-        self.arm_bases = ((0.0, 0.0),) if num_arms == 1 else ((0.0, -arm_spacing / 2), (0.0, arm_spacing / 2))
-        self.shoulder_height = base_height + TURRET_HEIGHT
-        self.reach = float(sum(link_lengths))
-        self._check_geometry(bar, bar_pivot, bar_length, bar_width, bar_height, bar_thickness, target_position)
-        self.task = task
-        self.camera_observation = bool(camera_observation)
-        self.observe_bar = bool(observe_bar)
-        self.has_bar = bool(bar)
-        self.bar_angular_velocity = float(bar_angular_velocity)
-        self.bar_angular_acceleration = float(bar_angular_acceleration)
-        self.bar_max_angular_velocity = float(bar_max_angular_velocity)
-        self.bar_initial_angle = bar_initial_angle
-        self.bar_pivot = bar_pivot
-        self.bar_length = bar_length
-        self.bar_height = bar_height
-        self.joint_noise = float(joint_noise)
-        self.initial_noise = float(initial_noise)
-        self.target_position = target_position
-        self.num_targets = int(num_targets) if task == "sequence" else 1
-        self.target_orbit_radius = target_orbit_radius
-        self.target_orbit_speed = target_orbit_speed
-        self.success_radius = success_radius
-        self.hold_steps = max(1, math.ceil(hold_time / control_period - 1e-9))
-        self.distance_weight = distance_weight
-        self.success_bonus = success_bonus
-        self.control_period = control_period
-        self.substeps = substeps
-        self.time_limit = time_limit
-        self.max_steps = require_time_limit(time_limit, control_period)
-        self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}
+        self.arm_bases = config.arm_bases
+        self.shoulder_height = config.shoulder_height
+        self.reach = config.reach
+        self.task = config.task
+        self.reach_task = config.reach_task
+        self.workspace = config.workspace
+        self.camera_observation = bool(config.camera_observation)
+        self.observe_bar = bool(config.observe_bar)
+        self.has_bar = bool(config.bar)
+        self.bar_angular_velocity = float(config.bar_angular_velocity)
+        self.bar_angular_acceleration = float(config.bar_angular_acceleration)
+        self.bar_max_angular_velocity = float(config.bar_max_angular_velocity)
+        self.bar_initial_angle = config.bar_initial_angle
+        self.bar_pivot = config.bar_pivot
+        self.bar_length = config.bar_length
+        self.bar_height = config.bar_height
+        self.joint_noise = float(config.joint_noise)
+        self.initial_noise = float(config.initial_noise)
+        self.target_position = config.target_position
+        self.num_targets = self.reach_task.num_targets
+        self.success_radius = config.success_radius
+        self.hold_steps = config.hold_steps
+        self.distance_weight = config.distance_weight
+        self.success_bonus = config.success_bonus
+        self.control_period = config.control_period
+        self.substeps = config.substeps
+        self.time_limit = config.time_limit
+        self.max_steps = config.max_steps
+        self.render_mode = render_mode = config.render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / config.control_period)}
         self.state_labels = tuple(f"{arm_prefix(a)}_{label}" for a in range(num_arms) for label in ARM_STATE_LABELS)
 
         largest = [self.image_size] + ([self.render_size] if render_mode else [])
         self.model = build_bar_model(
             BarSceneParameters(
                 arm_bases=self.arm_bases,
-                base_height=base_height,
-                link_lengths=link_lengths,
+                base_height=config.base_height,
+                link_lengths=config.link_lengths,
                 bar=self.has_bar,
-                bar_pivot=bar_pivot,
-                bar_height=bar_height,
-                bar_length=bar_length,
-                bar_width=bar_width,
-                bar_thickness=bar_thickness,
-                physics_timestep=physics_timestep,
+                bar_pivot=config.bar_pivot,
+                bar_height=config.bar_height,
+                bar_length=config.bar_length,
+                bar_width=config.bar_width,
+                bar_thickness=config.bar_thickness,
+                physics_timestep=config.physics_timestep,
                 offscreen_width=max(w for _, w in largest),
                 offscreen_height=max(h for h, _ in largest),
             )
         )
         self.data = mujoco.MjData(self.model)
         self._bind_views()
-        self._make_cameras(camera_observation, render_mode, camera_samples)
+        self._make_cameras(config.camera_observation, render_mode, config.camera_samples)
 
         joints = JOINTS_PER_ARM * self.num_arms
         self.action_space = spaces.Box(-1.0, 1.0, shape=(joints,), dtype=np.float32)
@@ -337,31 +237,8 @@ class RotatingBarEnv(CameraEnv):
         self._held = np.zeros(self.num_arms, dtype=np.int64)
         self._steps = 0
         self._broken = False
-        if task == "sequence":
-            self._draw_targets(np.random.default_rng(0))  # refuses a sweep the arm cannot reach
 
     # --- construction helpers -------------------------------------------------------
-    def _check_geometry(self, bar, pivot, length, width, height, thickness, target) -> None:
-        """The bar must clear the pedestals and the floor, and the targets must be reachable."""
-        if bar:
-            sweep = math.hypot(length / 2, width / 2)
-            for x, y in self.arm_bases:
-                if math.hypot(pivot[0] - x, pivot[1] - y) < sweep + PEDESTAL_RADIUS + ARM_CLEARANCE:
-                    raise ValueError(
-                        f"the bar (sweep radius {sweep:.3f} m about {pivot}: half the diagonal of bar_length x "
-                        f"bar_width) would hit the pedestal of an arm at ({x}, {y}); "
-                        "move bar_pivot away, or shorten bar_length or bar_width"
-                    )
-            if height - thickness / 2 <= 0:
-                raise ValueError(f"the bar must be above the floor: bar_height {height} <= bar_thickness / 2")
-        shoulder = np.array([0.0, 0.0, self.shoulder_height])
-        if np.linalg.norm(np.asarray(target) - shoulder) > 0.95 * self.reach:
-            raise ValueError(
-                f"target_position {target} is out of the arm's reach ({self.reach:.2f} m from the shoulder at "
-                f"height {self.shoulder_height:.2f} m: base_height + turret); move it closer, lower base_height or "
-                "lengthen link_lengths"
-            )
-
     def _bind_views(self) -> None:
         model, data = self.model, self.data
         self._bind_instability_warnings()
@@ -395,7 +272,7 @@ class RotatingBarEnv(CameraEnv):
             data.qpos[self._bar_qpos] = angle
             data.qvel[self._bar_qvel] = self._bar_speed_command(0.0)
             data.ctrl[self._bar_actuator] = data.qvel[self._bar_qvel]
-        self._targets = self._draw_targets(rng)
+        self._targets = self.reach_task.draw(self.workspace, rng)
         self._orbit_phase = rng.uniform(0, 2 * math.pi, size=self.num_arms)
         self._reached[:] = 0
         self._held[:] = 0
@@ -420,9 +297,9 @@ class RotatingBarEnv(CameraEnv):
         if state is None:
             return self._physics_failure(self._info(0.0, 0.0))
 
-        if self.task == "moving":
+        if self.reach_task.moves:
             self._place_targets()
-        if self.task == "none":
+        if not self.reach_task.rewarded:
             return self._observation(state), 0.0, False, self._steps >= self.max_steps, self._info(0.0, 0.0)
         distances = self._distances()
         active = self._reached < self.num_targets
@@ -465,54 +342,12 @@ class RotatingBarEnv(CameraEnv):
         speed = self.bar_angular_velocity + self.bar_angular_acceleration * time
         return float(np.clip(speed, -self.bar_max_angular_velocity, self.bar_max_angular_velocity))
 
-    def _draw_targets(self, rng: np.random.Generator) -> np.ndarray:
-        """``(arms, targets, 3)`` world positions of each arm's targets this episode.
-
-        Fixed and moving (the circle's centre): ``target_position`` from each arm's base,
-        y mirrored for the second arm. Sequence: uniform in the bar's sweep (a disc of
-        90% of its radius around the pivot), at the bar's height +/- 5 cm, within 90% of
-        the arm's reach and at least 15 cm in front of its base.
-        """
-        bases = np.array([[x, y, 0.0] for x, y in self.arm_bases])
-        if self.task == "none":  # hidden under the floor
-            return (bases + (0.0, 0.0, -1.0))[:, None, :]
-        if self.task != "sequence":
-            mirror = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])[: self.num_arms]
-            return (bases + mirror * np.asarray(self.target_position))[:, None, :]
-        out = np.empty((self.num_arms, self.num_targets, 3))
-        for arm, base in enumerate(bases):
-            shoulder = base + (0.0, 0.0, self.shoulder_height)
-            k, attempts = 0, 0
-            while k < self.num_targets:
-                attempts += 1
-                if attempts > 10_000:
-                    raise ValueError(
-                        "no point of the bar's sweep is within the arm's reach and in front of it: move bar_pivot "
-                        "closer to the arm, or lengthen link_lengths (the sequence task draws its targets there)"
-                    )
-                radius = 0.9 * self.bar_length / 2 * math.sqrt(rng.random())
-                angle = rng.uniform(0, 2 * math.pi)
-                point = np.array(
-                    [
-                        self.bar_pivot[0] + radius * math.cos(angle),
-                        self.bar_pivot[1] + radius * math.sin(angle),
-                        self.bar_height + rng.uniform(-0.05, 0.05),
-                    ]
-                )
-                if np.linalg.norm(point - shoulder) <= 0.9 * self.reach and point[0] - base[0] > 0.15:
-                    out[arm, k] = point
-                    k += 1
-        return out
-
     def _current_targets(self) -> np.ndarray:
         """``(arms, 3)`` world positions of each arm's current target."""
         index = np.minimum(self._reached, self.num_targets - 1)
-        targets = self._targets[np.arange(self.num_arms), index].copy()
-        if self.task == "moving":
-            phase = self._orbit_phase + self.target_orbit_speed * self.data.time
-            targets[:, 0] += self.target_orbit_radius * np.cos(phase)
-            targets[:, 1] += self.target_orbit_radius * np.sin(phase)
-        return targets
+        return self.reach_task.current(
+            self._targets[np.arange(self.num_arms), index], self._orbit_phase, self.data.time
+        )
 
     def _place_targets(self) -> None:
         self.data.mocap_pos[self._target_mocap] = self._current_targets()
@@ -554,7 +389,7 @@ class RotatingBarEnv(CameraEnv):
         return {
             "distance": self._distances() if distances is None else distances,
             "targets_reached": self._reached.copy(),
-            "success": self.task != "none" and bool((self._reached >= self.num_targets).all()),
+            "success": self.reach_task.rewarded and bool((self._reached >= self.num_targets).all()),
             "reward_distance": reward_distance,
             "reward_success": reward_success,
             "strikes": tally.step_hits,
