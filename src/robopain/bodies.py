@@ -18,18 +18,12 @@ rebuilds the body a detector was calibrated on.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 from robopain.sim.arm_policies import ARM_POLICY_NAMES, make_arm_policy
-from robopain.sim.checks import (
-    PHYSICS_TIMESTEP,
-    require_positive,
-    require_time_limit,
-    substeps_of,
-)
 from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
+from robopain.sim.dodgeball_config import DodgeBallConfig
 from robopain.sim.policies import POLICY_NAMES, make_policy
 from robopain.sim.rotating_bar import ARM_STATE_LABELS, RotatingBarEnv
 from robopain.sim.rotating_bar_config import RotatingBarConfig
@@ -105,11 +99,7 @@ class DodgeBallBody:
     """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
 
     def __post_init__(self) -> None:  # the env's own checks, without building one
-        substeps_of(self.control_period, PHYSICS_TIMESTEP)
-        require_time_limit(self.time_limit, self.control_period)
-        require_positive("floor_friction", self.floor_friction)
-        if not (math.isfinite(self.wheel_speed_noise) and self.wheel_speed_noise >= 0):
-            raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {self.wheel_speed_noise!r}")
+        DodgeBallConfig(num_balls=0, camera_observation=False, **asdict(self))
 
     @property
     def action_size(self) -> int:

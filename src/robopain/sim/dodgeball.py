@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -13,14 +13,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from robopain.sim.camera_env import CameraEnv
-from robopain.sim.checks import (
-    PHYSICS_TIMESTEP,
-    as_image_size,
-    require_positive,
-    require_time_limit,
-    substeps_of,
-)
 from robopain.sim.contacts import ContactTally
+from robopain.sim.dodgeball_config import RENDER_MODES, DodgeBallConfig
 from robopain.sim.dodgeball_scene import (
     CONTACT_SENSOR_DIM,
     OVERVIEW_CAMERA,
@@ -29,9 +23,7 @@ from robopain.sim.dodgeball_scene import (
     ball_name,
     build_model,
 )
-from robopain.sim.launch import BallLaunch, LaunchDraw, aimed_velocities, draw_launch
-
-RewardMode = Literal["none", "ground_truth_hits"]
+from robopain.sim.launch import LaunchDraw, aimed_velocities, draw_launch
 
 #: Wheel speed of each action as a fraction of ``max_wheel_speed``; + drives right (+x).
 ACTION_SPEED_FRACTIONS: tuple[float, ...] = (1.0, 0.5, 0.0, -0.5, -1.0)
@@ -51,7 +43,6 @@ SETTLE_TIME = 0.5  # s the robot rests on the floor once, at construction
 MIN_FLIGHT_BEFORE_REST = 0.5  # s after launch before a slow ball counts as at rest
 HIT_SEPARATION = 0.1  # s without contact before the same ball can hit again
 ARENA_MARGIN = 1.5  # m beyond the lane ends and the launch point where a ball has left the arena
-START_WALL_CLEARANCE = 0.2  # m: the farthest start (start_x_spread) keeps this far from an end wall
 ROBOT_BOUNDING_RADIUS = 0.16  # m around the robot body's origin that holds every robot geom (tested)
 CONTACT_SPEED_MARGIN = 1.0  # m/s added to the speed bound of the contact check
 
@@ -72,10 +63,6 @@ class DodgeBallSnapshot:
     warnings: np.ndarray
     ball_gravcomp: np.ndarray
     episode: dict[str, Any]
-
-
-MAX_REST_SPEED = 1000.0
-"""Largest ``rest_speed`` (m/s): far beyond any ball's speed, and small enough to square."""
 
 
 class DodgeBallEnv(CameraEnv):
@@ -127,7 +114,8 @@ class DodgeBallEnv(CameraEnv):
     episode with :meth:`snapshot` and :meth:`restore` it into an env built from
     ``physics_settings``; the copy replays the same future for the same actions.
 
-    Args:
+    Args (after ``num_balls``, keywords; held and checked by
+    :class:`robopain.sim.dodgeball_config.DodgeBallConfig`, ``env.config``):
         num_balls: number of balls (>= 0; 0 gives a safe, collision-free scene).
         image_size: robot camera resolution, an int or ``(height, width)`` in pixels.
         camera_observation: include the camera image in the observation; False gives
@@ -159,86 +147,31 @@ class DodgeBallEnv(CameraEnv):
         render_size: ``(height, width)`` of the third-person view in pixels.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 40, "autoreset_mode": AutoresetMode.NEXT_STEP}
     camera_name = ROBOT_CAMERA
     overview_name = OVERVIEW_CAMERA
 
-    def __init__(
-        self,
-        num_balls: int = 1,
-        *,
-        image_size: int | tuple[int, int] = 64,
-        camera_observation: bool = True,
-        camera_samples: int = 0,
-        wheel_encoders: bool = False,
-        control_period: float = 0.025,
-        physics_timestep: float = PHYSICS_TIMESTEP,
-        max_wheel_speed: float = 0.5,
-        wheel_speed_noise: float = 0.2,
-        floor_friction: float = 0.8,
-        lane_half_width: float = 1.5,
-        start_x_spread: float = 0.0,
-        launch: BallLaunch | None = None,
-        time_limit: float = 6.0,
-        pass_distance: float = 2.5,
-        rest_speed: float = 0.1,
-        reward: RewardMode = "none",
-        render_mode: str | None = None,
-        render_size: int | tuple[int, int] = (240, 320),
-    ) -> None:
-        if not isinstance(num_balls, (int, np.integer)) or isinstance(num_balls, bool) or num_balls < 0:
-            raise ValueError(f"num_balls must be an integer >= 0, got {num_balls!r}")
-        self.image_size = as_image_size(image_size, "image_size")
-        self.render_size = as_image_size(render_size, "render_size")
-        for name, value in (
-            ("control_period", control_period),
-            ("physics_timestep", physics_timestep),
-            ("max_wheel_speed", max_wheel_speed),
-            ("floor_friction", floor_friction),
-            ("lane_half_width", lane_half_width),
-            ("time_limit", time_limit),
-            ("pass_distance", pass_distance),
-            ("rest_speed", rest_speed),
-        ):
-            require_positive(name, value)
-        if not (math.isfinite(start_x_spread) and 0 <= start_x_spread < lane_half_width - START_WALL_CLEARANCE):
-            raise ValueError(
-                f"start_x_spread must be >= 0 m and less than lane_half_width - {START_WALL_CLEARANCE} "
-                f"= {lane_half_width - START_WALL_CLEARANCE:g} m, got {start_x_spread!r}"
-            )
-        if rest_speed > MAX_REST_SPEED:
-            raise ValueError(
-                f"rest_speed must be at most {MAX_REST_SPEED:g} m/s (a speed below which a ball is at rest), "
-                f"got {rest_speed!r}"
-            )
-        if not (math.isfinite(wheel_speed_noise) and wheel_speed_noise >= 0):
-            raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {wheel_speed_noise!r}")
-        substeps = substeps_of(control_period, physics_timestep)
-        if reward not in ("none", "ground_truth_hits"):
-            raise ValueError(f"reward must be 'none' or 'ground_truth_hits', got {reward!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if launch is None:
-            launch = BallLaunch()
-        elif not isinstance(launch, BallLaunch):
-            raise TypeError(f"launch must be a robopain.sim.BallLaunch, got {type(launch).__name__}")
-
+    def __init__(self, num_balls: int = 1, **settings: Any) -> None:
+        config = DodgeBallConfig(num_balls=num_balls, **settings)  # checks every value, names a bad one
+        self.config = config
+        launch, control_period, render_mode = config.launch, config.control_period, config.render_mode
+        self.image_size, self.render_size = config.image_size, config.render_size
         self.num_balls = int(num_balls)
-        self.camera_observation = camera_observation
-        self.wheel_encoders = bool(wheel_encoders)
+        self.camera_observation = config.camera_observation
+        self.wheel_encoders = bool(config.wheel_encoders)
         self.state_labels = STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
         self.control_period = control_period
-        self.substeps = substeps
-        self.max_wheel_speed = max_wheel_speed
-        self.wheel_speed_noise = wheel_speed_noise
-        self.lane_half_width = lane_half_width
-        self.start_x_spread = float(start_x_spread)
+        self.substeps = config.substeps
+        self.max_wheel_speed = config.max_wheel_speed
+        self.wheel_speed_noise = config.wheel_speed_noise
+        self.lane_half_width = config.lane_half_width
+        self.start_x_spread = float(config.start_x_spread)
         self.launch = launch
-        self.time_limit = time_limit
-        self.max_steps = require_time_limit(time_limit, control_period)
-        self.pass_distance = pass_distance
-        self.rest_speed = rest_speed
-        self.reward_mode = reward
+        self.time_limit = config.time_limit
+        self.max_steps = config.max_steps
+        self.pass_distance = config.pass_distance
+        self.rest_speed = config.rest_speed
+        self.reward_mode = config.reward
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / control_period)}
 
@@ -248,11 +181,11 @@ class DodgeBallEnv(CameraEnv):
                 num_balls=self.num_balls,
                 ball_radius=launch.ball_radius,
                 ball_mass=launch.ball_mass,
-                lane_half_width=lane_half_width,
+                lane_half_width=config.lane_half_width,
                 launch_distance=launch.distance,
                 launch_height=launch.height,
-                physics_timestep=physics_timestep,
-                floor_friction=floor_friction,
+                physics_timestep=config.physics_timestep,
+                floor_friction=config.floor_friction,
                 offscreen_width=max(w for _, w in largest),
                 offscreen_height=max(h for h, _ in largest),
             )
@@ -264,24 +197,24 @@ class DodgeBallEnv(CameraEnv):
             "num_balls": self.num_balls,
             "wheel_encoders": self.wheel_encoders,
             "control_period": control_period,
-            "physics_timestep": physics_timestep,
-            "max_wheel_speed": max_wheel_speed,
-            "wheel_speed_noise": wheel_speed_noise,
-            "floor_friction": floor_friction,
-            "lane_half_width": lane_half_width,
+            "physics_timestep": config.physics_timestep,
+            "max_wheel_speed": config.max_wheel_speed,
+            "wheel_speed_noise": config.wheel_speed_noise,
+            "floor_friction": config.floor_friction,
+            "lane_half_width": config.lane_half_width,
             "launch": launch,
-            "time_limit": time_limit,
-            "pass_distance": pass_distance,
-            "rest_speed": rest_speed,
+            "time_limit": config.time_limit,
+            "pass_distance": config.pass_distance,
+            "rest_speed": config.rest_speed,
         }
         """The constructor arguments that decide the physics: ``DodgeBallEnv(**physics_settings)``
         simulates the same world (without camera, rendering or reward)."""
 
-        self._make_cameras(camera_observation, render_mode, camera_samples)
+        self._make_cameras(config.camera_observation, render_mode, config.camera_samples)
 
         state_space = spaces.Box(-np.inf, np.inf, shape=(len(self.state_labels),), dtype=np.float32)
         observation_spaces: dict[str, spaces.Space] = {"state": state_space}
-        if camera_observation:
+        if config.camera_observation:
             observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
         self.observation_space = spaces.Dict(observation_spaces)
         self.action_space = spaces.Discrete(len(ACTION_SPEED_FRACTIONS))
