@@ -64,13 +64,15 @@ def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
     assert main(["sim", "bench", "--seconds", "0.15", "--rounds", "1", "--json", str(out)]) == 0
     figures = json.loads(out.read_text())["figures"]
     for name in ("physics_1ball", "camera_1ball", "floor_1ball", "overhead_1ball_pct", "async2_speedup",
-                 "hopper_render", "ratio_vs_hopper_render", "physics_8ball",
-                 "bar_camera", "bar_camera_2arms"):  # fmt: skip
+                 "hopper_render", "ratio_vs_hopper_render", "physics_8ball", "bar_camera", "bar_camera_2arms",
+                 "batched8_camera_vs_one_env", "batched8_state_vs_async8"):  # fmt: skip
         assert name in figures
-    measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera")
+    measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera",
+                "batched8_camera", "async8_state")  # fmt: skip
     assert all(figures[name] > 0 for name in measured)
     printed = capsys.readouterr().out
-    assert "peer: Hopper-v5" in printed and "memory" in printed
+    assert "peer: Hopper-v5" in printed and "memory" in printed and "rss_per_further_world_mb" in printed
+    assert printed.index("  64x64 camera, 1 ball (steps/s, one core): ") < printed.index("robopain sim bench")
 
 
 def test_console_script_is_installed_beside_the_interpreter():

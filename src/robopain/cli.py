@@ -37,7 +37,7 @@ from robopain.cells.benchmark.config import BENCH_PROFILES
 from robopain.cells.benchmark.harness import grid
 from robopain.detect.detector import PerturbationDetector
 from robopain.sim.arm_policies import make_arm_policy
-from robopain.sim.bench import format_results, results_json, run_benchmark
+from robopain.sim.bench import FIGURE_LABELS, format_results, results_json, run_benchmark
 from robopain.sim.dodgeball import DodgeBallEnv
 from robopain.sim.episodes import summarise
 from robopain.sim.policies import make_policy
@@ -351,7 +351,11 @@ def cmd_sim_record(args: argparse.Namespace) -> int:
 
 def cmd_sim_bench(args: argparse.Namespace) -> int:
     console.print(f"measuring ({args.rounds} rounds of ~{args.seconds:g} s per figure) ...")
-    results = run_benchmark(seconds=args.seconds, rounds=args.rounds, seed=args.seed, peer=not args.no_peer)
+
+    def measured(name: str, value: float) -> None:
+        console.print(f"  {FIGURE_LABELS.get(name, name)}: {value:,.0f}")
+
+    results = run_benchmark(args.seconds, args.rounds, args.seed, peer=not args.no_peer, progress=measured)
     console.print(_table("robopain sim bench (medians over rounds)", ("figure", "value"), format_results(results)))
     if args.json:
         write_text_atomic(args.json, results_json(results))

@@ -14,7 +14,11 @@ machine's noise hits all of them alike; the median over rounds is reported.
   (the ceiling any env of that cost reaches on this machine);
 * peer: Gymnasium's ``Hopper-v5`` with ``render_mode="rgb_array"`` at 64x64 (step +
   render) as shipped and with our fast offscreen settings, and without rendering;
-* memory: resident set size of a fresh process holding one camera env;
+* batched: 8 eight-ball envs (camera, and state only) in :class:`robopain.sim.vector.
+  BatchedVectorEnv` with 2 workers, and beside them Gymnasium's ``AsyncVectorEnv`` over the
+  same 8 envs, total steps/s, each against one plain env;
+* memory: resident set size of a fresh process holding one camera env, and what each
+  eight-ball camera world beyond the first adds to a process (a worker's block);
 * Rotating Bar: physics only, the 64x64 workspace camera, and the two-arm variant's
   camera, control steps/s over held random actions (the arm keeps moving through
   the bar's sweep, so strikes are checked at every sub-step).
@@ -39,6 +43,7 @@ import numpy as np
 
 import robopain.sim  # noqa: F401  (registers the environments)
 from robopain.sim.arm_policies import make_arm_policy
+from robopain.sim.vector import make_vec
 
 ONE_BALL_ID = "robopain/DodgeBall-v0"
 EIGHT_BALL_ID = "robopain/DodgeBall8-v0"
@@ -52,9 +57,13 @@ class BenchResults:
     rounds: int
     steps_per_s: dict[str, list[float]] = field(default_factory=dict)
     memory_mb: dict[str, float] = field(default_factory=dict)
+    progress: Callable[[str, float], None] | None = None
+    """Told each measurement as it is made: ``progress(name, steps/s)``."""
 
     def add(self, name: str, value: float) -> None:
         self.steps_per_s.setdefault(name, []).append(value)
+        if self.progress is not None:
+            self.progress(name, value)
 
     def median(self, name: str) -> float:
         return statistics.median(self.steps_per_s[name])
@@ -70,6 +79,10 @@ class BenchResults:
             out["async2_speedup"] = out["async2_1ball"] / out["camera_1ball"]
             out["async2_speedup_8ball"] = out["async2_8ball"] / out["camera_8ball"]
             out["busy_async2_speedup"] = out["busy_async2"] / out["busy_sync1"]
+        for kind, plain in (("camera", "camera_8ball"), ("state", "physics_8ball")):
+            if f"batched8_{kind}" in out:
+                out[f"batched8_{kind}_vs_one_env"] = out[f"batched8_{kind}"] / out[plain]
+                out[f"batched8_{kind}_vs_async8"] = out[f"batched8_{kind}"] / out[f"async8_{kind}"]
         if "hopper_render" in out:
             out["ratio_vs_hopper_render"] = out["camera_1ball"] / out["hopper_render"]
             out["ratio_vs_hopper_render_fast"] = out["camera_1ball"] / out["hopper_render_fast"]
@@ -211,6 +224,33 @@ def _time_async(env_id: str, seconds: float, seed: int) -> float:
     return 2 * steps / elapsed
 
 
+VECTOR_WORLDS = 8
+VECTOR_WORKERS = 2
+
+
+def _time_vector(envs: gym.vector.VectorEnv, seconds: float, seed: int) -> float:
+    """Total control steps/s of a vector env over random actions (its start-up not counted)."""
+    rng = np.random.default_rng(seed)
+    envs.reset(seed=seed)
+    actions = rng.integers(5, size=(1000, envs.num_envs))
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        envs.step(actions[steps % 1000])
+        steps += 1
+    envs.close()
+    return envs.num_envs * steps / elapsed
+
+
+def _time_batched(camera: bool, seconds: float, seed: int) -> float:
+    envs = make_vec(EIGHT_BALL_ID, VECTOR_WORLDS, workers=VECTOR_WORKERS, camera_observation=camera)
+    return _time_vector(envs, seconds, seed)
+
+
+def _time_async8(camera: bool, seconds: float, seed: int) -> float:
+    envs = gym.make_vec(EIGHT_BALL_ID, num_envs=VECTOR_WORLDS, vectorization_mode="async", camera_observation=camera)
+    return _time_vector(envs, seconds, seed)
+
+
 class _BusyEnv(gym.Env):
     """Dodge Ball's spaces, a fixed CPU cost per step and no info: what any env of that
     cost could gain from ``AsyncVectorEnv`` on this machine."""
@@ -288,6 +328,36 @@ print(*before, *rss())
 """
 
 
+WORLDS_PROBE = """
+import robopain.sim
+from robopain.sim.dodgeball import DodgeBallEnv
+def rss():
+    with open('/proc/self/status') as f:
+        return int(dict(line.split(':', 1) for line in f)['VmRSS'].split()[0]) / 1024
+worlds, sizes = [], []
+for k in range({worlds}):
+    env = DodgeBallEnv(8)
+    env.reset(seed=k)
+    for i in range(100):
+        env.step(i % 5)
+    worlds.append(env)
+    sizes.append(rss())
+print(*sizes)
+"""
+
+
+def measure_world_memory(worlds: int = 4) -> dict[str, float]:
+    """Resident memory (MB) a process holding eight-ball camera worlds (as a batched worker
+    does) adds per world beyond the first: ``(RSS with worlds - RSS with one) / (worlds - 1)``."""
+    if not os.path.exists("/proc/self/status"):
+        return {}
+    output = subprocess.run(
+        [sys.executable, "-c", WORLDS_PROBE.format(worlds=worlds)], capture_output=True, text=True, check=True
+    ).stdout.split()
+    sizes = [float(v) for v in output[-worlds:]]
+    return {"rss_first_world_mb": sizes[0], "rss_per_further_world_mb": (sizes[-1] - sizes[0]) / (worlds - 1)}
+
+
 def measure_memory(env_id: str = ONE_BALL_ID) -> dict[str, float]:
     """Resident memory (MB) of a fresh process: after ``import robopain.sim``, and with one
     camera env stepped 300 times; split into anonymous memory and file-backed pages
@@ -307,9 +377,16 @@ def measure_memory(env_id: str = ONE_BALL_ID) -> dict[str, float]:
     }
 
 
-def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bool = True) -> BenchResults:
-    """Measure every figure ``rounds`` times, interleaved; see the module docstring."""
-    results = BenchResults(seconds=seconds, rounds=rounds)
+def run_benchmark(
+    seconds: float = 2.0,
+    rounds: int = 3,
+    seed: int = 0,
+    peer: bool = True,
+    progress: Callable[[str, float], None] | None = None,
+) -> BenchResults:
+    """Measure every figure ``rounds`` times, interleaved; see the module docstring.
+    ``progress(name, value)`` after each measurement."""
+    results = BenchResults(seconds=seconds, rounds=rounds, progress=progress)
     recorded = {
         balls: _record_episodes(env_id, seconds, seed) for balls, env_id in (("1", ONE_BALL_ID), ("8", EIGHT_BALL_ID))
     }
@@ -346,7 +423,10 @@ def run_benchmark(seconds: float = 2.0, rounds: int = 3, seed: int = 0, peer: bo
         step_seconds = 1.0 / results.steps_per_s["camera_1ball"][-1]
         results.add("busy_sync1", _time_busy_vector(step_seconds, seconds, asynchronous=False))
         results.add("busy_async2", _time_busy_vector(step_seconds, seconds, asynchronous=True))
-    results.memory_mb = measure_memory()
+        for camera, kind in ((True, "camera"), (False, "state")):
+            results.add(f"batched8_{kind}", _time_batched(camera, seconds, seed))
+            results.add(f"async8_{kind}", _time_async8(camera, seconds, seed))
+    results.memory_mb = measure_memory() | measure_world_memory()
     return results
 
 
@@ -377,6 +457,14 @@ FIGURE_LABELS: dict[str, str] = {
     "bar_physics": "Rotating Bar, physics only, random arm (steps/s, one core)",
     "bar_camera": "Rotating Bar, 64x64 workspace camera, random arm (steps/s, one core)",
     "bar_camera_2arms": "Rotating Bar, two arms, 64x64 camera (steps/s, one core)",
+    "batched8_camera": "batched: 8 camera envs, 8 balls, 2 workers (total steps/s)",
+    "async8_camera": "AsyncVectorEnv: the same 8 camera envs (total steps/s)",
+    "batched8_state": "batched: 8 state-only envs, 8 balls, 2 workers (total steps/s)",
+    "async8_state": "AsyncVectorEnv: the same 8 state-only envs (total steps/s)",
+    "batched8_camera_vs_one_env": "batched 8 camera envs / one plain camera env (target >= 1.8)",
+    "batched8_camera_vs_async8": "batched 8 camera envs / AsyncVectorEnv (target >= 2.5)",
+    "batched8_state_vs_one_env": "batched 8 state-only envs / one plain state-only env (target >= 1.8)",
+    "batched8_state_vs_async8": "batched 8 state-only envs / AsyncVectorEnv",
 }
 
 
