@@ -4,13 +4,15 @@
                                        [--task tracking] [--threads 2] [--json FILE]
 
 In one run, side by side, on vector envs of 8 eight-ball envs with
-:mod:`robopain.rl.observations` (64x64 frames), stepped in this process (sync) and
-in one worker process each (async): env steps per second of (1) the envs alone
+:mod:`robopain.rl.observations` (64x64 frames), stepped in this process (sync),
+in one worker process each (async) and in blocks, one worker per core (batched,
+:class:`robopain.rl.batched_vec_env.BatchedVecEnv`): env steps per second of (1) the envs alone
 under random actions, (2) the envs with the detector's pain reward
 (:class:`VecIntrinsicReward`), (3) PPO with the CNN policy training end to end
 (SB3, the stage's default settings), and sync also with an action repeat of 4
 (:mod:`robopain.rl.action_repeat`; env steps counted below the repeat); and (4)
-Monte-Carlo policy gradient with the variant-1 CNN, sync. Target: (3) >= 500 env steps/s on 2 CPU cores.
+Monte-Carlo policy gradient with the variant-1 CNN, sync. Target: (3) >= 1,000 env steps/s on 2 CPU
+cores (batched).
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ def main() -> None:
 
     figures = {}
     with tempfile.TemporaryDirectory() as out:
-        for mode in ("sync", "async"):
+        for mode in ("sync", "async", "batched"):
             for pain, label in ((False, "envs only"), (True, "envs + pain reward")):
                 stepped = pain_venv(detector, task, mode, pain)
                 figures[f"{label} ({mode})"] = steps_per_second(stepped, args.steps)
@@ -107,7 +109,7 @@ def main() -> None:
         figures["policy gradient CNN training, end to end (sync)"] = args.steps / (time.perf_counter() - start)
     for name, value in figures.items():
         print(f"{name:52s} {value:8,.0f} env steps/s")
-    print("target: PPO CNN end to end >= 500 env steps/s on 2 cores")
+    print("target: PPO CNN end to end >= 1,000 env steps/s on 2 cores (batched)")
     report = {
         "env_steps_per_s": figures,
         "steps": args.steps,

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import functools
+import multiprocessing
 
 import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from robopain.bodies import DodgeBallBody
 from robopain.rl.batched_vec_env import BatchedVecEnv
+from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 from robopain.sim import DodgeBallEnv
 from tests.sim.test_vector import SHORT, STEPS, actions, assert_same
 
@@ -52,3 +55,19 @@ def test_sb3_ppo_trains_on_the_batched_env():
         assert model.num_timesteps == 64
     finally:
         venv.close()
+
+
+def test_the_learners_batched_envs_see_what_their_sync_envs_see():
+    task, body = TaskConfig(task="tracking"), DodgeBallBody()
+    sync, batched = (make_policy_vec_env(task, body, 3, 11, mode) for mode in ("sync", "batched"))
+    try:
+        assert isinstance(batched, BatchedVecEnv) and batched.workers == min(3, multiprocessing.cpu_count())
+        assert_same(sync.reset(), batched.reset())
+        for action in actions(3, 30, seed=2):
+            a, b = sync.step(action), batched.step(action)
+            assert_same(a[0], b[0], "observations")
+            np.testing.assert_array_equal(a[1], b[1])
+            np.testing.assert_array_equal(a[2], b[2])
+    finally:
+        sync.close()
+        batched.close()

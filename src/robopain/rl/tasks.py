@@ -25,6 +25,7 @@ import gymnasium as gym
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from robopain.bodies import DodgeBallBody
+from robopain.rl.batched_vec_env import BatchedVecEnv
 from robopain.rl.observations import PolicyObservation
 from robopain.sim.launch import TRACKING_LAUNCH, BallLaunch
 
@@ -81,12 +82,16 @@ class _PolicyEnvFactory:
         return make_policy_env(self.task, self.body, self.camera, **self.env_kwargs)
 
 
+Vectorization = Literal["sync", "async", "batched"]
+VECTORIZATIONS: tuple[Vectorization, ...] = ("sync", "async", "batched")
+
+
 def make_policy_vec_env(
     task: TaskConfig,
     body: DodgeBallBody,
     num_envs: int,
     seed: int,
-    vectorization: Literal["sync", "async"] = "sync",
+    vectorization: Vectorization = "sync",
     camera: bool = True,
     **env_kwargs,
 ) -> VecEnv:
@@ -95,7 +100,8 @@ def make_policy_vec_env(
     vector env, seeded ``seed, seed + 1, ...`` at its first reset:
     ``"sync"`` steps them in this process (``DummyVecEnv``), ``"async"`` in one worker
     process each (``SubprocVecEnv``, started by forkserver: safe after this process made
-    a GL context)."""
+    a GL context), ``"batched"`` in blocks, one worker process per CPU core
+    (:class:`robopain.rl.batched_vec_env.BatchedVecEnv`, the same episodes as ``"sync"``)."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
     factories = [_PolicyEnvFactory(task, body, camera, env_kwargs) for _ in range(num_envs)]
@@ -103,7 +109,9 @@ def make_policy_vec_env(
         venv = DummyVecEnv(factories)
     elif vectorization == "async":
         venv = SubprocVecEnv(factories, start_method="forkserver")
+    elif vectorization == "batched":
+        venv = BatchedVecEnv(factories)
     else:
-        raise ValueError(f"vectorization must be 'sync' or 'async', got {vectorization!r}")
+        raise ValueError(f"vectorization must be one of {', '.join(VECTORIZATIONS)}, got {vectorization!r}")
     venv.seed(seed)
     return venv

@@ -55,7 +55,7 @@ from robopain.rl.reinforce import (
     train_reinforce,
 )
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
-from robopain.rl.tasks import TaskConfig, make_policy_env, make_policy_vec_env
+from robopain.rl.tasks import TaskConfig, Vectorization, make_policy_env, make_policy_vec_env
 from robopain.sim.video import record_video
 from robopain.study.rl_report import write_report
 
@@ -123,9 +123,10 @@ class RLConfig:
     from +-this (m; ``DodgeBallEnv(start_x_spread=...)``), so that a learner meets every
     part of the lane, walls included, early on. Grading always starts at the origin, as
     the task is defined. 0: training starts at the origin too."""
-    vectorization: Literal["sync", "async"] = field(default="sync", metadata=RUNTIME)
-    """How the training envs run: in this process, or one worker process each
-    (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
+    vectorization: Vectorization = field(default="sync", metadata=RUNTIME)
+    """How the training envs run: in this process (``sync``), one worker process each
+    (``async``), or in blocks, a worker process per CPU core (``batched``): the same
+    episodes each way (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
 
     def __post_init__(self) -> None:
         unknown = [name for name in self.learners if name not in LEARNERS]
