@@ -106,3 +106,22 @@ def require_time_limit(time_limit: float, control_period: float) -> int:
     if time_limit > MAX_TIME_LIMIT:
         raise ValueError(f"time_limit must be at most {MAX_TIME_LIMIT:g} s (an hour), got {time_limit!r}")
     return math.ceil(time_limit / control_period - 1e-9)
+
+
+class ControlTiming:
+    """The control steps of an env config with ``control_period``, ``physics_timestep`` and
+    ``time_limit`` (s) fields (both envs' configs are one)."""
+
+    control_period: float
+    physics_timestep: float
+    time_limit: float
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return substeps_of(self.control_period, self.physics_timestep)
+
+    @property
+    def max_steps(self) -> int:
+        """Control steps of an episode that runs to the time limit."""
+        return require_time_limit(self.time_limit, self.control_period)

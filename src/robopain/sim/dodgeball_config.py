@@ -13,7 +13,14 @@ from typing import Literal
 
 import numpy as np
 
-from robopain.sim.checks import PHYSICS_TIMESTEP, as_image_size, require_positive, require_time_limit, substeps_of
+from robopain.sim.checks import (
+    PHYSICS_TIMESTEP,
+    ControlTiming,
+    as_image_size,
+    require_positive,
+    require_time_limit,
+    substeps_of,
+)
 from robopain.sim.launch import BallLaunch
 
 RewardMode = Literal["none", "ground_truth_hits"]
@@ -24,7 +31,7 @@ MAX_REST_SPEED = 1000.0
 
 
 @dataclass(frozen=True)
-class DodgeBallConfig:
+class DodgeBallConfig(ControlTiming):
     """The settings of :class:`robopain.sim.dodgeball.DodgeBallEnv` (its docstring says what
     each does); sizes in m, speeds in m/s, times in s. ``image_size`` / ``render_size`` are
     stored as ``(height, width)``; ``launch=None`` is the benchmark's :class:`BallLaunch`."""
@@ -81,13 +88,3 @@ class DodgeBallConfig:
             object.__setattr__(self, "launch", BallLaunch())
         elif not isinstance(self.launch, BallLaunch):
             raise TypeError(f"launch must be a robopain.sim.BallLaunch, got {type(self.launch).__name__}")
-
-    @property
-    def substeps(self) -> int:
-        """Physics steps per control step."""
-        return substeps_of(self.control_period, self.physics_timestep)
-
-    @property
-    def max_steps(self) -> int:
-        """Control steps of an episode that runs to the time limit."""
-        return require_time_limit(self.time_limit, self.control_period)

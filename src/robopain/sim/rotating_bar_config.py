@@ -15,6 +15,7 @@ import numpy as np
 
 from robopain.sim.checks import (
     PHYSICS_TIMESTEP,
+    ControlTiming,
     as_image_size,
     finite_tuple,
     require_finite,
@@ -32,7 +33,7 @@ MIN_BAR_SIZE = 1e-3
 
 
 @dataclass(frozen=True)
-class RotatingBarConfig:
+class RotatingBarConfig(ControlTiming):
     """The settings of :class:`robopain.sim.rotating_bar.RotatingBarEnv` (its docstring says
     what each does); sizes in m, angles in rad, times in s. Tuples are stored as floats and
     ``image_size`` / ``render_size`` as ``(height, width)``."""
@@ -138,16 +139,6 @@ class RotatingBarConfig:
         return make_reach_task(
             self.task, self.target_position, int(self.num_targets), self.target_orbit_radius, self.target_orbit_speed
         )
-
-    @property
-    def substeps(self) -> int:
-        """Physics steps per control step."""
-        return substeps_of(self.control_period, self.physics_timestep)
-
-    @property
-    def max_steps(self) -> int:
-        """Control steps of an episode that runs to the time limit."""
-        return require_time_limit(self.time_limit, self.control_period)
 
     @property
     def hold_steps(self) -> int:
