@@ -50,13 +50,15 @@ def stage_settings(config: Any, stage: str) -> dict[str, Any]:
     :data:`RUNTIME` fields are left out, at any depth of nested configs (set to their
     defaults there, so the key keeps its shape)."""
     return {
-        f.name: _without_runtime(getattr(config, f.name))
+        f.name: without_runtime(getattr(config, f.name))
         for f in dataclasses.fields(config)
         if not f.metadata.get("runtime") and stage in f.metadata.get("stages", (stage,))
     }
 
 
-def _without_runtime(value: Any) -> Any:
+def without_runtime(value: Any) -> Any:
+    """``value`` (a config dataclass; anything else is returned as it is) with every
+    :data:`RUNTIME` field, at any depth, at its default: what decides its results."""
     if not dataclasses.is_dataclass(value) or isinstance(value, type):
         return value
     changes = {}
@@ -64,7 +66,7 @@ def _without_runtime(value: Any) -> Any:
         if f.metadata.get("runtime"):
             changes[f.name] = field_default(f)
         elif dataclasses.is_dataclass(getattr(value, f.name)):
-            changes[f.name] = _without_runtime(getattr(value, f.name))
+            changes[f.name] = without_runtime(getattr(value, f.name))
     return dataclasses.replace(value, **changes) if changes else value
 
 

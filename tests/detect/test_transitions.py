@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import h5py
 import numpy as np
 import pytest
@@ -39,6 +41,23 @@ def test_the_file_holds_no_ground_truth(safe_data):
         names = set(handle) | set(handle.attrs)
     assert not names & set(GROUND_TRUTH_INFO_KEYS)
     assert names >= {"state", "action", "next_state", "episode", "split"}
+
+
+def test_batched_workers_collect_the_same_file_and_resume_a_sync_collection(tmp_path):
+    sync = collect_transitions(TINY, tmp_path / "sync.h5")
+
+    def interrupt(task, done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        collect_transitions(TINY, tmp_path / "mixed.h5", interrupt)  # two rounds in one process ...
+    batched = collect_transitions(replace(TINY, vectorization="batched"), tmp_path / "mixed.h5")  # ... the rest batched
+    assert batched.attrs["config"]["vectorization"] == "sync"  # how it ran is not what it is
+    for name in sync.splits:
+        for column in ("state", "action", "next_state", "episode"):
+            np.testing.assert_array_equal(getattr(sync.splits[name], column), getattr(batched.splits[name], column))
+    load_transitions(tmp_path / "mixed.h5", replace(TINY, vectorization="async"))  # any way of running reads it
 
 
 def test_same_seed_same_data_and_a_resumed_collection_equals_an_uninterrupted_one(tmp_path):

@@ -18,7 +18,7 @@ from typing import Any
 
 import h5py
 
-from robopain.config import build
+from robopain.config import build, without_runtime
 
 CHECKSUM: dict[str, Any] = {"fletcher32": True}
 """Creation options of every robopain HDF5 column: a Fletcher-32 checksum per chunk, so a
@@ -63,8 +63,9 @@ def recorded_settings(recorded: Any, cls: type) -> Any:
 
 
 def check_settings(path: Path, found: dict[str, Any], key: str, wanted: Any, error: type[Exception], verb: str) -> None:
-    """Refuse the file unless its ``key`` attribute records the config ``wanted``."""
-    if recorded_settings(found.get(key), type(wanted)) != wanted:
+    """Refuse the file unless its ``key`` attribute records the config ``wanted`` (settings that
+    only change how the data were made, :data:`robopain.config.RUNTIME` fields, do not count)."""
+    if without_runtime(recorded_settings(found.get(key), type(wanted))) != without_runtime(wanted):
         raise error(
             f"{path} was {verb} with a different {'configuration' if key == 'config' else key}:\n"
             f"  file:   {found.get(key)}\n  wanted: {json.dumps(asdict(wanted), sort_keys=True)}\n"

@@ -50,9 +50,11 @@ import numpy as np
 
 import robopain
 from robopain.bodies import DodgeBallBody
+from robopain.config import RUNTIME, without_runtime
 from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, episode_reset_seed, missing_file_message
 from robopain.sim.policies import HeldRandom
+from robopain.sim.vector import BatchedVectorEnv
 
 FORMAT = "robopain.safe_transitions/1"
 SPLITS = ("train", "validation", "test")
@@ -72,8 +74,10 @@ class CollectConfig:
     """Transitions to collect (rounded up to whole rounds of ``num_envs`` episodes)."""
     num_envs: int = 4
     """Environments stepped together (a Gymnasium vector env)."""
-    vectorization: Literal["sync", "async"] = "sync"
-    """``sync`` (one process; fastest for this cheap physics) or ``async`` (a process per env)."""
+    vectorization: Literal["sync", "async", "batched"] = field(default="sync", metadata=RUNTIME)
+    """``sync`` (one process), ``async`` (a process per env) or ``batched`` (blocks of envs,
+    a worker process per CPU core: :mod:`robopain.sim.vector`). The same transitions each
+    way, so a file records the collection as ``sync`` and any of them resumes or reads it."""
     max_action_hold: int = 8
     """Each random action is held for a uniform 1..max_action_hold control steps (1: i.i.d.)."""
     validation_fraction: float = 0.1
@@ -90,8 +94,8 @@ class CollectConfig:
             raise ValueError(f"transitions must be >= 1, got {self.transitions}")
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
-        if self.vectorization not in ("sync", "async"):
-            raise ValueError(f"vectorization must be 'sync' or 'async', got {self.vectorization!r}")
+        if self.vectorization not in ("sync", "async", "batched"):
+            raise ValueError(f"vectorization must be 'sync', 'async' or 'batched', got {self.vectorization!r}")
         if self.max_action_hold < 1:
             raise ValueError(f"max_action_hold must be >= 1, got {self.max_action_hold}")
         fractions = (self.validation_fraction, self.test_fraction)
@@ -148,7 +152,7 @@ class TransitionData:
 def _file_attrs(config: CollectConfig) -> dict[str, Any]:
     return {
         "format": FORMAT,
-        "config": json.dumps(asdict(config), sort_keys=True),
+        "config": json.dumps(asdict(without_runtime(config)), sort_keys=True),
         "seed": config.seed,
         "state_labels": json.dumps(config.env.state_labels),
         "num_actions": config.env.num_actions,
@@ -184,6 +188,8 @@ def _make_vector_env(config: CollectConfig):
     env_fns = [config.env.make_env for _ in range(config.num_envs)]
     if config.vectorization == "async":
         return gym.vector.AsyncVectorEnv(env_fns, context="spawn")
+    if config.vectorization == "batched":
+        return BatchedVectorEnv(env_fns, info_keys=())  # the collector reads no info
     return gym.vector.SyncVectorEnv(env_fns)
 
 
