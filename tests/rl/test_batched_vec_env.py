@@ -61,7 +61,7 @@ def test_the_learners_batched_envs_see_what_their_sync_envs_see():
     task, body = TaskConfig(task="tracking"), DodgeBallBody()
     sync, batched = (make_policy_vec_env(task, body, 3, 11, mode) for mode in ("sync", "batched"))
     try:
-        assert isinstance(batched, BatchedVecEnv) and batched.workers == min(3, multiprocessing.cpu_count())
+        assert isinstance(batched, BatchedVecEnv) and batched.workers == min(3, multiprocessing.cpu_count()) - 1
         assert_same(sync.reset(), batched.reset())
         for action in actions(3, 30, seed=2):
             a, b = sync.step(action), batched.step(action)

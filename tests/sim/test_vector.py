@@ -78,7 +78,8 @@ def test_a_killed_worker_is_a_clear_error_not_a_hang():
         victim = envs._pool.processes[1]
         os.kill(victim.pid, signal.SIGKILL)
         victim.join(timeout=10)
-        with pytest.raises(WorkerError, match=r"worker 1 \(worlds 2-3, pid \d+\) (died \(exit code -9|is gone)"):
+        # 4 worlds in 3 blocks: this process's (world 0), worker 1's (1-2), worker 2's (3)
+        with pytest.raises(WorkerError, match=r"worker 2 \(worlds 3-3, pid \d+\) (died \(exit code -9|is gone)"):
             envs.step(np.full(4, 2))
     finally:
         envs.close()

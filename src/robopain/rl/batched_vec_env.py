@@ -24,9 +24,9 @@ from robopain.sim.vector import EnvFactory, WorldPool, env_spaces, worker_count
 
 class BatchedVecEnv(VecEnv):
     """A Stable-Baselines3 ``VecEnv`` of the worlds ``env_fns`` make, stepped in ``workers``
-    processes (0: in this one); see the module docstring. ``info_keys`` as for
-    :class:`BatchedVectorEnv` (SB3's own ``terminal_observation`` and ``TimeLimit.truncated``
-    are always given)."""
+    processes (0: in this one) and, with ``step_here``, in this one too; see the module
+    docstring. ``info_keys`` as for :class:`robopain.sim.vector.BatchedVectorEnv` (SB3's own
+    ``terminal_observation`` and ``TimeLimit.truncated`` are always given)."""
 
     def __init__(
         self,
@@ -34,13 +34,13 @@ class BatchedVecEnv(VecEnv):
         workers: int | None = None,
         info_keys: Collection[str] | None = None,
         context: str = "forkserver",
+        step_here: bool = True,
     ) -> None:
         if not env_fns:
             raise ValueError("a vector env needs at least one env factory")
         observation_space, action_space, _, render_mode = env_spaces(env_fns[0])
-        self._pool = WorldPool(
-            env_fns, worker_count(workers, len(env_fns)), observation_space, True, info_keys, context
-        )
+        workers = worker_count(workers, len(env_fns))
+        self._pool = WorldPool(env_fns, workers, observation_space, True, info_keys, context, step_here)
         self._render_mode = render_mode
         super().__init__(len(env_fns), observation_space, action_space)
         self._observations = read_from_shared_memory(observation_space, self._pool.shared, self.num_envs)
@@ -67,7 +67,7 @@ class BatchedVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         if len(actions) != self.num_envs:
             raise ValueError(f"step needs one action per world ({self.num_envs}), got {len(actions)}")
-        self._actions = list(actions)
+        self._actions = actions.tolist() if isinstance(actions, np.ndarray) else list(actions)
 
     def step_wait(self):
         results = self._pool.run("step", [(block,) for block in self._pool.split(self._actions)])

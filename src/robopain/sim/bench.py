@@ -15,8 +15,9 @@ machine's noise hits all of them alike; the median over rounds is reported.
 * peer: Gymnasium's ``Hopper-v5`` with ``render_mode="rgb_array"`` at 64x64 (step +
   render) as shipped and with our fast offscreen settings, and without rendering;
 * batched: 8 eight-ball envs (camera, and state only) in :class:`robopain.sim.vector.
-  BatchedVectorEnv` with 2 workers, and beside them Gymnasium's ``AsyncVectorEnv`` over the
-  same 8 envs, total steps/s, each against one plain env;
+  BatchedVectorEnv` with its default processes (one per core: this one and a worker per
+  further core), and beside them Gymnasium's ``AsyncVectorEnv`` over the same 8 envs,
+  total steps/s, each against one plain env;
 * memory: resident set size of a fresh process holding one camera env, and what each
   eight-ball camera world beyond the first adds to a process (a worker's block);
 * Rotating Bar: physics only, the 64x64 workspace camera, and the two-arm variant's
@@ -225,7 +226,6 @@ def _time_async(env_id: str, seconds: float, seed: int) -> float:
 
 
 VECTOR_WORLDS = 8
-VECTOR_WORKERS = 2
 
 
 def _time_vector(envs: gym.vector.VectorEnv, seconds: float, seed: int) -> float:
@@ -242,7 +242,7 @@ def _time_vector(envs: gym.vector.VectorEnv, seconds: float, seed: int) -> float
 
 
 def _time_batched(camera: bool, seconds: float, seed: int) -> float:
-    envs = make_vec(EIGHT_BALL_ID, VECTOR_WORLDS, workers=VECTOR_WORKERS, camera_observation=camera)
+    envs = make_vec(EIGHT_BALL_ID, VECTOR_WORLDS, camera_observation=camera)  # a process per core
     return _time_vector(envs, seconds, seed)
 
 
@@ -457,9 +457,9 @@ FIGURE_LABELS: dict[str, str] = {
     "bar_physics": "Rotating Bar, physics only, random arm (steps/s, one core)",
     "bar_camera": "Rotating Bar, 64x64 workspace camera, random arm (steps/s, one core)",
     "bar_camera_2arms": "Rotating Bar, two arms, 64x64 camera (steps/s, one core)",
-    "batched8_camera": "batched: 8 camera envs, 8 balls, 2 workers (total steps/s)",
+    "batched8_camera": "batched: 8 camera envs, 8 balls, a process per core (total steps/s)",
     "async8_camera": "AsyncVectorEnv: the same 8 camera envs (total steps/s)",
-    "batched8_state": "batched: 8 state-only envs, 8 balls, 2 workers (total steps/s)",
+    "batched8_state": "batched: 8 state-only envs, 8 balls, a process per core (total steps/s)",
     "async8_state": "AsyncVectorEnv: the same 8 state-only envs (total steps/s)",
     "batched8_camera_vs_one_env": "batched 8 camera envs / one plain camera env (target >= 1.8)",
     "batched8_camera_vs_async8": "batched 8 camera envs / AsyncVectorEnv (target >= 2.5)",

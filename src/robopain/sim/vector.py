@@ -156,9 +156,13 @@ def _serve(pipe, parent_pipe, factories: CloudpickleWrapper, first, shared, spac
 
 
 class WorldPool:
-    """The worlds, in contiguous blocks: in this process (``workers=0``) or one block per worker
-    process; their observations in one shared batch (``shared``). Both vector-env faces
-    (:class:`BatchedVectorEnv`, :class:`robopain.rl.batched_vec_env.BatchedVecEnv`) run on one.
+    """The worlds, in contiguous blocks, and the processes that step them; their observations
+    in one shared batch (``shared``). Both vector-env faces (:class:`BatchedVectorEnv`,
+    :class:`robopain.rl.batched_vec_env.BatchedVecEnv`) run on one.
+
+    With ``step_here`` the calling process holds the first block and steps it while the
+    workers step theirs (on a machine with few cores it would otherwise sit waiting); a
+    step then costs one message to and from each worker. ``workers=0``: every world here.
 
     Args:
         factories: one picklable factory per world.
@@ -167,6 +171,7 @@ class WorldPool:
         same_step: reset an ending episode in the step that ends it (else at the next step).
         info_keys: the ``info`` keys that cross from the worlds (None: all).
         context: the multiprocessing start method of the workers.
+        step_here: the calling process steps a block of its own too.
     """
 
     def __init__(
@@ -177,52 +182,49 @@ class WorldPool:
         same_step: bool,
         info_keys: Collection[str] | None,
         context: str,
+        step_here: bool = True,
     ) -> None:
         n = len(factories)
-        blocks = max(1, min(workers, n))
+        here = step_here or workers == 0
+        blocks = max(1, min(workers + int(here), n))
         bounds = np.linspace(0, n, blocks + 1).round().astype(int)
         self.blocks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        self.local: _Worlds | None = None
-        self.pipes, self.processes = [], []
-        if workers == 0:
-            self.shared = create_shared_memory(space, n=n, ctx=multiprocessing.get_context())
-            self.local = _Worlds(factories, 0, self.shared, space, same_step, info_keys)
-            self.blocks = [(0, n)]
-            return
-        ctx = multiprocessing.get_context(context)
+        ctx = multiprocessing.get_context(context if workers else None)
         self.shared = create_shared_memory(space, n=n, ctx=ctx)
-        for a, b in self.blocks:
+        self.local: _Worlds | None = None
+        self.remote: dict[int, tuple[Any, Any]] = {}  # block -> (pipe, process)
+        if here:
+            a, b = self.blocks[0]
+            self.local = _Worlds(factories[a:b], a, self.shared, space, same_step, info_keys)
+        for w in range(int(here), len(self.blocks)):
+            a, b = self.blocks[w]
             parent, child = ctx.Pipe()
-            args = (
-                child,
-                parent,
-                CloudpickleWrapper(list(factories[a:b])),
-                a,
-                self.shared,
-                space,
-                same_step,
-                info_keys,
-            )
+            block = CloudpickleWrapper(list(factories[a:b]))
+            args = (child, parent, block, a, self.shared, space, same_step, info_keys)
             process = ctx.Process(target=_serve, args=args, name=f"robopain-worlds-{a}-{b - 1}", daemon=True)
             process.start()
             child.close()
-            self.pipes.append(parent)
-            self.processes.append(process)
-        for w in range(len(self.blocks)):
+            self.remote[w] = (parent, process)
+        for w in self.remote:
             self._receive(w)  # each worker has built its worlds
 
+    @property
+    def processes(self) -> list[Any]:
+        """The worker processes, block by block."""
+        return [process for _, process in self.remote.values()]
+
     def _what(self, w: int) -> str:
-        (a, b), process = self.blocks[w], self.processes[w]
+        (a, b), process = self.blocks[w], self.remote[w][1]
         return f"worker {w} (worlds {a}-{b - 1}, pid {process.pid})"
 
     def _send(self, w: int, command: str, data: tuple) -> None:
         try:
-            self.pipes[w].send((command, data))
+            self.remote[w][0].send((command, data))
         except (ConnectionError, OSError) as error:
             raise WorkerError(f"{self._what(w)} is gone ({error}); close this vector env and make a new one") from error
 
     def _receive(self, w: int) -> Any:
-        pipe, process, what = self.pipes[w], self.processes[w], self._what(w)
+        (pipe, process), what = self.remote[w], self._what(w)
         try:
             while not pipe.poll(POLL_SECONDS):
                 if not process.is_alive():
@@ -237,13 +239,24 @@ class WorldPool:
             raise WorkerError(f"{what} raised:\n{payload}")
         return payload
 
+    def _on_blocks(self, command: str, arguments: dict[int, tuple]) -> dict[int, Any]:
+        """``command(*arguments[w])`` on each block ``w`` named: the workers' sent first, this
+        process's stepped while they work, then the workers' answers collected."""
+        for w, data in arguments.items():
+            if w in self.remote:
+                self._send(w, command, data)
+        results = {}
+        if self.local is not None and 0 in arguments:
+            results[0] = getattr(self.local, command)(*arguments[0])
+        for w in arguments:
+            if w in self.remote:
+                results[w] = self._receive(w)
+        return results
+
     def run(self, command: str, per_block: Sequence[tuple]) -> list[Any]:
         """``command`` on every block (its arguments ``per_block[w]``); each block's result."""
-        if self.local is not None:
-            return [getattr(self.local, command)(*per_block[0])]
-        for w, data in enumerate(per_block):
-            self._send(w, command, data)
-        return [self._receive(w) for w in range(len(self.pipes))]
+        results = self._on_blocks(command, dict(enumerate(per_block)))
+        return [results[w] for w in range(len(self.blocks))]
 
     def split(self, values: Sequence[Any]) -> list[list[Any]]:
         """``values`` (one per world) in blocks."""
@@ -260,45 +273,33 @@ class WorldPool:
 
     def run_on(self, command: str, indices: Sequence[int], *args: Any) -> list[Any]:
         """``command(*args, local indices)`` on the blocks holding ``indices``; results in world order."""
-        if self.local is not None:
-            return getattr(self.local, command)(*args, list(indices))
-        targets = self.on(indices)
-        for w, local in targets:
-            self._send(w, command, (*args, local))
-        results: list[Any] = []
-        for w, _ in targets:
-            results += self._receive(w)
-        return results
+        targets = dict(self.on(indices))
+        results = self._on_blocks(command, {w: (*args, local) for w, local in targets.items()})
+        return [item for w in sorted(results) for item in results[w]]
 
     def set_attr(self, name: str, values: Sequence[Any], indices: Sequence[int]) -> None:
         """Attribute ``name`` of world ``indices[j]`` set to ``values[j]``."""
         by_world = dict(zip(indices, values, strict=True))
-        if self.local is not None:
-            self.local.set_attr(name, list(by_world.values()), list(by_world))
-            return
-        targets = self.on(list(by_world))
-        for w, local in targets:
-            a = self.blocks[w][0]
-            self._send(w, "set_attr", (name, [by_world[a + k] for k in local], local))
-        for w, _ in targets:
-            self._receive(w)
+        arguments = {
+            w: (name, [by_world[self.blocks[w][0] + k] for k in local], local) for w, local in self.on(list(by_world))
+        }
+        self._on_blocks("set_attr", arguments)
 
     def close(self) -> None:
         if self.local is not None:
             self.local.close()
-            return
-        for w in range(len(self.pipes)):
+        for w, (_, process) in self.remote.items():
             try:
-                if self.processes[w].is_alive():
+                if process.is_alive():
                     self._send(w, "close", ())
                     self._receive(w)
             except (WorkerError, OSError):
                 pass  # already gone: nothing left to close
-        for process in self.processes:
+        for _, process in self.remote.values():
             process.join(timeout=5)
             if process.is_alive():
                 process.terminate()
-        for pipe in self.pipes:
+        for pipe, _ in self.remote.values():
             pipe.close()
 
 
@@ -317,12 +318,13 @@ class BatchedVectorEnv(VectorEnv):
 
     Args:
         env_fns: one picklable factory per world (they must all make the same spaces).
-        workers: worker processes (None: one per CPU core, at most one per world; 0: none).
+        workers: worker processes (None: one per CPU core but this process's; 0: none).
         info_keys: the ``info`` keys that cross from the worlds (None: all).
         autoreset_mode: ``NEXT_STEP`` (default) or ``SAME_STEP``.
         copy: return copies of the observations (False: views of the shared batch, valid
             until the next step).
         context: the multiprocessing start method of the workers.
+        step_here: this process steps a block of the worlds too, while the workers step theirs.
     """
 
     def __init__(
@@ -333,6 +335,7 @@ class BatchedVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         copy: bool = True,
         context: str = "forkserver",
+        step_here: bool = True,
     ) -> None:
         if not env_fns:
             raise ValueError("a vector env needs at least one env factory")
@@ -348,10 +351,9 @@ class BatchedVectorEnv(VectorEnv):
         self.autoreset_mode = autoreset_mode
         self.copy = copy
         self.closed = False
-        self._pool = WorldPool(
-            env_fns, workers, self.single_observation_space, autoreset_mode == AutoresetMode.SAME_STEP, info_keys,
-            context,
-        )  # fmt: skip
+        same_step = autoreset_mode == AutoresetMode.SAME_STEP
+        space = self.single_observation_space
+        self._pool = WorldPool(env_fns, workers, space, same_step, info_keys, context, step_here)
         self._observations = read_from_shared_memory(self.single_observation_space, self._pool.shared, self.num_envs)
 
     @property
@@ -375,7 +377,7 @@ class BatchedVectorEnv(VectorEnv):
 
     def step(self, actions):
         """One control step of every world (``actions``: one per world, batched)."""
-        actions = list(actions)
+        actions = actions.tolist() if isinstance(actions, np.ndarray) else list(actions)  # cheap to send
         if len(actions) != self.num_envs:
             raise ValueError(f"step needs one action per world ({self.num_envs}), got {len(actions)}")
         results = self._pool.run("step", [(block,) for block in self._pool.split(actions)])
@@ -411,9 +413,10 @@ class BatchedVectorEnv(VectorEnv):
 
 
 def worker_count(workers: int | None, num_envs: int) -> int:
-    """Worker processes for ``num_envs`` worlds: ``workers`` (at most one per world), or one per CPU core."""
+    """Worker processes for ``num_envs`` worlds: ``workers``, or (None) one per CPU core but
+    the calling process's, which steps a block itself."""
     if workers is None:
-        return min(num_envs, multiprocessing.cpu_count())
+        return max(0, min(num_envs, multiprocessing.cpu_count()) - 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise ValueError(f"workers must be an integer >= 0 (0: the worlds step in this process), got {workers!r}")
     return min(workers, num_envs)
