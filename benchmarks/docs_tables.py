@@ -284,6 +284,36 @@ def rl_throughput() -> str:
     return "\n".join(markdown_table(("figure", "env steps/s"), rows))
 
 
+def batched_vector() -> str:
+    """Eight eight-ball worlds in the batched vector env, in Gymnasium's ``AsyncVectorEnv`` and
+    one plain env, side by side in one ``robopain sim bench`` run (``batched_vector.json``)."""
+    results = _read("batched_vector.json")
+    figures, memory = results["figures"], results["memory_mb"]
+    rows = []
+    for kind, plain, label in (("camera", "camera_8ball", "64x64 camera"), ("state", "physics_8ball", "state only")):
+        rows.append(
+            (
+                label,
+                f"{figures[f'batched8_{kind}']:,.0f}",
+                f"{figures[f'async8_{kind}']:,.0f}",
+                f"{figures[plain]:,.0f}",
+                f"{figures[f'batched8_{kind}_vs_one_env']:.2f}x",
+                f"{figures[f'batched8_{kind}_vs_async8']:.2f}x",
+            )
+        )
+    table = markdown_table(
+        ("8 worlds, 8 balls", "batched (steps/s)", "AsyncVectorEnv", "one plain env", "batched / one env",
+         "batched / AsyncVectorEnv"),
+        rows,
+    )  # fmt: skip
+    world = f"Each camera world beyond the first in a process adds {memory['rss_per_further_world_mb']:.1f} MB RSS."
+    ceiling = (
+        f"The same run's ceiling check: two processes that each burn a plain camera env's step time "
+        f"reach {figures['busy_async2_speedup']:.2f}x one (`busy_async2_speedup`)."
+    )
+    return "\n".join([*table, "", world, ceiling])
+
+
 def _bar_seed_figures(evaluation: dict, learner: str) -> list[dict[str, float]]:
     """Success rate, strikes and damage per episode of each training seed of ``learner``."""
     figures = []
@@ -493,6 +523,7 @@ def detection_by_impulse() -> str:
 
 BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
+    "batched-vector": batched_vector,
     "fear-thesis": anticipation_accuracy(
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
     ),
