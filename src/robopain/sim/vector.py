@@ -86,9 +86,10 @@ class _Worlds:
         return infos
 
     def step(self, actions: Sequence[Any]) -> list[tuple]:
-        """Per world: ``(reward, terminated, truncated, info, final observation or None,
-        reset info or None)``; the final observation and reset info are set when the world
-        was reset in this step (``same_step``) or by this step (``NEXT_STEP``)."""
+        """Per world: ``(reward, terminated, truncated, info, final observation, reset info)``;
+        the last two are set when the world's episode ended and it was reset in this step
+        (``same_step``), None otherwise. Without ``same_step`` a world whose episode ended
+        is reset by its next step instead (reward 0, its reset ``info``)."""
         out = []
         for k, (env, action) in enumerate(zip(self.envs, actions, strict=True)):
             if self.ended[k]:  # NEXT_STEP: this step resets the world and ignores its action
