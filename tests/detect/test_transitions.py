@@ -20,6 +20,22 @@ from tests.fixtures import SMALL_COLLECT
 TINY = CollectConfig(transitions=4800, num_envs=2, seed=1, validation_fraction=0.3, test_fraction=0.3)
 
 
+def interrupt_after(rounds: int):
+    """A progress callback that stops a collection once ``rounds`` rounds are written."""
+
+    def interrupt(task, done, total):
+        if done == rounds:
+            raise KeyboardInterrupt
+
+    return interrupt
+
+
+def assert_same_transitions(a, b) -> None:
+    for name in a.splits:
+        for column in ("state", "action", "next_state", "episode"):
+            np.testing.assert_array_equal(getattr(a.splits[name], column), getattr(b.splits[name], column))
+
+
 def test_layout_splits_and_metadata(safe_data):
     total = sum(len(s) for s in safe_data.splits.values())
     assert total == SMALL_COLLECT.rounds * SMALL_COLLECT.num_envs * SMALL_COLLECT.episode_steps
@@ -45,36 +61,22 @@ def test_the_file_holds_no_ground_truth(safe_data):
 
 def test_batched_workers_collect_the_same_file_and_resume_a_sync_collection(tmp_path):
     sync = collect_transitions(TINY, tmp_path / "sync.h5")
-
-    def interrupt(task, done, total):
-        if done == 2:
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        collect_transitions(TINY, tmp_path / "mixed.h5", interrupt)  # two rounds in one process ...
+        collect_transitions(TINY, tmp_path / "mixed.h5", interrupt_after(2))  # two rounds in one process ...
     batched = collect_transitions(replace(TINY, vectorization="batched"), tmp_path / "mixed.h5")  # ... the rest batched
     assert batched.attrs["config"]["vectorization"] == "sync"  # how it ran is not what it is
-    for name in sync.splits:
-        for column in ("state", "action", "next_state", "episode"):
-            np.testing.assert_array_equal(getattr(sync.splits[name], column), getattr(batched.splits[name], column))
+    assert_same_transitions(sync, batched)
     load_transitions(tmp_path / "mixed.h5", replace(TINY, vectorization="async"))  # any way of running reads it
 
 
 def test_same_seed_same_data_and_a_resumed_collection_equals_an_uninterrupted_one(tmp_path):
     whole = collect_transitions(TINY, tmp_path / "whole.h5")
-
-    def interrupt(task, done, total):
-        if done == 3:
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        collect_transitions(TINY, tmp_path / "resumed.h5", interrupt)
+        collect_transitions(TINY, tmp_path / "resumed.h5", interrupt_after(3))
     with pytest.raises(TransitionDataError, match="incomplete"):
         load_transitions(tmp_path / "resumed.h5")
     resumed = collect_transitions(TINY, tmp_path / "resumed.h5")
-    for name in whole.splits:
-        for column in ("state", "action", "next_state", "episode"):
-            np.testing.assert_array_equal(getattr(whole.splits[name], column), getattr(resumed.splits[name], column))
+    assert_same_transitions(whole, resumed)
 
 
 def test_a_file_from_another_configuration_is_refused(tmp_path):

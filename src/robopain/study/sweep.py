@@ -200,12 +200,13 @@ def run_trial(
     return record
 
 
-def _read(path: Path) -> Any | None:
+def read_json_file(path: Path) -> Any | None:
+    """The JSON document at ``path``, or None when there is no such file."""
     return json.loads(path.read_text()) if path.is_file() else None
 
 
 def finished_trial(out_dir: Path, trial: Trial) -> dict[str, Any] | None:
-    record = _read(out_dir / "trials" / trial.id / "result.json")
+    record = read_json_file(out_dir / "trials" / trial.id / "result.json")
     return record if record and record.get("settings") == trial.settings else None
 
 

@@ -4,7 +4,6 @@ starts as a hard-linked copy of it."""
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from pathlib import Path
@@ -14,7 +13,7 @@ from robopain.config import as_json_data
 from robopain.study.report import selected_rows
 from robopain.study.run import RUN_PROFILES, RunConfig, needed_for, run_study, study_stages
 from robopain.study.stages import clear, dependents
-from robopain.study.sweep import SweepConfig, SweptStudy
+from robopain.study.sweep import SweepConfig, SweptStudy, read_json_file
 
 
 def touched_stages(base: RunConfig, config: RunConfig) -> set[str]:
@@ -26,24 +25,20 @@ def touched_stages(base: RunConfig, config: RunConfig) -> set[str]:
 def run_metrics(run_dir: Path) -> dict[str, Any]:
     """One row of a study run's headline numbers (the parts it has run)."""
     row: dict[str, Any] = {}
-    detect = _read(run_dir / "detect" / "evaluation.json")
+    detect = read_json_file(run_dir / "detect" / "evaluation.json")
     if detect:
         for graded in selected_rows(detect):  # the handed-on detector, with our threshold (no ground truth)
             if graded["threshold rule"].startswith("ours"):
                 keys = ("FP", "FN", "hits", "AUROC", "trajectory AUROC", "validation loss")
                 row |= {key: graded[key] for key in keys}
-    anticipate = _read(run_dir / "anticipate" / "evaluation.json")
+    anticipate = read_json_file(run_dir / "anticipate" / "evaluation.json")
     if anticipate:
         for mode, grades in anticipate["grades"].items():
             row[f"{mode} accuracy"] = grades["test"]["ground truth"]["accuracy"]
-    rl = _read(run_dir / "rl" / "evaluation.json")
+    rl = read_json_file(run_dir / "rl" / "evaluation.json")
     if rl:
         row |= {f"hits {name}": figures["hits"] for name, figures in rl["agents"].items()}
     return row
-
-
-def _read(path: Path) -> Any | None:
-    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def _link_copy(source: Path, target: Path) -> None:
