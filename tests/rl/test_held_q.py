@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from robopain.rl.fear import FearConfig
 from robopain.rl.held_q import (
+    SAMPLE_KEYS,
     HeldQAgent,
     HeldQConfig,
     _Collector,
@@ -23,6 +24,8 @@ from robopain.rl.held_q import (
     safety_logits,
     train_heldq,
 )
+from robopain.rl.networks import make_network
+from robopain.rl.tasks import make_policy_vec_env
 from robopain.study.rl import RLConfig, _feels_fear, _learner_settings, load_agent
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv, trained_blind_to_ground_truth
 from tests.rl.test_rewards import _detector
@@ -130,6 +133,37 @@ def test_with_policy_iteration_a_sample_takes_its_action_for_one_decision_then_f
     assert set(first_actions) == {0, 1, 2, 3, 4}  # a commitment's first action is drawn at random
     side = np.where(samples["frames"].reshape(len(samples["action"]), -1).max(1) == 255, 0, 4)
     np.testing.assert_array_equal(samples["hurt"], samples["action"] == side)  # only the first decision can hurt
+
+
+def _camera_round(greedy, follow: bool, skip_frames: bool, round_number: int) -> tuple[dict[str, np.ndarray], int]:
+    """One collection round on two one-ball camera envs (ground-truth reward: quick and
+    detector-free): its samples and how many camera frames the envs rendered."""
+    venv = make_policy_vec_env(ONE_BALL, BODY, 2, 7, reward="ground_truth_hits")
+    rendered = []
+    for env in venv.envs:
+        camera = env.unwrapped._camera
+        render = camera.render
+        camera.render = lambda data, render=render: rendered.append(1) or render(data)
+    config = HeldQConfig(num_envs=2, horizon=9, action_repeat=3, explore_decisions=4, samples_per_hold=2)
+    collector = _Collector(venv, config, np.random.default_rng(4), greedy, follow, round_number)
+    collector.skips_frames &= skip_frames
+    collector.run(venv.reset(), 2 * 400)
+    venv.close()
+    return collector.arrays(), len(rendered)
+
+
+@pytest.mark.parametrize("round_kind", ["first", "greedy", "policy iteration"])
+def test_unread_camera_frames_are_left_unrendered_and_the_samples_stay_the_same(round_kind):
+    torch.manual_seed(0)
+    network = make_network("cnn", (6, 16, 16), len(BODY.state_labels), 5, HeldQConfig().widths).eval()
+    greedy = None if round_kind == "first" else (lambda observations: greedy_actions(network, observations, 0.05))
+    follow = round_kind == "policy iteration"
+    every_frame, rendered_all = _camera_round(greedy, follow, skip_frames=False, round_number=2)
+    only_read, rendered_read = _camera_round(greedy, follow, skip_frames=True, round_number=2)
+    assert len(every_frame["action"]) > 20
+    for key in SAMPLE_KEYS:
+        np.testing.assert_array_equal(only_read[key], every_frame[key], err_msg=key)
+    assert rendered_read < 0.8 * rendered_all  # frames were skipped, and no sample saw a skipped one
 
 
 def test_policy_iteration_fits_the_samples_of_its_last_rounds_only():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from robopain.sim import BallLaunch, DodgeBallEnv
+from robopain.sim import BallLaunch, DodgeBallEnv, RotatingBarEnv
 from robopain.sim.checks import PhysicsInstabilityError
 from robopain.sim.dodgeball import ROBOT_BOUNDING_RADIUS, STATE_LABELS
 
@@ -67,6 +67,24 @@ def test_resolution_is_configurable_and_the_camera_sees_a_scene():
     assert image.shape == (48, 80, 3)
     assert image.std() > 5  # sky, floor and horizon, not a blank buffer
     assert not np.array_equal(image[0], image[-1])
+
+
+@pytest.mark.parametrize("make", [lambda: DodgeBallEnv(1), lambda: RotatingBarEnv()], ids=["dodgeball", "rotating-bar"])
+def test_a_step_renders_no_frame_while_frames_are_not_wanted_and_the_physics_stays_the_same(make):
+    plain, skipping = make(), make()
+    plain.reset(seed=3)
+    skipping.reset(seed=3)
+    skipping.want_camera_frame(False)
+    for _ in range(6):
+        action = plain.action_space.sample()
+        rendered, *_ = plain.step(action)
+        blank, *_ = skipping.step(action)
+        assert not blank["image"].any() and rendered["image"].std() > 5
+        np.testing.assert_array_equal(blank["state"], rendered["state"])
+    again, _ = skipping.reset(seed=4)
+    assert again["image"].std() > 5  # a reset always renders
+    skipping.want_camera_frame(True)
+    assert skipping.step(skipping.action_space.sample())[0]["image"].std() > 5
 
 
 def test_multisampled_camera_shades_the_small_ball_by_pixel_coverage():

@@ -24,7 +24,11 @@ action, whether any of the next horizon steps hurt)``; its label is exact for "h
 from s" whatever the behaviour before it, so every round's samples stay valid. After each
 round the network (the thesis' variant-1 CNN, :mod:`robopain.rl.networks`, one output
 per action) is fitted by binary cross-entropy on all samples so far, its output the
-log-odds of *not* being hurt; :class:`HeldQAgent` grades it.
+log-odds of *not* being hurt; :class:`HeldQAgent` grades it. Collection renders only the
+camera frames some decision will read (the two at each decision that reads its
+observation: a sample, the greedy policy), through
+:meth:`robopain.sim.camera_env.CameraEnv.want_camera_frame`; the samples are the same as
+with every frame rendered, at about half the cost per step.
 
 Optionally, from round ``improve_from_round`` on, training turns into policy iteration:
 a commitment holds its drawn action for one decision only and then follows the greedy
@@ -178,14 +182,19 @@ class _Collector:
         self.pending: list[list[list]] = [[] for _ in range(n)]
         """Per env, the samples of its commitment still being labelled: ``[observation, action, steps left, hurt]``."""
         self.samples: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
+        self.skips_frames = _can_skip_frames(venv)
+        self.frames_wanted = np.ones(n, dtype=bool)
 
     def _free_decisions(self, n: int) -> np.ndarray:
         return self.rng.integers(self.config.explore_decisions + 1, size=n)
 
     def run(self, observations: dict[str, np.ndarray], steps: int) -> dict[str, np.ndarray]:
         """Step every env ``steps // num_envs`` times from ``observations``; returns the last ones."""
-        for _ in range(max(steps // self.venv.num_envs, 1)):
+        count = max(steps // self.venv.num_envs, 1)
+        for step in range(count):
             self._decide(observations)
+            # the next round decides at once on the last observations: their two frames are rendered
+            self._want_frames(self._frames_read_soon() if step < count - 2 else np.ones_like(self.frames_wanted))
             observations, rewards, dones, infos = self.venv.step(self.actions)
             self._record(np.asarray(rewards) < 0, np.asarray(dones, dtype=bool))
         return observations
@@ -209,6 +218,37 @@ class _Collector:
         if playing.any():
             self.actions[playing] = self._behaviour(observations, playing)
             self.free_left[playing] -= 1
+
+    def _frames_read_soon(self) -> np.ndarray:
+        """Per env, whether the observation the coming step returns may be read, as the current
+        frame of the decision after that step or as the previous frame of the one after it
+        (called after :meth:`_decide`; in doubt, True). A reset's observation, which an episode's
+        end brings, is always rendered, and the frame before it is never read."""
+        repeat = self.config.action_repeat
+        sampled_steps = self.config.samples_per_hold * repeat
+        # uncommitted: a decision reads its observation unless it is a first round's free play
+        decides = ((self.since_decision + 1) % repeat == 0) | ((self.since_decision + 2) % repeat == 0)
+        free_reads = decides & ((self.greedy is not None) | (self.free_left <= 1))
+
+        # committed: a sampled decision reads it, and so does a followed one, and the free play after the end
+        def reads_at(held: np.ndarray) -> np.ndarray:
+            on_decision = held % repeat == 0
+            return on_decision & ((held < sampled_steps) | (self.follow & (held > 0)))
+
+        steps_left = np.array([max((sample[2] for sample in pending), default=0) for pending in self.pending])
+        ends_soon = steps_left <= 2
+        committed_reads = reads_at(self.held_steps + 1) | reads_at(self.held_steps + 2) | ends_soon
+        return np.where(self.committed, committed_reads, free_reads)
+
+    def _want_frames(self, wanted: np.ndarray) -> None:
+        """Tell the envs whose choice changed whether their next steps render their camera."""
+        if not self.skips_frames:
+            return
+        for value in (True, False):
+            changed = np.flatnonzero((wanted == value) & (self.frames_wanted != value))
+            if len(changed):
+                self.venv.env_method("want_camera_frame", value, indices=changed.tolist())
+        self.frames_wanted = wanted.copy()
 
     def _behaviour(self, observations: dict[str, np.ndarray], playing: np.ndarray) -> np.ndarray:
         n = int(playing.sum())
@@ -253,6 +293,16 @@ class _Collector:
     def arrays(self) -> dict[str, np.ndarray]:
         dtypes = {"action": np.int64, "hurt": bool, "env": np.int64, "round": np.int64}
         return {key: np.asarray(values, dtype=dtypes.get(key)) for key, values in self.samples.items()}
+
+
+def _can_skip_frames(venv: VecEnv) -> bool:
+    """Whether ``venv``'s envs can leave unread camera frames unrendered
+    (:meth:`robopain.sim.camera_env.CameraEnv.want_camera_frame`)."""
+    try:
+        venv.env_method("want_camera_frame", True)
+    except AttributeError:
+        return False
+    return True
 
 
 def read_samples(path: Path) -> dict[str, np.ndarray]:

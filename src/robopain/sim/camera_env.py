@@ -40,6 +40,21 @@ class CameraEnv(gym.Env):
         self.model.vis.quality.offsamples = self.camera_samples  # read when a renderer makes its context
         self._camera = CameraRenderer(self.model, *self.image_size, self.camera_name) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, self.overview_name) if render_mode else None
+        self._camera_frame_wanted = True
+
+    def want_camera_frame(self, wanted: bool) -> None:
+        """Whether :meth:`step` renders the observation camera (True, the default). While
+        False, a step's observation carries an all-zero ``image`` instead of a rendered one
+        and costs only its physics: for a caller that will not read those frames, such as a
+        learner that looks only every few steps. :meth:`reset` always renders."""
+        self._camera_frame_wanted = bool(wanted)
+
+    def _camera_image(self, stepped: bool) -> np.ndarray:
+        """The observation camera's image, ``uint8 (H, W, 3)``: rendered, or all zeros after a
+        step (``stepped``) while :meth:`want_camera_frame` is off."""
+        if stepped and not self._camera_frame_wanted:
+            return np.zeros((*self.image_size, 3), dtype=np.uint8)
+        return self._camera.render(self.data)
 
     def render(self) -> np.ndarray | None:
         """Third-person RGB view, ``uint8 (height, width, 3)`` at ``render_size``."""

@@ -455,7 +455,7 @@ class DodgeBallEnv(CameraEnv):
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
         observation = {"state": self._state() if state is None else state}
         if self.camera_observation:
-            observation["image"] = self._camera.render(self.data)
+            observation["image"] = self._camera_image(stepped=state is not None)
         self._last_observation = observation
         return observation
 

@@ -377,7 +377,7 @@ class RotatingBarEnv(CameraEnv):
             )
             observation["bar"] = np.array([math.cos(angle), math.sin(angle), speed], dtype=np.float32)
         if self.camera_observation:
-            observation["image"] = self._camera.render(self.data)
+            observation["image"] = self._camera_image(stepped=state is not None)
         self._last_observation = observation
         return observation
 
