@@ -10,6 +10,9 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
+from robopain.rl import evaluation
+from robopain.rl.agents import BlindfoldedAgent
+from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig
 from robopain.rl.held_q import (
     SAMPLE_KEYS,
@@ -25,7 +28,8 @@ from robopain.rl.held_q import (
     train_heldq,
 )
 from robopain.rl.networks import make_network
-from robopain.rl.tasks import make_policy_vec_env
+from robopain.rl.tasks import make_policy_env, make_policy_vec_env
+from robopain.sim.render import CameraRenderer
 from robopain.study.rl import RLConfig, _feels_fear, _learner_settings, load_agent
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv, trained_blind_to_ground_truth
 from tests.rl.test_rewards import _detector
@@ -164,6 +168,51 @@ def test_unread_camera_frames_are_left_unrendered_and_the_samples_stay_the_same(
     for key in SAMPLE_KEYS:
         np.testing.assert_array_equal(only_read[key], every_frame[key], err_msg=key)
     assert rendered_read < 0.8 * rendered_all  # frames were skipped, and no sample saw a skipped one
+
+
+class _LooksAtFrames(torch.nn.Module):
+    """A stand-in network whose safety logits swing with the mean pixel of each frame, so
+    that its choice changes whenever what it sees changes."""
+
+    def forward(self, observations, state=None, resets=None):
+        frames = observations["frames"][0].float()
+        previous, current = frames[:, :3].mean((1, 2, 3)), frames[:, 3:].mean((1, 2, 3))
+        actions = torch.arange(5, dtype=torch.float32)
+        return torch.sin(300 * current[:, None] + 700 * previous[:, None] + actions)[None], None
+
+
+@pytest.mark.parametrize("blindfolded", [False, True])
+def test_grading_renders_only_the_frames_the_policy_reads_and_grades_the_same(blindfolded, monkeypatch):
+    network = _LooksAtFrames()
+    protocol = EvaluationConfig(seeds=1, simulations=3, num_envs=2, seed=5)
+    rendered = []
+    render = CameraRenderer.render
+    monkeypatch.setattr(CameraRenderer, "render", lambda self, data: rendered.append(1) or render(self, data))
+
+    def grade() -> tuple[list[int], np.ndarray, int]:
+        """The actions that moved a robot (not those asked for envs whose episode had ended),
+        the damage of each episode, and the frames rendered."""
+        rendered.clear()
+        agent = HeldQAgent(network, "heldq", HeldQConfig(action_repeat=3))
+        agent = BlindfoldedAgent(agent) if blindfolded else agent
+        asked, act = [], agent.act
+        agent.act = lambda observations, starts: asked.append(act(observations, starts).copy()) or asked[-1]
+        result = evaluate_agent(agent, lambda camera: make_policy_env(ONE_BALL, BODY, camera), protocol)
+        steps, calls, taken = result.steps[0], iter(asked), []
+        for first in range(0, len(steps), protocol.num_envs):
+            lengths = steps[first : first + protocol.num_envs]
+            for step in range(max(lengths)):
+                actions = next(calls)
+                taken += [int(actions[i]) for i, length in enumerate(lengths) if step < length]
+        return taken, result.damage, len(rendered)
+
+    only_read_actions, only_read_damage, only_read = grade()
+    monkeypatch.setattr(evaluation, "frames_read_next", lambda agent: True)
+    every_actions, every_damage, every_frame = grade()
+    assert blindfolded or len(set(every_actions)) > 1  # the seeing policy's choice follows its frames
+    assert only_read_actions == every_actions
+    np.testing.assert_array_equal(only_read_damage, every_damage)
+    assert only_read < (0.1 if blindfolded else 0.8) * every_frame
 
 
 def test_policy_iteration_fits_the_samples_of_its_last_rounds_only():

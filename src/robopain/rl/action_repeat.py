@@ -82,6 +82,11 @@ class RepeatedActions:
     def reset(self) -> None:
         self._actions, self._held = None, 0
 
+    def decides_within(self, calls: int) -> bool:
+        """Whether one of the next ``calls`` calls of :meth:`act` decides afresh (not counting
+        the fresh decisions that episode starts bring)."""
+        return self._actions is None or self._held + calls > self.action_repeat
+
     def act(self, decide, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         episode_starts = np.asarray(episode_starts, dtype=bool)
         fresh = (

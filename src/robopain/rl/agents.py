@@ -38,6 +38,14 @@ class Agent(Protocol):
         """Actions ``int (B,)`` for observations with a leading env axis ``B``; ``episode_starts`` bool ``(B,)``."""
 
 
+def frames_read_next(agent: Agent) -> bool:
+    """Whether ``agent`` may read the camera frames of the observations the next step
+    returns: its own ``frames_read_next()`` where it has one (an agent that looks only every
+    few steps, or never), else True. The evaluation leaves unread frames unrendered."""
+    says = getattr(agent, "frames_read_next", None)
+    return True if says is None else bool(says())
+
+
 class FixedAgent:
     """A fixed policy of :mod:`robopain.sim.policies`: ``"stationary"``, ``"random"``
     or a constant action ``"0"``-``"4"``."""
@@ -115,6 +123,10 @@ class BlindfoldedAgent:
 
     def attach(self, envs: Sequence[gym.Env]) -> None:
         self.agent.attach(envs)
+
+    def frames_read_next(self) -> bool:
+        """A blindfolded agent reads no frame."""
+        return False
 
     def seed(self, seed: int) -> None:
         self.agent.seed(seed)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from robopain.rl.agents import Agent
+from robopain.rl.agents import Agent, frames_read_next
+from robopain.sim.camera_env import CameraEnv
 from robopain.sim.episodes import BatchPolicy, episode_seed, play_episodes
 
 
@@ -95,7 +96,7 @@ def evaluate_agent(
             for first in range(0, config.simulations, config.num_envs):
                 simulations = list(range(first, min(first + config.num_envs, config.simulations)))
                 round_seeds = [config.episode_seed(seed, k) for k in simulations]
-                results = play_episodes(envs[: len(simulations)], _batched(agent, discrete), round_seeds)
+                results = play_episodes(envs[: len(simulations)], _batched(agent, discrete, envs), round_seeds)
                 for k, result in zip(simulations, results, strict=True):
                     hits[seed, k], damage[seed, k] = result.hits, result.damage
                     steps[seed, k], success[seed, k] = result.steps, result.success
@@ -108,13 +109,18 @@ def evaluate_agent(
             env.close()
 
 
-def _batched(agent: Agent, discrete: bool) -> BatchPolicy:
+def _batched(agent: Agent, discrete: bool, envs: list[gym.Env]) -> BatchPolicy:
     """The agent as a :data:`BatchPolicy`: called for every env of the round (ended ones too),
-    with each observation key stacked along a leading env axis."""
+    with each observation key stacked along a leading env axis. Camera envs render the next
+    step's frames only where the agent may read them (:func:`robopain.rl.agents.frames_read_next`)."""
+    cameras = [env.unwrapped for env in envs if isinstance(env.unwrapped, CameraEnv)]
 
     def act(observations: list[dict[str, np.ndarray]], starts: np.ndarray, running: np.ndarray) -> list:
         stacked = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
         actions = np.asarray(agent.act(stacked, starts))
+        wanted = frames_read_next(agent)
+        for camera in cameras:
+            camera.want_camera_frame(wanted)
         return [int(a) for a in actions] if discrete else list(actions)
 
     return act

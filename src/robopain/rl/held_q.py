@@ -363,6 +363,11 @@ class HeldQAgent:
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         return self._repeat.act(self._decide, observations, episode_starts)
 
+    def frames_read_next(self) -> bool:
+        """Whether the next observations' frames may be read: at the next decision, as its
+        current frames, or at the one after the next step, as its previous ones."""
+        return self._repeat.decides_within(2)
+
     def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         return greedy_actions(self.network, observations, self.config.switch_margin)
 
