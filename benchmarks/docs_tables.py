@@ -118,23 +118,32 @@ def eight_ball_agents(folder: str) -> Callable[[], str]:
     return render
 
 
-def _blind_references(evaluation: dict) -> tuple[str, float, float]:
-    """An RL evaluation's best constant action, its hits per simulation and the weave's."""
+def _blind_references(evaluation: dict, seeds: int | None = None) -> tuple[str, float, float]:
+    """An RL evaluation's best constant action, its hits per simulation and the weave's (over
+    its first ``seeds`` evaluation seeds only, when given)."""
     agents = evaluation["agents"]
+    if seeds is not None:
+        hits = evaluation["hits"]
+        agents = {name: {"hits": _mean([v for row in hits[name][:seeds] for v in row])} for name in agents}
     name = best_constant(agents)
     return name, agents[name]["hits"], agents["weave"]["hits"]
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
 
 
 def heldq_validation(rows: tuple[tuple[str, str, tuple[str, ...], str], ...]) -> Callable[[], str]:
     """Held-action Q on validation episodes, from ``benchmarks/heldq_margins.py`` files:
     ``(task, env steps label, margins files, baselines evaluation file)`` rows, one line per
-    switch margin, beside the best constant action and the weave on the same episodes."""
+    switch margin, beside the best constant action and the weave on the same episodes (the
+    validation seeds the row was graded on)."""
 
     def render() -> str:
         lines = []
         for task, steps, margins, baselines in rows:
-            name, best, weave = _blind_references(_read(baselines))
             for row in (row for path in margins for row in _read(path)["rows"]):
+                name, best, weave = _blind_references(_read(baselines), len(row["per seed"]))
                 hits = row["hits per simulation"]
                 seeds = ", ".join(f"{v:.2f}" for v in row["per seed"])
                 lines.append((task, steps, f"{row['switch_margin']:g}",
@@ -321,6 +330,60 @@ def _bar_seed_figures(evaluation: dict, learner: str) -> list[dict[str, float]]:
         episodes = {key: [v for row in rows for v in row] for key, rows in policy.items()}
         figures.append({key: sum(map(float, values)) / len(values) for key, values in episodes.items()})
     return figures
+
+
+BAR_AGENT_LABELS = {
+    "task": "`task` (PPO, task reward)",
+    "task_pain": "`task_pain` (PPO, task reward + pain)",
+    "reach": "`reach` (inverse kinematics, blind to the bar)",
+    "stationary": "`stationary`",
+}
+
+
+def rl_bar_default() -> str:
+    """The Rotating Bar RL study's default: every agent's success, strikes and damage."""
+    agents = _read("rl_bar_default/evaluation.json")["summary"]["agents"]
+    rows = []
+    for name, figures in agents.items():
+        spread = figures["policies"] > 1
+        success = f"{100 * figures['success']:.1f} %" + (f" ± {100 * figures['success_std']:.1f} %" if spread else "")
+        strikes = f"{figures['strikes']:.2f}" + (f" ± {figures['strikes_std']:.2f}" if spread else "")
+        time = figures["time_to_success"]
+        rows.append((BAR_AGENT_LABELS.get(name, f"`{name}`"), success, "-" if time != time else f"{time:.2f} s",
+                     strikes, f"{100 * figures['strike_free']:.0f} %", f"{figures['damage']:.1f}"))  # fmt: skip
+    columns = ("agent", "success rate", "time to success", "strikes / episode", "strike-free episodes",
+               "damage (N s / episode)")  # fmt: skip
+    return "\n".join(markdown_table(columns, rows))
+
+
+def rl_bar_sensitive_1m() -> str:
+    """Per training seed: 1,000,000-step pain learners on the sensitive detector's pain against
+    the task learners of the same seeds and steps (the warm-up run's, trained on the task alone)."""
+    pain = []
+    for name in ("rl_bar_ens5_1m/evaluation_seeds01.json", "rl_bar_ens5_1m/evaluation_seed2.json"):
+        evaluation = _read(name)
+        pain += zip(evaluation["config"]["seeds"], _bar_seed_figures(evaluation, "task_pain"), strict=True)
+    warmup = _read("rl_bar_warmup/evaluation.json")
+    task = dict(zip(warmup["config"]["seeds"], _bar_seed_figures(warmup, "task"), strict=True))
+    rows, means = [], {"task": [], "pain": []}
+    for seed, p in pain:
+        t = task[seed]
+        means["task"].append(t)
+        means["pain"].append(p)
+        change = "- (gave the task up)" if p["success"] < 0.5 else f"{100 * (p['strikes'] / t['strikes'] - 1):.0f} %"
+        rows.append((seed, f"{100 * t['success']:.0f} %", f"{t['strikes']:.2f}", f"{t['damage']:.1f}",
+                     f"{100 * p['success']:.0f} %", f"{p['strikes']:.2f}", f"{p['damage']:.2f}", change))  # fmt: skip
+
+    def mean(side: str, key: str) -> float:
+        return sum(figures[key] for figures in means[side]) / len(means[side])
+
+    overall = 100 * (mean("pain", "strikes") / mean("task", "strikes") - 1)
+    rows.append(("mean", f"{100 * mean('task', 'success'):.1f} %", f"{mean('task', 'strikes'):.2f}",
+                 f"{mean('task', 'damage'):.1f}", f"{100 * mean('pain', 'success'):.1f} %",
+                 f"{mean('pain', 'strikes'):.2f}", f"{mean('pain', 'damage'):.2f}", f"{overall:.0f} %"))  # fmt: skip
+    columns = ("seed", "`task` success", "`task` strikes", "`task` damage (N s)", "`task_pain` success",
+               "`task_pain` strikes", "`task_pain` damage (N s)", "strikes vs `task`")  # fmt: skip
+    return "\n".join(markdown_table(columns, rows))
 
 
 def rl_bar_warmup() -> str:
@@ -643,12 +706,37 @@ TABLES: dict[str, Callable[[], str]] = {
         )
     ),
     "detector-speed": detector_speed,
+    "rl-bar-default": rl_bar_default,
+    "rl-bar-sensitive-1m": rl_bar_sensitive_1m,
     "rl-bar-warmup": rl_bar_warmup,
     "rl-throughput": rl_throughput,
     "rl-tracking": eight_ball_agents("rl_tracking"),
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
+    "heldq-default-validation": heldq_validation(
+        tuple(
+            (
+                f"tracking, free play at margin {margin}",
+                f"{30_000 * rounds:,}",
+                files,
+                "heldq_validation/tracking_600k/evaluation.json",
+            )
+            for margin, rounds, files in (
+                (0, 1, ("heldq_default_validation/margin0_rounds1.json",)),
+                (0, 2, ("heldq_default_validation/margin0_rounds2.json",)),
+                (
+                    0,
+                    3,
+                    (
+                        "heldq_default_validation/margin0_rounds3.json",
+                        "heldq_default_validation/margin0_rounds3_4x50.json",
+                    ),
+                ),
+                (0.45, 3, ("heldq_default_validation/chosen_margins.json",)),
+            )
+        )
+    ),  # fmt: skip
     "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(
         (

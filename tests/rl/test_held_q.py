@@ -358,6 +358,16 @@ def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named
     config = RL_PROFILES.load(f"heldq-{task}", None, [])
     assert config.task.task == task and config.learners == ("heldq_cnn",) and config.blindfold
     assert config.heldq.env_steps <= 1_000_000 and config.evaluation.seeds * config.evaluation.simulations == 500
+    assert config.heldq.switch_margin == 0.0  # free play without a margin, as the kept policies were trained
+
+
+def test_the_small_default_trains_held_action_q_as_validated_beside_the_thesis_policy_gradient():
+    from robopain.study.rl import DEFAULT_HELDQ, RL_PROFILES
+
+    config = RL_PROFILES.load("default", None, [])
+    assert config.learners == ("reinforce_convirnn", "heldq_cnn") and config.heldq == DEFAULT_HELDQ
+    assert (DEFAULT_HELDQ.env_steps, DEFAULT_HELDQ.rounds, DEFAULT_HELDQ.switch_margin) == (90_000, 3, 0.45)
+    assert config.task.task == "tracking"
 
 
 def test_a_longer_run_continues_a_finished_shorter_one_and_a_shorter_one_is_refused(tmp_path):

@@ -68,14 +68,31 @@ REFERENCES = ("weave",)
 full speed, turning back near the lane's ends)."""
 
 
+DEFAULT_HELDQ = HeldQConfig(
+    env_steps=90_000,
+    rounds=3,
+    num_envs=8,
+    horizon=64,
+    samples_per_hold=8,
+    explore_decisions=8,
+    epochs=3,
+    switch_margin=0.45,
+)
+"""Held-action Q of the small default: the ``heldq-tracking`` profile's settings in 3 rounds
+of 30,000 env steps, acting (in free play and when graded) with a switch margin of 0.45.
+Chosen on the validation episodes (4 x 50 from reset seed 60,000): hit 0.66 times per
+simulation there, 0.51x the best constant action (see the RL docs)."""
+
+
 @dataclass(frozen=True)
 class RLConfig:
     """The intrinsic-reward RL study; the defaults are the small embedded run."""
 
     task: TaskConfig = field(default_factory=TaskConfig)
     """The eight-ball task (``tracking``: the refined one; ``thesis``: the thesis' volley)."""
-    learners: tuple[str, ...] = ("reinforce_convirnn", "ppo_cnn")
-    """Learners to train and grade (:data:`LEARNERS`)."""
+    learners: tuple[str, ...] = ("reinforce_convirnn", "heldq_cnn")
+    """Learners to train and grade (:data:`LEARNERS`): by default the thesis' Monte-Carlo
+    policy gradient and held-action Q."""
     reward: IntrinsicRewardConfig = field(default_factory=IntrinsicRewardConfig, metadata=decides("rl_train"))
     """The intrinsic reward's variant."""
     fear: FearConfig = field(default_factory=FearConfig, metadata=decides("rl_train"))
@@ -88,10 +105,9 @@ class RLConfig:
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000), metadata=decides("rl_train"))
     """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner; ``ppo_blind``
     uses the ``combined`` extractor: an MLP of two layers of ``widths.hidden``)."""
-    heldq: HeldQConfig = field(
-        default_factory=lambda: HeldQConfig(env_steps=12_000, num_envs=4), metadata=decides("rl_train")
-    )
-    """Held-action Q (the ``heldq_cnn`` and ``heldq_ground_truth`` learners)."""
+    heldq: HeldQConfig = field(default_factory=lambda: DEFAULT_HELDQ, metadata=decides("rl_train"))
+    """Held-action Q (the ``heldq_cnn`` and ``heldq_ground_truth`` learners); the default is
+    :data:`DEFAULT_HELDQ`."""
     evaluation: EvaluationConfig = field(
         default_factory=lambda: EvaluationConfig(seeds=2, simulations=10), metadata=decides("rl_evaluation")
     )
