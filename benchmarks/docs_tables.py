@@ -714,6 +714,12 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
+    "heldq-ground-truth-tracking-seeds": heldq_seeds(
+        HELDQ_TRACKING_SEEDS[0][1],
+        ((0, "heldq_ground_truth_tracking/evaluation.json"),),
+        {0: ("heldq_ground_truth_tracking/validation_margins.json",)},
+        learner="heldq_ground_truth",
+    ),
     "heldq-default-validation": heldq_validation(
         tuple(
             (
