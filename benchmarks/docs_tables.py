@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from robopain.study.rl_report import COLUMNS, best_constant, table_rows
+from robopain.study.rl_report import AGENT_LABELS, COLUMNS, best_constant, table_rows
 from robopain.tables import markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -205,6 +205,46 @@ def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: st
             }
         )
     return rows
+
+
+CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] = {
+    "thesis": (
+        ("rl_blind_thesis/evaluation.json", None, ("stationary", "random", "0", "1", "3", "4", "weave", "oracle")),
+        ("rl_blind_thesis/evaluation.json", 0, ("ppo_blind",)),
+        ("rl_thesis/evaluation.json", 0, ("ppo_cnn",)),
+    ),
+    "tracking": (
+        ("rl_blind/evaluation.json", None, ("stationary", "random", "0", "1", "3", "4", "weave", "oracle")),
+        ("rl_blind/evaluation.json", 0, ("ppo_blind",)),
+        ("rl_tracking/evaluation.json", 0, ("ppo_cnn", "reinforce_convirnn", "ppo_ground_truth")),
+        *((path, seed, ("heldq_cnn", "heldq_cnn_blindfolded")) for seed, path in HELDQ_TRACKING_SEEDS),
+        ("heldq_ground_truth_tracking/evaluation.json", 0, ("heldq_ground_truth", "heldq_ground_truth_blindfolded")),
+    ),
+}
+"""Per task, the graded results of chapter 5 (10 x 50 graded episodes from reset seed 40,000):
+``(evaluation file, training seed of its learners or None for fixed and scripted policies,
+agents)``; the first row's file holds the baselines every ratio is taken against."""
+
+
+def chapter5() -> str:
+    """Every agent graded on each eight-ball task's graded episodes, per training seed, with
+    its ratio to the best constant action and to the weave of the same episodes."""
+    lines = []
+    for task, sources in CHAPTER5_GRADED.items():
+        reference = _read(sources[0][0])
+        best_name, best, weave = _blind_references(reference)
+        for path, seed, agents in sources:
+            graded = _read(path)
+            if graded["config"]["evaluation"] != reference["config"]["evaluation"]:
+                raise ValueError(f"{path} was graded on other episodes than {sources[0][0]}")
+            for name in agents:
+                figures = graded["agents"][name]
+                label = AGENT_LABELS.get(name, f"`{name}`") + (" (the best)" if name == best_name else "")
+                lines.append((task, label, "-" if seed is None else seed, f"{figures['hits']:.3f}",
+                              f"{figures['hits_seed_sd']:.3f}", f"{figures['hits'] / best:.2f}",
+                              f"{figures['hits'] / weave:.2f}"))  # fmt: skip
+    columns = ("task", "agent", "training seed", "hits/sim", "s.d. over graded seeds", "x best constant", "x weave")
+    return "\n".join(markdown_table(columns, lines))
 
 
 def heldq_seeds(
@@ -714,6 +754,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-thesis-validation-1m": eight_ball_agents("rl_thesis_validation_1m"),
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
+    "chapter5": chapter5,
     "heldq-ground-truth-tracking-seeds": heldq_seeds(
         HELDQ_TRACKING_SEEDS[0][1],
         ((0, "heldq_ground_truth_tracking/evaluation.json"),),
