@@ -396,6 +396,33 @@ def rl_bar_default() -> str:
     return "\n".join(markdown_table(columns, rows))
 
 
+def rl_blind_exploration() -> str:
+    """Blind PPO's exploration options (``rl_blind_ppo.py --variants``): greedy and sampled hits
+    per simulation on the first 4 x 50 protocol episodes, most hit first."""
+    results = [json.loads(path.read_text()) for path in sorted((RESULTS / "rl_blind_ppo_exploration").glob("*.json"))]
+    results.sort(key=lambda result: -result["hits_per_simulation"]["greedy"])
+    rows = []
+    for result in results:
+        settings, hits = result["settings"], result["hits_per_simulation"]
+        label = [f"action repeat {settings['action_repeat']}"]
+        entropy = settings["ent_coef"]
+        label.append(
+            "no entropy bonus"
+            if entropy == 0
+            else f"entropy bonus {entropy:g}" + (" annealed to 0" if settings["anneal"] else "")
+        )
+        if settings["learning_rate"] != 3e-4:
+            label.append(f"learning rate {settings['learning_rate']:g}")
+        if settings["start_spread"] > 0:
+            label.append(f"exploring starts +-{settings['start_spread']:g} m")
+        if settings["env_steps"] != 1_000_000:
+            label.append(f"{settings['env_steps']:,} env steps")
+        rows.append((", ".join(label), f"{hits['greedy']:.3f}", f"{hits['sampling']:.3f}", f"{hits['weave']:.3f}",
+                     f"{result['seconds'] / 60:.0f} min"))  # fmt: skip
+    columns = ("blind PPO, pain reward", "greedy", "sampling", "the weave", "training")
+    return "\n".join(markdown_table(columns, rows))
+
+
 def rl_bar_sensitive_1m() -> str:
     """Per training seed: 1,000,000-step pain learners on the sensitive detector's pain against
     the task learners of the same seeds and steps (the warm-up run's, trained on the task alone)."""
@@ -748,6 +775,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "detector-speed": detector_speed,
     "rl-bar-default": rl_bar_default,
     "rl-bar-sensitive-1m": rl_bar_sensitive_1m,
+    "rl-blind-exploration": rl_blind_exploration,
     "rl-bar-warmup": rl_bar_warmup,
     "rl-throughput": rl_throughput,
     "rl-tracking": eight_ball_agents("rl_tracking"),

@@ -2,7 +2,7 @@
 
 Trains the ``ppo_blind`` learner of ``robopain rl`` (PPO with an MLP of two 64-unit
 layers on the robot's proprioception and its last action only - no frames, so no
-rendering and no CNN: about 2,200 env steps/s on the 2-core VM, eight times the camera
+rendering and no CNN: about 2,200 env steps/s on the 2-core reference machine, eight times the camera
 learners' rate - rewarded by a saved detector's pain) with the learners' exploration
 options: action repeat, exploring starts, an entropy bonus annealed linearly to 0 over
 70 % of training. It then grades the policy greedily and by sampling on the evaluation
@@ -11,10 +11,14 @@ which starts from the origin) beside the scripted weave
 (:class:`robopain.rl.agents.WeaveAgent`) and prints where its actions go, by position
 along the lane. ``--out DIR`` keeps the learner there (a finished one of the same
 settings is loaded, not trained again: ``--out runs/rl-blind/learners/ppo_blind`` with
-the ``--profile blind`` recipe's flags below inspects that profile's learner).
+the ``--profile blind`` recipe's flags below inspects that profile's learner). ``--variants
+DIR`` compares the exploration options of ``EXPLORATION_VARIANTS`` side by side, one result
+file each (``benchmarks/results/rl_blind_ppo_exploration/``, the docs' table of them).
 
     python benchmarks/rl_blind_ppo.py --detector runs/default/detect/detector.pt \\
         --env-steps 3000000 --action-repeat 4 --start-spread 1.2 --ent-coef 0.05 --anneal
+    python benchmarks/rl_blind_ppo.py --detector runs/default/detect/detector.pt \\
+        --variants benchmarks/results/rl_blind_ppo_exploration
 """
 
 from __future__ import annotations
@@ -72,6 +76,20 @@ def blind_config(args: argparse.Namespace) -> RLConfig:
     return RLConfig(learners=("ppo_blind",), ppo=ppo, training_start_spread=args.start_spread)
 
 
+#: The exploration options compared side by side (``--variants DIR``), each a change to the
+#: defaults of the flags below: 1,000,000 env steps, action repeat 4, entropy bonus 0.01, no
+#: exploring starts, learning rate 3e-4, training seed 0.
+EXPLORATION_VARIANTS: dict[str, dict] = {
+    "repeat4_ent0.01_400k": {"env_steps": 400_000},
+    "repeat4_ent0": {"ent_coef": 0.0},
+    "repeat8_ent0": {"action_repeat": 8, "ent_coef": 0.0},
+    "repeat4_ent0.05": {"ent_coef": 0.05},
+    "repeat4_lr1e-4_starts1.2": {"learning_rate": 1e-4, "start_spread": 1.2},
+    "repeat4_starts1.2": {"start_spread": 1.2},
+    "repeat4_starts1.2_ent0.05_anneal": {"start_spread": 1.2, "ent_coef": 0.05, "anneal": True},
+}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--detector", default="runs/default/detect/detector.pt")
@@ -84,8 +102,33 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seeds", type=int, default=4, help="evaluation seeds (x 50 simulations)")
     parser.add_argument("--out", type=Path, help="the learner's directory (default: a temporary one)")
+    parser.add_argument(
+        "--variants",
+        type=Path,
+        metavar="DIR",
+        help="train and grade every one of EXPLORATION_VARIANTS in turn (the other flags are their "
+        "defaults), each result into DIR/<variant>.json; variants whose file exists are skipped, "
+        "so an interrupted comparison resumes",
+    )
     args = parser.parse_args()
+    if args.variants is None:
+        print(json.dumps(train_and_grade(args), indent=1))
+        return
+    if args.out is not None:
+        parser.error("--out keeps one learner: leave it out with --variants")
+    args.variants.mkdir(parents=True, exist_ok=True)
+    for name, changes in EXPLORATION_VARIANTS.items():
+        path = args.variants / f"{name}.json"
+        if path.exists():
+            print(f"{name}: {path} exists, skipped")
+            continue
+        result = train_and_grade(argparse.Namespace(**{**vars(args), **changes}))
+        path.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"{name}: {result['hits_per_simulation']} -> {path}")
 
+
+def train_and_grade(args: argparse.Namespace) -> dict:
+    """Train the learner the flags describe (or load the finished one in ``args.out``), grade it."""
     detector = PerturbationDetector.load(args.detector)
     config = blind_config(args)
     with tempfile.TemporaryDirectory() as scratch:
@@ -93,8 +136,8 @@ def main() -> None:
         model = train_learner(config, "ppo_blind", detector, args.out or Path(scratch)).model
         seconds = time.perf_counter() - started
         result = grade(model, config, detector, args.seeds)
-    result = {"settings": {**vars(args), "out": str(args.out)}, "seconds": round(seconds, 1), **result}
-    print(json.dumps(result, indent=1))
+    settings = {key: str(value) if isinstance(value, Path) else value for key, value in vars(args).items()}
+    return {"settings": settings, "seconds": round(seconds, 1), **result}
 
 
 def grade(model, config: RLConfig, detector: PerturbationDetector, seeds: int) -> dict:
