@@ -17,7 +17,9 @@ from pathlib import Path
 
 from docs_tables import HELDQ_TRACKING_SEEDS, graded_seeds
 from markers import replace_between
+from robopain.rl.learners import LEARNER_SPECS
 from robopain.study.report import anticipation_rows, detection_rows, eight_ball_rows
+from robopain.study.rl_report import best_constant
 from robopain.tables import markdown_table
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -73,6 +75,16 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
             out.append((f"ch. 5, {task}: {agent}, hits per simulation (x the best constant action)",
                         "1x (a constant action)" if learner else "-", f"{hits} ({ratio}x)",
                         "<= 0.5x" if learner else "-", folder))  # fmt: skip
+    default = _read("default_run/rl_evaluation.json")
+    best = default["agents"][best_constant(default["agents"])]["hits"]
+    graded = default["config"]["evaluation"]
+    for name in default["config"]["learners"]:
+        hits = default["agents"][name]["hits"]
+        thesis_reference = LEARNER_SPECS[name].algorithm == "reinforce"
+        out.append((f"`make run`, tracking task: {name}, hits per simulation, graded {graded['seeds']} x "
+                    f"{graded['simulations']} (x the best constant action)", "1x (a constant action)",
+                    f"{hits:.3f} ({hits / best:.2f}x)", "- (the thesis' learner)" if thesis_reference else "<= 0.9x",
+                    "default_run"))  # fmt: skip
     rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, "heldq_cnn")
     ratios, weave = [row["x best constant"] for row in rows], [row["x weave"] for row in rows]
     out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only), x the best constant action, each of "
