@@ -25,6 +25,7 @@ from robopain.rl.held_q import (
     is_heldq_checkpoint,
     read_samples,
     safety_logits,
+    shifted_frames,
     train_heldq,
 )
 from robopain.rl.networks import make_network
@@ -231,9 +232,11 @@ def test_policy_iteration_fits_the_samples_of_its_last_rounds_only():
         HeldQConfig(improve_from_round=1)
 
 
-def test_heldq_learns_from_what_it_sees_which_held_action_hurts(tmp_path):
+@pytest.mark.parametrize("frame_shift", [0, 2])
+def test_heldq_learns_from_what_it_sees_which_held_action_hurts(tmp_path, frame_shift):
     torch.manual_seed(0)
-    config = HeldQConfig(env_steps=4 * 1200, rounds=2, num_envs=4, horizon=6, action_repeat=2, epochs=15, seed=2)
+    config = HeldQConfig(env_steps=4 * 1200, rounds=2, num_envs=4, horizon=6, action_repeat=2, epochs=15, seed=2,
+                         frame_shift=frame_shift)  # fmt: skip
     network = train_heldq(ScriptedVecEnv(num_envs=4, seed=5), config, tmp_path)
     probe = ScriptedVecEnv(num_envs=2)
     probe.side[:] = [0, 4]
@@ -296,9 +299,34 @@ def test_heldq_reads_no_detector_on_ground_truth_and_no_fear():
     assert _learner_settings(config, "heldq_cnn", detector)["detector"] == detector.fingerprint()
 
 
+def test_random_shifts_move_each_samples_image_within_the_shift_and_all_its_channels_alike():
+    frames = np.zeros((200, 6, 9, 9), dtype=np.uint8)
+    frames[:, :, 4, 4] = np.arange(1, 7, dtype=np.uint8)  # one lit pixel per channel, in the middle
+    generator = torch.Generator().manual_seed(0)
+    assert shifted_frames(frames, 0, generator) is frames
+    moved = shifted_frames(frames, 2, generator)
+    assert moved.shape == frames.shape and moved.dtype == np.uint8
+    offsets = set()
+    for sample in moved:
+        lit = np.argwhere(sample[0] > 0)
+        assert len(lit) == 1  # moved, not smeared: the edges repeated are dark
+        row, column = lit[0]
+        assert abs(row - 4) <= 2 and abs(column - 4) <= 2
+        assert (sample[:, row, column] == np.arange(1, 7)).all() and sample.sum() == 21  # every channel alike
+        offsets.add((row - 4, column - 4))
+    assert len(offsets) == 25  # every offset of -2..2 along both axes is drawn
+    edge = np.zeros((1, 1, 5, 5), dtype=np.uint8)
+    edge[..., 0] = 200  # a bright left column
+    lefts = [shifted_frames(edge, 1, generator)[0, 0, :, :2] for _ in range(50)]
+    assert any((left == 200).all() for left in lefts)  # shifted right: the edge column is repeated
+
+
 def test_heldq_settings_are_checked():
     with pytest.raises(ValueError, match="horizon"):
         HeldQConfig(horizon=0)
+    for shift in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="frame_shift"):
+            HeldQConfig(frame_shift=shift)
     with pytest.raises(ValueError, match="epsilon"):
         HeldQConfig(epsilon=1.5)
     with pytest.raises(ValueError, match="action_repeat"):

@@ -120,6 +120,11 @@ class HeldQConfig:
     keeps estimates of near-equal actions from making the robot dither."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
+    frame_shift: int = 0
+    """Random-shift augmentation of the fit (DrQ: Kostrikov, Yarats & Fergus 2020): each
+    training sample's frames move by a random whole-pixel offset of up to this many pixels
+    along each image axis, both frames alike, the edge pixels repeated into the gap; 0:
+    none. Held-out scores and the policy read the frames as they are."""
     holdout_envs: int = 1
     """The samples of the last this many envs are not trained on: ``progress.csv`` logs the
     network's loss and accuracy on them (0: train on every sample)."""
@@ -142,6 +147,8 @@ class HeldQConfig:
             raise ValueError(
                 f"heldq.improve_from_round must be 0 (no policy iteration) or >= 2, got {self.improve_from_round}"
             )
+        if isinstance(self.frame_shift, bool) or not isinstance(self.frame_shift, int) or self.frame_shift < 0:
+            raise ValueError(f"heldq.frame_shift must be a whole number of pixels >= 0, got {self.frame_shift!r}")
         if self.explore_decisions < 0:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
         if not 0.0 <= self.epsilon <= 1.0:
@@ -379,9 +386,32 @@ def safety_logits(network: PolicyNetwork, observations: dict[str, np.ndarray]) -
     return network(batch)[0][0]
 
 
-def _held_logits(network: PolicyNetwork, samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
-    """The safety logit of each sample's held action, ``(len(index),)``."""
-    batch = {key: torch.as_tensor(samples[key][index])[None] for key in OBSERVATION_KEYS}
+def shifted_frames(frames: np.ndarray, shift: int, generator: torch.Generator) -> np.ndarray:
+    """``frames (B, C, H, W)``, each sample's image moved by its own random offset of
+    ``-shift..shift`` pixels along each axis (all its channels alike), the edge pixels
+    repeated into the gap; the same shape and dtype."""
+    if shift == 0:
+        return frames
+    count, channels, height, width = frames.shape
+    padded = np.pad(frames, ((0, 0), (0, 0), (shift, shift), (shift, shift)), mode="edge")
+    offsets = torch.randint(0, 2 * shift + 1, (count, 2), generator=generator).numpy()
+    rows = (offsets[:, 0, None] + np.arange(height))[:, None, :, None]
+    columns = (offsets[:, 1, None] + np.arange(width))[:, None, None, :]
+    return padded[np.arange(count)[:, None, None, None], np.arange(channels)[None, :, None, None], rows, columns]
+
+
+def _held_logits(
+    network: PolicyNetwork,
+    samples: dict[str, np.ndarray],
+    index: np.ndarray,
+    augment: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> torch.Tensor:
+    """The safety logit of each sample's held action, ``(len(index),)``; ``augment`` maps
+    the batch's frames first."""
+    batch = {key: samples[key][index] for key in OBSERVATION_KEYS}
+    if augment is not None:
+        batch["frames"] = augment(batch["frames"])
+    batch = {key: torch.as_tensor(value)[None] for key, value in batch.items()}
     return network(batch)[0][0].gather(1, torch.as_tensor(samples["action"][index])[:, None])[:, 0]
 
 
@@ -390,7 +420,9 @@ def _safe(samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
 
 
 def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], config: HeldQConfig, generator) -> float:
-    """``config.epochs`` passes of binary cross-entropy on ``samples``; returns the last epoch's mean loss."""
+    """``config.epochs`` passes of binary cross-entropy on ``samples`` (frames shifted by up
+    to ``config.frame_shift`` pixels); returns the last epoch's mean loss."""
+    augment = partial(shifted_frames, shift=config.frame_shift, generator=generator) if config.frame_shift else None
     network.train()
     count = len(samples["action"])
     loss_total, seen = 0.0, 0
@@ -400,7 +432,7 @@ def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], confi
         for start in range(0, count, config.batch_size):
             index = order[start : start + config.batch_size]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
-                _held_logits(network, samples, index), _safe(samples, index)
+                _held_logits(network, samples, index, augment), _safe(samples, index)
             )
             optimiser.zero_grad()
             loss.backward()
