@@ -5,9 +5,10 @@ layers on the robot's proprioception and its last action only - no frames, so no
 rendering and no CNN: about 2,200 env steps/s on the 2-core reference machine, eight times the camera
 learners' rate - rewarded by a saved detector's pain) with the learners' exploration
 options: action repeat, exploring starts, an entropy bonus annealed linearly to 0 over
-70 % of training. It then grades the policy greedily and by sampling on the evaluation
-protocol's episodes (the first ``--seeds`` seeds x 50 of ``robopain rl evaluate``,
-which starts from the origin) beside the scripted weave
+70 % of training. It then grades the policy greedily and by sampling on the validation
+episodes (the first ``--seeds`` seeds x 50 of the RL stage's validation range, reset
+seeds from 60,000, where choices are made; the graded episodes are left to ``robopain rl
+evaluate``), from the origin, beside the scripted weave
 (:class:`robopain.rl.agents.WeaveAgent`) and prints where its actions go, by position
 along the lane. ``--out DIR`` keeps the learner there (a finished one of the same
 settings is loaded, not trained again: ``--out runs/rl-blind/learners/ppo_blind`` with
@@ -27,14 +28,15 @@ import argparse
 import json
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 import robopain.sim  # noqa: F401  (headless GL before MuJoCo)
 from robopain.detect.detector import PerturbationDetector
-from robopain.rl.agents import WeaveAgent
-from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
+from robopain.rl.agents import FixedAgent, WeaveAgent
+from robopain.rl.evaluation import evaluate_agent
 from robopain.rl.networks import NetworkConfig
 from robopain.rl.ppo import PPOConfig, SB3Agent
 from robopain.rl.tasks import make_policy_env
@@ -100,7 +102,7 @@ def main() -> None:
     parser.add_argument("--anneal", action="store_true", help="entropy bonus to 0 over 70 %% of training")
     parser.add_argument("--learning-rate", type=float, default=3e-4)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seeds", type=int, default=4, help="evaluation seeds (x 50 simulations)")
+    parser.add_argument("--seeds", type=int, default=4, help="validation seeds (x 50 simulations)")
     parser.add_argument("--out", type=Path, help="the learner's directory (default: a temporary one)")
     parser.add_argument(
         "--variants",
@@ -141,20 +143,27 @@ def train_and_grade(args: argparse.Namespace) -> dict:
 
 
 def grade(model, config: RLConfig, detector: PerturbationDetector, seeds: int) -> dict:
-    """Greedy and sampled hits per simulation beside the weave's, and the sampled action mix."""
+    """Greedy and sampled hits per simulation beside the weave's and the best constant action's,
+    and the sampled action mix."""
     body = detector.env_config()
 
     def grading_env(camera: bool = False):
         return make_policy_env(config.task, body, camera=False)
 
-    protocol = EvaluationConfig(seeds=seeds, simulations=50)
+    protocol = replace(config.validation, seeds=seeds, simulations=50)
     hits = {
         "greedy": evaluate_agent(SB3Agent(model, "blind", True), grading_env, protocol).hits.mean(),
         "sampling": evaluate_agent(SB3Agent(model, "blind", False), grading_env, protocol).hits.mean(),
         "weave": evaluate_agent(WeaveAgent(), grading_env, protocol).hits.mean(),
     }
+    constants = {str(a): evaluate_agent(FixedAgent(str(a)), grading_env, protocol).hits.mean() for a in range(5)}
+    best = min(constants, key=constants.get)
+    hits["best constant"] = constants[best]
+    episodes = protocol.reset_seeds
     return {
+        "episodes": f"validation, reset seeds {episodes.start}-{episodes.stop - 1}",
         "hits_per_simulation": {name: round(float(value), 3) for name, value in hits.items()},
+        "best_constant_action": ACTION_NAMES[int(best)],
         "action_mix_sampled": action_mix(model, grading_env),
         "actions": list(ACTION_NAMES),
     }
