@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -102,6 +104,8 @@ def test_rl_bar_trains_both_learners_grades_them_and_reuses_finished_runs(tmp_pa
     assert agents["reach"]["success"] > 0 and agents["stationary"]["strikes"] == 0
     assert "strike_reduction" in result.summary["comparison"]
     assert "| task_pain |" in (out / "evaluation.md").read_text()
+    recorded = json.loads((out / "evaluation.json").read_text())["provenance"]
+    assert recorded["dependencies"]["mujoco"] == mujoco.__version__  # what the figures depend on
 
 
 def test_a_detector_of_another_body_a_missing_one_or_a_bad_config_is_refused(tmp_path, capsys):

@@ -29,6 +29,7 @@ from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.bodies import ArmBody
 from robopain.config import Profiles, as_json_data
 from robopain.detect.detector import PerturbationDetector
+from robopain.provenance import provenance
 from robopain.rl.agents import ArmPolicyAgent
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
@@ -165,6 +166,7 @@ def run_bar_rl(
         out / "evaluation.json",
         {
             "config": as_json_data(config),
+            "provenance": provenance(),
             "summary": summary,
             "episodes": {
                 name: [
