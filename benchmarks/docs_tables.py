@@ -398,7 +398,8 @@ def rl_bar_default() -> str:
 
 def rl_blind_exploration() -> str:
     """Blind PPO's exploration options (``rl_blind_ppo.py --variants``): greedy and sampled hits
-    per simulation on the first 4 x 50 protocol episodes, most hit first."""
+    per simulation on the 4 x 50 validation episodes beside the best constant action and the
+    weave there, most hit first."""
     results = [json.loads(path.read_text()) for path in sorted((RESULTS / "rl_blind_ppo_exploration").glob("*.json"))]
     results.sort(key=lambda result: -result["hits_per_simulation"]["greedy"])
     rows = []
@@ -417,9 +418,13 @@ def rl_blind_exploration() -> str:
             label.append(f"exploring starts +-{settings['start_spread']:g} m")
         if settings["env_steps"] != 1_000_000:
             label.append(f"{settings['env_steps']:,} env steps")
-        rows.append((", ".join(label), f"{hits['greedy']:.3f}", f"{hits['sampling']:.3f}", f"{hits['weave']:.3f}",
+        best = hits["best constant"]
+        rows.append((", ".join(label), f"{hits['greedy']:.3f} ({hits['greedy'] / best:.2f}x)",
+                     f"{hits['sampling']:.3f} ({hits['sampling'] / best:.2f}x)",
+                     f"{best:.3f} ({result['best_constant_action']})", f"{hits['weave']:.3f}",
                      f"{result['seconds'] / 60:.0f} min"))  # fmt: skip
-    columns = ("blind PPO, pain reward", "greedy", "sampling", "the weave", "training")
+    columns = ("blind PPO, pain reward", "greedy (x best constant)", "sampling (x best constant)",
+               "best constant action", "the weave", "training")  # fmt: skip
     return "\n".join(markdown_table(columns, rows))
 
 
@@ -812,6 +817,18 @@ TABLES: dict[str, Callable[[], str]] = {
             )
         )
     ),  # fmt: skip
+    "heldq-frame-shift": heldq_validation(
+        tuple(
+            (
+                f"tracking, training seed {seed}, frame shift {shift}",
+                "90,000",
+                (f"heldq_frame_shift/seed{seed}_shift{shift}.json",),
+                "heldq_validation/tracking_600k/evaluation.json",
+            )
+            for seed in range(5)
+            for shift in (0, 4)
+        )
+    ),
     "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(
         (

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 import robopain.sim  # noqa: F401  (headless GL before MuJoCo)
+from robopain.atomic import write_json_atomic
 from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import evaluate_agent
@@ -125,7 +126,7 @@ def main() -> None:
             print(f"{name}: {path} exists, skipped")
             continue
         result = train_and_grade(argparse.Namespace(**{**vars(args), **changes}))
-        path.write_text(json.dumps(result, indent=1) + "\n")
+        write_json_atomic(path, result)  # whole or not at all: a half-written file would be skipped
         print(f"{name}: {result['hits_per_simulation']} -> {path}")
 
 

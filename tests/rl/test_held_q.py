@@ -394,7 +394,8 @@ def test_the_small_default_trains_held_action_q_as_validated_beside_the_thesis_p
 
     config = RL_PROFILES.load("default", None, [])
     assert config.learners == ("reinforce_convirnn", "heldq_cnn") and config.heldq == DEFAULT_HELDQ
-    assert (DEFAULT_HELDQ.env_steps, DEFAULT_HELDQ.rounds, DEFAULT_HELDQ.switch_margin) == (90_000, 3, 0.45)
+    chosen = (DEFAULT_HELDQ.env_steps, DEFAULT_HELDQ.rounds, DEFAULT_HELDQ.switch_margin, DEFAULT_HELDQ.frame_shift)
+    assert chosen == (90_000, 3, 0.45, 4)
     assert config.task.task == "tracking"
 
 

@@ -77,11 +77,14 @@ DEFAULT_HELDQ = HeldQConfig(
     explore_decisions=8,
     epochs=3,
     switch_margin=0.45,
+    frame_shift=4,
 )
 """Held-action Q of the small default: the ``heldq-tracking`` profile's settings in 3 rounds
-of 30,000 env steps, acting (in free play and when graded) with a switch margin of 0.45.
-Chosen on the validation episodes (4 x 50 from reset seed 60,000): hit 0.66 times per
-simulation there, 0.51x the best constant action (see the RL docs)."""
+of 30,000 env steps, acting (in free play and when graded) with a switch margin of 0.45,
+its fit augmented by random shifts of up to 4 pixels. Chosen on the validation episodes
+(4 x 50 from reset seed 60,000): over training seeds 0-4 hit 0.78 times per simulation
+there (0.60x the best constant action; training seed 0: 0.55), against 0.86 without the
+shifts (see the RL docs)."""
 
 
 @dataclass(frozen=True)
