@@ -829,6 +829,21 @@ TABLES: dict[str, Callable[[], str]] = {
             for shift in (0, 4)
         )
     ),
+    "heldq-frame-shift-600k": heldq_validation(
+        tuple(
+            (
+                f"tracking, training seed {seed}, frame shift {shift}",
+                "600,000",
+                files,
+                "heldq_validation/tracking_600k/evaluation.json",
+            )
+            for seed in (0, 1)
+            for shift, files in (
+                (0, HELDQ_TRACKING_MARGINS[seed]),
+                (4, (f"heldq_frame_shift/600k_seed{seed}_shift4.json",)),
+            )
+        )
+    ),
     "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(
         (
