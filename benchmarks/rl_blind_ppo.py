@@ -120,51 +120,71 @@ def main() -> None:
     if args.out is not None:
         parser.error("--out keeps one learner: leave it out with --variants")
     args.variants.mkdir(parents=True, exist_ok=True)
+    references = None  # the weave's and the constants' hits: the same for every variant
     for name, changes in EXPLORATION_VARIANTS.items():
         path = args.variants / f"{name}.json"
         if path.exists():
             print(f"{name}: {path} exists, skipped")
             continue
-        result = train_and_grade(argparse.Namespace(**{**vars(args), **changes}))
+        variant = argparse.Namespace(**{**vars(args), **changes})
+        references = references or blind_references(
+            blind_config(variant), PerturbationDetector.load(args.detector), args.seeds
+        )
+        result = train_and_grade(variant, references)
         write_json_atomic(path, result)  # whole or not at all: a half-written file would be skipped
         print(f"{name}: {result['hits_per_simulation']} -> {path}")
 
 
-def train_and_grade(args: argparse.Namespace) -> dict:
-    """Train the learner the flags describe (or load the finished one in ``args.out``), grade it."""
+def train_and_grade(args: argparse.Namespace, references: dict | None = None) -> dict:
+    """Train the learner the flags describe (or load the finished one in ``args.out``), grade
+    it; ``references`` are :func:`blind_references` of the same episodes (measured if None)."""
     detector = PerturbationDetector.load(args.detector)
     config = blind_config(args)
+    references = references or blind_references(config, detector, args.seeds)
     with tempfile.TemporaryDirectory() as scratch:
         started = time.perf_counter()
         model = train_learner(config, "ppo_blind", detector, args.out or Path(scratch)).model
         seconds = time.perf_counter() - started
-        result = grade(model, config, detector, args.seeds)
+        result = grade(model, config, detector, args.seeds, references)
     settings = {key: str(value) if isinstance(value, Path) else value for key, value in vars(args).items()}
     return {"settings": settings, "seconds": round(seconds, 1), **result}
 
 
-def grade(model, config: RLConfig, detector: PerturbationDetector, seeds: int) -> dict:
-    """Greedy and sampled hits per simulation beside the weave's and the best constant action's,
-    and the sampled action mix."""
+def _protocol_and_env(config: RLConfig, detector: PerturbationDetector, seeds: int):
+    """The first ``seeds`` x 50 validation episodes, and the state-only env to play them in."""
     body = detector.env_config()
 
     def grading_env(camera: bool = False):
         return make_policy_env(config.task, body, camera=False)
 
-    protocol = replace(config.validation, seeds=seeds, simulations=50)
+    return replace(config.validation, seeds=seeds, simulations=50), grading_env
+
+
+def blind_references(config: RLConfig, detector: PerturbationDetector, seeds: int) -> dict:
+    """The weave's hits per simulation and the best constant action's (and which it is) on
+    the episodes :func:`grade` plays."""
+    protocol, grading_env = _protocol_and_env(config, detector, seeds)
+    constants = {a: evaluate_agent(FixedAgent(str(a)), grading_env, protocol).hits.mean() for a in range(5)}
+    best = min(constants, key=constants.get)
+    weave = evaluate_agent(WeaveAgent(), grading_env, protocol).hits.mean()
+    return {"weave": weave, "best constant": constants[best], "best_constant_action": ACTION_NAMES[best]}
+
+
+def grade(model, config: RLConfig, detector: PerturbationDetector, seeds: int, references: dict) -> dict:
+    """Greedy and sampled hits per simulation beside ``references`` (:func:`blind_references`),
+    and the sampled action mix."""
+    protocol, grading_env = _protocol_and_env(config, detector, seeds)
     hits = {
         "greedy": evaluate_agent(SB3Agent(model, "blind", True), grading_env, protocol).hits.mean(),
         "sampling": evaluate_agent(SB3Agent(model, "blind", False), grading_env, protocol).hits.mean(),
-        "weave": evaluate_agent(WeaveAgent(), grading_env, protocol).hits.mean(),
+        "weave": references["weave"],
+        "best constant": references["best constant"],
     }
-    constants = {str(a): evaluate_agent(FixedAgent(str(a)), grading_env, protocol).hits.mean() for a in range(5)}
-    best = min(constants, key=constants.get)
-    hits["best constant"] = constants[best]
     episodes = protocol.reset_seeds
     return {
         "episodes": f"validation, reset seeds {episodes.start}-{episodes.stop - 1}",
         "hits_per_simulation": {name: round(float(value), 3) for name, value in hits.items()},
-        "best_constant_action": ACTION_NAMES[int(best)],
+        "best_constant_action": references["best_constant_action"],
         "action_mix_sampled": action_mix(model, grading_env),
         "actions": list(ACTION_NAMES),
     }

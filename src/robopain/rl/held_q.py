@@ -422,7 +422,7 @@ def _safe(samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
 def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], config: HeldQConfig, generator) -> float:
     """``config.epochs`` passes of binary cross-entropy on ``samples`` (frames shifted by up
     to ``config.frame_shift`` pixels); returns the last epoch's mean loss."""
-    augment = partial(shifted_frames, shift=config.frame_shift, generator=generator) if config.frame_shift else None
+    augment = partial(shifted_frames, shift=config.frame_shift, generator=generator)  # no draws at 0
     network.train()
     count = len(samples["action"])
     loss_total, seen = 0.0, 0
