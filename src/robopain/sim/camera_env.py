@@ -103,6 +103,11 @@ class CameraEnv(gym.Env):
                     self._record_contacts()
         else:
             mujoco.mj_step(model, data, self.substeps)
+        return self._stepped_state()
+
+    def _stepped_state(self) -> np.ndarray | None:
+        """Count the control step that has just been simulated and return its state, or None
+        when MuJoCo met unstable physics or the state is not finite."""
         self._steps += 1
         state = self._state()
         if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):

@@ -304,6 +304,12 @@ class DodgeBallEnv(CameraEnv):
         return copy.deepcopy(self._launch_draw)
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        self._apply_action(action)
+        # sub-step by sub-step only while a ball can reach the robot in this control step (see _update_balls)
+        return self._finish_step(self._advance_physics(self._contact_possible))
+
+    def _apply_action(self, action: int) -> None:
+        """Check ``action`` and set the wheel controls of the next control step (with their noise)."""
         if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
             raise ValueError(
                 f"invalid action {action!r}: expected an integer in [0, {self.action_space.n - 1}] "
@@ -311,8 +317,10 @@ class DodgeBallEnv(CameraEnv):
             )
         self._require_intact()
         self.data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
-        # sub-step by sub-step only while a ball can reach the robot in this control step (see _update_balls)
-        state = self._advance_physics(self._contact_possible)
+
+    def _finish_step(self, state: np.ndarray | None) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """What a control step returns once its physics ran (``state``: the new state, None when
+        it failed): launches due, balls that are done, the ground-truth tally, the observation."""
         if state is None:
             return self._physics_failure(self._info())
 

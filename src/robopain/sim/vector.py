@@ -368,7 +368,7 @@ class BatchedVectorEnv(VectorEnv):
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
         """Reset every world: ``seed`` an int (world ``i`` gets ``seed + i``), one seed per
         world, or None."""
-        seeds = _seeds(seed, self.num_envs)
+        seeds = world_seeds(seed, self.num_envs)
         per_block = [(s, [options] * len(s)) for s in self._pool.split(seeds)]
         infos: dict[str, Any] = {}
         for (a, _), block in zip(self._pool.blocks, self._pool.run("reset", per_block), strict=True):
@@ -423,7 +423,8 @@ def worker_count(workers: int | None, num_envs: int) -> int:
     return min(workers, num_envs)
 
 
-def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+def world_seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+    """One reset seed per world: ``seed + i`` for an int, the given list, or None each."""
     if seed is None:
         return [None] * n
     if isinstance(seed, (int, np.integer)):
