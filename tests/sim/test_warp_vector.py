@@ -20,15 +20,17 @@ pytest.importorskip("mujoco_warp", reason="the [gpu] extra (MuJoCo Warp) is not 
 
 from robopain.sim.warp_vector import WarpDodgeBallVectorEnv, import_warp  # noqa: E402
 
-ENV_ID = "robopain/DodgeBall8-v0"
 SETTINGS = {"time_limit": 2.0, "reward": "ground_truth_hits"}  # 80 steps: balls arrive at about 1.2 s
 WORLDS, EPISODE_STEPS, FIRST_SECOND = 32, 80, 40
 
 
-def test_warp_worlds_have_the_episodes_of_plain_envs():
-    warp_envs = WarpDodgeBallVectorEnv(WORLDS, env_id=ENV_ID, device="cpu", **SETTINGS)
+@pytest.mark.parametrize("env_id", ["robopain/DodgeBall8-v0", "robopain/DodgeBall8Tracking-v0"])
+def test_warp_worlds_have_the_episodes_of_plain_envs(env_id):
+    """The thesis launch (all balls at t = 0) and the tracking launch (one ball every 0.6 s,
+    aimed where the robot is then: launches at the plain env's steps)."""
+    warp_envs = WarpDodgeBallVectorEnv(WORLDS, env_id=env_id, device="cpu", **SETTINGS)
     plain = gym.vector.SyncVectorEnv(
-        [lambda: gym.make(ENV_ID, camera_observation=False, **SETTINGS) for _ in range(WORLDS)]
+        [lambda: gym.make(env_id, camera_observation=False, **SETTINGS) for _ in range(WORLDS)]
     )
     observed, _ = warp_envs.reset(seed=7)
     expected, _ = plain.reset(seed=7)
@@ -73,6 +75,8 @@ def test_warp_worlds_name_bad_settings():
     envs.reset(seed=0)
     with pytest.raises(ValueError, match="one action per world"):
         envs.step([0])
+    with pytest.raises(ValueError, match=r"integers in \[0, 4\]"):
+        envs.step([0, 5])
 
 
 def test_too_few_contact_slots_raise_naming_the_setting():

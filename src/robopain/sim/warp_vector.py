@@ -149,9 +149,7 @@ class WarpDodgeBallVectorEnv(VectorEnv):
     def step(self, actions):
         """One control step of every world (``actions``: one per world). A world whose
         episode ended at the previous step is reset instead and ignores its action."""
-        actions = actions.tolist() if isinstance(actions, np.ndarray) else list(actions)
-        if len(actions) != self.num_envs:
-            raise ValueError(f"step needs one action per world ({self.num_envs}), got {len(actions)}")
+        actions = self._checked(actions)
         stepping = ~self._ended
         for world, action, steps in zip(self.worlds, actions, stepping, strict=True):
             if steps:
@@ -191,6 +189,7 @@ class WarpDodgeBallVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         for world in self.worlds:
             world.close()
+        self._model = self._data = None  # the device arrays go with the last reference
 
     # --- the device ----------------------------------------------------------------
     def _simulate_control_step(self, stepping: np.ndarray) -> None:
@@ -234,6 +233,16 @@ class WarpDodgeBallVectorEnv(VectorEnv):
             )
 
     # --- helpers -------------------------------------------------------------------
+    def _checked(self, actions: Any) -> list[int]:
+        """``actions`` as one int per world, all checked before any world moves."""
+        values = np.asarray(actions)
+        if values.shape != (self.num_envs,):
+            raise ValueError(f"step needs one action per world ({self.num_envs}), got shape {values.shape}")
+        n = self.single_action_space.n
+        if not np.issubdtype(values.dtype, np.integer) or values.min() < 0 or values.max() >= n:
+            raise ValueError(f"actions must be integers in [0, {n - 1}], got {values.tolist()}")
+        return values.tolist()
+
     def _kept(self, info: dict[str, Any]) -> dict[str, Any]:
         return info if self.info_keys is None else {k: v for k, v in info.items() if k in self.info_keys}
 
