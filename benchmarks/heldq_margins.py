@@ -1,7 +1,7 @@
 """Grade a held-action Q policy at several switch margins and decision periods on the validation episodes.
 
     python benchmarks/heldq_margins.py --policy runs/.../learners/heldq_cnn/checkpoint.pt \\
-        --task thesis --margins 0 0.05 0.1 0.2 --decide-every 4 16 [--seeds 4] [--json out.json]
+        --task thesis --margins 0 0.05 0.1 0.2 --decide-every 4 16 [--actions 0 4] [--seeds 4] [--json out.json]
 
 The margin (``heldq.switch_margin``) is how much lower another action's P(hurt) must be
 before the greedy policy gives up its last action; the decision period
@@ -9,6 +9,7 @@ before the greedy policy gives up its last action; the decision period
 is a choice, so it is made here, on the RL stage's validation episodes (reset seeds from
 60,000), never on the graded ones. Prints hits per simulation (mean over seeds, and each
 seed's) for every pair, and with ``--blindfold`` the same policy with its camera frames zeroed.
+``--actions`` restricts the greedy policy's choice to those actions (``heldq.policy_actions``).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ def main() -> None:
     parser.add_argument("--task", default="thesis", choices=("thesis", "tracking"))
     parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.2])
     parser.add_argument("--decide-every", type=int, nargs="+", default=[], help="control steps (default: trained)")
+    parser.add_argument("--actions", type=int, nargs="+", help="the actions the greedy policy chooses among (all)")
     parser.add_argument("--seeds", type=int, default=4, help="validation seeds of 50 simulations")
     parser.add_argument("--blindfold", action="store_true", help="also grade each with its camera frames zeroed")
     parser.add_argument("--json", type=Path)
@@ -46,10 +48,13 @@ def main() -> None:
     for repeat in args.decide_every or [learner.action_repeat]:
         for margin in args.margins:
             settings = replace(learner, switch_margin=margin, action_repeat=repeat)
+            if args.actions:
+                settings = replace(settings, policy_actions=tuple(args.actions))
             seeing = HeldQAgent(network, f"margin {margin}, every {repeat}", settings)
             for agent in (seeing, BlindfoldedAgent(seeing)) if args.blindfold else (seeing,):
                 result = evaluate_agent(agent, lambda camera: make_policy_env(config.task, body, camera), protocol)
                 rows.append({"switch_margin": margin, "decide_every": repeat,
+                             "policy_actions": list(settings.policy_actions),
                              "blindfolded": isinstance(agent, BlindfoldedAgent),
                              "hits per simulation": float(result.hits.mean()),
                              "per seed": [float(v) for v in result.seed_means()]})  # fmt: skip

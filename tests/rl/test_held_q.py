@@ -379,6 +379,21 @@ def test_the_greedy_policy_keeps_its_last_action_unless_another_is_safer_by_the_
     assert greedy_actions(network, observations, switch_margin=0.1).tolist() == [0, 4, 4]
 
 
+def test_the_greedy_policy_chooses_among_its_policy_actions_only():
+    hurt = np.array([[0.30, 0.05, 0.9, 0.9, 0.25], [0.30, 0.05, 0.9, 0.9, 0.25], [0.30, 0.05, 0.9, 0.9, 0.25]])
+    last = np.zeros((3, 5), np.float32)
+    last[0, 0] = 1.0  # keeps full right within the margin
+    last[1, 1] = 1.0  # its last action is not one of the policy's: it must change
+    network = _FixedHurt(hurt)
+    observations = {"last_action": last}
+    assert greedy_actions(network, observations, 0.1).tolist() == [1, 1, 1]
+    assert greedy_actions(network, observations, 0.1, actions=(0, 4)).tolist() == [0, 4, 4]
+    with pytest.raises(ValueError, match="beyond the 5"):
+        greedy_actions(network, observations, 0.1, actions=(0, 5))
+    with pytest.raises(ValueError, match="distinct action indices"):
+        HeldQConfig(policy_actions=(4, 4))
+
+
 @pytest.mark.parametrize("task", ["thesis", "tracking"])
 def test_each_held_action_q_profile_trains_held_action_q_on_the_task_it_is_named_for(task):
     from robopain.study.rl import RL_PROFILES

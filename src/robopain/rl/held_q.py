@@ -118,6 +118,10 @@ class HeldQConfig:
     """The greedy policy (in free play and when graded) keeps its last action unless another
     one's P(hurt) is lower by more than this (0: always the least painful action). A margin
     keeps estimates of near-equal actions from making the robot dither."""
+    policy_actions: tuple[int, ...] = ()
+    """The actions the greedy policy chooses among, in free play and when graded (empty:
+    all). Commitments and free play's random actions still draw from every action, so the
+    estimates of all of them go on being fitted."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
     frame_shift: int = 0
@@ -149,6 +153,11 @@ class HeldQConfig:
             )
         if isinstance(self.frame_shift, bool) or not isinstance(self.frame_shift, int) or self.frame_shift < 0:
             raise ValueError(f"heldq.frame_shift must be a whole number of pixels >= 0, got {self.frame_shift!r}")
+        actions = self.policy_actions
+        if any(isinstance(a, bool) or not isinstance(a, int) or a < 0 for a in actions) or len(set(actions)) < len(
+            actions
+        ):
+            raise ValueError(f"heldq.policy_actions must be distinct action indices >= 0, got {list(actions)!r}")
         if self.explore_decisions < 0:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
         if not 0.0 <= self.epsilon <= 1.0:
@@ -335,12 +344,22 @@ def _concatenate(old: dict[str, np.ndarray] | None, new: dict[str, np.ndarray]) 
     return {key: np.concatenate((old[key], new[key])) for key in SAMPLE_KEYS}
 
 
-def greedy_actions(network: PolicyNetwork, observations: dict[str, np.ndarray], switch_margin: float) -> np.ndarray:
-    """The greedy policy's actions ``int (B,)`` for observations ``(B, ...)``: the action
-    least likely to hurt, unless the last action (``observations["last_action"]``, one-hot;
-    none at an episode's start) is within ``switch_margin`` of it."""
+def greedy_actions(
+    network: PolicyNetwork,
+    observations: dict[str, np.ndarray],
+    switch_margin: float,
+    actions: tuple[int, ...] = (),
+) -> np.ndarray:
+    """The greedy policy's actions ``int (B,)`` for observations ``(B, ...)``: of ``actions``
+    (empty: all), the one least likely to hurt, unless the last action
+    (``observations["last_action"]``, one-hot; none at an episode's start) is one of them and
+    within ``switch_margin`` of it."""
     with torch.no_grad():
         hurt = torch.sigmoid(-safety_logits(network, observations)).numpy()
+    if actions:
+        if max(actions) >= hurt.shape[-1]:
+            raise ValueError(f"heldq.policy_actions {list(actions)} name actions beyond the {hurt.shape[-1]} there are")
+        hurt = np.where(np.isin(np.arange(hurt.shape[-1]), actions), hurt, np.inf)
     best = hurt.argmin(-1)
     last_action = np.asarray(observations["last_action"])
     has_last = last_action.max(-1) > 0
@@ -376,7 +395,7 @@ class HeldQAgent:
         return self._repeat.decides_within(2)
 
     def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
-        return greedy_actions(self.network, observations, self.config.switch_margin)
+        return greedy_actions(self.network, observations, self.config.switch_margin, self.config.policy_actions)
 
 
 def safety_logits(network: PolicyNetwork, observations: dict[str, np.ndarray]) -> torch.Tensor:
@@ -593,7 +612,8 @@ def train_heldq(
 
         margin = config.improve_switch_margin if improving(config, round_number) else config.switch_margin
         started = time.monotonic()
-        behaviour = partial(greedy_actions, network, switch_margin=margin) if round_number > 1 else None
+        greedy = partial(greedy_actions, network, switch_margin=margin, actions=config.policy_actions)
+        behaviour = greedy if round_number > 1 else None
         collector = _Collector(venv, config, rng, behaviour, improving(config, round_number), round_number)
         observations = collector.run(observations, per_round)
         samples = _concatenate(samples, collector.arrays())
