@@ -4,6 +4,8 @@
         --from runs/rl-fear-thesis-s0/learners/ppo_cnn
     python benchmarks/rl_policies.py set-margin --task tracking --learner heldq_cnn --training-seed 4 \\
         --switch-margin 0.45
+    python benchmarks/rl_policies.py act-as --task tracking --learner heldq_cnn --training-seed 2 \\
+        --as heldq_cnn_full_speeds --switch-margin 0.45 --policy-actions 0 4
     python benchmarks/rl_policies.py check
 
 ``add`` copies a trained learner's policy into the repository, the optimiser's state (needed only
@@ -16,7 +18,9 @@ settings it was trained with: task, body, reward). They go into
 "learners=[]" --policy NAME=PATH``. ``check`` loads every listed policy as that command would
 and fails on one that is missing, over 5 MB or does not load. ``set-margin`` changes the switch
 margin a kept held-action Q policy acts with (to the one chosen on its own validation episodes),
-its network untouched.
+its network untouched. ``act-as`` keeps a kept held-action Q policy a second time under another
+learner name, acting with another margin and choosing among fewer actions
+(``heldq.policy_actions``), its network the same.
 """
 
 from __future__ import annotations
@@ -68,6 +72,12 @@ def add(task: str, learner: str, training_seed: int, source: Path, switch_margin
     policy = _keep_ppo(source, target) if kinds[0] == PPO_FILES else _keep_heldq(source, target, switch_margin)
     if policy.stat().st_size > MAX_BYTES:
         raise ValueError(f"{policy} is over 5 MB: too large to keep in the repository")
+    _list(task, learner, training_seed, policy)
+    return target
+
+
+def _list(task: str, learner: str, training_seed: int, policy: Path) -> None:
+    """Record the kept ``policy`` in the manifest (replacing an entry of the same key)."""
     entry = {"task": task, "learner": learner, "training_seed": training_seed,
              "path": str(policy.relative_to(ROOT))}  # fmt: skip
     entries = [
@@ -76,7 +86,6 @@ def add(task: str, learner: str, training_seed: int, source: Path, switch_margin
     entries.append(entry)
     entries.sort(key=lambda e: (e["task"], e["learner"], e["training_seed"]))
     MANIFEST.write_text(json.dumps(entries, indent=2) + "\n")
-    return target
 
 
 def _keep_ppo(source: Path, target: Path) -> Path:
@@ -99,14 +108,37 @@ def _keep_heldq(source: Path, target: Path, switch_margin: float | None) -> Path
     return target / "policy.pt"
 
 
-def set_margin(task: str, learner: str, training_seed: int, switch_margin: float) -> Path:
-    """Make the kept held-action Q policy ``(task, learner, training_seed)`` act with ``switch_margin``."""
+def _kept_heldq(task: str, learner: str, training_seed: int) -> Path:
     listed = [
         e for e in read_manifest() if (e["task"], e["learner"], e["training_seed"]) == (task, learner, training_seed)
     ]
     if not listed or not listed[0]["path"].endswith("policy.pt"):
         raise ValueError(f"no kept held-action Q policy for task {task!r}, learner {learner!r}, seed {training_seed}")
-    path = ROOT / listed[0]["path"]
+    return ROOT / listed[0]["path"]
+
+
+def act_as(
+    task: str, learner: str, training_seed: int, name: str, switch_margin: float, policy_actions: tuple[int, ...]
+) -> Path:
+    """Keep the kept held-action Q policy ``(task, learner, training_seed)`` a second time, as
+    learner ``name``, acting with ``switch_margin`` and choosing among ``policy_actions``
+    (both chosen on validation episodes); the network is the same."""
+    source = _kept_heldq(task, learner, training_seed)
+    if name == learner:
+        raise ValueError("act-as keeps a second policy: give it another learner name")
+    saved = read_heldq_checkpoint(source)
+    acting = replace(build(HeldQConfig, saved["heldq"]), switch_margin=switch_margin, policy_actions=policy_actions)
+    target = FOLDER / task / name / f"seed{training_seed}"
+    target.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source.parent / "learner.json", target / "learner.json")
+    torch.save({**saved, "heldq": as_json_data(acting)}, target / "policy.pt")
+    _list(task, name, training_seed, target / "policy.pt")
+    return target / "policy.pt"
+
+
+def set_margin(task: str, learner: str, training_seed: int, switch_margin: float) -> Path:
+    """Make the kept held-action Q policy ``(task, learner, training_seed)`` act with ``switch_margin``."""
+    path = _kept_heldq(task, learner, training_seed)
     saved = read_heldq_checkpoint(path)
     acting = replace(build(HeldQConfig, saved["heldq"]), switch_margin=switch_margin)
     torch.save({**saved, "heldq": as_json_data(acting)}, path)
@@ -149,6 +181,13 @@ def main() -> None:
     margin.add_argument("--learner", required=True)
     margin.add_argument("--training-seed", type=int, required=True)
     margin.add_argument("--switch-margin", type=float, required=True, help="the margin chosen on validation episodes")
+    acting = commands.add_parser("act-as", help="keep a kept held-action Q policy again, acting otherwise")
+    acting.add_argument("--task", required=True, choices=("thesis", "tracking"))
+    acting.add_argument("--learner", required=True, help="the kept policy's learner name")
+    acting.add_argument("--training-seed", type=int, required=True)
+    acting.add_argument("--as", dest="name", required=True, help="the new learner name, e.g. heldq_cnn_full_speeds")
+    acting.add_argument("--switch-margin", type=float, required=True, help="the margin chosen on validation episodes")
+    acting.add_argument("--policy-actions", type=int, nargs="+", required=True, help="the actions it chooses among")
     commands.add_parser("check", help="load every kept policy")
     args = parser.parse_args()
     if args.command == "add":
@@ -157,6 +196,12 @@ def main() -> None:
     if args.command == "set-margin":
         path = set_margin(args.task, args.learner, args.training_seed, args.switch_margin)
         print(f"{path} acts with switch margin {args.switch_margin:g}")
+        return
+    if args.command == "act-as":
+        path = act_as(
+            args.task, args.learner, args.training_seed, args.name, args.switch_margin, tuple(args.policy_actions)
+        )
+        print(f"kept {path}: margin {args.switch_margin:g}, actions {args.policy_actions}")
         return
     problems = check()
     print("\n".join(problems) or f"{len(read_manifest())} policies load")

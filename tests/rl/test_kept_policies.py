@@ -25,3 +25,33 @@ def test_every_kept_policy_is_listed_small_and_loads_with_its_task():
         trained = json.loads((ROOT / entry["path"]).with_name("learner.json").read_text())
         assert trained["task"]["task"] == entry["task"]
     assert kept.check() == []
+
+
+def test_act_as_keeps_a_second_policy_that_acts_otherwise_with_the_same_network(tmp_path, monkeypatch):
+    import torch
+
+    from robopain.config import as_json_data
+    from robopain.rl.held_q import HeldQConfig, load_heldq_network, make_heldq_network
+
+    kept = _kept_policies()
+    monkeypatch.setattr(kept, "ROOT", tmp_path)
+    monkeypatch.setattr(kept, "FOLDER", tmp_path / "kept")
+    monkeypatch.setattr(kept, "MANIFEST", tmp_path / "kept.json")
+    source = tmp_path / "kept" / "tracking" / "heldq_cnn" / "seed3"
+    source.mkdir(parents=True)
+    (source / "learner.json").write_text(json.dumps({"task": {"task": "tracking"}, "body": {}}))
+    config = HeldQConfig(switch_margin=0.3)
+    network = make_heldq_network(config, (6, 64, 64), 15, 5)
+    saved = {"heldq": as_json_data(config), "network": network.state_dict(), "counters": {"rounds": 3}}
+    torch.save(saved, source / "policy.pt")
+    kept._list("tracking", "heldq_cnn", 3, source / "policy.pt")
+
+    path = kept.act_as("tracking", "heldq_cnn", 3, "heldq_cnn_full_speeds", 0.45, (0, 4))
+
+    again, acting = load_heldq_network(path, (6, 64, 64), 15, 5)
+    assert (acting.switch_margin, acting.policy_actions) == (0.45, (0, 4))
+    for name, tensor in network.state_dict().items():
+        assert torch.equal(again.state_dict()[name], tensor)
+    listed = {(e["learner"], e["training_seed"]): e["path"] for e in kept.read_manifest()}
+    assert listed[("heldq_cnn_full_speeds", 3)] == "kept/tracking/heldq_cnn_full_speeds/seed3/policy.pt"
+    assert load_heldq_network(source / "policy.pt", (6, 64, 64), 15, 5)[1].switch_margin == 0.3  # untouched
