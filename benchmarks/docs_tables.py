@@ -168,11 +168,106 @@ HELDQ_TRACKING_MARGINS: dict[int, tuple[str, ...]] = {
 }
 """Per training seed, the ``benchmarks/heldq_margins.py`` files its switch margin was chosen from."""
 
+EXPLORING_SEEDS = range(5)
+"""Training seeds of the 600,000-step tracking recipe trained with exploring starts."""
+
+HELDQ_EXPLORING_FULL_SPEEDS_SEEDS = tuple(
+    (seed, f"heldq_exploring_full_speeds_graded/seed{seed}/evaluation.json") for seed in EXPLORING_SEEDS
+)
+"""``(training seed, evaluation file)`` of the kept exploring-starts policies choosing among the
+full speeds, on the graded episodes; their margins were chosen from ``seedK_full_speeds.json``."""
+
+HELDQ_GROUND_TRUTH_SEEDS = tuple(
+    (seed, f"heldq_ground_truth_tracking/{'' if seed == 0 else f'seed{seed}/'}evaluation.json") for seed in range(3)
+)
+"""``(training seed, evaluation file)`` of the kept tracking held-action Q policies trained on
+ground-truth hits, graded on the 10 x 50 graded episodes."""
+
+HELDQ_GROUND_TRUTH_MARGINS: dict[int, tuple[str, ...]] = {
+    0: ("heldq_ground_truth_tracking/validation_margins.json",),
+    **{seed: (f"heldq_ground_truth_tracking/seed{seed}_validation_margins.json",) for seed in (1, 2)},
+}
+"""Per training seed, the validation files the ground-truth learner's switch margin was chosen from."""
+
+HELDQ_FULL_SPEEDS_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_policy_actions/seed{seed}.json", f"heldq_policy_actions/seed{seed}_wide.json") for seed in range(5)
+}
+"""Per training seed, the validation files of its kept policy choosing among full speeds only
+(``heldq_margins.py --actions 0 4``), which its switch margin was chosen from."""
+
+HELDQ_FULL_SPEEDS_SEEDS = tuple((seed, f"heldq_full_speeds_graded/seed{seed}/evaluation.json") for seed in range(5))
+"""``(training seed, evaluation file)`` of the kept full-speeds-only policies on the graded episodes."""
+
 
 def chosen_margin(margins: tuple[str, ...]) -> float:
     """The switch margin with the fewest hits per simulation on the validation episodes (seeing)."""
     rows = [row for path in margins for row in _read(path)["rows"] if not row.get("blindfolded")]
     return min(rows, key=lambda row: row["hits per simulation"])["switch_margin"]
+
+
+def heldq_variants(variants: tuple[tuple[str, dict[int, tuple[str, ...]]], ...], baselines: str) -> Callable[[], str]:
+    """Recipes of held-action Q side by side, one line per training seed: each recipe's
+    fewest hits per simulation on the validation episodes over the switch margins it was
+    graded at (the margin in brackets), and its ratio to the best constant action there.
+    ``variants``: ``(label, {training seed: benchmarks/heldq_margins.py files})``."""
+
+    def render() -> str:
+        name, best, weave = _blind_references(_read(baselines), 4)
+        seeds = sorted({seed for _, files in variants for seed in files})
+        lines, figures = [], {label: [] for label, _ in variants}
+        for seed in seeds:
+            cells = []
+            for label, files in variants:
+                if seed not in files:
+                    cells.append("-")
+                    continue
+                rows = [row for path in files[seed] for row in _read(path)["rows"] if not row.get("blindfolded")]
+                row = min(rows, key=lambda row: row["hits per simulation"])
+                figures[label].append(row["hits per simulation"])
+                cells.append(f"{row['hits per simulation']:.3f} ({row['switch_margin']:g}), "
+                             f"{row['hits per simulation'] / best:.2f}x")  # fmt: skip
+            lines.append((str(seed), *cells))
+        means = [
+            f"{_mean(figures[label]):.3f}, {_mean(figures[label]) / best:.2f}x (of {len(figures[label])})"
+            for label, _ in variants
+        ]
+        lines.append((f"mean; best constant {best:.3f} (action {name}), weave {weave:.3f}", *means))
+        columns = ("training seed", *(f"{label}: hits/sim (margin), x best constant" for label, _ in variants))
+        return "\n".join(markdown_table(columns, lines))
+
+    return render
+
+
+def policy_motion(rows: tuple[tuple[str, str], ...]) -> Callable[[], str]:
+    """How policies drive, from ``benchmarks/policy_motion.py`` files: ``(label, file)`` rows."""
+
+    def render() -> str:
+        lines = []
+        for label, path in rows:
+            figures = _read(path)
+            shares = ", ".join(f"{100 * share:.0f} %" for share in figures["action_share"])
+            lines.append((label, f"{figures['switch_margin']:g}", shares, f"{100 * figures['slow_share']:.0f} %",
+                          f"{100 * figures['near_wall_share']:.0f} %", f"{figures['hits_per_simulation']:.2f}",
+                          f"{figures['hits_while_slow']} of {figures['hits']}"))  # fmt: skip
+        columns = ("policy", "switch margin", "share of steps per action 0-4", "steps slower than 0.2 m/s",
+                   "steps beyond 1.2 m", "hits/sim", "hits while slow")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
+
+    return render
+
+
+def heldq_labels() -> str:
+    """How often held-action Q's samples hurt by where the robot is and what it holds, per run
+    (``benchmarks/heldq_labels.py``, ``heldq_labels.json``)."""
+    results = _read("heldq_labels.json")
+    groups = ("into the wall", "away from the wall", "middle, full speed", "middle, half speed")
+    lines = [
+        (name.replace("_", " "), f"{run['samples']:,}", f"{run['hurt']:.2f}",
+         *(f"{run[group]:.2f} ({run[group + ' samples']:,})" for group in groups))
+        for name, run in results["runs"].items()
+    ]  # fmt: skip
+    columns = ("run (labels)", "samples", "hurt, all", *(f"hurt: {group} (samples)" for group in groups))
+    return "\n".join(markdown_table(columns, lines))
 
 
 def kept_margin(task: str, learner: str, seed: int) -> float:
@@ -218,7 +313,18 @@ CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] 
         ("rl_blind/evaluation.json", 0, ("ppo_blind",)),
         ("rl_tracking/evaluation.json", 0, ("ppo_cnn", "reinforce_convirnn", "ppo_ground_truth")),
         *((path, seed, ("heldq_cnn", "heldq_cnn_blindfolded")) for seed, path in HELDQ_TRACKING_SEEDS),
-        ("heldq_ground_truth_tracking/evaluation.json", 0, ("heldq_ground_truth", "heldq_ground_truth_blindfolded")),
+        *(
+            (path, seed, ("heldq_cnn_full_speeds", "heldq_cnn_full_speeds_blindfolded"))
+            for seed, path in HELDQ_FULL_SPEEDS_SEEDS
+        ),
+        *(
+            (path, seed, ("heldq_cnn_exploring_full_speeds", "heldq_cnn_exploring_full_speeds_blindfolded"))
+            for seed, path in HELDQ_EXPLORING_FULL_SPEEDS_SEEDS
+        ),
+        *(
+            (path, seed, ("heldq_ground_truth", "heldq_ground_truth_blindfolded"))
+            for seed, path in HELDQ_GROUND_TRUTH_SEEDS
+        ),
     ),
 }
 """Per task, the graded results of chapter 5 (10 x 50 graded episodes from reset seed 40,000):
@@ -361,6 +467,30 @@ def batched_vector() -> str:
         f"reach {figures['busy_async2_speedup']:.2f}x one (`busy_async2_speedup`)."
     )
     return "\n".join([*table, "", world, ceiling])
+
+
+def warp_worlds() -> str:
+    """State-only Dodge Ball worlds in MuJoCo Warp beside one plain env, from one
+    ``benchmarks/warp_worlds.py`` run (``warp_worlds_cpu.json``)."""
+    results = _read("warp_worlds_cpu.json")
+    rows = [
+        (
+            f"{int(worlds):,}",
+            f"{row['steps_per_s']:,.0f}",
+            f"{row['vs_one_plain_env']:.2f}x",
+            f"{row['device_ms_per_substep']:.2f}",
+            f"{row['host_us_per_world_step']:.1f}",
+            f"{row['host_bound_steps_per_s']:,.0f}",
+        )
+        for worlds, row in results["worlds"].items()
+    ]
+    table = markdown_table(
+        (f"worlds ({results['env_id']}, Warp device {results['device']})", "steps/s", "x one plain env",
+         "device ms per sub-step", "host us per world step", "host bound (steps/s)"),
+        rows,
+    )  # fmt: skip
+    plain = f"One plain state-only env of the same scene, same run: {results['plain_env_steps_per_s']:,.0f} steps/s."
+    return "\n".join([*table, "", plain])
 
 
 def _bar_seed_figures(evaluation: dict, learner: str) -> list[dict[str, float]]:
@@ -659,6 +789,7 @@ def detection_by_impulse() -> str:
 BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
     "batched-vector": batched_vector,
+    "warp-worlds": warp_worlds,
     "fear-thesis": anticipation_accuracy(
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
     ),
@@ -789,10 +920,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
     "chapter5": chapter5,
     "heldq-ground-truth-tracking-seeds": heldq_seeds(
-        HELDQ_TRACKING_SEEDS[0][1],
-        ((0, "heldq_ground_truth_tracking/evaluation.json"),),
-        {0: ("heldq_ground_truth_tracking/validation_margins.json",)},
-        learner="heldq_ground_truth",
+        HELDQ_TRACKING_SEEDS[0][1], HELDQ_GROUND_TRUTH_SEEDS, HELDQ_GROUND_TRUTH_MARGINS, learner="heldq_ground_truth"
     ),
     "heldq-default-validation": heldq_validation(
         tuple(
@@ -829,20 +957,39 @@ TABLES: dict[str, Callable[[], str]] = {
             for shift in (0, 4)
         )
     ),
-    "heldq-frame-shift-600k": heldq_validation(
-        tuple(
+    "heldq-tracking-variants": heldq_variants(
+        (
+            ("all actions", HELDQ_TRACKING_MARGINS),
+            ("frame shift 4", {seed: (f"heldq_frame_shift/600k_seed{seed}_shift4.json",) for seed in range(5)}),
             (
-                f"tracking, training seed {seed}, frame shift {shift}",
-                "600,000",
-                files,
-                "heldq_validation/tracking_600k/evaluation.json",
-            )
-            for seed in (0, 1)
-            for shift, files in (
-                (0, HELDQ_TRACKING_MARGINS[seed]),
-                (4, (f"heldq_frame_shift/600k_seed{seed}_shift4.json",)),
-            )
+                "exploring starts 1.2 m",
+                {seed: (f"heldq_exploring_starts/seed{seed}.json",) for seed in EXPLORING_SEEDS},
+            ),
+            ("full speeds only", HELDQ_FULL_SPEEDS_MARGINS),
+            (
+                "exploring starts, full speeds only",
+                {seed: (f"heldq_exploring_starts/seed{seed}_full_speeds.json",) for seed in EXPLORING_SEEDS},
+            ),
+        ),
+        "heldq_validation/tracking_600k/evaluation.json",
+    ),
+    "heldq-labels": heldq_labels,
+    "heldq-motion": policy_motion(
+        (
+            ("training seed 2, all actions", "heldq_policy_actions/motion_seed2_all_actions.json"),
+            ("training seed 2, full speeds only", "heldq_policy_actions/motion_seed2_full_speeds.json"),
+            ("ground truth, training seed 0, all actions", "heldq_ground_truth_tracking/motion_seed0.json"),
+            ("ground truth, training seed 2, all actions", "heldq_ground_truth_tracking/motion_seed2.json"),
         )
+    ),
+    "heldq-exploring-full-speeds-seeds": heldq_seeds(
+        HELDQ_TRACKING_SEEDS[0][1],
+        HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
+        {seed: (f"heldq_exploring_starts/seed{seed}_full_speeds.json",) for seed in EXPLORING_SEEDS},
+        learner="heldq_cnn_exploring_full_speeds",
+    ),
+    "heldq-full-speeds-seeds": heldq_seeds(
+        HELDQ_TRACKING_SEEDS[0][1], HELDQ_FULL_SPEEDS_SEEDS, HELDQ_FULL_SPEEDS_MARGINS, learner="heldq_cnn_full_speeds"
     ),
     "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(

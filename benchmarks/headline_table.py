@@ -15,7 +15,7 @@ import json
 import statistics
 from pathlib import Path
 
-from docs_tables import HELDQ_TRACKING_SEEDS, graded_seeds
+from docs_tables import HELDQ_EXPLORING_FULL_SPEEDS_SEEDS, HELDQ_FULL_SPEEDS_SEEDS, HELDQ_TRACKING_SEEDS, graded_seeds
 from markers import replace_between
 from robopain.rl.learners import LEARNER_SPECS
 from robopain.study.report import anticipation_rows, detection_rows, eight_ball_rows
@@ -85,12 +85,19 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
                     f"{graded['simulations']} (x the best constant action)", "1x (a constant action)",
                     f"{hits:.3f} ({hits / best:.2f}x)", "- (the thesis' learner)" if thesis_reference else "<= 0.9x",
                     "default_run"))  # fmt: skip
-    rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, "heldq_cnn")
-    ratios, weave = [row["x best constant"] for row in rows], [row["x weave"] for row in rows]
-    out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only), x the best constant action, each of "
-                f"{len(rows)} training seeds (mean; x the blind weave)", "1x (a constant action)",
-                f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f}; "
-                f"{statistics.mean(weave):.2f}x)", "<= 0.5x each, mean <= 0.35x", "heldq_tracking_graded"))  # fmt: skip
+    for learner, seeds, what, folder in (
+        ("heldq_cnn", HELDQ_TRACKING_SEEDS, "", "heldq_tracking_graded"),
+        ("heldq_cnn_full_speeds", HELDQ_FULL_SPEEDS_SEEDS, ", choosing among the full speeds",
+         "heldq_full_speeds_graded"),
+        ("heldq_cnn_exploring_full_speeds", HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
+         ", exploring starts, choosing among the full speeds", "heldq_exploring_full_speeds_graded"),
+    ):  # fmt: skip
+        rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], seeds, learner)
+        ratios, weave = [row["x best constant"] for row in rows], [row["x weave"] for row in rows]
+        out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only{what}), x the best constant action, "
+                    f"each of {len(rows)} training seeds (mean; x the blind weave)", "1x (a constant action)",
+                    f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f}; "
+                    f"{statistics.mean(weave):.2f}x)", "<= 0.5x each, mean <= 0.35x", folder))  # fmt: skip
     return out
 
 
