@@ -982,6 +982,16 @@ TABLES: dict[str, Callable[[], str]] = {
             ("ground truth, training seed 2, all actions", "heldq_ground_truth_tracking/motion_seed2.json"),
         )
     ),
+    "heldq-trained-full-speeds": heldq_variants(
+        (
+            ("full speeds only, trained choosing among all", {s: HELDQ_FULL_SPEEDS_MARGINS[s] for s in (1, 2)}),
+            (
+                "trained choosing among the full speeds",
+                {s: (f"heldq_trained_full_speeds/seed{s}.json",) for s in (1, 2)},
+            ),
+        ),
+        "heldq_validation/tracking_600k/evaluation.json",
+    ),
     "heldq-exploring-full-speeds-seeds": heldq_seeds(
         HELDQ_TRACKING_SEEDS[0][1],
         HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
