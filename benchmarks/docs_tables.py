@@ -212,7 +212,9 @@ def heldq_variants(variants: tuple[tuple[str, dict[int, tuple[str, ...]]], ...],
     ``variants``: ``(label, {training seed: benchmarks/heldq_margins.py files})``."""
 
     def render() -> str:
-        name, best, weave = _blind_references(_read(baselines), 4)
+        first = next(iter(variants[0][1].values()))[0]
+        validation_seeds = len(_read(first)["rows"][0]["per seed"])  # the episodes every file was graded on
+        name, best, weave = _blind_references(_read(baselines), validation_seeds)
         seeds = sorted({seed for _, files in variants for seed in files})
         lines, figures = [], {label: [] for label, _ in variants}
         for seed in seeds:

@@ -154,9 +154,8 @@ class HeldQConfig:
         if isinstance(self.frame_shift, bool) or not isinstance(self.frame_shift, int) or self.frame_shift < 0:
             raise ValueError(f"heldq.frame_shift must be a whole number of pixels >= 0, got {self.frame_shift!r}")
         actions = self.policy_actions
-        if any(isinstance(a, bool) or not isinstance(a, int) or a < 0 for a in actions) or len(set(actions)) < len(
-            actions
-        ):
+        indices = all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in actions)
+        if not indices or len(set(actions)) < len(actions):
             raise ValueError(f"heldq.policy_actions must be distinct action indices >= 0, got {list(actions)!r}")
         if self.explore_decisions < 0:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")

@@ -204,9 +204,9 @@ class WarpDodgeBallVectorEnv(VectorEnv):
             data.qpos.assign(np.stack([w.data.qpos for w in worlds]).astype(np.float32))
             data.qvel.assign(np.stack([w.data.qvel for w in worlds]).astype(np.float32))
             data.ctrl.assign(np.stack([w.data.ctrl for w in worlds]).astype(np.float32))
-            data.time.assign(np.array([w.data.time for w in worlds], dtype=np.float32))
+            times = np.array([w.data.time for w in worlds])  # float64 on the host, counted as MuJoCo counts it
+            data.time.assign(times.astype(np.float32))
             model.body_gravcomp.assign(np.stack([w.model.body_gravcomp for w in worlds]).astype(np.float32))
-            times = np.array([w.data.time for w in worlds])  # float64, counted as MuJoCo counts it
             for _ in range(worlds[0].substeps):
                 mjw.step(model, data)
                 times += self._timestep
