@@ -272,6 +272,33 @@ def heldq_labels() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+def thesis_plans() -> str:
+    """The thesis task's open-loop plans and the per-episode choices of direction between them,
+    from ``benchmarks/thesis_plans.py`` files (the detector's threshold, then half of it)."""
+    lines = []
+    for file in ("thesis_plans/validation.json", "thesis_plans/validation_half_threshold.json"):
+        results = _read(file)
+        pain = "pain" if results["threshold_scale"] == 1 else f"pain at {results['threshold_scale']:g}x the threshold"
+        for choice in results["choices"]:
+            right, left = (results["plans"][name] for name in choice["pair"])
+            horizons = {key.split()[-2]: value for key, value in choice.items() if key.startswith("by pain within")}
+            lines.append((
+                choice["pair"][0].replace("full right", "full speed"), pain,
+                f"{right['hits per simulation']:.3f} / {left['hits per simulation']:.3f}",
+                f"{100 * right['simulations hit']:.1f} / {100 * left['simulations hit']:.1f} %",
+                f"{right['hit steps, 10th/50th/90th percentile'][1]:.0f} / "
+                f"{left['hit steps, 10th/50th/90th percentile'][1]:.0f}",
+                f"{right['flagged steps per episode']:.2f} / {left['flagged steps per episode']:.2f}",
+                f"{100 * choice['both hit']:.1f} %",
+                f"{choice['by ground truth']:.3f}",
+                ", ".join(f"{value:.3f} ({steps})" for steps, value in horizons.items()),
+            ))  # fmt: skip
+    columns = ("plan (right / left)", "labels", "hits/sim", "simulations hit", "median hit step",
+               "flagged steps per episode", "both directions hit", "choice by ground truth",
+               "choice by pain within h steps (h)")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 def kept_margin(task: str, learner: str, seed: int) -> float:
     """The switch margin the kept policy ``(task, learner, seed)`` of ``rl_policies.json`` acts with."""
     kept = [
@@ -976,6 +1003,7 @@ TABLES: dict[str, Callable[[], str]] = {
         "heldq_validation/tracking_600k/evaluation.json",
     ),
     "heldq-labels": heldq_labels,
+    "thesis-plans": thesis_plans,
     "heldq-motion": policy_motion(
         (
             ("training seed 2, all actions", "heldq_policy_actions/motion_seed2_all_actions.json"),
