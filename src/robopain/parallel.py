@@ -1,8 +1,9 @@
 """Run independent jobs sequentially or on Ray (a local instance, or a cluster by address).
 
-``run_jobs(fn, jobs, executor, address)`` yields ``(job, fn(*job))`` as each finishes.
-On Ray every job is a one-CPU task; ``fn`` must be importable (a module-level function)
-and its arguments picklable.
+``run_jobs(fn, jobs, executor, address, num_gpus)`` yields ``(job, fn(*job))`` as each
+finishes. On Ray every job is a one-CPU task that also asks for ``num_gpus`` GPUs (a share,
+0.25, lets four jobs use one GPU; 0: none, and Ray hides the GPUs from it); ``fn`` must be
+importable (a module-level function) and its arguments picklable.
 """
 
 from __future__ import annotations
@@ -16,14 +17,20 @@ Executor = Literal["sequential", "ray"]
 
 
 def run_jobs(
-    fn: Callable[..., Any], jobs: Iterable[tuple], executor: Executor = "sequential", address: str | None = None
+    fn: Callable[..., Any],
+    jobs: Iterable[tuple],
+    executor: Executor = "sequential",
+    address: str | None = None,
+    num_gpus: float = 0,
 ) -> Iterator[tuple[tuple, Any]]:
+    if num_gpus < 0:
+        raise ValueError(f"num_gpus must be >= 0, got {num_gpus}")
     jobs = list(jobs)
     if executor == "sequential":
         for job in jobs:
             yield job, fn(*job)
     elif executor == "ray":
-        yield from _run_on_ray(fn, jobs, address)
+        yield from _run_on_ray(fn, jobs, address, num_gpus)
     else:
         raise ValueError(f"executor must be 'sequential' or 'ray', got {executor!r}")
 
@@ -41,11 +48,11 @@ def init_ray(address: str | None, hint: str = "pip install 'robopain[ray]' (or r
     return ray
 
 
-def _run_on_ray(fn, jobs, address):
+def _run_on_ray(fn, jobs, address, num_gpus):
     if not jobs:
         return
     ray = init_ray(address)
-    remote = ray.remote(num_cpus=1)(_one_thread(fn))
+    remote = ray.remote(num_cpus=1, num_gpus=num_gpus)(_one_thread(fn))
     pending = {remote.remote(*job): job for job in jobs}
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)

@@ -196,3 +196,47 @@ def test_ray_executor_gives_the_sequential_results(tmp_path):
     sequential = run_grid(TINY, tmp_path / "sequential")
     assert [r["history"] for r in on_ray] == [r["history"] for r in sequential]
     assert (tmp_path / "ray" / "runs" / "add" / "irnn" / "seed0.json").is_file()
+
+
+def test_where_a_run_trains_is_not_part_of_its_hash_and_the_record_names_it():
+    key = RunKey("add", "lstm", 0)
+    elsewhere = RNNBenchConfig(**{**TINY.__dict__, "device": "cuda:1", "gpus_per_run": 0.25})
+    assert harness.run_hash(elsewhere, key) == harness.run_hash(TINY, key)
+    assert train_run(RNNBenchConfig(**{**TINY.__dict__, "device": "cpu"}), key)["device"] == "cpu"
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="on a CUDA machine auto trains on the GPU")
+def test_auto_trains_on_the_cpu_here_exactly_as_cpu_does():
+    key = RunKey("xor", "gru", 0)
+    auto = train_run(TINY, key)
+    assert auto["device"] == "cpu"
+    assert auto["history"] == train_run(RNNBenchConfig(**{**TINY.__dict__, "device": "cpu"}), key)["history"]
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_a_run_on_cuda_learns_what_it_learns_on_the_cpu():
+    key = RunKey("add", "lstm", 0)
+    on_gpu = train_run(RNNBenchConfig(**{**TINY.__dict__, "device": "cuda"}), key)
+    on_cpu = train_run(RNNBenchConfig(**{**TINY.__dict__, "device": "cpu"}), key)
+    assert on_gpu["device"].startswith("cuda")
+    assert on_gpu["history"]["validation_loss"] == pytest.approx(on_cpu["history"]["validation_loss"], rel=1e-3)
+
+
+@pytest.mark.parametrize(("device", "gpus"), [("cpu", 0), ("cuda", 0.25)])
+def test_on_ray_a_run_asks_for_a_gpu_share_only_when_it_trains_on_cuda(tmp_path, monkeypatch, device, gpus):
+    asked = {}
+
+    def record_the_request(fn, jobs, executor, address, num_gpus):
+        asked["num_gpus"] = num_gpus
+        return iter(())
+
+    monkeypatch.setattr(harness, "run_jobs", record_the_request)
+    run_grid(RNNBenchConfig(**{**TINY.__dict__, "device": device, "gpus_per_run": 0.25}), tmp_path, executor="ray")
+    assert asked["num_gpus"] == gpus
+
+
+@pytest.mark.parametrize(("override", "message"), [("device='gpu'", "device must be 'auto', 'cpu'"),
+                                                    ("gpus_per_run=1.5", "gpus_per_run must be in")])  # fmt: skip
+def test_a_bad_device_setting_names_the_key(override, message):
+    with pytest.raises(ConfigError, match=message):
+        BENCH_PROFILES.load("smoke", None, [override])

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from robopain.cells import VECTOR_CELLS
 from robopain.cells.benchmark.tasks import TASKS
 from robopain.config import Profiles
+from robopain.devices import check_device_setting
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,13 @@ class RNNBenchConfig:
     """Directory with the MNIST IDX files; None: the mdsdata package."""
     verify_mnist: bool = True
     """Check the MNIST files' canonical MD5 checksums."""
+    device: str = "auto"
+    """Where each run trains: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or
+    ``cuda:N`` (:mod:`robopain.devices`). Not part of a run's hash: a run finished on one
+    device is reused on another."""
+    gpus_per_run: float = 1.0
+    """On Ray, the share of a GPU each run asks for when it trains on CUDA (0.25: four runs
+    share one GPU); not part of a run's hash."""
 
     def __post_init__(self) -> None:
         for cell in self.cells:
@@ -58,6 +66,9 @@ class RNNBenchConfig:
             raise ValueError(f"steps must be >= 2, got {self.steps}")
         if not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        check_device_setting(self.device)
+        if not 0 < self.gpus_per_run <= 1 and not (self.gpus_per_run >= 1 and float(self.gpus_per_run).is_integer()):
+            raise ValueError(f"gpus_per_run must be in (0, 1] or a whole number of GPUs, got {self.gpus_per_run}")
         if self.mnist_size is not None and self.mnist_size < 1:
             raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")
 

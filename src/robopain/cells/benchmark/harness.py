@@ -30,9 +30,12 @@ from robopain.atomic import write_bytes_atomic, write_json_atomic
 from robopain.cells import RecurrentStack, make_cell
 from robopain.cells.benchmark.config import RNNBenchConfig
 from robopain.cells.benchmark.tasks import make_split, task_spec
+from robopain.devices import resolve_device, wants_gpu
 from robopain.parallel import Executor, run_jobs
 
 SYNTHETIC_DATA_SEED = 0  # every cell and seed sees the same synthetic sequences
+EXECUTION_SETTINGS = ("cells", "tasks", "seeds", "device", "gpus_per_run")
+"""Settings that are not part of a run's hash: which runs make the grid, and where they run."""
 # Bump when the training procedure or the meaning of a record's fields changes: it is part
 # of every run's hash, so a bump reruns every finished run. A new field that readers treat
 # as optional (``diverged_because``, added after the paper runs) needs no bump.
@@ -66,7 +69,7 @@ class SequenceModel(nn.Module):
 
 
 def run_hash(config: RNNBenchConfig, key: RunKey) -> str:
-    settings = {k: v for k, v in asdict(config).items() if k not in ("cells", "tasks", "seeds")}
+    settings = {k: v for k, v in asdict(config).items() if k not in EXECUTION_SETTINGS}
     payload = json.dumps({"settings": settings, "run": asdict(key), "version": RECORD_VERSION}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
@@ -101,10 +104,11 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
     removed once the run is finished.
     """
     spec = task_spec(key.task)
+    device = resolve_device(config.device)
     torch.manual_seed(key.seed)
-    generator = torch.Generator().manual_seed(key.seed)
-    train_x, train_y, val_x, val_y = load_data(config, key.task, key.seed)
-    model = SequenceModel(key.cell, spec.input_size, config.hidden_size, spec.output_size, config.layers)
+    generator = torch.Generator().manual_seed(key.seed)  # the shuffling stays on the CPU, device or not
+    train_x, train_y, val_x, val_y = (t.to(device) for t in load_data(config, key.task, key.seed))
+    model = SequenceModel(key.cell, spec.input_size, config.hidden_size, spec.output_size, config.layers).to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     loss_fn = nn.MSELoss() if spec.kind == "regression" else nn.CrossEntropyLoss()
     classification = spec.kind == "classification"
@@ -171,6 +175,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
         "diverged_because": diverged_because,
         "seconds": seconds_before + time.perf_counter() - start,
         "parameters": sum(p.numel() for p in model.parameters()),
+        "device": str(device),
     }
 
 
@@ -183,7 +188,7 @@ def _load_checkpoint(path: str | Path | None, expected_hash: str) -> dict[str, A
     if path is None or not Path(path).is_file():
         return None
     try:
-        state = torch.load(path, weights_only=True)
+        state = torch.load(path, weights_only=True, map_location="cpu")  # the generator's state is a CPU tensor
     except Exception:  # a damaged checkpoint (they are written atomically, so this is rare): start over
         return None
     return state if state.get("hash") == expected_hash else None
@@ -238,7 +243,8 @@ def run_grid(
     if progress:
         progress(done, len(keys), f"{done} finished runs reused")
     jobs = [(config, key, out_dir) for key in todo]
-    for (_, key, _), record in run_jobs(_train_and_save, jobs, executor, address):
+    gpus = config.gpus_per_run if wants_gpu(config.device) else 0
+    for (_, key, _), record in run_jobs(_train_and_save, jobs, executor, address, num_gpus=gpus):
         records[key] = record
         done += 1
         if progress:
