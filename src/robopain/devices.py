@@ -24,6 +24,13 @@ def check_device_setting(setting: str, name: str = "device") -> None:
         raise ValueError(f"{name} must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {setting!r}")
 
 
+def check_gpu_share(share: float, name: str) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``share`` is what Ray accepts as a task's GPUs:
+    a fraction in (0, 1] (that many tasks share one GPU) or a whole number."""
+    if not (0 < share <= 1 or (share > 1 and float(share).is_integer())):
+        raise ValueError(f"{name} must be in (0, 1] or a whole number of GPUs, got {share}")
+
+
 def resolve_device(setting: str, name: str = "device") -> torch.device:
     """The device ``setting`` names on this machine (``auto``: ``cuda`` if available, else ``cpu``).
 
@@ -45,6 +52,11 @@ def resolve_device(setting: str, name: str = "device") -> torch.device:
                 f"cuda:0 to cuda:{torch.cuda.device_count() - 1}"
             )
     return device
+
+
+def module_device(module: torch.nn.Module) -> torch.device:
+    """The device of ``module``'s parameters (the CPU for one without any)."""
+    return next(module.parameters(), torch.empty(0)).device
 
 
 def wants_gpu(setting: str) -> bool:

@@ -121,6 +121,29 @@ def test_training_learns_a_visual_cue_and_keeps_the_best_epoch(mode):
     assert [len(p) for p in probabilities] == [len(v) for v in validation]
 
 
+def _history_without_time(trained) -> list[dict]:
+    return [{k: v for k, v in h.items() if k != "seconds"} for h in trained.history]
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="on a CUDA machine auto trains on the GPU")
+@pytest.mark.parametrize("mode", ["stateful", "window"])
+def test_auto_trains_on_the_cpu_here_exactly_as_cpu_does(mode):
+    train, validation = _synthetic_videos(4, 0), _synthetic_videos(2, 1)
+    config = AnticipationTrainConfig(epochs=2, batch_videos=2, window=3, window_frames=4)
+    auto, cpu = (train_anticipator(train, validation, TINY, mode, config, device=d) for d in ("auto", "cpu"))
+    assert _history_without_time(auto) == _history_without_time(cpu)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+@pytest.mark.parametrize("mode", ["stateful", "window"])
+def test_an_anticipator_trained_on_cuda_comes_back_on_the_cpu(mode):
+    train, validation = _synthetic_videos(4, 0), _synthetic_videos(2, 1)
+    config = AnticipationTrainConfig(epochs=2, batch_videos=2, window=3, window_frames=4)
+    trained = train_anticipator(train, validation, TINY, mode, config, device="cuda")
+    assert next(trained.model.parameters()).device.type == "cpu"
+    assert [len(p) for p in predict_videos(trained.model, validation)] == [len(v) for v in validation]
+
+
 def test_training_config_rejects_bad_values():
     with pytest.raises(ValueError, match="epochs"):
         AnticipationTrainConfig(epochs=0)

@@ -72,6 +72,23 @@ def test_same_seed_same_model(safe_data):
     assert same_weights(a.model, b.model)
 
 
+@pytest.mark.skipif(torch.cuda.is_available(), reason="on a CUDA machine auto trains on the GPU")
+def test_auto_trains_on_the_cpu_here_exactly_as_cpu_does(safe_data):
+    spec, config = ModelSpec((8, 8, 8, 8, 8)), TrainConfig(epochs=1, seed=5)
+    splits = safe_data.splits
+    auto, cpu = (train_model(spec, splits["train"], splits["validation"], 5, config, device=d) for d in ("auto", "cpu"))
+    assert auto.history == cpu.history and same_weights(auto.model, cpu.model)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_a_model_trained_on_cuda_comes_back_on_the_cpu_and_learns_as_there(safe_data):
+    spec, config = ModelSpec((8, 8, 8, 8, 8)), TrainConfig(epochs=2, seed=5)
+    splits = safe_data.splits
+    gpu, cpu = (train_model(spec, splits["train"], splits["validation"], 5, config, device=d) for d in ("cuda", "cpu"))
+    assert next(gpu.model.parameters()).device.type == "cpu"
+    assert gpu.history["train_loss"] == pytest.approx(cpu.history["train_loss"], rel=0.1)  # other dropout masks
+
+
 def test_checkpoint_round_trip_and_bad_files(tmp_path, trained):
     path = save_model(trained, tmp_path / "model.pt", source="data-v1")
     loaded = load_model(path)

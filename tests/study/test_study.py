@@ -310,6 +310,7 @@ def test_every_study_setting_decides_a_stage_and_names_only_real_stages():
         ("rl.task.task='thesis'", {"rl_train", "rl_evaluation"}),
         ("detect.belief='sampled'", {"detector"}),
         ("detect.models.executor='ray'", set()),  # how it runs, not what it computes
+        ("detect.models.device='cuda'", set()),
         ("rl.vectorization='async'", set()),
         ("simulate.video_name='v.gif'", {"simulate"}),
     ],

@@ -36,6 +36,7 @@ from robopain.anticipate.anticipator import (
 )
 from robopain.anticipate.videos import Video
 from robopain.data.transitions import Progress
+from robopain.devices import module_device, resolve_device
 
 
 @dataclass(frozen=True)
@@ -121,26 +122,29 @@ def _window_batch(videos: list[Video], config: AnticipationTrainConfig, rng: np.
 
 
 def _window_loss(model: CollisionAnticipator, batch) -> torch.Tensor:
-    losses, count = [], 0
+    losses, count, device = [], 0, module_device(model)
     for video, steps, labels in batch:
-        logits = model.window_logits(torch.from_numpy(video.frames)[:, None], torch.from_numpy(steps))[:, 0]
-        losses.append(F.cross_entropy(logits, torch.from_numpy(labels).long(), reduction="sum"))
+        frames = torch.from_numpy(video.frames)[:, None].to(device)
+        logits = model.window_logits(frames, torch.from_numpy(steps))[:, 0]
+        losses.append(F.cross_entropy(logits, torch.from_numpy(labels).long().to(device), reduction="sum"))
         count += len(steps)
     return torch.stack(losses).sum() / count
 
 
 @torch.no_grad()
 def predict_videos(model: CollisionAnticipator, videos: list[Video], batch_videos: int = 8) -> list[np.ndarray]:
-    """``P(collision)`` of every frame of every video (``float (T,)`` each), in ``model.mode``."""
+    """``P(collision)`` of every frame of every video (``float (T,)`` each), in ``model.mode``,
+    computed on the model's device."""
     was_training = model.training
     model.eval()
     out: list[np.ndarray] = []
+    device = module_device(model)
     try:
         for start in range(0, len(videos), batch_videos):
             chunk = videos[start : start + batch_videos]
-            frames = _padded_frames(chunk)
+            frames = _padded_frames(chunk).to(device)
             logits = model(frames)[0] if model.mode == "stateful" else model.window_logits(frames)
-            probability = torch.softmax(logits, -1)[..., 1].numpy()
+            probability = torch.softmax(logits, -1)[..., 1].cpu().numpy()
             out += [probability[: len(v), b] for b, v in enumerate(chunk)]
     finally:
         model.train(was_training)
@@ -162,13 +166,16 @@ def train_anticipator(
     mode: Mode,
     config: AnticipationTrainConfig,
     progress: Progress | None = None,
+    device: str = "auto",
 ) -> TrainedAnticipator:
-    """Train one anticipator (``mode`` stateful or window) on detector-labelled videos."""
+    """Train one anticipator (``mode`` stateful or window) on detector-labelled videos, on
+    ``device`` (:mod:`robopain.devices`); the trained model comes back on the CPU."""
     if not train or not validation:
         raise ValueError("training needs at least one training and one validation video")
+    on = resolve_device(device)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    model = CollisionAnticipator(spec, mode, config.window)
+    model = CollisionAnticipator(spec, mode, config.window).to(on)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     result = TrainedAnticipator(model)
     best_accuracy, best_state = -1.0, None
@@ -181,8 +188,8 @@ def train_anticipator(
         for indices in batches:
             videos = [train[i] for i in indices]
             if mode == "stateful":
-                frames = _padded_frames(videos)
-                labels, mask = _padded_labels(videos, config.horizon)
+                frames = _padded_frames(videos).to(on)
+                labels, mask = (t.to(on) for t in _padded_labels(videos, config.horizon))
                 logits, _ = model(frames)
                 loss = F.cross_entropy(logits[mask], labels[mask])
                 count = int(mask.sum())
@@ -213,6 +220,6 @@ def train_anticipator(
         if progress:
             progress(f"train {mode} anticipator", epoch, config.epochs)
     model.load_state_dict(best_state)
-    model.eval()
+    model.to("cpu").eval()
     result.seconds = time.perf_counter() - start
     return result

@@ -37,6 +37,7 @@ from torch import Tensor, nn
 from robopain.atomic import write_bytes_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.data.transitions import TransitionSplit
+from robopain.devices import resolve_device
 
 Activation = Literal["tanh", "leaky_relu"]
 #: The thesis' three architectures (3.3.2): hidden widths from layer 0 to layer 4.
@@ -226,8 +227,10 @@ def action_tensor(action) -> Tensor:
 
 @torch.no_grad()
 def validation_loss(model: DynamicsModel, split: TransitionSplit, batch_size: int = 8192) -> float:
-    """Mean squared error of the deterministic (dropout-off) prediction, standardised units."""
-    state, action, next_state = _tensors(split)
+    """Mean squared error of the deterministic (dropout-off) prediction, standardised units
+    (computed on the model's device)."""
+    device = next(model.parameters()).device
+    state, action, next_state = (t.to(device) for t in _tensors(split))
     total = 0.0
     for start in range(0, len(action), batch_size):
         rows = slice(start, start + batch_size)
@@ -244,19 +247,24 @@ def train_model(
     num_actions: int,
     config: TrainConfig,
     progress: Progress | None = None,
+    device: str = "auto",
 ) -> TrainedModel:
     """Train one model; keeps the weights of the epoch with the lowest validation loss.
 
     Integer actions are discrete (``num_actions`` of them); float actions ``(N, A)``
-    are continuous (``num_actions`` is then ignored).
+    are continuous (``num_actions`` is then ignored). It trains on ``device``
+    (:mod:`robopain.devices`; the batch order is drawn on the CPU whatever it is) and
+    returns the model on the CPU, where the detector scores.
     """
+    on = resolve_device(device)
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     continuous = not np.issubdtype(np.asarray(train.action).dtype, np.integer)
     action_size = int(np.prod(train.action.shape[1:], dtype=int)) if continuous else 0
     model = DynamicsModel(train.state.shape[1], 0 if continuous else num_actions, spec, action_size)
     model.fit_standardisation(train)
-    state, action, next_state = _tensors(train)
+    model.to(on)
+    state, action, next_state = (t.to(on) for t in _tensors(train))
     target = model.standardised_delta(state, next_state)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     history: dict[str, list[float]] = {"train_loss": [], "validation_loss": []}
@@ -283,7 +291,7 @@ def train_model(
         if progress:
             progress(epoch + 1, config.epochs, spec.name)
     model.load_state_dict(best_state)
-    model.eval()
+    model.to("cpu").eval()
     return TrainedModel(model, history, best_epoch, time.perf_counter() - start, config)
 
 

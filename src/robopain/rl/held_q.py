@@ -68,6 +68,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from robopain.atomic import write_bytes_atomic, write_text_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data, build
+from robopain.devices import module_device, resolve_device
 from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
 from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
 
@@ -354,7 +355,7 @@ def greedy_actions(
     (``observations["last_action"]``, one-hot; none at an episode's start) is one of them and
     within ``switch_margin`` of it."""
     with torch.no_grad():
-        hurt = torch.sigmoid(-safety_logits(network, observations)).numpy()
+        hurt = torch.sigmoid(-safety_logits(network, observations)).cpu().numpy()
     if actions:
         if max(actions) >= hurt.shape[-1]:
             raise ValueError(f"heldq.policy_actions {list(actions)} name actions beyond the {hurt.shape[-1]} there are")
@@ -399,8 +400,9 @@ class HeldQAgent:
 
 def safety_logits(network: PolicyNetwork, observations: dict[str, np.ndarray]) -> torch.Tensor:
     """The network's output for a batch of observations ``(B, ...)``: ``(B, A)``, the
-    log-odds of each held action *not* hurting (arg-max: the greedy action)."""
-    batch = {key: torch.as_tensor(np.asarray(value))[None] for key, value in observations.items()}
+    log-odds of each held action *not* hurting (arg-max: the greedy action), on the network's device."""
+    device = module_device(network)
+    batch = {key: torch.as_tensor(np.asarray(value), device=device)[None] for key, value in observations.items()}
     return network(batch)[0][0]
 
 
@@ -424,17 +426,19 @@ def _held_logits(
     index: np.ndarray,
     augment: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> torch.Tensor:
-    """The safety logit of each sample's held action, ``(len(index),)``; ``augment`` maps
-    the batch's frames first."""
+    """The safety logit of each sample's held action, ``(len(index),)`` on the network's device;
+    ``augment`` maps the batch's frames first."""
+    device = module_device(network)
     batch = {key: samples[key][index] for key in OBSERVATION_KEYS}
     if augment is not None:
         batch["frames"] = augment(batch["frames"])
-    batch = {key: torch.as_tensor(value)[None] for key, value in batch.items()}
-    return network(batch)[0][0].gather(1, torch.as_tensor(samples["action"][index])[:, None])[:, 0]
+    batch = {key: torch.as_tensor(value, device=device)[None] for key, value in batch.items()}
+    held = torch.as_tensor(samples["action"][index], device=device)[:, None]
+    return network(batch)[0][0].gather(1, held)[:, 0]
 
 
-def _safe(samples: dict[str, np.ndarray], index: np.ndarray) -> torch.Tensor:
-    return torch.as_tensor(~samples["hurt"][index], dtype=torch.float32)
+def _safe(samples: dict[str, np.ndarray], index: np.ndarray, device: torch.device) -> torch.Tensor:
+    return torch.as_tensor(~samples["hurt"][index], dtype=torch.float32, device=device)
 
 
 def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], config: HeldQConfig, generator) -> float:
@@ -450,7 +454,7 @@ def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], confi
         for start in range(0, count, config.batch_size):
             index = order[start : start + config.batch_size]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
-                _held_logits(network, samples, index, augment), _safe(samples, index)
+                _held_logits(network, samples, index, augment), _safe(samples, index, module_device(network))
             )
             optimiser.zero_grad()
             loss.backward()
@@ -470,7 +474,7 @@ def score(network: PolicyNetwork, samples: dict[str, np.ndarray], batch_size: in
     loss, correct = 0.0, 0
     for start in range(0, count, batch_size):
         index = np.arange(start, min(start + batch_size, count))
-        logits, safe = _held_logits(network, samples, index), _safe(samples, index)
+        logits, safe = _held_logits(network, samples, index), _safe(samples, index, module_device(network))
         loss += float(torch.nn.functional.binary_cross_entropy_with_logits(logits, safe, reduction="sum"))
         correct += int(((logits > 0).float() == safe).sum())
     return loss / count, correct / count
@@ -570,10 +574,12 @@ def train_heldq(
     config: HeldQConfig,
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
+    device: str = "auto",
 ) -> PolicyNetwork:
     """Train held-action Q on ``venv`` (policy observations with frames, a reward whose
     negative steps hurt) into ``out_dir``, resuming after its last finished round; returns
-    the network. ``progress(env_steps, config.env_steps)`` after each round."""
+    the network, on the CPU. ``progress(env_steps, config.env_steps)`` after each round.
+    The network collects and fits on ``device`` (:mod:`robopain.devices`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if venv.num_envs != config.num_envs:
@@ -582,6 +588,7 @@ def train_heldq(
     space = venv.observation_space
     num_actions = int(venv.action_space.n)
     network = make_heldq_network(config, space["frames"].shape, space["state"].shape[0], num_actions)
+    network.to(resolve_device(device))
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     settings = as_json_data(config)
     checkpoint, samples_path = out_dir / "checkpoint.pt", out_dir / "samples.npz"
@@ -600,7 +607,7 @@ def train_heldq(
         samples = read_samples(samples_path)
     network.eval()
     if counters["rounds"] >= config.rounds:
-        return network
+        return network.to("cpu")
     generator = torch.Generator().manual_seed(config.seed)
     per_round = config.env_steps // config.rounds
     venv.seed(config.seed + 1000 * counters["rounds"])
@@ -627,7 +634,7 @@ def train_heldq(
         _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out), seconds)
         if progress is not None:
             progress(counters["env_steps"], config.env_steps)
-    return network
+    return network.to("cpu")
 
 
 def _save(path: Path, payload: dict[str, Any]) -> None:

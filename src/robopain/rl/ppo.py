@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from robopain.atomic import write_bytes_atomic, write_json_atomic
 from robopain.config import as_json_data
+from robopain.devices import resolve_device
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NetworkConfig, encode, frame_encoder, variant1_body
@@ -148,8 +149,9 @@ def _algorithm(config: PPOConfig):
     return PPO, "MultiInputPolicy"
 
 
-def new_model(venv: VecEnv, config: PPOConfig):
-    """A fresh SB3 (or sb3-contrib recurrent) model of ``config`` on ``venv``."""
+def new_model(venv: VecEnv, config: PPOConfig, device: str = "cpu"):
+    """A fresh SB3 (or sb3-contrib recurrent) model of ``config`` on ``venv``, its networks on
+    ``device`` (:mod:`robopain.devices`; the CPU by default: where policies are graded)."""
     algorithm, policy = _algorithm(config)
     model = algorithm(
         policy,
@@ -163,7 +165,7 @@ def new_model(venv: VecEnv, config: PPOConfig):
         clip_range=config.clip_range,
         ent_coef=config.ent_coef,
         seed=config.seed,
-        device="cpu",
+        device=resolve_device(device),
         policy_kwargs=config.policy_kwargs(),
     )
     model.action_repeat = config.action_repeat  # SB3Agent holds its decisions as trained
@@ -192,7 +194,7 @@ def load_weights(model, path: str | Path) -> None:
                 raise ValueError("a member fails its CRC check")
             data = json.loads(archive.read("data"))
             with_optimizer = OPTIMIZER_ENTRY in archive.namelist()
-        model.set_parameters(str(path), exact_match=with_optimizer, device="cpu")
+        model.set_parameters(str(path), exact_match=with_optimizer, device=model.device)
     except Exception as error:  # zipfile, json, torch and SB3 raise several types for a damaged file
         raise ValueError(
             f"{path} is not a readable SB3 model of these settings ({type(error).__name__}: {error}); "
@@ -232,8 +234,9 @@ def saved_models(out_dir: Path) -> list[Path]:
     return [final] * final.is_file() + checkpoints
 
 
-def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
-    """Train PPO on ``venv`` (its reward is what PPO maximises); returns the SB3 model.
+def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path, device: str = "auto"):
+    """Train PPO on ``venv`` (its reward is what PPO maximises) with its networks on ``device``
+    (:mod:`robopain.devices`); returns the SB3 model.
 
     Resumes from the newest readable file of :func:`saved_models`; a damaged one (e.g.
     truncated by a full disk) is skipped with a warning, falling back to the one before."""
@@ -249,7 +252,7 @@ def train_ppo(venv: VecEnv, config: PPOConfig, out_dir: str | Path):
     venv = VecMonitor(venv)
     if config.normalize_reward:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=config.gamma)
-    model = new_model(venv, config)
+    model = new_model(venv, config, device)
     final, resumed_from = out_dir / "model.zip", None
     for path in saved_models(out_dir):
         try:

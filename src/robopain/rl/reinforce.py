@@ -39,6 +39,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from robopain.atomic import write_bytes_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data
+from robopain.devices import module_device, resolve_device
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_action_repeat
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
@@ -110,9 +111,11 @@ def read_policy_checkpoint(path: str | Path) -> dict[str, Any]:
     return saved
 
 
-def batch_observations(observations: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    """A vector env's observations ``(B, ...)`` as tensors ``(1, B, ...)`` (one time step)."""
-    return {key: torch.as_tensor(np.asarray(value))[None] for key, value in observations.items()}
+def batch_observations(
+    observations: dict[str, np.ndarray], device: torch.device | str = "cpu"
+) -> dict[str, torch.Tensor]:
+    """A vector env's observations ``(B, ...)`` as tensors ``(1, B, ...)`` (one time step) on ``device``."""
+    return {key: torch.as_tensor(np.asarray(value), device=device)[None] for key, value in observations.items()}
 
 
 class NetworkAgent:
@@ -165,17 +168,20 @@ def train_reinforce(
     config: ReinforceConfig,
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
+    device: str = "auto",
 ) -> PolicyNetwork:
     """Train ``config.network`` on ``venv`` (a :func:`robopain.rl.tasks.make_policy_vec_env`
-    wrapped in :class:`VecIntrinsicReward`, or with any other reward); returns the network.
-    ``progress(env_steps, config.env_steps)`` after each update."""
+    wrapped in :class:`VecIntrinsicReward`, or with any other reward); returns the network,
+    on the CPU. ``progress(env_steps, config.env_steps)`` after each update. The network
+    acts and learns on ``device`` (:mod:`robopain.devices`); actions are drawn on the CPU."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
     space = venv.observation_space
     network = make_network(
         config.network, space["frames"].shape, space["state"].shape[0], venv.action_space.n, config.widths
-    )
+    ).to(resolve_device(device))
+    on = module_device(network)
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     counters = {"env_steps": 0, "updates": 0, "episodes": 0}
     checkpoint = out_dir / "checkpoint.pt"
@@ -189,7 +195,7 @@ def train_reinforce(
         counters = saved["counters"]
     resume_pain_clock(venv, counters["env_steps"])
     if counters["env_steps"] >= config.env_steps:
-        return network.eval()
+        return network.to("cpu").eval()
     if config.action_repeat > 1:
         venv = VecActionRepeat(venv, config.action_repeat)
     logger = session_logger(out_dir)
@@ -204,8 +210,9 @@ def train_reinforce(
     steps_at_start = counters["env_steps"]
     while counters["env_steps"] < config.env_steps:
         with torch.no_grad():
-            logits, state = network(batch_observations(observations), state, torch.as_tensor(starts)[None])
-            actions = torch.multinomial(torch.softmax(logits[0], -1), 1, generator=generator)[:, 0].numpy()
+            resets = torch.as_tensor(starts, device=on)[None]
+            logits, state = network(batch_observations(observations, on), state, resets)
+            actions = torch.multinomial(torch.softmax(logits[0], -1).cpu(), 1, generator=generator)[:, 0].numpy()
         for i, episode in enumerate(running):
             episode.observations.append({key: np.array(value[i]) for key, value in observations.items()})
             episode.actions.append(int(actions[i]))
@@ -241,7 +248,7 @@ def train_reinforce(
                 progress(min(counters["env_steps"], config.env_steps), config.env_steps)
     _save_checkpoint(checkpoint, settings, network, optimiser, counters)  # the steps after the last update
     logger.close()
-    return network.eval()
+    return network.to("cpu").eval()
 
 
 def _save_checkpoint(path: Path, settings: dict, network: PolicyNetwork, optimiser, counters: dict) -> None:
@@ -274,13 +281,16 @@ def _stack(episodes: list[_Episode]) -> tuple[dict[str, torch.Tensor], torch.Ten
 
 
 def _update(network: PolicyNetwork, optimiser, episodes: list[_Episode], config: ReinforceConfig) -> dict:
-    """One policy-gradient step on ``episodes``; returns the logged figures."""
+    """One policy-gradient step on ``episodes`` (on the network's device); returns the logged figures."""
     network.train()
+    on = module_device(network)
     observations, actions, mask = _stack(episodes)
+    observations = {key: value.to(on) for key, value in observations.items()}
+    actions, mask = actions.to(on), mask.to(on)
     returns = torch.zeros_like(mask)
     for b, episode in enumerate(episodes):
         g = thesis_returns(np.array(episode.rewards), np.array(episode.pain), config.gamma, config.pain_free_bonus)
-        returns[: len(g), b] = torch.as_tensor(g, dtype=torch.float32)
+        returns[: len(g), b] = torch.as_tensor(g, dtype=torch.float32, device=on)
     weights = returns
     if config.normalize_returns:
         valid = returns[mask > 0]

@@ -45,9 +45,10 @@ from robopain.anticipate.videos import (
     load_video_ground_truth,
 )
 from robopain.atomic import write_json_atomic
-from robopain.config import Profiles, decides
+from robopain.config import RUNTIME, Profiles, decides
 from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
+from robopain.devices import check_device_setting
 from robopain.sim.launch import BallLaunch
 from robopain.study.anticipate_report import write_report
 
@@ -89,8 +90,12 @@ class AnticipateConfig:
     """Frame of the activation-map figures (the thesis: 33)."""
     benchmark_steps: int = field(default=1000, metadata=decides("anticipation"))
     """Frames per mode of the inference benchmark."""
+    device: str = field(default="auto", metadata=RUNTIME)
+    """Where the anticipators train (:mod:`robopain.devices`: ``auto``, CUDA when present;
+    ``cpu``, ``cuda``, ``cuda:N``); they are graded and benchmarked on the CPU."""
 
     def __post_init__(self) -> None:
+        check_device_setting(self.device)
         if self.moving_videos.policy != "random":
             raise ValueError("moving_videos.policy must be 'random' (they test the moving robot)")
         if not self.modes or any(m not in MODES for m in self.modes):
@@ -148,7 +153,7 @@ def _train_or_reuse(
         if model is not None and all(json.dumps(info.get(k)) == json.dumps(v) for k, v in wanted.items()):
             return model, info
     trained = train_anticipator(
-        data.videos("train"), data.videos("validation"), config.model, mode, config.train, progress
+        data.videos("train"), data.videos("validation"), config.model, mode, config.train, progress, config.device
     )
     info = trained.info(config.train) | wanted
     save_anticipator(trained.model, path, info)

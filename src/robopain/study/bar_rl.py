@@ -27,8 +27,9 @@ import numpy as np
 
 from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.bodies import ArmBody
-from robopain.config import Profiles, as_json_data
+from robopain.config import RUNTIME, Profiles, as_json_data
 from robopain.detect.detector import PerturbationDetector
+from robopain.devices import check_device_setting
 from robopain.provenance import provenance
 from robopain.rl.agents import ArmPolicyAgent
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
@@ -76,8 +77,12 @@ class BarRLConfig:
     """Scripted policies graded beside the learners."""
     deterministic: bool = True
     """Learned policies act greedily when graded."""
+    device: str = field(default="auto", metadata=RUNTIME)
+    """Where PPO's networks train (:mod:`robopain.devices`: ``auto``, CUDA when present;
+    ``cpu``, ``cuda``, ``cuda:N``)."""
 
     def __post_init__(self) -> None:
+        check_device_setting(self.device, "device")
         unknown = [name for name in self.learners if name not in BAR_LEARNERS]
         if unknown or not self.learners or len(set(self.learners)) != len(self.learners):
             raise ValueError(f"learners must be distinct names from {BAR_LEARNERS}, got {self.learners}")
@@ -129,7 +134,7 @@ def train_bar_learner(config: BarRLConfig, learner: str, seed: int, detector: Pe
     if learner == "task_pain":
         venv = VecIntrinsicReward(venv, detector, config.pain)
     try:
-        return train_ppo(venv, replace(config.ppo, seed=seed), out_dir)
+        return train_ppo(venv, replace(config.ppo, seed=seed), out_dir, config.device)
     finally:
         venv.close()
 

@@ -46,6 +46,7 @@ from robopain.detect.dynamics import (
 )
 from robopain.detect.evaluation import DetectionMetrics, EvalConfig, grade, simulate_evaluation
 from robopain.detect.noise import NoiseConfig
+from robopain.devices import check_device_setting, check_gpu_share, wants_gpu
 from robopain.parallel import Executor, run_jobs
 from robopain.study.detect_report import write_report
 from robopain.study.simulate import Progress
@@ -81,8 +82,15 @@ class ModelGridConfig:
     """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
     address: str | None = field(default=None, metadata=RUNTIME)
     """Ray cluster address (with executor = ray); None starts a local instance."""
+    device: str = field(default="auto", metadata=RUNTIME)
+    """Where the models train (:mod:`robopain.devices`: ``auto``, CUDA when present; ``cpu``,
+    ``cuda``, ``cuda:N``); the trained models score on the CPU."""
+    gpus_per_job: float = field(default=1.0, metadata=RUNTIME)
+    """On Ray, the share of a GPU each model's job asks for when it trains on CUDA."""
 
     def __post_init__(self) -> None:
+        check_device_setting(self.device, "models.device")
+        check_gpu_share(self.gpus_per_job, "models.gpus_per_job")
         self.specs()  # validates every combination
         if self.ensemble == 1 or self.ensemble < 0:
             raise ValueError(f"models.ensemble must be 0 (none) or >= 2, got {self.ensemble}")
@@ -148,9 +156,12 @@ DETECT_PROFILES = Profiles(DetectConfig, {"default": None, "paper": "detect-pape
 """The detection study's profiles (``study/profiles``); None: the defaults."""
 
 
-def _train_job(spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str) -> dict[str, Any]:
+def _train_job(
+    spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str, device: str
+) -> dict[str, Any]:
     data = load_transitions(data_path)
-    trained = train_model(spec, data.splits["train"], data.splits["validation"], data.num_actions, train)
+    splits = data.splits
+    trained = train_model(spec, splits["train"], splits["validation"], data.num_actions, train, device=device)
     save_model(trained, out_path, source)
     return model_summary(trained)
 
@@ -184,14 +195,15 @@ def train_models(
             ensemble_names.append(name)
     trained = {name: _reusable(path, spec, train, source) for name, (spec, train, path) in jobs.items()}
     todo = [
-        (spec, str(data.path), train, str(path), source)
+        (spec, str(data.path), train, str(path), source, grid.device)
         for name, (spec, train, path) in jobs.items()
         if trained[name] is None
     ]
     done = len(jobs) - len(todo)
     if progress:
         progress("train dynamics models", done, len(jobs))
-    for _ in run_jobs(_train_job, todo, grid.executor, grid.address):
+    gpus = grid.gpus_per_job if wants_gpu(grid.device) else 0
+    for _ in run_jobs(_train_job, todo, grid.executor, grid.address, num_gpus=gpus):
         done += 1
         if progress:
             progress("train dynamics models", done, len(jobs))

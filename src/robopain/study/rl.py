@@ -30,6 +30,7 @@ from robopain.bodies import DodgeBallBody
 from robopain.config import RUNTIME, Profiles, as_json_data, build, decides
 from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
+from robopain.devices import check_device_setting
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
@@ -146,8 +147,13 @@ class RLConfig:
     """How the training envs run: in this process (``sync``), one worker process each
     (``async``), or in blocks, a worker process per CPU core (``batched``): the same
     episodes each way (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
+    device: str = field(default="auto", metadata=RUNTIME)
+    """Where the learners' networks act and learn while training (:mod:`robopain.devices`:
+    ``auto``, CUDA when present; ``cpu``, ``cuda``, ``cuda:N``); the envs, the detector's
+    reward and the grading run on the CPU."""
 
     def __post_init__(self) -> None:
+        check_device_setting(self.device, "rl.device")
         unknown = [name for name in self.learners if name not in LEARNERS]
         if unknown:
             raise ValueError(f"unknown learners {unknown}; choose from {', '.join(LEARNERS)}")
@@ -303,11 +309,11 @@ def train_learner(
     report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
     try:
         if isinstance(learner, HeldQConfig):
-            return HeldQAgent(train_heldq(venv, learner, out_dir, report), name, learner)
+            return HeldQAgent(train_heldq(venv, learner, out_dir, report, config.device), name, learner)
         if isinstance(learner, ReinforceConfig):
-            network = train_reinforce(venv, learner, out_dir, report)
+            network = train_reinforce(venv, learner, out_dir, report, config.device)
             return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
-        return SB3Agent(train_ppo(venv, learner, out_dir), name, config.deterministic)
+        return SB3Agent(train_ppo(venv, learner, out_dir, config.device), name, config.deterministic)
     finally:
         venv.close()
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from robopain.cells import VECTOR_CELLS
 from robopain.cells.benchmark.tasks import TASKS
 from robopain.config import Profiles
-from robopain.devices import check_device_setting
+from robopain.devices import check_device_setting, check_gpu_share
 
 
 @dataclass(frozen=True)
@@ -67,8 +67,7 @@ class RNNBenchConfig:
         if not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
         check_device_setting(self.device)
-        if not 0 < self.gpus_per_run <= 1 and not (self.gpus_per_run >= 1 and float(self.gpus_per_run).is_integer()):
-            raise ValueError(f"gpus_per_run must be in (0, 1] or a whole number of GPUs, got {self.gpus_per_run}")
+        check_gpu_share(self.gpus_per_run, "gpus_per_run")
         if self.mnist_size is not None and self.mnist_size < 1:
             raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")
 
