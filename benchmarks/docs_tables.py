@@ -83,6 +83,43 @@ def _fn(row: dict) -> str:
     return f"{row['FN']} ({share:.0f} %)" if share >= 10 else f"{row['FN']} ({share:.1f} %)"
 
 
+def svdrnn_gradient() -> str:
+    """SVDRNN's gradient at initialisation by SVD path, precision and backward pass
+    (``benchmarks/svdrnn_gradient.py``)."""
+    results = _read("svdrnn_gradient.json")
+    rows = [(name, f"{figures['norm']:.3g}", f"{figures['relative_difference']:.3g}")
+            for name, figures in results["gradients"].items()]  # fmt: skip
+    return "\n".join(
+        markdown_table(("gradient (SVD path, precision, backward)", "norm", "vs float64 LAPACK autograd"), rows)
+    )
+
+
+SVDRNN_BROADENINGS = ("0", "1e-06", "0.0001", "0.01", "0.1")
+"""The ``svdrnn_tie_broadening`` values of the smoke runs in ``benchmarks/results/svdrnn_broadening/``."""
+
+
+def svdrnn_broadening() -> str:
+    """SVDRNN on the smoke profile at each tie broadening: the final validation figure of each
+    seed per task (MSE; xor: accuracy), or the epoch it diverged at."""
+    lines = []
+    for broadening in SVDRNN_BROADENINGS:
+        records = _read(f"svdrnn_broadening/{broadening}.json")
+        cells = {}
+        for task in ("add", "multiply", "xor"):
+            runs = sorted((r for r in records if r["task"] == task), key=lambda r: r["seed"])
+            metric = "validation_accuracy" if task == "xor" else "validation_loss"
+            cells[task] = ", ".join(
+                f"diverged (epoch {r['diverged_at_epoch'] + 1}: {r['diverged_because']})"
+                if r["diverged_at_epoch"] is not None else f"{r['history'][metric][-1]:.4f}"
+                for r in runs
+            )  # fmt: skip
+        label = "0 (autograd through the SVD)" if broadening == "0" else broadening
+        lines.append((label, cells["add"], cells["multiply"], cells["xor"]))
+    columns = ("tie broadening", "add: validation MSE per seed", "multiply: validation MSE per seed",
+               "xor: validation accuracy per seed")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 def detection_beliefs() -> str:
     """The default detector's model under each belief and state, both threshold rules."""
     runs = (  # (state, belief of the normalised score, result folder)
@@ -819,6 +856,8 @@ BAR_FELT = "contact events felt (light / middle / heavy)"
 TABLES: dict[str, Callable[[], str]] = {
     "batched-vector": batched_vector,
     "warp-worlds": warp_worlds,
+    "svdrnn-gradient": svdrnn_gradient,
+    "svdrnn-broadening": svdrnn_broadening,
     "fear-thesis": anticipation_accuracy(
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
     ),

@@ -85,7 +85,7 @@ VECTOR_FACTORIES = {
     "plus_rnn_square": lambda: PlusRNN(4, 4),
     "irnn": lambda: IRNN(3, 4),
     "indrnn": lambda: IndRNN(3, 4),
-    "svdrnn": lambda: SVDRNN(3, 3),
+    "svdrnn": lambda: SVDRNN(3, 3, tie_broadening=1e-12),  # near-exact: gradcheck compares with finite differences
 }
 CONV_FACTORIES = {
     "conv_lstm": lambda: ConvLSTM(2, 3, kernel_size=3),

@@ -240,3 +240,13 @@ def test_on_ray_a_run_asks_for_a_gpu_share_only_when_it_trains_on_cuda(tmp_path,
 def test_a_bad_device_setting_names_the_key(override, message):
     with pytest.raises(ConfigError, match=message):
         BENCH_PROFILES.load("smoke", None, [override])
+
+
+def test_svdrnns_tie_broadening_decides_svdrnn_runs_only():
+    other = RNNBenchConfig(**{**TINY.__dict__, "svdrnn_tie_broadening": 0.1})
+    assert harness.run_hash(other, RunKey("add", "lstm", 0)) == harness.run_hash(TINY, RunKey("add", "lstm", 0))
+    assert harness.run_hash(other, RunKey("add", "svdrnn", 0)) != harness.run_hash(TINY, RunKey("add", "svdrnn", 0))
+    model = harness.SequenceModel("svdrnn", 2, 4, 1, 2, **harness.cell_options(other, "svdrnn"))
+    assert [cell.tie_broadening for cell in model.stack.cells] == [0.1, 0.1]
+    with pytest.raises(ConfigError, match="svdrnn_tie_broadening must be >= 0"):
+        BENCH_PROFILES.load("smoke", None, ["svdrnn_tie_broadening=-1.0"])

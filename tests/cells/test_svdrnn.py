@@ -67,7 +67,7 @@ def test_the_fast_path_has_the_svd_gradient():
     def fast(matrix):
         eigenvalues = torch.linalg.eigvalsh(matrix.mT @ matrix)
         assert (eigenvalues[..., 0] > svdrnn.GRAM_MIN_RATIO * eigenvalues[..., -1]).all()
-        return _recurrent_term(*square_svd(matrix), weights)
+        return _recurrent_term(*square_svd(matrix, tie_broadening=0), weights)
 
     assert gradcheck(fast, (c,), eps=1e-6, atol=1e-5)
     # and the gradient equals the one through LAPACK's SVD
@@ -77,3 +77,61 @@ def test_the_fast_path_has_the_svd_gradient():
     loss = sum(t.square().sum() for t in _recurrent_term(u, s, vh.mT, weights))
     (lapack_grad,) = torch.autograd.grad(loss, c)
     torch.testing.assert_close(fast_grad, lapack_grad)
+
+
+def _loss(u, s, v, weights):
+    """A loss that reads the factors only through what they determine uniquely."""
+    recurrent, singular = _recurrent_term(u, s, v, weights * torch.sigmoid(s))
+    return recurrent.square().sum() + singular.sin().sum()
+
+
+@pytest.mark.parametrize("min_ratio", [svdrnn.GRAM_MIN_RATIO, None], ids=["eigh", "lapack"])
+def test_the_broadened_backward_is_the_exact_gradient_away_from_ties(min_ratio):
+    torch.manual_seed(3)
+    c = _well_conditioned(batch=3, m=5, dtype=torch.float64).requires_grad_()
+    weights = torch.rand(3, 5, dtype=torch.float64)
+    narrow = 1e-9  # the default's broadening moves well-separated pairs' terms by (broadening / gap)^2
+    assert gradcheck(lambda m: _loss(*square_svd(m, min_ratio, narrow), weights), (c,), eps=1e-6, atol=1e-6)
+    (broadened,) = torch.autograd.grad(_loss(*square_svd(c, min_ratio, narrow), weights), c)
+    (through_autograd,) = torch.autograd.grad(_loss(*square_svd(c, min_ratio, tie_broadening=0), weights), c)
+    torch.testing.assert_close(broadened, through_autograd, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["zero", "all_tied", "one_pair_tied"])
+def test_the_gradient_is_finite_where_singular_values_tie(case):
+    torch.manual_seed(4)
+    q1, q2 = (torch.linalg.qr(torch.randn(2, 4, 4)).Q for _ in range(2))
+    singular = {"zero": [0.0] * 4, "all_tied": [1.0] * 4, "one_pair_tied": [2.0, 1.0, 1.0, 0.5]}[case]
+    c = ((q1 * torch.tensor(singular)) @ q2.mT).requires_grad_()
+    weights = torch.rand(2, 4)
+    (gradient,) = torch.autograd.grad(_loss(*square_svd(c), weights), c)
+    assert torch.isfinite(gradient).all()
+    if case == "zero":  # exactly tied (rounding parts the others a little): autograd divides by zero
+        (through_autograd,) = torch.autograd.grad(_loss(*square_svd(c, tie_broadening=0), weights), c)
+        assert not torch.isfinite(through_autograd).all()  # what the broadening mends
+
+
+def test_an_svdrnn_gets_a_finite_gradient_from_a_zero_input_sequence():
+    torch.manual_seed(5)
+    cell = svdrnn.SVDRNN(2, 4)
+    x = torch.zeros(6, 3, 2)  # (T, B, input): every cell state starts at zero, all singular values tied
+    outputs, _ = cell.forward_sequence(x)
+    outputs[-1].sum().backward()
+    assert all(torch.isfinite(p.grad).all() for p in cell.parameters())
+
+
+def test_a_bad_tie_broadening_is_refused():
+    with pytest.raises(ValueError, match="tie_broadening must be >= 0"):
+        square_svd(torch.eye(3)[None], tie_broadening=-1e-3)
+
+
+def test_the_default_broadening_moves_a_well_separated_gradient_by_its_stated_bound():
+    torch.manual_seed(6)
+    c = _well_conditioned(batch=2, m=5, dtype=torch.float64).requires_grad_()
+    weights = torch.rand(2, 5, dtype=torch.float64)
+    (broadened,) = torch.autograd.grad(_loss(*square_svd(c), weights), c)
+    (exact,) = torch.autograd.grad(_loss(*square_svd(c, tie_broadening=0), weights), c)
+    singular = torch.linalg.svdvals(c.detach())
+    gaps = (singular[:, :-1] ** 2 - singular[:, 1:] ** 2).min() / singular[:, 0].max() ** 2
+    bound = (svdrnn.TIE_BROADENING / gaps) ** 2
+    assert 0 < (broadened - exact).norm() / exact.norm() < bound

@@ -24,13 +24,14 @@ VECTOR_CELLS: dict[str, type[RecurrentCell]] = {
 }
 
 
-def make_cell(name: str, input_size: int, hidden_size: int) -> RecurrentCell:
-    """A vector cell by name (see :data:`VECTOR_CELLS`)."""
+def make_cell(name: str, input_size: int, hidden_size: int, **options) -> RecurrentCell:
+    """A vector cell by name (see :data:`VECTOR_CELLS`); ``options`` go to its constructor
+    (e.g. ``tie_broadening`` for ``svdrnn``)."""
     try:
         cls = VECTOR_CELLS[name]
     except KeyError:
         raise ValueError(f"unknown cell {name!r}; choose one of {', '.join(VECTOR_CELLS)}") from None
-    return cls(input_size, hidden_size)
+    return cls(input_size, hidden_size, **options)
 
 
 __all__ = [

@@ -13,11 +13,12 @@ The cell state ``C_t`` is a matrix; the output is read from its singular values:
 ``W diag(h^{l-1})`` for an input of size m, generalised to any input size. Because
 ``U`` and ``V`` come from an SVD, ``U diag(h) V^T`` is the SVD of a unique matrix
 (sign flips of paired singular vectors cancel). State ``(h, C, U, V)``; ``U`` and
-``V`` start as identities. Gradients through the SVD need distinct singular values,
+``V`` start as identities. Autograd through an SVD needs distinct singular values,
 which random cell states have almost surely; a zero input at the first step is not
 random: it gives a zero cell state, whose singular values are all tied, and a
 non-finite gradient (about half of the xor sequences start so, and every sequential
-MNIST image starts with a zero pixel).
+MNIST image starts with a zero pixel). The cell therefore differentiates its SVD with
+a broadened backward pass (:class:`_BroadenedSVD`), finite at ties.
 
 The SVD of the whole batch of cell states is the cell's cost (see
 :func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
@@ -41,16 +42,39 @@ from robopain.cells.base import RecurrentCell, State, orthogonal_blocks, xavier_
 GRAM_MIN_RATIO = 1e-3
 
 
-def square_svd(c: Tensor, min_ratio: float | None = GRAM_MIN_RATIO) -> tuple[Tensor, Tensor, Tensor]:
+#: :func:`square_svd`'s default ``tie_broadening``: near-tied pairs of singular values
+#: (``|s_i^2 - s_j^2|`` within about this fraction of ``s_max^2``) no longer blow up the
+#: gradient; farther apart pairs keep their exact term to a relative ``(broadening / gap)^2``.
+#: Chosen on the smoke profile's validation losses against 0 (exact), 1e-6, 1e-4 and 0.1
+#: (``benchmarks/results/svdrnn_broadening/``, docs/cells.md).
+TIE_BROADENING = 1e-2
+
+
+def square_svd(
+    c: Tensor, min_ratio: float | None = GRAM_MIN_RATIO, tie_broadening: float = TIE_BROADENING
+) -> tuple[Tensor, Tensor, Tensor]:
     """SVD ``c = U diag(S) V^T`` of a batch of square matrices ``(..., m, m)``.
 
     Returns ``(U, S, V)`` (``V``, not ``V^T``) with ``S`` descending, like
     ``torch.linalg.svd`` up to the signs of paired singular vectors. The singular values
-    come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``, differentiable
-    through both; when any matrix of the batch has ``S_min^2 <= min_ratio * S_max^2``
-    (or is not finite) the whole batch goes to ``torch.linalg.svd`` instead, as every
-    batch does with ``min_ratio=None``.
+    come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``; when any
+    matrix of the batch has ``S_min^2 <= min_ratio * S_max^2`` (or is not finite) the
+    whole batch goes to ``torch.linalg.svd`` instead, as every batch does with
+    ``min_ratio=None``.
+
+    The gradient is :class:`_BroadenedSVD`'s, defined where singular values tie (a zero
+    matrix, whose are all tied, included), with ``tie_broadening`` the width of its
+    broadening relative to ``S_max^2``; ``tie_broadening=0`` differentiates through the
+    decomposition itself, as autograd does (the exact gradient, non-finite at ties).
     """
+    if not tie_broadening >= 0:
+        raise ValueError(f"tie_broadening must be >= 0 (0: autograd through the SVD), got {tie_broadening}")
+    if tie_broadening == 0:
+        return _decompose(c, min_ratio)
+    return _BroadenedSVD.apply(c, min_ratio, tie_broadening)
+
+
+def _decompose(c: Tensor, min_ratio: float | None) -> tuple[Tensor, Tensor, Tensor]:
     if min_ratio is None:
         return _lapack_svd(c)
     eigenvalues, v = torch.linalg.eigh(c.mT @ c)  # ascending
@@ -66,11 +90,73 @@ def _lapack_svd(c: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     return u, singular, vh.mT
 
 
+class _BroadenedSVD(torch.autograd.Function):
+    """The SVD of square matrices with a backward pass that is finite where singular values tie.
+
+    For a square ``C = U S V^T`` (all ``m x m``, ``S`` diagonal) and the gradients
+    ``gU, gs, gV`` of a loss with respect to the factors, the gradient with
+    respect to ``C`` is (Townsend 2016, "Differentiating the singular value decomposition";
+    the terms in ``(I - U U^T)`` and ``(I - V V^T)`` vanish for square full factors)
+
+        gC = U [ (F o (U^T gU - gU^T U)) S + diag(gs) + S (F o (V^T gV - gV^T V)) ] V^T,
+        F_ij = 1 / (s_j^2 - s_i^2)  (i != j),   F_ii = 0,
+
+    with ``o`` the elementwise product. Only ``F`` is singular, where two singular values
+    tie: there the singular vectors of the pair are not unique (any rotation within their
+    plane is as good), and a loss that reads them separately has no derivative. This
+    backward replaces ``F`` by its Lorentzian broadening
+
+        F_ij = d_ij / (d_ij^2 + e^2),   d_ij = s_j^2 - s_i^2,   e = broadening * max(s_max^2, tiny),
+
+    which equals ``1 / d_ij`` to a relative ``(e / d_ij)^2`` for pairs well apart, stays
+    below ``1 / (2 e)`` in size for close ones, and is 0 for an exact tie: the gradient then
+    leaves the pair's singular vectors where they are. ``tiny`` (the dtype's smallest normal
+    number) keeps ``e > 0`` for a zero matrix. The forward pass is :func:`_decompose`'s.
+    A loss that reads the factors only through quantities they determine uniquely (``S``,
+    ``U diag(w) V^T`` with ``w`` a function of ``S``) gets its exact gradient away from ties
+    (``gradcheck`` in the tests).
+    """
+
+    @staticmethod
+    def forward(ctx, c: Tensor, min_ratio: float | None, broadening: float):
+        u, singular, v = _decompose(c, min_ratio)
+        ctx.save_for_backward(u, singular, v)
+        ctx.broadening = broadening
+        return u, singular, v
+
+    @staticmethod
+    def backward(ctx, grad_u: Tensor | None, grad_s: Tensor | None, grad_v: Tensor | None):
+        u, singular, v = ctx.saved_tensors
+        squares = singular * singular
+        difference = squares.unsqueeze(-2) - squares.unsqueeze(-1)  # [i, j] = s_j^2 - s_i^2
+        scale = squares[..., :1].unsqueeze(-1).clamp(min=torch.finfo(singular.dtype).tiny)
+        width = ctx.broadening * scale
+        denominator = difference * difference + width * width  # 0 only where difference is (width^2 may underflow)
+        f = torch.where(denominator > 0, difference / denominator.clamp(min=torch.finfo(singular.dtype).tiny), 0.0)
+        inner = torch.diag_embed(grad_s) if grad_s is not None else torch.zeros_like(u)
+        if grad_u is not None:
+            projected = u.mT @ grad_u
+            inner = inner + (f * (projected - projected.mT)) * singular.unsqueeze(-2)
+        if grad_v is not None:
+            projected = v.mT @ grad_v
+            inner = inner + singular.unsqueeze(-1) * (f * (projected - projected.mT))
+        return u @ inner @ v.mT, None, None
+
+
 class SVDRNN(RecurrentCell):
-    def __init__(self, input_size: int, hidden_size: int, gram_min_ratio: float | None = GRAM_MIN_RATIO) -> None:
-        """``gram_min_ratio``: :func:`square_svd`'s ``min_ratio`` (None: LAPACK's SVD at every step)."""
+    def __init__(
+        self,
+        input_size: int,
+        hidden_size: int,
+        gram_min_ratio: float | None = GRAM_MIN_RATIO,
+        tie_broadening: float = TIE_BROADENING,
+    ) -> None:
+        """``gram_min_ratio``: :func:`square_svd`'s ``min_ratio`` (None: LAPACK's SVD at every
+        step); ``tie_broadening``: its ``tie_broadening`` (0: autograd through the
+        decomposition, non-finite where singular values tie)."""
         super().__init__(input_size, hidden_size)
         self.gram_min_ratio = gram_min_ratio
+        self.tie_broadening = tie_broadening
         m = hidden_size
         self.matrix_inputs = nn.Linear(input_size, 3 * m * m)  # P_i, P_f, P_c and their biases
         self.output_inputs = nn.Linear(input_size, m)  # W_o, b_o
@@ -108,6 +194,6 @@ class SVDRNN(RecurrentCell):
         forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
         c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
         output_gate = torch.sigmoid(output_part + h @ self.output_recurrent.T)
-        u, singular, v = square_svd(c, self.gram_min_ratio)
+        u, singular, v = square_svd(c, self.gram_min_ratio, self.tie_broadening)
         h = output_gate * torch.sigmoid(singular)
         return h, (h, c, u, v)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from robopain.cells import VECTOR_CELLS
 from robopain.cells.benchmark.tasks import TASKS
+from robopain.cells.svdrnn import TIE_BROADENING
 from robopain.config import Profiles
 from robopain.devices import check_device_setting, check_gpu_share
 
@@ -42,6 +43,11 @@ class RNNBenchConfig:
     """Directory with the MNIST IDX files; None: the mdsdata package."""
     verify_mnist: bool = True
     """Check the MNIST files' canonical MD5 checksums."""
+    svdrnn_tie_broadening: float = TIE_BROADENING
+    """SVDRNN's ``tie_broadening`` (:func:`robopain.cells.svdrnn.square_svd`): the width of
+    its SVD backward pass's broadening, relative to the largest squared singular value;
+    0: autograd through the decomposition (non-finite where singular values tie). Part
+    of the hash of SVDRNN's runs only."""
     device: str = "auto"
     """Where each run trains: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or
     ``cuda:N`` (:mod:`robopain.devices`). Not part of a run's hash: a run finished on one
@@ -67,6 +73,8 @@ class RNNBenchConfig:
         if not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
         check_device_setting(self.device)
+        if not self.svdrnn_tie_broadening >= 0:
+            raise ValueError(f"svdrnn_tie_broadening must be >= 0 (0: exact), got {self.svdrnn_tie_broadening}")
         check_gpu_share(self.gpus_per_run, "gpus_per_run")
         if self.mnist_size is not None and self.mnist_size < 1:
             raise ValueError(f"mnist_size must be >= 1 or None, got {self.mnist_size}")

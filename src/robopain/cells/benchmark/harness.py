@@ -54,12 +54,16 @@ class RunKey:
 
 
 class SequenceModel(nn.Module):
-    """``layers`` recurrent layers of one cell, then a linear head on the last step."""
+    """``layers`` recurrent layers of one cell, then a linear head on the last step;
+    ``cell_options`` go to every layer's cell (:func:`robopain.cells.make_cell`)."""
 
-    def __init__(self, cell: str, input_size: int, hidden_size: int, output_size: int, layers: int) -> None:
+    def __init__(
+        self, cell: str, input_size: int, hidden_size: int, output_size: int, layers: int, **cell_options
+    ) -> None:
         super().__init__()
         sizes = [input_size] + [hidden_size] * layers
-        self.stack = RecurrentStack([make_cell(cell, a, b) for a, b in zip(sizes, sizes[1:], strict=False)])
+        cells = [make_cell(cell, a, b, **cell_options) for a, b in zip(sizes, sizes[1:], strict=False)]
+        self.stack = RecurrentStack(cells)
         self.head = nn.Linear(hidden_size, output_size)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -68,8 +72,16 @@ class SequenceModel(nn.Module):
         return self.head(outputs[-1])
 
 
+def cell_options(config: RNNBenchConfig, cell: str) -> dict[str, Any]:
+    """The settings of ``config`` that go to ``cell``'s constructor."""
+    return {"tie_broadening": config.svdrnn_tie_broadening} if cell == "svdrnn" else {}
+
+
 def run_hash(config: RNNBenchConfig, key: RunKey) -> str:
+    """What determines a run: its settings (the cell options of its own cell only), its key, the record version."""
     settings = {k: v for k, v in asdict(config).items() if k not in EXECUTION_SETTINGS}
+    del settings["svdrnn_tie_broadening"]
+    settings |= cell_options(config, key.cell)
     payload = json.dumps({"settings": settings, "run": asdict(key), "version": RECORD_VERSION}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
@@ -108,7 +120,9 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
     torch.manual_seed(key.seed)
     generator = torch.Generator().manual_seed(key.seed)  # the shuffling stays on the CPU, device or not
     train_x, train_y, val_x, val_y = (t.to(device) for t in load_data(config, key.task, key.seed))
-    model = SequenceModel(key.cell, spec.input_size, config.hidden_size, spec.output_size, config.layers).to(device)
+    options = cell_options(config, key.cell)
+    model = SequenceModel(key.cell, spec.input_size, config.hidden_size, spec.output_size, config.layers, **options)
+    model.to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     loss_fn = nn.MSELoss() if spec.kind == "regression" else nn.CrossEntropyLoss()
     classification = spec.kind == "classification"
