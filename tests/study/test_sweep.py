@@ -43,6 +43,14 @@ def test_the_paper_dynamics_sweep_is_the_thesis_18_models():
     assert touched_stages(RUN_SWEEP.base_config(sweep), configs[0]) == {"dynamics"}
 
 
+def test_a_trial_asks_ray_for_gpus_only_when_told():
+    assert SweepConfig(grid={"detect.passes": [8]}).trial_resources == {"cpu": 1}
+    shared = SweepConfig(grid={"detect.passes": [8]}, cpus_per_trial=2, gpus_per_trial=0.25)
+    assert shared.trial_resources == {"cpu": 2, "gpu": 0.25}
+    with pytest.raises(ValueError, match="gpus_per_trial must be in"):
+        SweepConfig(grid={"detect.passes": [8]}, gpus_per_trial=1.5)
+
+
 def test_bad_sweeps_are_refused_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="needs split keys or a grid"):
         SweepConfig()

@@ -42,6 +42,7 @@ import torch
 
 from robopain.atomic import write_json_atomic, write_text_atomic
 from robopain.config import ConfigError, Profiles, as_json_data, build, set_dotted
+from robopain.devices import check_gpu_share
 from robopain.parallel import init_ray
 from robopain.tables import csv_records, format_cell, markdown_table
 
@@ -70,6 +71,9 @@ class SweepConfig:
     """``run``: the stage each trial is for; it runs that stage and those it depends on."""
     cpus_per_trial: int = 1
     """CPUs Ray gives each trial (torch uses as many threads)."""
+    gpus_per_trial: float = 0
+    """GPUs Ray gives each trial (a share, 0.25, lets four trials use one GPU; 0: none, and Ray
+    hides the GPUs from the trial, whose ``device = "auto"`` trainers then use the CPU)."""
     executor: SweepExecutor = "auto"
     """``auto`` (Ray if installed), ``ray`` or ``sequential``."""
     address: str | None = None
@@ -86,6 +90,13 @@ class SweepConfig:
             raise ValueError("a sweep needs split keys or a grid (or both)")
         if self.cpus_per_trial < 1:
             raise ValueError(f"cpus_per_trial must be >= 1, got {self.cpus_per_trial}")
+        if self.gpus_per_trial:
+            check_gpu_share(self.gpus_per_trial, "gpus_per_trial")
+
+    @property
+    def trial_resources(self) -> dict[str, float]:
+        """What Ray Tune gives each trial."""
+        return {"cpu": self.cpus_per_trial, **({"gpu": self.gpus_per_trial} if self.gpus_per_trial else {})}
 
 
 @dataclass(frozen=True)
@@ -297,7 +308,7 @@ def _run_on_tune(sweep: SweepConfig, study: SweptStudy, todo: list[Trial], out_d
         raise RuntimeError(f"sweeps on Ray need Ray Tune: {hint}") from None
     points = [{"settings": t.settings, "sweep": as_json_data(sweep), "out_dir": str(out_dir.resolve())} for t in todo]
     tuner = tune.Tuner(
-        tune.with_resources(tune.with_parameters(_tune_trial, study=study), {"cpu": sweep.cpus_per_trial}),
+        tune.with_resources(tune.with_parameters(_tune_trial, study=study), sweep.trial_resources),
         param_space={"trial": tune.grid_search(points)},
         run_config=tune.RunConfig(
             name="tune",
