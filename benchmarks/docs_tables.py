@@ -83,6 +83,17 @@ def _fn(row: dict) -> str:
     return f"{row['FN']} ({share:.0f} %)" if share >= 10 else f"{row['FN']} ({share:.1f} %)"
 
 
+def cell_memory() -> str:
+    """Peak memory and time of one forward + backward pass per cell and checkpoint chunk
+    (``benchmarks/cell_memory.py``)."""
+    results = _read("cell_memory.json")
+    rows = [(run["cell"], run["checkpoint_steps"] or "none", f"{run['peak_mb']:,.0f}", f"{run['seconds']:.1f}")
+            for run in results["runs"]]  # fmt: skip
+    columns = (f"cell ({results['steps']} steps x batch {results['batch']}, two layers of {results['hidden']})",
+               "checkpoint chunk (steps)", "peak memory (MB)", "seconds")  # fmt: skip
+    return "\n".join(markdown_table(columns, rows))
+
+
 def svdrnn_gradient() -> str:
     """SVDRNN's gradient at initialisation by SVD path, precision and backward pass
     (``benchmarks/svdrnn_gradient.py``)."""
@@ -235,6 +246,31 @@ HELDQ_FULL_SPEEDS_MARGINS: dict[int, tuple[str, ...]] = {
 HELDQ_FULL_SPEEDS_SEEDS = tuple((seed, f"heldq_full_speeds_graded/seed{seed}/evaluation.json") for seed in range(5))
 """``(training seed, evaluation file)`` of the kept full-speeds-only policies on the graded episodes."""
 
+HELDQ_TRAINED_FULL_SPEEDS_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_trained_full_speeds/seed{seed}.json", f"heldq_trained_full_speeds/seed{seed}_wide.json")
+    for seed in range(5)
+}
+"""Per training seed, the validation files of held-action Q trained choosing among the full
+speeds (``heldq.policy_actions=[0, 4]``), which its switch margin was chosen from."""
+
+HELDQ_TRAINED_FULL_SPEEDS_SEEDS = tuple(
+    (seed, f"heldq_trained_full_speeds_graded/seed{seed}/evaluation.json") for seed in range(5)
+)
+"""``(training seed, evaluation file)`` of those policies on the graded episodes."""
+
+THESIS_STOP_SEEDS = (0, 1, 2)
+"""Training seeds of held-action Q on the thesis task choosing among full right, stop and full left."""
+
+THESIS_STOP_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_thesis_stop/h64_seed{seed}.json",) for seed in THESIS_STOP_SEEDS
+}
+"""Their validation files (``heldq_margins.py --task thesis --actions 0 2 4``), horizon 64."""
+
+THESIS_STOP_GRADED = tuple(
+    (seed, f"heldq_thesis_stop_graded/h64_seed{seed}/evaluation.json") for seed in THESIS_STOP_SEEDS
+)
+"""``(training seed, evaluation file)`` of those policies on the thesis task's graded episodes."""
+
 
 def chosen_margin(margins: tuple[str, ...]) -> float:
     """The switch margin with the fewest hits per simulation on the validation episodes (seeing)."""
@@ -373,6 +409,7 @@ CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] 
         ("rl_blind_thesis/evaluation.json", None, ("stationary", "random", "0", "1", "3", "4", "weave", "oracle")),
         ("rl_blind_thesis/evaluation.json", 0, ("ppo_blind",)),
         ("rl_thesis/evaluation.json", 0, ("ppo_cnn",)),
+        *((path, seed, ("heldq_cnn_stop_h64", "heldq_cnn_stop_h64_blindfolded")) for seed, path in THESIS_STOP_GRADED),
     ),
     "tracking": (
         ("rl_blind/evaluation.json", None, ("stationary", "random", "0", "1", "3", "4", "weave", "oracle")),
@@ -386,6 +423,10 @@ CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] 
         *(
             (path, seed, ("heldq_cnn_exploring_full_speeds", "heldq_cnn_exploring_full_speeds_blindfolded"))
             for seed, path in HELDQ_EXPLORING_FULL_SPEEDS_SEEDS
+        ),
+        *(
+            (path, seed, ("heldq_cnn_trained_full_speeds", "heldq_cnn_trained_full_speeds_blindfolded"))
+            for seed, path in HELDQ_TRAINED_FULL_SPEEDS_SEEDS
         ),
         *(
             (path, seed, ("heldq_ground_truth", "heldq_ground_truth_blindfolded"))
@@ -420,7 +461,11 @@ def chapter5() -> str:
 
 
 def heldq_seeds(
-    baselines: str, seeds: tuple[tuple[int, str], ...], margins: dict[int, tuple[str, ...]], learner: str = "heldq_cnn"
+    baselines: str,
+    seeds: tuple[tuple[int, str], ...],
+    margins: dict[int, tuple[str, ...]],
+    learner: str = "heldq_cnn",
+    task: str = "tracking",
 ) -> Callable[[], str]:
     """A held-action Q learner graded once per training seed (:func:`graded_seeds`), with the
     switch margin each seed's validation episodes chose (which its kept policy must act
@@ -432,7 +477,7 @@ def heldq_seeds(
         for row in rows:
             agent, blind = row["agent"], row["blindfolded"]
             margin = chosen_margin(margins[row["seed"]])
-            if kept_margin("tracking", learner, row["seed"]) != margin:
+            if kept_margin(task, learner, row["seed"]) != margin:
                 raise ValueError(
                     f"the kept {learner} of seed {row['seed']} does not act with its chosen margin {margin}"
                 )
@@ -857,6 +902,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "batched-vector": batched_vector,
     "warp-worlds": warp_worlds,
     "svdrnn-gradient": svdrnn_gradient,
+    "cell-memory": cell_memory,
     "svdrnn-broadening": svdrnn_broadening,
     "fear-thesis": anticipation_accuracy(
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
@@ -1053,11 +1099,8 @@ TABLES: dict[str, Callable[[], str]] = {
     ),
     "heldq-trained-full-speeds": heldq_variants(
         (
-            ("full speeds only, trained choosing among all", {s: HELDQ_FULL_SPEEDS_MARGINS[s] for s in (1, 2)}),
-            (
-                "trained choosing among the full speeds",
-                {s: (f"heldq_trained_full_speeds/seed{s}.json",) for s in (1, 2)},
-            ),
+            ("full speeds only, trained choosing among all", HELDQ_FULL_SPEEDS_MARGINS),
+            ("trained choosing among the full speeds", HELDQ_TRAINED_FULL_SPEEDS_MARGINS),
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
@@ -1069,6 +1112,22 @@ TABLES: dict[str, Callable[[], str]] = {
     ),
     "heldq-full-speeds-seeds": heldq_seeds(
         HELDQ_TRACKING_SEEDS[0][1], HELDQ_FULL_SPEEDS_SEEDS, HELDQ_FULL_SPEEDS_MARGINS, learner="heldq_cnn_full_speeds"
+    ),
+    "heldq-trained-full-speeds-seeds": heldq_seeds(
+        HELDQ_TRACKING_SEEDS[0][1],
+        HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
+        HELDQ_TRAINED_FULL_SPEEDS_MARGINS,
+        learner="heldq_cnn_trained_full_speeds",
+    ),
+    "heldq-thesis-stop": heldq_variants(
+        (
+            ("horizon 64", THESIS_STOP_MARGINS),
+            ("horizon 96", {0: ("heldq_thesis_stop/h96_seed0.json",)}),
+        ),
+        "rl_thesis_validation_1m/evaluation.json",
+    ),
+    "heldq-thesis-stop-seeds": heldq_seeds(
+        "rl_blind_thesis/evaluation.json", THESIS_STOP_GRADED, THESIS_STOP_MARGINS, "heldq_cnn_stop_h64", "thesis"
     ),
     "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(

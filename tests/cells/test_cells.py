@@ -205,3 +205,34 @@ def test_make_cell_names_every_vector_cell_and_rejects_others():
         RecurrentStack([LSTM(2, 3), LSTM(4, 3)])
     with pytest.raises(ValueError, match=">= 1"):
         LSTM(0, 3)
+
+
+@pytest.mark.parametrize("name", ["lstm", "svdrnn", "conv_lstm"])
+def test_checkpointed_chunks_give_the_same_outputs_and_gradients_to_rounding(name):
+    torch.manual_seed(7)
+    cell = {**VECTOR_FACTORIES, **CONV_FACTORIES}[name]().double()
+    _randomise(cell)
+    x = _sequence(cell, steps=7, batch=3)
+    resets = torch.zeros(7, 3, dtype=torch.float64)
+    resets[4, 2] = 1
+
+    def run(chunk):
+        cell.checkpoint_steps = chunk
+        cell.zero_grad(set_to_none=True)
+        inputs = x.clone().requires_grad_()
+        output, state = cell.forward_sequence(inputs, resets=resets)
+        (output.square().sum() + sum(s.sum() for s in state)).backward()
+        return output.detach(), [p.grad.clone() for p in cell.parameters()], inputs.grad
+
+    plain, chunked = run(0), run(3)  # chunks of 3, 3 and 1 steps; each chunk projects its own inputs
+    torch.testing.assert_close(chunked[0], plain[0])
+    for a, b in zip(chunked[1], plain[1], strict=True):
+        torch.testing.assert_close(a, b)
+    torch.testing.assert_close(chunked[2], plain[2])
+
+
+def test_a_bad_checkpoint_chunk_is_refused():
+    cell = VECTOR_FACTORIES["lstm"]()
+    cell.checkpoint_steps = -2
+    with pytest.raises(ValueError, match="checkpoint_steps must be a whole number >= 0"):
+        cell.forward_sequence(torch.zeros(4, 2, cell.input_size))

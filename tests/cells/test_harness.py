@@ -250,3 +250,33 @@ def test_svdrnns_tie_broadening_decides_svdrnn_runs_only():
     assert [cell.tie_broadening for cell in model.stack.cells] == [0.1, 0.1]
     with pytest.raises(ConfigError, match="svdrnn_tie_broadening must be >= 0"):
         BENCH_PROFILES.load("smoke", None, ["svdrnn_tie_broadening=-1.0"])
+
+
+def test_checkpointing_is_not_part_of_the_hash_and_trains_the_same_run():
+    key = RunKey("add", "gru", 0)
+    chunked = RNNBenchConfig(**{**TINY.__dict__, "checkpoint_steps": 3})
+    assert harness.run_hash(chunked, key) == harness.run_hash(TINY, key)
+    plain, again = train_run(TINY, key), train_run(chunked, key)
+    assert again["history"]["validation_loss"] == pytest.approx(plain["history"]["validation_loss"], rel=1e-5)
+
+
+def test_a_run_interrupted_within_an_epoch_resumes_from_its_last_batch_checkpoint(tmp_path, monkeypatch):
+    config = RNNBenchConfig(**{**TINY.__dict__, "epochs": 3, "checkpoint_every_batches": 1})  # 2 batches an epoch
+    key = RunKey("xor", "gru", 0)
+    uninterrupted = train_run(config, key)
+    checkpoint = tmp_path / "seed0.checkpoint.pt"
+    saves = []
+    real_save = harness._save_checkpoint
+
+    def crash_after_the_fourth_save(path, state):
+        real_save(path, state)
+        saves.append((state["epoch"], state["batch"]))
+        if len(saves) == 4:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(harness, "_save_checkpoint", crash_after_the_fourth_save)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(config, key, checkpoint)
+    assert saves == [(0, 1), (0, 2), (1, 0), (1, 1)]  # the second epoch's first batch done
+    monkeypatch.setattr(harness, "_save_checkpoint", real_save)
+    assert train_run(config, key, checkpoint)["history"] == uninterrupted["history"]

@@ -7,6 +7,15 @@ state back in. For sequences, ``cell.forward_sequence(x, state)`` hoists the inp
 projection of all T steps into one large matrix product (or one convolution) and
 then runs only the recurrent part step by step - the cells' speed comes from that.
 
+Memory: a sequence's backward pass keeps every step's activations. With
+``cell.checkpoint_steps = k`` (0, the default: off), ``forward_sequence`` runs ``k``
+steps at a time under activation checkpointing while gradients are recorded
+(:func:`torch.utils.checkpoint.checkpoint`): only the state between chunks is kept, and
+each chunk's steps, input projection included, run again in the backward pass. Memory
+then grows with ``T / k`` states plus one chunk's activations instead of ``T`` steps'
+activations, for about one more forward pass of time; the outputs and gradients are
+the same to rounding (each chunk projects its own inputs; tests).
+
 Shapes: vector cells take ``x_t`` of shape ``(B, input_size)`` and sequences of
 shape ``(T, B, input_size)``; convolutional cells take ``(B, C, H, W)`` and
 ``(T, B, C, H, W)``. Outputs have ``hidden_size`` features (channels).
@@ -19,6 +28,7 @@ identity recurrent matrix, IndRNN's recurrent vector).
 from __future__ import annotations
 
 import torch
+import torch.utils.checkpoint
 from torch import Tensor, nn
 
 State = tuple[Tensor, ...]
@@ -48,6 +58,8 @@ class RecurrentCell(nn.Module):
 
     input_size: int
     hidden_size: int
+    checkpoint_steps: int = 0
+    """Steps per activation-checkpointed chunk of :meth:`forward_sequence` (0: none; see the module docstring)."""
 
     def __init__(self, input_size: int, hidden_size: int) -> None:
         super().__init__()
@@ -86,12 +98,29 @@ class RecurrentCell(nn.Module):
         steps, batch = x.shape[0], x.shape[1]
         if state is None:
             state = self.initial_state(batch, x)
+        initial = self.initial_state(batch, x) if resets is not None else None
+        chunk = self.checkpoint_steps
+        if chunk < 0 or int(chunk) != chunk:
+            raise ValueError(f"checkpoint_steps must be a whole number >= 0, got {chunk}")
+        if not chunk or not torch.is_grad_enabled():
+            return self._run(x, state, resets, initial)
+        outputs = []
+        for start in range(0, steps, chunk):
+            rows = slice(start, start + chunk)
+            part = None if resets is None else resets[rows]
+            output, state = torch.utils.checkpoint.checkpoint(
+                self._run, x[rows], state, part, initial, use_reentrant=False
+            )
+            outputs.append(output)
+        return torch.cat(outputs), state
+
+    def _run(self, x: Tensor, state: State, resets: Tensor | None, initial: State | None) -> tuple[Tensor, State]:
+        """Steps ``x (T, B, ...)`` from ``state``: outputs ``(T, B, ...)`` and the last state."""
         # unbind, not projected[t]: each select's backward would allocate a zero tensor
         # of the whole (T, B, gates) sequence; unbind's backward is one stack.
         projected = self.project_input(x).unbind(0)
-        initial = self.initial_state(batch, x) if resets is not None else None
         outputs = []
-        for t in range(steps):
+        for t in range(x.shape[0]):
             if resets is not None:
                 state = _reset_rows(state, initial, resets[t])
             output, state = self.step(projected[t], state)

@@ -48,6 +48,14 @@ class RNNBenchConfig:
     its SVD backward pass's broadening, relative to the largest squared singular value;
     0: autograd through the decomposition (non-finite where singular values tie). Part
     of the hash of SVDRNN's runs only."""
+    checkpoint_every_batches: int = 0
+    """Also save a run's checkpoint within an epoch, after every this many batches (0: after
+    each epoch only); an interrupted run resumes from the last one. Not part of a run's hash."""
+    checkpoint_steps: int = 0
+    """Activation checkpointing of every layer, in chunks of this many steps
+    (:attr:`robopain.cells.base.RecurrentCell.checkpoint_steps`; 0: none): far less memory
+    for long sequences (SVDRNN on MNIST) at about one more forward pass of time; not part
+    of a run's hash."""
     device: str = "auto"
     """Where each run trains: ``auto`` (CUDA when present, else the CPU), ``cpu``, ``cuda`` or
     ``cuda:N`` (:mod:`robopain.devices`). Not part of a run's hash: a run finished on one
@@ -73,6 +81,12 @@ class RNNBenchConfig:
         if not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
         check_device_setting(self.device)
+        if self.checkpoint_every_batches < 0:
+            raise ValueError(
+                f"checkpoint_every_batches must be >= 0 (0: per epoch), got {self.checkpoint_every_batches}"
+            )
+        if self.checkpoint_steps < 0:
+            raise ValueError(f"checkpoint_steps must be >= 0 (0: no checkpointing), got {self.checkpoint_steps}")
         if not self.svdrnn_tie_broadening >= 0:
             raise ValueError(f"svdrnn_tie_broadening must be >= 0 (0: exact), got {self.svdrnn_tie_broadening}")
         check_gpu_share(self.gpus_per_run, "gpus_per_run")

@@ -34,7 +34,15 @@ from robopain.devices import resolve_device, wants_gpu
 from robopain.parallel import Executor, run_jobs
 
 SYNTHETIC_DATA_SEED = 0  # every cell and seed sees the same synthetic sequences
-EXECUTION_SETTINGS = ("cells", "tasks", "seeds", "device", "gpus_per_run")
+EXECUTION_SETTINGS = (
+    "cells",
+    "tasks",
+    "seeds",
+    "device",
+    "gpus_per_run",
+    "checkpoint_steps",
+    "checkpoint_every_batches",
+)
 """Settings that are not part of a run's hash: which runs make the grid, and where they run."""
 # Bump when the training procedure or the meaning of a record's fields changes: it is part
 # of every run's hash, so a bump reruns every finished run. A new field that readers treat
@@ -110,10 +118,12 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
     """Train one run and return its record (see the module docstring).
 
     With ``checkpoint`` (a file path), the model, optimiser, shuffling generator and
-    history are saved there after every epoch, and a run that finds a checkpoint of
-    the same settings continues from it: an interrupted slow run (SVDRNN takes hours)
-    loses at most one epoch, and ends as an uninterrupted one would. The file is
-    removed once the run is finished.
+    history are saved there after every epoch (and within an epoch after every
+    ``config.checkpoint_every_batches`` batches, with the batches done and the running
+    totals), and a run that finds a checkpoint of the same settings continues from it: an
+    interrupted slow run (SVDRNN takes hours, an MNIST epoch of a fast cell minutes) loses
+    at most one epoch or that many batches, and ends as an uninterrupted one would. The
+    file is removed once the run is finished.
     """
     spec = task_spec(key.task)
     device = resolve_device(config.device)
@@ -123,28 +133,44 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
     options = cell_options(config, key.cell)
     model = SequenceModel(key.cell, spec.input_size, config.hidden_size, spec.output_size, config.layers, **options)
     model.to(device)
+    for cell in model.stack.cells:
+        cell.checkpoint_steps = config.checkpoint_steps
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     loss_fn = nn.MSELoss() if spec.kind == "regression" else nn.CrossEntropyLoss()
     classification = spec.kind == "classification"
     history: dict[str, list[float]] = {"train_loss": [], "validation_loss": []}
     if classification:
         history |= {"train_accuracy": [], "validation_accuracy": []}
-    first_epoch, seconds_before = 0, 0.0
+    first_epoch, seconds_before, done_batches, totals = 0, 0.0, 0, (0.0, 0, 0)
     settings_hash = run_hash(config, key)
     resumed = _load_checkpoint(checkpoint, settings_hash)
     if resumed is not None:
         model.load_state_dict(resumed["model"])
         optimiser.load_state_dict(resumed["optimiser"])
-        generator.set_state(resumed["generator"])
+        generator.set_state(resumed["generator"])  # as it was when that epoch drew its batch order
         history, first_epoch, seconds_before = resumed["history"], resumed["epoch"], resumed["seconds"]
+        done_batches, totals = resumed.get("batch", 0), tuple(resumed.get("totals", totals))
     start = time.perf_counter()
     diverged_at, diverged_because = None, None
+
+    def save(epoch: int, batch: int, epoch_generator: torch.Tensor, running: tuple) -> None:
+        """``batch`` batches of ``epoch`` done (0: none yet), ``running`` their (loss sum, correct, seen)."""
+        _save_checkpoint(checkpoint, {
+            "hash": settings_hash, "epoch": epoch, "batch": batch, "totals": list(running), "model": model.state_dict(),
+            "optimiser": optimiser.state_dict(), "generator": epoch_generator, "history": history,
+            "seconds": seconds_before + time.perf_counter() - start,
+        })  # fmt: skip
+
     for epoch in range(first_epoch, config.epochs):
         model.train()
+        epoch_generator = generator.get_state()
         order = torch.randperm(len(train_x), generator=generator)
-        total, correct, seen = 0.0, 0, 0
+        (total, correct, seen), skip = totals, done_batches
+        totals, done_batches = (0.0, 0, 0), 0
         try:
-            for batch in order.split(config.batch_size):
+            for index, batch in enumerate(order.split(config.batch_size)):
+                if index < skip:
+                    continue  # done before the interruption
                 prediction = model(train_x[batch])
                 loss = loss_fn(prediction, train_y[batch])
                 if not torch.isfinite(loss):
@@ -159,6 +185,9 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
                 seen += len(batch)
                 if classification:
                     correct += int((prediction.argmax(dim=1) == train_y[batch]).sum())
+                every = config.checkpoint_every_batches
+                if checkpoint is not None and every and (index + 1) % every == 0:
+                    save(epoch, index + 1, epoch_generator, (total, correct, seen))
             val_loss, val_accuracy = evaluate(model, val_x, val_y, loss_fn, config.batch_size, classification)
         except (FloatingPointError, torch.linalg.LinAlgError) as error:  # LinAlgError: e.g. an SVD of NaN
             linalg = isinstance(error, torch.linalg.LinAlgError)
@@ -170,11 +199,7 @@ def train_run(config: RNNBenchConfig, key: RunKey, checkpoint: str | Path | None
             history["train_accuracy"].append(correct / seen)
             history["validation_accuracy"].append(val_accuracy)
         if checkpoint is not None and epoch + 1 < config.epochs:
-            _save_checkpoint(checkpoint, {
-                "hash": settings_hash, "epoch": epoch + 1, "model": model.state_dict(),
-                "optimiser": optimiser.state_dict(), "generator": generator.get_state(), "history": history,
-                "seconds": seconds_before + time.perf_counter() - start,
-            })  # fmt: skip
+            save(epoch + 1, 0, generator.get_state(), (0.0, 0, 0))
     if diverged_at is None and not all(math.isfinite(v) for v in history["validation_loss"]):
         diverged_at = next(i for i, v in enumerate(history["validation_loss"]) if not math.isfinite(v))
         diverged_because = "non-finite validation loss"
