@@ -9,7 +9,8 @@ alike); the best round per model is reported with its ratio to ``torch.nn.LSTM``
 Targets: the zoo's LSTM within 2x of ``torch.nn.LSTM``, every cell within 4x.
 
 SVDRNN is not in the default list: its state is an m x m matrix per sequence, and
-backpropagating 784 steps of it at batch 128 needs far more than 24 GB. Time it at
+backpropagating 784 steps of it at batch 128 needs far more than 24 GB without
+activation checkpointing (``benchmarks/cell_memory.py`` measures it with). Time it at
 a batch or length that fits, beside ``torch.nn.LSTM`` at the same shape:
 ``python benchmarks/cell_speed.py --cells svdrnn lstm --batch 4`` or
 ``--cells svdrnn svdrnn_lapack lstm --steps 50`` (``svdrnn_lapack``: the same cell with

@@ -87,10 +87,11 @@ def cell_memory() -> str:
     """Peak memory and time of one forward + backward pass per cell and checkpoint chunk
     (``benchmarks/cell_memory.py``)."""
     results = _read("cell_memory.json")
-    rows = [(run["cell"], run["checkpoint_steps"] or "none", f"{run['peak_mb']:,.0f}", f"{run['seconds']:.1f}")
-            for run in results["runs"]]  # fmt: skip
+    reference = next(run["seconds"] for run in results["runs"] if run["cell"] == "torch.nn.LSTM")
+    rows = [(run["cell"], run["checkpoint_steps"] or "none", f"{run['peak_mb']:,.0f}", f"{run['seconds']:.1f}",
+             f"{run['seconds'] / reference:.1f}") for run in results["runs"]]  # fmt: skip
     columns = (f"cell ({results['steps']} steps x batch {results['batch']}, two layers of {results['hidden']})",
-               "checkpoint chunk (steps)", "peak memory (MB)", "seconds")  # fmt: skip
+               "checkpoint chunk (steps)", "peak memory (MB)", "seconds, one thread", "x torch.nn.LSTM")  # fmt: skip
     return "\n".join(markdown_table(columns, rows))
 
 

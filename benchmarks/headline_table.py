@@ -15,7 +15,14 @@ import json
 import statistics
 from pathlib import Path
 
-from docs_tables import HELDQ_EXPLORING_FULL_SPEEDS_SEEDS, HELDQ_FULL_SPEEDS_SEEDS, HELDQ_TRACKING_SEEDS, graded_seeds
+from docs_tables import (
+    HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
+    HELDQ_FULL_SPEEDS_SEEDS,
+    HELDQ_TRACKING_SEEDS,
+    HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
+    THESIS_STOP_GRADED,
+    graded_seeds,
+)
 from markers import replace_between
 from robopain.rl.learners import LEARNER_SPECS
 from robopain.study.report import anticipation_rows, detection_rows, eight_ball_rows
@@ -85,19 +92,25 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
                     f"{graded['simulations']} (x the best constant action)", "1x (a constant action)",
                     f"{hits:.3f} ({hits / best:.2f}x)", "- (the thesis' learner)" if thesis_reference else "<= 0.9x",
                     "default_run"))  # fmt: skip
-    for learner, seeds, what, folder in (
-        ("heldq_cnn", HELDQ_TRACKING_SEEDS, "", "heldq_tracking_graded"),
-        ("heldq_cnn_full_speeds", HELDQ_FULL_SPEEDS_SEEDS, ", choosing among the full speeds",
-         "heldq_full_speeds_graded"),
-        ("heldq_cnn_exploring_full_speeds", HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
-         ", exploring starts, choosing among the full speeds", "heldq_exploring_full_speeds_graded"),
+    tracking, thesis = HELDQ_TRACKING_SEEDS[0][1], "rl_blind_thesis/evaluation.json"
+    tracking_target, thesis_target = "<= 0.5x each, mean <= 0.35x", "<= 0.5x each"
+    for task, baselines, learner, seeds, what, folder, target in (
+        ("tracking", tracking, "heldq_cnn", HELDQ_TRACKING_SEEDS, "", "heldq_tracking_graded", tracking_target),
+        ("tracking", tracking, "heldq_cnn_full_speeds", HELDQ_FULL_SPEEDS_SEEDS, ", choosing among the full speeds",
+         "heldq_full_speeds_graded", tracking_target),
+        ("tracking", tracking, "heldq_cnn_exploring_full_speeds", HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
+         ", exploring starts, choosing among the full speeds", "heldq_exploring_full_speeds_graded", tracking_target),
+        ("tracking", tracking, "heldq_cnn_trained_full_speeds", HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
+         ", trained choosing among the full speeds", "heldq_trained_full_speeds_graded", tracking_target),
+        ("thesis", thesis, "heldq_cnn_stop_h64", THESIS_STOP_GRADED, ", choosing among full right, stop, full left",
+         "heldq_thesis_stop_graded", thesis_target),
     ):  # fmt: skip
-        rows = graded_seeds(HELDQ_TRACKING_SEEDS[0][1], seeds, learner)
+        rows = graded_seeds(baselines, seeds, learner)
         ratios, weave = [row["x best constant"] for row in rows], [row["x weave"] for row in rows]
-        out.append((f"ch. 5, tracking task: heldq_cnn (camera, pain only{what}), x the best constant action, "
+        out.append((f"ch. 5, {task} task: heldq_cnn (camera, pain only{what}), x the best constant action, "
                     f"each of {len(rows)} training seeds (mean; x the blind weave)", "1x (a constant action)",
                     f"{', '.join(f'{r:.2f}' for r in ratios)} ({statistics.mean(ratios):.2f}; "
-                    f"{statistics.mean(weave):.2f}x)", "<= 0.5x each, mean <= 0.35x", folder))  # fmt: skip
+                    f"{statistics.mean(weave):.2f}x)", target, folder))  # fmt: skip
     return out
 
 

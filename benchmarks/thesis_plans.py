@@ -1,9 +1,11 @@
 """What the thesis task asks of a learner: one choice of direction at the start, measured with plans.
 
     python benchmarks/thesis_plans.py [--detector runs/default/detect/detector.pt] [--episodes 200] \\
-        [--stop-after 40 60] [--horizons 48 64 96] [--threshold-scale 1.0] [--json FILE]
+        [--first-seed 60000] [--stop-after 40 60] [--horizons 48 64 96] [--threshold-scale 1.0] [--json FILE]
 
-Plays the thesis task's first ``--episodes`` validation episodes (reset seeds from 60,000) with
+Plays the thesis task's first ``--episodes`` validation episodes (reset seeds from 60,000;
+``--first-seed 40000 --episodes 500``: the graded episodes, for a plan chosen on the
+validation ones) with
 open-loop plans on a state-only env rewarded by the detector's pain: full right and full left
 held to the end, and full right or full left for ``--stop-after`` control steps, then standing
 still. For each plan: ground-truth hits per simulation, the detector's flagged steps per
@@ -34,7 +36,7 @@ from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig
 from robopain.rl.tasks import TaskConfig
 from robopain.tables import markdown_table
 
-FIRST_SEED = 60_000  # the validation episodes (robopain.study.rl's validation range)
+VALIDATION_SEED = 60_000  # the validation episodes (robopain.study.rl's validation range)
 FULL_RIGHT, STOP, FULL_LEFT = 0, 2, 4  # DodgeBallEnv's actions
 
 
@@ -71,6 +73,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
     parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--first-seed", type=int, default=VALIDATION_SEED, help="reset seed of the first episode")
     parser.add_argument("--stop-after", type=int, nargs="+", default=[40, 60], help="control steps before stopping")
     parser.add_argument("--horizons", type=int, nargs="+", default=[48, 64, 96], help="pain horizons (control steps)")
     parser.add_argument("--threshold-scale", type=float, default=1.0, help="IntrinsicRewardConfig.threshold_scale")
@@ -84,7 +87,7 @@ def main() -> None:
     env = IntrinsicReward(task.make_env(detector.env_config(), camera=False), detector,
                           IntrinsicRewardConfig(threshold_scale=args.threshold_scale))  # fmt: skip
     steps = int(np.ceil(env.unwrapped.config.time_limit / env.unwrapped.config.control_period)) + 10
-    seeds = range(FIRST_SEED, FIRST_SEED + args.episodes)
+    seeds = range(args.first_seed, args.first_seed + args.episodes)
     plans, pairs = {}, []
     for stop_after in (None, *args.stop_after):
         suffix = "" if stop_after is None else f" for {stop_after} steps, then stop"
@@ -95,7 +98,7 @@ def main() -> None:
                            "hit steps": np.concatenate([np.flatnonzero(h) for _, h in played])}  # fmt: skip
         pairs.append(names)
     report = {"task": task.describe(), "detector": str(args.detector), "threshold_scale": args.threshold_scale,
-              "first_seed": FIRST_SEED, "episodes": args.episodes, "plans": {}, "choices": []}  # fmt: skip
+              "first_seed": args.first_seed, "episodes": args.episodes, "plans": {}, "choices": []}  # fmt: skip
     for name, plan in plans.items():
         flag_steps = np.concatenate([np.flatnonzero(f) for f in plan["flags"]])
         report["plans"][name] = {
