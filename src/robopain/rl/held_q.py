@@ -445,6 +445,7 @@ def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], confi
     """``config.epochs`` passes of binary cross-entropy on ``samples`` (frames shifted by up
     to ``config.frame_shift`` pixels); returns the last epoch's mean loss."""
     augment = partial(shifted_frames, shift=config.frame_shift, generator=generator)  # no draws at 0
+    device = module_device(network)
     network.train()
     count = len(samples["action"])
     loss_total, seen = 0.0, 0
@@ -454,7 +455,7 @@ def fit(network: PolicyNetwork, optimiser, samples: dict[str, np.ndarray], confi
         for start in range(0, count, config.batch_size):
             index = order[start : start + config.batch_size]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
-                _held_logits(network, samples, index, augment), _safe(samples, index, module_device(network))
+                _held_logits(network, samples, index, augment), _safe(samples, index, device)
             )
             optimiser.zero_grad()
             loss.backward()
@@ -471,10 +472,10 @@ def score(network: PolicyNetwork, samples: dict[str, np.ndarray], batch_size: in
     count = len(samples["action"])
     if count == 0:
         return float("nan"), float("nan")
-    loss, correct = 0.0, 0
+    loss, correct, device = 0.0, 0, module_device(network)
     for start in range(0, count, batch_size):
         index = np.arange(start, min(start + batch_size, count))
-        logits, safe = _held_logits(network, samples, index), _safe(samples, index, module_device(network))
+        logits, safe = _held_logits(network, samples, index), _safe(samples, index, device)
         loss += float(torch.nn.functional.binary_cross_entropy_with_logits(logits, safe, reduction="sum"))
         correct += int(((logits > 0).float() == safe).sum())
     return loss / count, correct / count
