@@ -263,7 +263,8 @@ THESIS_STOP_SEEDS = (0, 1, 2)
 """Training seeds of held-action Q on the thesis task choosing among full right, stop and full left."""
 
 THESIS_STOP_MARGINS: dict[int, tuple[str, ...]] = {
-    seed: (f"heldq_thesis_stop/h64_seed{seed}.json",) for seed in THESIS_STOP_SEEDS
+    seed: (f"heldq_thesis_stop/h64_seed{seed}.json", f"heldq_thesis_stop/h64_seed{seed}_wide.json")
+    for seed in THESIS_STOP_SEEDS
 }
 """Their validation files (``heldq_margins.py --task thesis --actions 0 2 4``), horizon 64."""
 
