@@ -25,7 +25,7 @@ from pathlib import Path
 def one_pass(name: str, chunk: int, steps: int, batch: int, hidden: int) -> dict[str, float]:
     import torch
 
-    from robopain.cells import RecurrentStack, make_cell
+    from cell_speed import two_layers  # this folder is on a spawned worker's path too
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -33,7 +33,7 @@ def one_pass(name: str, chunk: int, steps: int, batch: int, hidden: int) -> dict
     if name == "torch.nn.LSTM":
         model = torch.nn.LSTM(1, hidden, num_layers=2)
     else:
-        model = RecurrentStack([make_cell(name, 1, hidden), make_cell(name, hidden, hidden)])
+        model = two_layers(name, hidden)
         for cell in model.cells:
             cell.checkpoint_steps = chunk
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

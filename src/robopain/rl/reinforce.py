@@ -177,11 +177,11 @@ def train_reinforce(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
+    on = resolve_device(device)
     space = venv.observation_space
     network = make_network(
         config.network, space["frames"].shape, space["state"].shape[0], venv.action_space.n, config.widths
-    ).to(resolve_device(device))
-    on = module_device(network)
+    ).to(on)
     optimiser = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     counters = {"env_steps": 0, "updates": 0, "episodes": 0}
     checkpoint = out_dir / "checkpoint.pt"
