@@ -22,12 +22,14 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 from robopain.sim.arm_policies import ARM_POLICY_NAMES, make_arm_policy
-from robopain.sim.dodgeball import STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
+from robopain.sim.checks import PHYSICS_TIMESTEP, substeps_of
+from robopain.sim.dodgeball import IMU_LABELS, STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
 from robopain.sim.dodgeball_config import DodgeBallConfig
+from robopain.sim.imu import imu_channel_labels, proprioception_labels
 from robopain.sim.policies import POLICY_NAMES, make_policy
 from robopain.sim.rotating_bar import ARM_STATE_LABELS, RotatingBarEnv
 from robopain.sim.rotating_bar_config import RotatingBarConfig
-from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_prefix
+from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_motors, arm_prefix
 
 
 @runtime_checkable
@@ -97,6 +99,10 @@ class DodgeBallBody:
     """Sliding friction of the floor."""
     wheel_encoders: bool = True
     """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
+    imu: bool = False
+    """Feel at the physics rate as well: the env's ``imu`` window (an accelerometer, a gyroscope
+    and both wheel motors' torques every 5 ms sub-step, :mod:`robopain.sim.imu`) follows the
+    state in the detector's input (:func:`robopain.sim.imu.proprioception`)."""
 
     def __post_init__(self) -> None:  # the env's own checks, without building one
         DodgeBallConfig(num_balls=0, camera_observation=False, **asdict(self))
@@ -108,8 +114,12 @@ class DodgeBallBody:
 
     @property
     def state_labels(self) -> tuple[str, ...]:
-        """The 13-D state of the thesis, plus the two wheels' rim speeds with ``wheel_encoders``."""
-        return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
+        """The 13-D state of the thesis, plus the two wheels' rim speeds with ``wheel_encoders``,
+        plus every sub-step's IMU channels with ``imu`` (what the detector reads, in order)."""
+        state = STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
+        if not self.imu:
+            return state
+        return proprioception_labels(state, IMU_LABELS, substeps_of(self.control_period, PHYSICS_TIMESTEP))
 
     @property
     def policy_names(self) -> tuple[str, ...]:
@@ -168,6 +178,10 @@ class ArmBody:
     """The bar's angular velocity in the evaluation episodes (rad/s)."""
     evaluation_task: Literal["fixed", "sequence", "moving"] = "fixed"
     """The task of the evaluation episodes (what the ``reach`` policy reaches for)."""
+    imu: bool = False
+    """Feel at the physics rate as well: the env's ``imu`` window (an IMU on each arm's last
+    link and its four joints' torques every 5 ms sub-step, :mod:`robopain.sim.imu`) follows
+    the state in the detector's input (:func:`robopain.sim.imu.proprioception`)."""
 
     def __post_init__(self) -> None:  # the env's own checks, of both envs, without building one
         if self.evaluation_task not in ARM_EVALUATION_TASKS:
@@ -182,8 +196,13 @@ class ArmBody:
 
     @property
     def state_labels(self) -> tuple[str, ...]:
-        """Each arm's 17-D proprioception, arm by arm."""
-        return tuple(f"{arm_prefix(a)}_{label}" for a in range(self.num_arms) for label in ARM_STATE_LABELS)
+        """Each arm's 17-D proprioception, arm by arm, then with ``imu`` every sub-step's IMU
+        channels (what the detector reads, in order)."""
+        state = tuple(f"{arm_prefix(a)}_{label}" for a in range(self.num_arms) for label in ARM_STATE_LABELS)
+        if not self.imu:
+            return state
+        channels = [c for a in range(self.num_arms) for c in imu_channel_labels(arm_motors(a), f"{arm_prefix(a)}_")]
+        return proprioception_labels(state, channels, substeps_of(self.control_period, PHYSICS_TIMESTEP))
 
     @property
     def policy_names(self) -> tuple[str, ...]:

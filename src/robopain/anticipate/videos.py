@@ -54,6 +54,7 @@ from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, episode_reset_seed, missing_file_message
 from robopain.data.transitions import Progress
 from robopain.sim.checks import as_camera_samples
+from robopain.sim.imu import proprioception
 from robopain.sim.launch import BallLaunch
 from robopain.sim.policies import STOP_ACTION, HeldRandom
 
@@ -215,9 +216,10 @@ def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str,
     movers = [HeldRandom(envs.single_action_space, config.max_action_hold) for _ in range(num_envs)]
     rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(num_envs)]
     observation, _ = envs.reset(seed=seeds)
+    felt = proprioception(observation)
     episodes = [
-        {"seed": s, "frames": [observation["image"][i]], "state": [observation["state"][i]], "action": [],
-         "hits": [0], "contact_impulse": [0.0]}
+        {"seed": s, "frames": [observation["image"][i]], "state": [observation["state"][i]],
+         "felt": [felt[i]], "action": [], "hits": [0], "contact_impulse": [0.0]}
         for i, s in enumerate(seeds)
     ]  # fmt: skip
     alive = np.ones(num_envs, dtype=bool)
@@ -227,6 +229,7 @@ def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str,
             dtype=np.int64,
         )
         observation, _, terminated, truncated, info = envs.step(actions)
+        felt = proprioception(observation)
         for i in np.flatnonzero(alive):
             if info["physics_unstable"][i]:
                 alive[i] = False  # the returned observation is not the next one: end the video here
@@ -235,6 +238,7 @@ def _record_round(envs, config: VideoConfig, round_index: int) -> list[dict[str,
             episode["action"].append(int(actions[i]))
             episode["frames"].append(observation["image"][i])
             episode["state"].append(observation["state"][i])
+            episode["felt"].append(felt[i])
             episode["hits"].append(int(info["hits"][i]))
             episode["contact_impulse"].append(float(np.sum(info["contact_impulse"][i])))
             if terminated[i] or truncated[i]:
@@ -247,7 +251,7 @@ def _score(detector: PerturbationDetector, episodes: list[dict[str, Any]], seed:
 
     The Monte-Carlo passes draw from ``seed`` (torch's global generator is restored after).
     """
-    trajectories = [(np.array(e["state"]), np.array(e["action"], dtype=np.int64)) for e in episodes]
+    trajectories = [(np.array(e.pop("felt")), np.array(e["action"], dtype=np.int64)) for e in episodes]
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         scored = detector.score_trajectories(trajectories)

@@ -53,6 +53,7 @@ from robopain.bodies import DodgeBallBody
 from robopain.config import RUNTIME, without_runtime
 from robopain.data.header import check_settings, read_failure, read_header
 from robopain.data.rounds import Column, RoundWriter, episode_reset_seed, missing_file_message
+from robopain.sim.imu import proprioception
 from robopain.sim.policies import HeldRandom
 from robopain.sim.vector import BatchedVectorEnv
 
@@ -199,13 +200,14 @@ def _collect_round(envs, config: CollectConfig, round_index: int) -> dict[str, n
     seeds = [episode_reset_seed(config.seed, round_index * num_envs + i) for i in range(num_envs)]
     observation, _ = envs.reset(seed=seeds)
     actions = _round_actions(config, round_index, envs.single_action_space)
-    states = np.empty((steps + 1, num_envs, observation["state"].shape[1]), dtype=np.float32)
-    states[0] = observation["state"]
+    first = proprioception(observation)
+    states = np.empty((steps + 1, num_envs, first.shape[1]), dtype=np.float32)
+    states[0] = first
     valid = np.ones((steps, num_envs), dtype=bool)
     alive = np.ones(num_envs, dtype=bool)
     for t in range(steps):
         observation, _, terminated, truncated, _ = envs.step(actions[t])
-        states[t + 1] = observation["state"]
+        states[t + 1] = proprioception(observation)
         # a safe episode ends only at the time limit; an earlier end is unstable
         # physics, whose step returns the last valid state: drop it and the rest
         ended_early = (terminated | truncated) & (t < steps - 1)

@@ -32,6 +32,7 @@ import numpy as np
 
 from robopain.bodies import Body, DodgeBallBody
 from robopain.sim.episodes import StepRecord, episode_seed, run_episode
+from robopain.sim.imu import proprioception
 
 
 @dataclass(frozen=True)
@@ -115,11 +116,11 @@ class _TrajectoryRecorder:
 
     def __call__(self, record: StepRecord) -> None:
         if record.action is None:
-            self.states.append(record.observation["state"])
+            self.states.append(proprioception(record.observation))
             return
         self.valid = self.valid and not record.info["physics_unstable"]
         if self.valid:
-            self.states.append(record.observation["state"])
+            self.states.append(proprioception(record.observation))
             self.actions.append(record.action)
             self.impulses.append(float(np.sum(record.info["contact_impulse"])))
 

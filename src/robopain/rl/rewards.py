@@ -35,6 +35,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from robopain.detect.detector import PerturbationDetector
+from robopain.sim.imu import proprioception
 
 
 @dataclass(frozen=True)
@@ -119,14 +120,14 @@ class IntrinsicReward(gym.Wrapper):
     def reset(self, **kwargs) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)
         self.detector.reset()
-        self._state = np.asarray(observation["state"])
+        self._state = proprioception(observation)
         return observation, info
 
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         observation, task_reward, terminated, truncated, info = self.env.step(action)
-        state = np.asarray(observation["state"])
+        state = proprioception(observation)
         score, _ = self.detector.step(self._state, _as_detector_action(self.action_space, action), state)
         flagged = score > self.detector.threshold * self.config.threshold_scale
         self._state = state
@@ -157,7 +158,7 @@ class VecIntrinsicReward(VecEnvWrapper):
 
     def reset(self):
         observations = self.venv.reset()
-        self._states = np.array(observations["state"], dtype=np.float32)
+        self._states = proprioception(observations).astype(np.float32)
         self._smoothed = [None] * self.num_envs
         return observations
 
@@ -169,9 +170,9 @@ class VecIntrinsicReward(VecEnvWrapper):
         if self._states is None or self._actions is None:
             raise RuntimeError("call reset() before step()")
         observations, task_rewards, dones, infos = self.venv.step_wait()
-        next_states = np.array(observations["state"], dtype=np.float32)
+        next_states = proprioception(observations).astype(np.float32)
         for i in np.flatnonzero(dones):
-            next_states[i] = infos[i]["terminal_observation"]["state"]
+            next_states[i] = proprioception(infos[i]["terminal_observation"])
         scores = self.detector.raw_scores(self._states, self._actions, next_states)
         if self.detector.smooths:  # one running score per env, restarted at each episode's end
             for i in range(self.num_envs):
@@ -183,7 +184,7 @@ class VecIntrinsicReward(VecEnvWrapper):
         self.env_steps += self.num_envs
         for i, info in enumerate(infos):
             info["pain_score"], info["pain"] = float(scores[i]), bool(flagged[i])
-        self._states = np.array(observations["state"], dtype=np.float32)
+        self._states = proprioception(observations).astype(np.float32)
         return observations, rewards, dones, infos
 
 

@@ -7,6 +7,12 @@ before it imports MuJoCo, and registers the environments:
 * ``robopain/DodgeBall8-v0``: Dodge Ball with eight balls (thesis chapter 5);
 * ``robopain/DodgeBall8Tracking-v0``: eight balls launched 0.6 s apart, each aimed
   at the robot's position when it launches (the refined task of :mod:`robopain.rl.tasks`);
+* ``robopain/DodgeBallIMU-v0``, ``robopain/DodgeBall8IMU-v0``, ``robopain/DodgeBall8TrackingIMU-v0``:
+  the same tasks with the body's physics-rate proprioception, the observation's ``imu`` key
+  (``imu=True``: an accelerometer, a gyroscope and both wheel motors' torques, every 5 ms
+  sub-step, :mod:`robopain.sim.imu`). They are variants, not new versions: the ids above
+  keep their spaces and stay current (Gymnasium would call an id with a newer version out
+  of date);
 * ``robopain/RotatingBar-v0``: one arm reaching a fixed target while a bar sweeps
   through it (thesis 1.5); ``robopain/RotatingBarSequence-v0``: three targets in a
   row; ``robopain/RotatingBarMoving-v0``: a moving target;
@@ -33,6 +39,9 @@ DODGEBALL_IDS: dict[str, dict] = {
     "robopain/DodgeBall-v0": {"num_balls": 1},
     "robopain/DodgeBall8-v0": {"num_balls": 8},
     "robopain/DodgeBall8Tracking-v0": {"num_balls": 8, "launch": TRACKING_LAUNCH},
+    "robopain/DodgeBallIMU-v0": {"num_balls": 1, "imu": True},
+    "robopain/DodgeBall8IMU-v0": {"num_balls": 8, "imu": True},
+    "robopain/DodgeBall8TrackingIMU-v0": {"num_balls": 8, "launch": TRACKING_LAUNCH, "imu": True},
 }
 
 ROTATING_BAR_IDS: dict[str, dict] = {

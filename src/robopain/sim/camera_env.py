@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 
 from robopain.sim.checks import INSTABILITY_WARNINGS, PhysicsInstabilityError, as_camera_samples
+from robopain.sim.imu import ImuRecorder
 from robopain.sim.render import CameraRenderer
 
 
@@ -29,6 +30,8 @@ class CameraEnv(gym.Env):
 
     camera_name: str
     overview_name: str = "overview"
+    _imu: ImuRecorder | None = None
+    """The physics-rate proprioception read at every sub-step, where the subclass has it."""
 
     def _make_cameras(self, camera_observation: bool, render_mode: str | None, camera_samples: int = 0) -> None:
         """The observation camera and the third-person view; GL contexts are made on first use.
@@ -41,6 +44,22 @@ class CameraEnv(gym.Env):
         self._camera = CameraRenderer(self.model, *self.image_size, self.camera_name) if camera_observation else None
         self._overview = CameraRenderer(self.model, *self.render_size, self.overview_name) if render_mode else None
         self._camera_frame_wanted = True
+
+    def _start_imu_episode(self) -> None:
+        """At a reset (after the episode's generator is seeded): the IMU's noise for this episode,
+        from a generator of its own spawned from the episode's seed, so that the IMU draws
+        nothing from the generator the rest of the episode uses."""
+        if self._imu is not None:
+            self._imu.start_episode(np.random.default_rng(self.np_random.bit_generator.seed_seq.spawn(1)[0]))
+
+    def _add_imu_window(self, observation: dict[str, np.ndarray], stepped: bool) -> None:
+        """Put the IMU's window in ``observation`` (where there is an IMU): the sub-steps of the
+        step just simulated (``stepped``), else every sub-step reading the sensors now."""
+        if self._imu is None:
+            return
+        if not stepped:
+            self._imu.fill()
+        observation["imu"] = self._imu.window()
 
     def want_camera_frame(self, wanted: bool) -> None:
         """Whether :meth:`step` renders the observation camera (True, the default). While
@@ -88,19 +107,23 @@ class CameraEnv(gym.Env):
 
     def _advance_physics(self, contact_possible: bool) -> np.ndarray | None:
         """One control step of physics (the controls already set): ``substeps`` MuJoCo steps,
-        the contacts of each sub-step tallied when ``contact_possible``, else all in one call.
+        the contacts of each sub-step tallied when ``contact_possible``, else all in one call
+        (one at a time, though, where an IMU reads every sub-step).
 
         Returns the new state, or None when MuJoCo met unstable physics (it resets the data
         and counts a warning) or the state is not finite.
         """
         model, data = self.model, self.data
         self._tally.start_step()
-        if contact_possible:
+        imu = self._imu
+        if contact_possible or imu is not None:
             found = self._contact_found
-            for _ in range(self.substeps):
+            for substep in range(self.substeps):
                 mujoco.mj_step(model, data)
-                if np.count_nonzero(found):
+                if contact_possible and np.count_nonzero(found):
                     self._record_contacts()
+                if imu is not None:
+                    imu.record(substep)
         else:
             mujoco.mj_step(model, data, self.substeps)
         return self._stepped_state()

@@ -19,10 +19,12 @@ from robopain.sim.dodgeball_scene import (
     CONTACT_SENSOR_DIM,
     OVERVIEW_CAMERA,
     ROBOT_CAMERA,
+    WHEEL_MOTORS,
     SceneParameters,
     ball_name,
     build_model,
 )
+from robopain.sim.imu import ImuRecorder, imu_channel_labels
 from robopain.sim.launch import LaunchDraw, aimed_velocities, draw_launch
 
 #: Wheel speed of each action as a fraction of ``max_wheel_speed``; + drives right (+x).
@@ -33,6 +35,8 @@ STATE_LABELS: tuple[str, ...] = (
 )  # fmt: skip
 #: Appended to the state with ``wheel_encoders=True``: each wheel's rim speed (m/s).
 WHEEL_STATE_LABELS: tuple[str, ...] = ("wheel_left_speed", "wheel_right_speed")
+#: The channels of the ``imu`` observation (``imu=True``), see :mod:`robopain.sim.imu`.
+IMU_LABELS: tuple[str, ...] = imu_channel_labels(WHEEL_MOTORS)
 #: ``info`` keys that carry simulator ground truth: for evaluation only, never for
 #: a training signal, a label or a threshold.
 GROUND_TRUTH_INFO_KEYS: tuple[str, ...] = (
@@ -90,6 +94,11 @@ class DodgeBallEnv(CameraEnv):
           ``wheel_encoders=True`` it is ``(15,)``: the left and right wheels' rim
           speeds (m/s, what wheel encoders measure) follow
           (:data:`WHEEL_STATE_LABELS`); ``env.state_labels`` names every entry.
+        * ``imu`` (only with ``imu=True``): ``float32 (substeps, 8)``, the body's
+          physics-rate proprioception over the control step, one row per 5 ms sub-step:
+          the chassis IMU's specific force (m/s^2) and turn rate (rad/s) in its frame and
+          both wheel motors' torques (N m), with sensor noise (:mod:`robopain.sim.imu`;
+          channels in :data:`IMU_LABELS`, ``env.imu_labels``).
 
     Starting state: the robot at rest at the origin, heading +x; every ball scheduled
     to launch at t=0 is in flight.
@@ -127,6 +136,10 @@ class DodgeBallEnv(CameraEnv):
             camera's pixel gathers light over its area (slower to render).
         wheel_encoders: append the two wheels' rim speeds to the state (proprioception
             of a robot with wheel encoders; the thesis' state has only the 13 root values).
+        imu: add the ``imu`` observation (an IMU on the chassis and the wheel motors'
+            torques, read at every physics sub-step).
+        imu_noise: its sensor noise, a :class:`robopain.sim.imu.ImuNoise` or a dict of its
+            fields; None: a robot-grade MEMS IMU's (see that class).
         control_period: seconds per ``step``; a multiple of ``physics_timestep``.
         physics_timestep: MuJoCo time step (s).
         max_wheel_speed: wheel rim speed at full speed (m/s).
@@ -186,11 +199,16 @@ class DodgeBallEnv(CameraEnv):
                 launch_height=launch.height,
                 physics_timestep=config.physics_timestep,
                 floor_friction=config.floor_friction,
+                imu=bool(config.imu),
                 offscreen_width=max(w for _, w in largest),
                 offscreen_height=max(h for h, _ in largest),
             )
         )
         self.data = mujoco.MjData(self.model)
+        self.imu = bool(config.imu)
+        self.imu_labels = IMU_LABELS if self.imu else ()
+        if self.imu:
+            self._imu = ImuRecorder(self.model, self.data, [("", WHEEL_MOTORS)], self.substeps, config.imu_noise)
         self._bind_state_views()
         self._rest_pose = self._settled_robot_pose()
         self.physics_settings: dict[str, Any] = {
@@ -216,6 +234,8 @@ class DodgeBallEnv(CameraEnv):
         observation_spaces: dict[str, spaces.Space] = {"state": state_space}
         if config.camera_observation:
             observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+        if self.imu:
+            observation_spaces["imu"] = spaces.Box(-np.inf, np.inf, shape=self._imu.shape, dtype=np.float32)
         self.observation_space = spaces.Dict(observation_spaces)
         self.action_space = spaces.Discrete(len(ACTION_SPEED_FRACTIONS))
 
@@ -290,6 +310,7 @@ class DodgeBallEnv(CameraEnv):
         self._steps = 0
         self._broken = False
         self._noise, self._noise_index = np.empty((0, 2)), 0
+        self._start_imu_episode()
         self._launch_due_balls()
         mujoco.mj_forward(model, data)
         self._update_balls()
@@ -359,6 +380,7 @@ class DodgeBallEnv(CameraEnv):
         mujoco.mj_getState(self.model, self.data, physics, self._PHYSICS_STATE)
         episode = {name: copy.deepcopy(getattr(self, name)) for name in self._EPISODE_FIELDS}
         episode["rng_state"] = copy.deepcopy(self.np_random.bit_generator.state)
+        episode["imu_state"] = None if self._imu is None else copy.deepcopy(self._imu.state())
         return DodgeBallSnapshot(
             signature=self._signature(),
             physics=physics,
@@ -384,10 +406,15 @@ class DodgeBallEnv(CameraEnv):
         self.model.body_gravcomp[self._ball_body_ids] = snapshot.ball_gravcomp
         episode = dict(snapshot.episode)
         self.np_random.bit_generator.state = copy.deepcopy(episode.pop("rng_state"))
+        imu_state = episode.pop("imu_state", None)
         for name, value in episode.items():
             setattr(self, name, copy.deepcopy(value))
         mujoco.mj_forward(self.model, self.data)
         self._last_observation = self._observation()
+        if (
+            self._imu is not None and imu_state is not None
+        ):  # after the observation's draw: the snapshot's noise to come
+            self._imu.set_state(copy.deepcopy(imu_state))
 
     # --- internals -----------------------------------------------------------------
     def _launch_due_balls(self) -> None:
@@ -461,9 +488,11 @@ class DodgeBallEnv(CameraEnv):
         return np.concatenate((self._robot_qpos, self._robot_qvel)).astype(np.float32)
 
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The observation now; ``state``: the state a step has just returned (None: not after a step)."""
         observation = {"state": self._state() if state is None else state}
         if self.camera_observation:
             observation["image"] = self._camera_image(stepped=state is not None)
+        self._add_imu_window(observation, stepped=state is not None)
         self._last_observation = observation
         return observation
 

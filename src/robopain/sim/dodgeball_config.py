@@ -21,6 +21,7 @@ from robopain.sim.checks import (
     require_time_limit,
     substeps_of,
 )
+from robopain.sim.imu import ImuNoise, as_imu_noise
 from robopain.sim.launch import BallLaunch
 
 RewardMode = Literal["none", "ground_truth_hits"]
@@ -34,13 +35,16 @@ MAX_REST_SPEED = 1000.0
 class DodgeBallConfig(ControlTiming):
     """The settings of :class:`robopain.sim.dodgeball.DodgeBallEnv` (its docstring says what
     each does); sizes in m, speeds in m/s, times in s. ``image_size`` / ``render_size`` are
-    stored as ``(height, width)``; ``launch=None`` is the benchmark's :class:`BallLaunch`."""
+    stored as ``(height, width)``; ``launch=None`` is the benchmark's :class:`BallLaunch` and
+    ``imu_noise=None`` (or a dict of its fields) an :class:`~robopain.sim.imu.ImuNoise`."""
 
     num_balls: int = 1
     image_size: int | tuple[int, int] = 64
     camera_observation: bool = True
     camera_samples: int = 0
     wheel_encoders: bool = False
+    imu: bool = False
+    imu_noise: ImuNoise | None = None
     control_period: float = 0.025
     physics_timestep: float = PHYSICS_TIMESTEP
     max_wheel_speed: float = 0.5
@@ -61,6 +65,9 @@ class DodgeBallConfig(ControlTiming):
         if not isinstance(balls, (int, np.integer)) or isinstance(balls, bool) or balls < 0:
             raise ValueError(f"num_balls must be an integer >= 0, got {balls!r}")
         object.__setattr__(self, "image_size", as_image_size(self.image_size, "image_size"))
+        object.__setattr__(self, "imu_noise", as_imu_noise(self.imu_noise))
+        if not isinstance(self.imu, (bool, np.bool_)):
+            raise ValueError(f"imu must be True or False, got {self.imu!r}")
         object.__setattr__(self, "render_size", as_image_size(self.render_size, "render_size"))
         for name in ("control_period", "physics_timestep", "max_wheel_speed", "floor_friction", "lane_half_width",
                      "time_limit", "pass_distance", "rest_speed"):  # fmt: skip

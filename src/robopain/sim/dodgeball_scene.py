@@ -13,11 +13,14 @@ from dataclasses import dataclass
 import mujoco
 
 from robopain.sim.assets import load_spec
+from robopain.sim.imu import add_imu_sensors
 
 ROBOT_BODY = "robot"
 ROBOT_CAMERA = "robot_camera"
 OVERVIEW_CAMERA = "overview"
 WALL_HALF_THICKNESS = 0.05  # m, see assets/dodgeball.xml
+WHEEL_MOTORS = ("wheel_left", "wheel_right")  # the actuators of assets/dodgeball.xml
+IMU_POSITION = (0.0, 0.0, 0.01)  # m in the robot's frame: the chassis' centre
 
 # Distinct ball colours (RGBA); more balls than listed get evenly spaced hues.
 BALL_COLOURS: tuple[tuple[float, float, float, float], ...] = (
@@ -54,6 +57,7 @@ class SceneParameters:
     floor_friction: float
     offscreen_width: int
     offscreen_height: int
+    imu: bool = False
 
 
 def ball_name(index: int) -> str:
@@ -101,6 +105,8 @@ def build_model(params: SceneParameters) -> mujoco.MjModel:
             refname=name,
             intprm=[CONTACT_SENSOR_DATA, CONTACT_SENSOR_REDUCE_NETFORCE, 1],
         )
+    if params.imu:
+        add_imu_sensors(spec, ROBOT_BODY, IMU_POSITION, WHEEL_MOTORS)
     return spec.compile()
 
 

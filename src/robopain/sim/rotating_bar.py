@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode
 
 from robopain.sim.camera_env import CameraEnv
 from robopain.sim.contacts import ContactTally
+from robopain.sim.imu import ImuRecorder
 from robopain.sim.rotating_bar_config import RENDER_MODES, RotatingBarConfig
 from robopain.sim.rotating_bar_scene import (
     BAR_JOINT,
@@ -22,6 +23,7 @@ from robopain.sim.rotating_bar_scene import (
     OVERVIEW_CAMERA,
     WORKSPACE_CAMERA,
     BarSceneParameters,
+    arm_motors,
     arm_prefix,
     build_bar_model,
     joint_name,
@@ -75,6 +77,11 @@ class RotatingBarEnv(CameraEnv):
         * ``bar`` (only with ``observe_bar=True``): ``float32 (3,)`` cos and sin of
           the bar's angle and its angular velocity (rad/s): a perfect bar sensor, a
           cheap stand-in for vision for state-based learners. Not proprioception.
+        * ``imu`` (only with ``imu=True``): ``float32 (substeps, 10 * num_arms)``, each
+          arm's physics-rate proprioception over the control step, one row per 5 ms
+          sub-step: an IMU on its last link (specific force in m/s^2, turn rate in rad/s,
+          in the link's frame) and its four joints' torques (N m), with sensor noise
+          (:mod:`robopain.sim.imu`); ``env.imu_labels`` names the channels.
 
     Task (``task``): ``"fixed"``: reach ``target_position`` (relative to each arm's
     base, mirrored in y for the second arm); ``"sequence"``: reach ``num_targets``
@@ -119,6 +126,9 @@ class RotatingBarEnv(CameraEnv):
             third-person view: 0 (the default, fast) colours each pixel from its centre;
             4 by how much of it an object covers (see ``DodgeBallEnv``).
         observe_bar: add the ``bar`` observation (see above).
+        imu: add the ``imu`` observation (see above).
+        imu_noise: its sensor noise, a :class:`robopain.sim.imu.ImuNoise` or a dict of its
+            fields; None: a robot-grade MEMS IMU's.
         bar: False builds the scene without the bar (the safe, collision-free body
             the perturbation detector learns from).
         bar_angular_velocity: the bar's angular velocity at t=0 (rad/s; sign = direction).
@@ -207,9 +217,15 @@ class RotatingBarEnv(CameraEnv):
                 physics_timestep=config.physics_timestep,
                 offscreen_width=max(w for _, w in largest),
                 offscreen_height=max(h for h, _ in largest),
+                imu=bool(config.imu),
             )
         )
         self.data = mujoco.MjData(self.model)
+        self.imu = bool(config.imu)
+        if self.imu:
+            units = [(f"{arm_prefix(arm)}_", arm_motors(arm)) for arm in range(self.num_arms)]
+            self._imu = ImuRecorder(self.model, self.data, units, self.substeps, config.imu_noise)
+        self.imu_labels = self._imu.labels if self.imu else ()
         self._bind_views()
         self._make_cameras(config.camera_observation, render_mode, config.camera_samples)
 
@@ -223,6 +239,8 @@ class RotatingBarEnv(CameraEnv):
             observation_spaces["bar"] = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
         if self.camera_observation:
             observation_spaces["image"] = spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+        if self.imu:
+            observation_spaces["imu"] = spaces.Box(-np.inf, np.inf, shape=self._imu.shape, dtype=np.float32)
         self.observation_space = spaces.Dict(observation_spaces)
 
         ranges = np.array(JOINT_RANGES * self.num_arms)
@@ -280,6 +298,7 @@ class RotatingBarEnv(CameraEnv):
         self._steps = 0
         self._broken = False
         self._place_targets()
+        self._start_imu_episode()
         mujoco.mj_forward(model, data)
         return self._observation(), self._info(0.0, 0.0)
 
@@ -378,6 +397,7 @@ class RotatingBarEnv(CameraEnv):
             observation["bar"] = np.array([math.cos(angle), math.sin(angle), speed], dtype=np.float32)
         if self.camera_observation:
             observation["image"] = self._camera_image(stepped=state is not None)
+        self._add_imu_window(observation, stepped=state is not None)
         self._last_observation = observation
         return observation
 

@@ -23,6 +23,7 @@ from robopain.sim.checks import (
     require_time_limit,
     substeps_of,
 )
+from robopain.sim.imu import ImuNoise, as_imu_noise
 from robopain.sim.reach_tasks import TASK_LEVELS, ReachTask, TaskLevel, Workspace, make_reach_task
 from robopain.sim.rotating_bar_scene import PEDESTAL_RADIUS, TURRET_HEIGHT
 
@@ -45,6 +46,8 @@ class RotatingBarConfig(ControlTiming):
     camera_samples: int = 0
     observe_bar: bool = False
     bar: bool = True
+    imu: bool = False
+    imu_noise: ImuNoise | None = None
     bar_angular_velocity: float = 1.5
     bar_angular_acceleration: float = 0.0
     bar_max_angular_velocity: float = 6.0
@@ -79,6 +82,9 @@ class RotatingBarConfig(ControlTiming):
         if self.task not in TASK_LEVELS:
             raise ValueError(f"task must be one of {TASK_LEVELS}, got {self.task!r}")
         self._set("image_size", as_image_size(self.image_size, "image_size"))
+        self._set("imu_noise", as_imu_noise(self.imu_noise))
+        if not isinstance(self.imu, (bool, np.bool_)):
+            raise ValueError(f"imu must be True or False, got {self.imu!r}")
         self._set("render_size", as_image_size(self.render_size, "render_size"))
         for name in ("bar_max_angular_velocity", "bar_length", "bar_width", "bar_thickness", "bar_height",
                      "base_height", "arm_spacing", "target_orbit_radius", "success_radius", "hold_time",

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import mujoco
 
 from robopain.sim.assets import load_spec
+from robopain.sim.imu import add_imu_sensors
 
 WORKSPACE_CAMERA = "workspace"
 OVERVIEW_CAMERA = "overview"
@@ -76,6 +77,7 @@ class BarSceneParameters:
     physics_timestep: float
     offscreen_width: int
     offscreen_height: int
+    imu: bool = False  # an IMU on each arm's last link and a torque sensor on each joint
 
 
 def arm_prefix(arm: int) -> str:
@@ -84,6 +86,16 @@ def arm_prefix(arm: int) -> str:
 
 def joint_name(arm: int, joint: int) -> str:
     return f"{arm_prefix(arm)}_{JOINT_NAMES[joint]}"
+
+
+def arm_motors(arm: int) -> tuple[str, ...]:
+    """The servos of arm ``arm``, base to wrist (each named after its joint)."""
+    return tuple(joint_name(arm, joint) for joint in range(JOINTS_PER_ARM))
+
+
+def last_link(arm: int) -> str:
+    """The body of arm ``arm``'s last link (the hand's), where its IMU sits."""
+    return f"{arm_prefix(arm)}_link{len(JOINT_NAMES) - 1}"
 
 
 def build_bar_model(params: BarSceneParameters) -> mujoco.MjModel:
@@ -103,6 +115,10 @@ def build_bar_model(params: BarSceneParameters) -> mujoco.MjModel:
         )
     if params.bar:
         _add_bar(spec, params)
+    if params.imu:  # after every arm: the IMUs' readings are one block
+        for arm in range(len(params.arm_bases)):
+            hand = params.link_lengths[-1]
+            add_imu_sensors(spec, last_link(arm), (hand / 2, 0.0, 0.0), arm_motors(arm), prefix=f"{arm_prefix(arm)}_")
     return spec.compile()
 
 
