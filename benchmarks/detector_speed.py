@@ -1,6 +1,7 @@
 """Speed of the perturbation detector: batched scoring and one streaming step.
 
     python benchmarks/detector_speed.py [--passes 64] [--batch 512] [--rounds 5] [--threads 1] [--json FILE]
+    python benchmarks/detector_speed.py --imu [--threads 1] [--json FILE]
 
 Untrained models of the thesis' three architectures and of our default one (scoring
 cost does not depend on the weights). *Batched*: transitions scored per second with ``passes`` Monte-Carlo
@@ -8,6 +9,9 @@ dropout passes, ``batch`` transitions per call, for both scores; and our default
 as a point belief (``belief="point"``: one dropout-off pass, no passes to draw). *Streaming*: the
 median latency of one ``detector.step(s, a, s_next)`` (one transition, all passes).
 Each round times every configuration once (interleaved); the best round is reported.
+``--imu``: instead, the default detector (our model, point belief) on the 15-D state beside
+the same on Dodge Ball's state and IMU window (55-D, the wheel torques read as inputs, as
+``robopain detect run --set collect.env.imu=true`` trains it).
 Targets: >= 20,000 transitions/s batched (64 passes) and <= 2 ms per streaming step.
 """
 
@@ -21,17 +25,24 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
-from robopain.detect.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec
+from robopain.detect.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec, measured_inputs
 from robopain.detect.noise import NoiseModel
 from robopain.provenance import machine
 from robopain.study.detect import DEFAULT_SPEC
 
 
 def make_detector(
-    widths: tuple[int, ...], score: str, passes: int, batch: int, belief: str = "sampled"
+    widths: tuple[int, ...],
+    score: str,
+    passes: int,
+    batch: int,
+    belief: str = "sampled",
+    state_labels: tuple[str, ...] = ("",) * 13,
 ) -> PerturbationDetector:
-    model = DynamicsModel(13, 5, ModelSpec(widths, "tanh", 0.3)).eval()
+    measured = measured_inputs(state_labels)
+    model = DynamicsModel(len(state_labels), 5, ModelSpec(widths, "tanh", 0.3), measured=measured).eval()
     settings = DetectorSettings(score, passes, belief=belief, batch_size=batch)
     detector = PerturbationDetector.from_models([model], settings)
     detector.noise_model = NoiseModel(model.state_size, model.feature_size).eval()
@@ -63,26 +74,39 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: one core)")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--imu", action="store_true", help="the default detector with and without the IMU window")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
-    states = rng.normal(size=(args.transitions, 13)).astype(np.float32)
+    if args.imu:
+        ours = "-".join(map(str, DEFAULT_SPEC.widths))
+        configs = {
+            f"{ours} normalised point, {len(body.state_labels)}-D": make_detector(
+                DEFAULT_SPEC.widths, "normalised", args.passes, args.batch, "point", body.state_labels
+            )
+            for body in (DodgeBallBody(), DodgeBallBody(imu=True))
+        }
+    else:
+        configs = {
+            f"{'-'.join(map(str, widths))} {score}": make_detector(widths, score, args.passes, args.batch)
+            for widths in (*PAPER_WIDTHS, DEFAULT_SPEC.widths)
+            for score in ("thesis", "normalised")
+        }
+        point = make_detector(DEFAULT_SPEC.widths, "normalised", args.passes, args.batch, "point")
+        configs[f"{'-'.join(map(str, DEFAULT_SPEC.widths))} normalised point"] = point
+    width = max(d.belief.state_size for d in configs.values())
+    states = rng.normal(size=(args.transitions, width)).astype(np.float32)
     next_states = states + 0.01 * rng.normal(size=states.shape).astype(np.float32)
     actions = rng.integers(0, 5, size=args.transitions)
-    configs = {
-        f"{'-'.join(map(str, widths))} {score}": make_detector(widths, score, args.passes, args.batch)
-        for widths in (*PAPER_WIDTHS, DEFAULT_SPEC.widths)
-        for score in ("thesis", "normalised")
-    }
-    point = make_detector(DEFAULT_SPEC.widths, "normalised", args.passes, args.batch, "point")
-    configs[f"{'-'.join(map(str, DEFAULT_SPEC.widths))} normalised point"] = point
     rates = {name: [] for name in configs}
     latencies = {name: [] for name in configs}
     for _ in range(args.rounds):
         for name, detector in configs.items():
             with torch.no_grad():
-                rates[name].append(batched_rate(detector, states, actions, next_states))
-                latencies[name].append(streaming_latency(detector, states, actions, next_states))
+                size = detector.belief.state_size
+                inputs = (states[:, :size], actions, next_states[:, :size])
+                rates[name].append(batched_rate(detector, *inputs))
+                latencies[name].append(streaming_latency(detector, *inputs))
     results = {
         name: {"transitions_per_s": max(rates[name]), "streaming_step_ms": 1e3 * min(latencies[name])}
         for name in configs

@@ -220,6 +220,12 @@ def cmd_detect_evaluate(args: argparse.Namespace) -> int:
     for policy, counts in metrics.per_policy.items():
         episodes, hits = counts["trajectories"], counts["hits"]
         console.print(f"{policy}: {episodes} episodes, {hits} hit, FP {counts['FP']}, FN {counts['FN']}")
+    if args.json:
+        episodes = {"first_seed": args.seed, "simulations": args.simulations, "policies": list(metrics.per_policy)}
+        report = {"detector": str(args.detector), "threshold": detector.threshold, "episodes": episodes,
+                  "row": row, "per_policy": metrics.per_policy}  # fmt: skip
+        write_json_atomic(args.json, report)
+        console.print(f"wrote {args.json}")
     return 0
 
 
@@ -520,6 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         help="Dodge Ball: stationary random (default) or 0-4; the arm: random reach (default) or stationary",
     )
+    evaluate.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     evaluate.set_defaults(handler=cmd_detect_evaluate)
 
     anticipate = commands.add_parser("anticipate", help="stateful collision anticipation (thesis chapter 4)")

@@ -148,3 +148,10 @@ def test_each_arm_feels_its_last_link_and_its_joint_torques_and_nothing_else_cha
     assert np.abs(torques).max() > 0.1  # the servos hold the arm against gravity and drive it
     body = ArmBody(imu=True)
     assert len(body.state_labels) == len(proprioception(body.make_env().reset(seed=0)[0])) == 17 + 5 * 10
+
+
+def test_the_safe_arm_without_its_bar_feels_too():
+    env = ArmBody(imu=True).make_env()
+    env.reset(seed=0)
+    observation = env.step(np.zeros(4))[0]
+    assert observation["imu"].shape == (5, 10) and np.isfinite(observation["imu"]).all()

@@ -1,7 +1,9 @@
 """Beliefs over the next state: Monte-Carlo dropout (thesis 3.4.1), a deep ensemble, or a point prediction.
 
 A belief maps a batch of ``(s_t, a_t)`` to the mean and variance of the predicted
-``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, S)`` in the state's own units.
+``s_{t+1}`` (eqs 3.1-3.2), both ``float32 (B, S)`` in the state's own units. It is also
+given ``s_{t+1}``, which only models that read the step's measured actuation look at
+(:class:`~robopain.detect.dynamics.DynamicsModel`'s ``measured``).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ class Belief(Protocol):
     #: Typical size of a one-step state change per dimension ``(S,)``; scores divide by it.
     scale: Tensor
 
-    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]: ...
+    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]: ...
 
     def models(self) -> list[DynamicsModel]: ...
 
@@ -53,8 +55,8 @@ class MCDropoutBelief:
         self.scale = model.delta_std
 
     @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        standardised = self.model.predict_standardised(state, action, self.passes, stochastic=True)
+    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        standardised = self.model.predict_standardised(state, action, self.passes, True, next_state)
         mean, variance = moments(standardised)
         return self.model.to_state(state, mean), variance * self.model.delta_std**2
 
@@ -71,15 +73,17 @@ class _DeterministicMembers:
     def __init__(self, members: list[DynamicsModel]) -> None:
         if len(members) < self.least:
             raise ValueError(f"{self.what} needs >= {self.least} models, got {len(members)}")
-        if len({(m.state_size, m.num_actions, m.action_size) for m in members}) != 1:
-            raise ValueError(f"the models of {self.what} must share the state size and the action encoding")
+        if len({(m.state_size, m.num_actions, m.action_size, m.measured) for m in members}) != 1:
+            raise ValueError(
+                f"the models of {self.what} must share the state size, the action encoding and the measured inputs"
+            )
         self.members = members
         self.state_size = members[0].state_size
         self.scale = members[0].delta_std
 
-    def predictions(self, state: Tensor, action: Tensor) -> Tensor:
+    def predictions(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> Tensor:
         """Every member's dropout-off prediction, ``(members, B, S)``."""
-        return torch.stack([member(state, action, stochastic=False) for member in self.members])
+        return torch.stack([member(state, action, False, next_state) for member in self.members])
 
     def models(self) -> list[DynamicsModel]:
         return list(self.members)
@@ -92,8 +96,8 @@ class EnsembleBelief(_DeterministicMembers):
     what = "an ensemble"
 
     @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        return moments(self.predictions(state, action))
+    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        return moments(self.predictions(state, action, next_state))
 
 
 class PointBelief(_DeterministicMembers):
@@ -109,6 +113,6 @@ class PointBelief(_DeterministicMembers):
     what = "a point belief"
 
     @torch.no_grad()
-    def __call__(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        mean = self.predictions(state, action).mean(0)
+    def __call__(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        mean = self.predictions(state, action, next_state).mean(0)
         return mean, torch.zeros_like(mean)

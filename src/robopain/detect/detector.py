@@ -115,18 +115,18 @@ class PerturbationDetector:
     # --- scoring -------------------------------------------------------------------
     def _standardised(self, state: Tensor, action: Tensor, next_state: Tensor) -> tuple[Tensor, Tensor]:
         """Residual ``delta`` and belief variance ``v``, both ``float64 (B, S)``, dimensionless."""
-        mean, variance = self.belief(state, action)
+        mean, variance = self.belief(state, action, next_state)
         scale = self.belief.scale.to(torch.float64)
         delta = (mean.to(torch.float64) - next_state.to(torch.float64)) / scale
         return delta, variance.to(torch.float64) / scale**2
 
     @torch.no_grad()
-    def _noise(self, state: Tensor, action: Tensor) -> Tensor:
+    def _noise(self, state: Tensor, action: Tensor, next_state: Tensor) -> Tensor:
         if self.noise_model is None:
             raise RuntimeError(
                 "the normalised score needs the body's noise model: call fit_noise(safe_train_split) first"
             )
-        features = self.belief.models()[0].features(state, action)
+        features = self.belief.models()[0].features(state, action, next_state)
         return self.noise_model(features).to(torch.float64)
 
     def raw_scores(self, state, action, next_state) -> np.ndarray:
@@ -140,7 +140,7 @@ class PerturbationDetector:
                 log_norm = 0.5 * torch.logsumexp(2 * (delta.abs() - 2 * variance), dim=-1)
                 out.append(torch.exp(log_norm.clamp(max=700.0)))
             else:
-                z_squared = delta**2 / (variance + self._noise(state[rows], action[rows]))
+                z_squared = delta**2 / (variance + self._noise(state[rows], action[rows], next_state[rows]))
                 out.append(z_squared.mean(-1).sqrt())
         return torch.cat(out).numpy() if out else np.zeros(0)
 

@@ -13,6 +13,12 @@ a one-hot vector. The network predicts the standardised *change*
 directly, but the position and orientation (which change by millimetres per
 25 ms step) do not have to be reproduced through the network.
 
+A body that measures its actuation during the step (the motor torques of an IMU body,
+:mod:`robopain.sim.imu`) can give the model those entries of ``s_{t+1}`` as inputs
+(``measured``): what the motors did is then known, like the command, and only its
+effects are predicted. For those entries the model's prediction is the observation
+itself (zero residual); :func:`measured_inputs` finds them by their labels.
+
 Dropout is switched by an argument (``stochastic``), not by ``model.train()``, so
 ``model.eval()`` does not switch it off for Monte-Carlo passes (the detector asks
 for them explicitly), and one call runs ``passes`` stochastic forward passes as a
@@ -38,6 +44,7 @@ from robopain.atomic import write_bytes_atomic
 from robopain.checkpoint import read_torch_file
 from robopain.data.transitions import TransitionSplit
 from robopain.devices import resolve_device
+from robopain.sim.imu import TORQUE_PREFIX
 
 Activation = Literal["tanh", "leaky_relu"]
 #: The thesis' three architectures (3.3.2): hidden widths from layer 0 to layer 4.
@@ -46,6 +53,14 @@ PAPER_ACTIVATIONS: tuple[Activation, ...] = ("leaky_relu", "tanh")
 PAPER_DROPOUTS: tuple[float, ...] = (0.6, 0.45, 0.3)
 Progress = Callable[[int, int, str], None]  # (epoch done, epochs, description)
 CHECKPOINT_FORMAT = "robopain.dynamics/1"
+MEASURED_PREFIX = TORQUE_PREFIX
+"""State labels of this prefix are measured actuation (motor torques), inputs with ``measured``."""
+
+
+def measured_inputs(state_labels: tuple[str, ...] | list[str]) -> tuple[int, ...]:
+    """Indices of the state entries that measure the step's actuation (labels starting with
+    :data:`MEASURED_PREFIX`): the motors' torques of an IMU body; none otherwise."""
+    return tuple(i for i, label in enumerate(state_labels) if label.startswith(MEASURED_PREFIX))
 
 
 @dataclass(frozen=True)
@@ -83,10 +98,14 @@ class DynamicsModel(nn.Module):
     Actions are either discrete (``num_actions`` > 0: an index, one-hot encoded, as in
     Dodge Ball) or continuous (``action_size`` > 0: a vector, standardised). The
     standardisation statistics are buffers (saved with the weights); set them with
-    :meth:`fit_standardisation` before training.
+    :meth:`fit_standardisation` before training. ``measured``: indices of the state entries
+    read from ``s_{t+1}`` as inputs (see the module docstring); every method that predicts
+    then needs ``next_state``.
     """
 
-    def __init__(self, state_size: int, num_actions: int, spec: ModelSpec, action_size: int = 0) -> None:
+    def __init__(
+        self, state_size: int, num_actions: int, spec: ModelSpec, action_size: int = 0, measured: tuple[int, ...] = ()
+    ) -> None:
         super().__init__()
         if (num_actions > 0) == (action_size > 0):
             raise ValueError(
@@ -94,7 +113,10 @@ class DynamicsModel(nn.Module):
                 f"got num_actions={num_actions}, action_size={action_size}"
             )
         self.state_size, self.num_actions, self.action_size, self.spec = state_size, num_actions, action_size, spec
-        self.feature_size = state_size + (num_actions or action_size)
+        self.measured = tuple(int(i) for i in measured)
+        if any(not 0 <= i < state_size for i in self.measured) or len(set(self.measured)) != len(self.measured):
+            raise ValueError(f"measured must be distinct state indices in [0, {state_size}), got {measured!r}")
+        self.feature_size = state_size + (num_actions or action_size) + len(self.measured)
         sizes = [self.feature_size, *spec.widths]
         self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False))
         self.output = nn.Linear(sizes[-1], state_size)
@@ -126,16 +148,30 @@ class DynamicsModel(nn.Module):
             self.action_mean.copy_(action.mean(0))
             self.action_std.copy_(action.std(0).clamp_min(floor))
 
-    def features(self, state: Tensor, action: Tensor) -> Tensor:
-        """Network input ``(B, feature_size)``: standardised state and encoded action."""
+    def features(self, state: Tensor, action: Tensor, next_state: Tensor | None = None) -> Tensor:
+        """Network input ``(B, feature_size)``: standardised state, encoded action and, with
+        ``measured``, the standardised measured entries of ``next_state``."""
         if self.discrete:
             encoded = F.one_hot(action.long(), self.num_actions).to(state.dtype)
         else:
             encoded = (action.to(state.dtype).reshape(len(action), -1) - self.action_mean) / self.action_std
-        return torch.cat([(state - self.state_mean) / self.state_std, encoded], dim=-1)
+        parts = [(state - self.state_mean) / self.state_std, encoded]
+        if self.measured:
+            if next_state is None:
+                raise ValueError("this model reads the step's measured actuation: pass next_state")
+            index = list(self.measured)
+            parts.append((next_state[:, index] - self.state_mean[index]) / self.state_std[index])
+        return torch.cat(parts, dim=-1)
 
-    def predict_standardised(self, state: Tensor, action: Tensor, passes: int = 1, stochastic: bool = True) -> Tensor:
-        """Standardised change ``(passes, B, S)``.
+    def predict_standardised(
+        self,
+        state: Tensor,
+        action: Tensor,
+        passes: int = 1,
+        stochastic: bool = True,
+        next_state: Tensor | None = None,
+    ) -> Tensor:
+        """Standardised change ``(passes, B, S)`` (the measured entries: the observed change).
 
         With ``passes == 1`` and ``stochastic``, ordinary dropout (a mask per element;
         training). With ``passes > 1``, each pass draws one dropout mask per layer and
@@ -147,7 +183,7 @@ class DynamicsModel(nn.Module):
         for the thesis' 60-40-30-20-20 model, whose first layer is its widest).
         """
         # (B, F) until the first mask: a layer before any dropout computes the same for every pass
-        x = self.features(state, action)
+        x = self.features(state, action, next_state)
         activation = torch.tanh if self.spec.activation == "tanh" else F.leaky_relu
         p = self.spec.dropout
         per_pass = stochastic and passes > 1 and p > 0
@@ -159,6 +195,10 @@ class DynamicsModel(nn.Module):
             else:
                 x = F.dropout(x, p, training=stochastic)
         out = self.output(x)
+        if self.measured:
+            observed = torch.zeros(self.state_size, dtype=torch.bool, device=out.device)
+            observed[list(self.measured)] = True
+            out = torch.where(observed, self.standardised_delta(state, next_state), out)
         return out.expand(passes, *out.shape[-2:]) if out.dim() == 2 else out
 
     def to_state(self, state: Tensor, standardised_delta: Tensor) -> Tensor:
@@ -169,9 +209,11 @@ class DynamicsModel(nn.Module):
         """The observed change in the units the network predicts, ``(B, S)``."""
         return (next_state - state - self.delta_mean) / self.delta_std
 
-    def forward(self, state: Tensor, action: Tensor, stochastic: bool = False) -> Tensor:
+    def forward(
+        self, state: Tensor, action: Tensor, stochastic: bool = False, next_state: Tensor | None = None
+    ) -> Tensor:
         """Predicted ``s_{t+1}``, ``(B, S)``; ``stochastic=True`` samples one dropout mask."""
-        return self.to_state(state, self.predict_standardised(state, action, 1, stochastic)[0])
+        return self.to_state(state, self.predict_standardised(state, action, 1, stochastic, next_state)[0])
 
 
 @dataclass(frozen=True)
@@ -235,7 +277,9 @@ def validation_loss(model: DynamicsModel, split: TransitionSplit, batch_size: in
     for start in range(0, len(action), batch_size):
         rows = slice(start, start + batch_size)
         target = model.standardised_delta(state[rows], next_state[rows])
-        prediction = model.predict_standardised(state[rows], action[rows], stochastic=False)[0]
+        prediction = model.predict_standardised(
+            state[rows], action[rows], stochastic=False, next_state=next_state[rows]
+        )[0]
         total += F.mse_loss(prediction, target, reduction="sum").item()
     return total / (len(action) * model.state_size)
 
@@ -248,8 +292,11 @@ def train_model(
     config: TrainConfig,
     progress: Progress | None = None,
     device: str = "auto",
+    measured: tuple[int, ...] = (),
 ) -> TrainedModel:
     """Train one model; keeps the weights of the epoch with the lowest validation loss.
+
+    ``measured``: the state entries it reads from ``s_{t+1}`` as inputs (:class:`DynamicsModel`).
 
     Integer actions are discrete (``num_actions`` of them); float actions ``(N, A)``
     are continuous (``num_actions`` is then ignored). It trains on ``device``
@@ -261,7 +308,7 @@ def train_model(
     generator = torch.Generator().manual_seed(config.seed)
     continuous = not np.issubdtype(np.asarray(train.action).dtype, np.integer)
     action_size = int(np.prod(train.action.shape[1:], dtype=int)) if continuous else 0
-    model = DynamicsModel(train.state.shape[1], 0 if continuous else num_actions, spec, action_size)
+    model = DynamicsModel(train.state.shape[1], 0 if continuous else num_actions, spec, action_size, measured)
     model.fit_standardisation(train)
     model.to(on)
     state, action, next_state = (t.to(on) for t in _tensors(train))
@@ -274,7 +321,9 @@ def train_model(
         model.train()
         total = 0.0
         for rows in torch.randperm(len(action), generator=generator).split(config.batch_size):
-            prediction = model.predict_standardised(state[rows], action[rows], stochastic=True)[0]
+            prediction = model.predict_standardised(
+                state[rows], action[rows], stochastic=True, next_state=next_state[rows]
+            )[0]
             loss = F.mse_loss(prediction, target[rows])
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"{spec.name}: non-finite training loss at epoch {epoch}; lower learning_rate")
@@ -301,6 +350,7 @@ def model_entry(model: DynamicsModel) -> dict[str, Any]:
         "state_size": model.state_size,
         "num_actions": model.num_actions,
         "action_size": model.action_size,
+        "measured": list(model.measured),
         "spec": asdict(model.spec),
         "state_dict": model.state_dict(),
     }
@@ -310,7 +360,9 @@ def model_from_entry(entry: dict[str, Any]) -> DynamicsModel:
     """The model written by :func:`model_entry`, in eval mode."""
     spec = entry["spec"]
     spec = ModelSpec(tuple(spec["widths"]), spec["activation"], spec["dropout"])
-    model = DynamicsModel(entry["state_size"], entry["num_actions"], spec, entry.get("action_size", 0))
+    model = DynamicsModel(
+        entry["state_size"], entry["num_actions"], spec, entry.get("action_size", 0), tuple(entry.get("measured", ()))
+    )
     state_dict = dict(entry["state_dict"])
     for name in ("action_mean", "action_std"):  # checkpoints from before continuous actions
         state_dict.setdefault(name, getattr(model, name))

@@ -80,9 +80,10 @@ def fit_noise_model(dynamics: DynamicsModel, train: TransitionSplit, config: Noi
     action = action_tensor(train.action)
     next_state = torch.as_tensor(train.next_state, dtype=torch.float32)
     with torch.no_grad():
-        features = dynamics.features(state, action)
+        features = dynamics.features(state, action, next_state)
         target = dynamics.standardised_delta(state, next_state)
-        squared = (target - dynamics.predict_standardised(state, action, stochastic=False)[0]) ** 2
+        predicted = dynamics.predict_standardised(state, action, stochastic=False, next_state=next_state)[0]
+        squared = (target - predicted) ** 2
     model = NoiseModel(dynamics.state_size, dynamics.feature_size, config.hidden)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     for _ in range(config.epochs):

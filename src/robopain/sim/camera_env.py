@@ -117,7 +117,7 @@ class CameraEnv(gym.Env):
         self._tally.start_step()
         imu = self._imu
         if contact_possible or imu is not None:
-            found = self._contact_found
+            found = self._contact_found if contact_possible else None
             for substep in range(self.substeps):
                 mujoco.mj_step(model, data)
                 if contact_possible and np.count_nonzero(found):

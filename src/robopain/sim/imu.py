@@ -38,9 +38,12 @@ ACCELEROMETER_LABELS: tuple[str, ...] = ("accel_x", "accel_y", "accel_z")
 GYRO_LABELS: tuple[str, ...] = ("gyro_x", "gyro_y", "gyro_z")
 
 
+TORQUE_PREFIX = "torque_"
+
+
 def torque_label(actuator: str) -> str:
     """The channel label of motor ``actuator``'s torque sense."""
-    return f"torque_{actuator}"
+    return f"{TORQUE_PREFIX}{actuator}"
 
 
 def imu_channel_labels(actuators: Sequence[str], prefix: str = "") -> tuple[str, ...]:

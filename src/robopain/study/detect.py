@@ -40,6 +40,7 @@ from robopain.detect.dynamics import (
     TrainConfig,
     TrainedModel,
     load_model,
+    measured_inputs,
     model_summary,
     save_model,
     train_model,
@@ -78,6 +79,10 @@ class ModelGridConfig:
     """Members of a deep ensemble, trained with seeds 1..N (0: none)."""
     ensemble_model: ModelSpec | None = None
     """Architecture of the ensemble's members; None: the first model of the grid."""
+    torque_inputs: bool = True
+    """Where the body senses its motor torques (``collect.env.imu``), every model reads the
+    step's measured torques as inputs and predicts the rest (the motion they cause);
+    False: it predicts them as well (:func:`robopain.detect.dynamics.measured_inputs`)."""
     executor: Executor = field(default="sequential", metadata=RUNTIME)
     """``sequential`` or ``ray`` (local Ray, or the cluster at ``address``)."""
     address: str | None = field(default=None, metadata=RUNTIME)
@@ -157,23 +162,30 @@ DETECT_PROFILES = Profiles(DetectConfig, {"default": None, "paper": "detect-pape
 
 
 def _train_job(
-    spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str, device: str
+    spec: ModelSpec, data_path: str, train: TrainConfig, out_path: str, source: str, device: str, measured: tuple
 ) -> dict[str, Any]:
     data = load_transitions(data_path)
     splits = data.splits
-    trained = train_model(spec, splits["train"], splits["validation"], data.num_actions, train, device=device)
+    trained = train_model(
+        spec, splits["train"], splits["validation"], data.num_actions, train, device=device, measured=measured
+    )
     save_model(trained, out_path, source)
     return model_summary(trained)
 
 
-def _reusable(path: Path, spec: ModelSpec, train: TrainConfig, source: str) -> TrainedModel | None:
+def _reusable(path: Path, spec: ModelSpec, train: TrainConfig, source: str, measured: tuple) -> TrainedModel | None:
     if not path.is_file():
         return None
     try:
         trained = load_model(path)
     except ValueError:
         return None  # damaged checkpoint: retrain
-    same = trained.model.spec == spec and trained.train == train and trained.source == source
+    same = (
+        trained.model.spec == spec
+        and trained.train == train
+        and trained.source == source
+        and trained.model.measured == measured
+    )
     return trained if same else None
 
 
@@ -183,6 +195,7 @@ def train_models(
     """Train (or reuse) every model; ``{name: [model]}`` and the ensemble ``{name: members}``."""
     source = json.dumps(data.attrs["config"])  # load_transitions parsed the file's config JSON
     grid = config.models
+    measured = measured_inputs(data.state_labels) if grid.torque_inputs else ()
     jobs: dict[str, tuple[ModelSpec, TrainConfig, Path]] = {
         spec.name: (spec, grid.train, out_dir / "models" / f"{spec.name}.pt") for spec in grid.specs()
     }
@@ -193,9 +206,9 @@ def train_models(
             name = f"ensemble_{member.name}_seed{k}"
             jobs[name] = (member, replace(grid.train, seed=k), out_dir / "models" / f"{name}.pt")
             ensemble_names.append(name)
-    trained = {name: _reusable(path, spec, train, source) for name, (spec, train, path) in jobs.items()}
+    trained = {name: _reusable(path, spec, train, source, measured) for name, (spec, train, path) in jobs.items()}
     todo = [
-        (spec, str(data.path), train, str(path), source, grid.device)
+        (spec, str(data.path), train, str(path), source, grid.device, measured)
         for name, (spec, train, path) in jobs.items()
         if trained[name] is None
     ]

@@ -1,0 +1,80 @@
+"""Dynamics models that read the step's measured motor torques (an IMU body) as inputs."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from robopain.bodies import DodgeBallBody
+from robopain.data.transitions import collect_transitions
+from robopain.detect.calibration import calibrate_from_safe, safe_trajectories
+from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.dynamics import (
+    DynamicsModel,
+    ModelSpec,
+    TrainConfig,
+    load_model,
+    measured_inputs,
+    save_model,
+    train_model,
+)
+from robopain.detect.noise import NoiseConfig
+from tests.fixtures import SMALL_COLLECT
+
+SPEC = ModelSpec((32, 32, 32, 32, 32), "tanh", 0.1)
+
+
+@pytest.fixture(scope="module")
+def imu_data(tmp_path_factory):
+    config = replace(SMALL_COLLECT, env=replace(SMALL_COLLECT.env, imu=True))
+    return collect_transitions(config, tmp_path_factory.mktemp("imu") / "safe.h5")
+
+
+def test_the_measured_entries_are_the_torques_of_every_sub_step():
+    labels = DodgeBallBody(imu=True).state_labels
+    measured = measured_inputs(labels)
+    assert len(measured) == 2 * 5 and all(labels[i].startswith("torque_wheel_") for i in measured)
+    assert measured_inputs(DodgeBallBody().state_labels) == ()
+
+
+def test_a_model_with_measured_inputs_reads_them_and_predicts_them_exactly(imu_data, tmp_path):
+    train, validation = imu_data.splits["train"], imu_data.splits["validation"]
+    measured = measured_inputs(imu_data.state_labels)
+    trained = train_model(SPEC, train, validation, 5, TrainConfig(epochs=2), measured=measured)
+    model = trained.model
+    assert model.feature_size == model.state_size + 5 + len(measured)
+    state, action = torch.as_tensor(validation.state[:64]), torch.as_tensor(validation.action[:64])
+    next_state = torch.as_tensor(validation.next_state[:64])
+    predicted = model(state, action, next_state=next_state)
+    torch.testing.assert_close(predicted[:, list(measured)], next_state[:, list(measured)], atol=1e-5, rtol=0)
+    others = [i for i in range(model.state_size) if i not in measured]
+    assert not torch.allclose(predicted[:, others], next_state[:, others])
+    changed = next_state.clone()
+    changed[:, list(measured)] += 5 * model.state_std[list(measured)].float()
+    assert not torch.allclose(model(state, action, next_state=changed)[:, others], predicted[:, others])  # an input
+    with pytest.raises(ValueError, match="pass next_state"):
+        model(state, action)
+    again = load_model(save_model(trained, tmp_path / "m.pt")).model
+    assert again.measured == measured
+    torch.testing.assert_close(again(state, action, next_state=next_state), predicted)
+    with pytest.raises(ValueError, match="measured"):
+        DynamicsModel(4, 5, SPEC, measured=(4,))
+
+
+def test_a_detector_on_measured_inputs_calibrates_and_streams_like_the_batch(imu_data):
+    train = imu_data.splits["train"]
+    measured = measured_inputs(imu_data.state_labels)
+    trained = train_model(SPEC, train, imu_data.splits["validation"], 5, TrainConfig(epochs=2), measured=measured)
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    detector.fit_noise(train, NoiseConfig(epochs=1))
+    trajectories = safe_trajectories(imu_data.splits["test"])
+    calibrate_from_safe(detector, trajectories, 0.01)
+    states, actions = trajectories[0]
+    batch = detector.score_trajectory(states, actions)
+    detector.reset()
+    streamed = [detector.step(states[t], int(actions[t]), states[t + 1])[0] for t in range(len(actions))]
+    np.testing.assert_allclose(streamed, batch, rtol=1e-5)
+    assert np.isfinite(detector.threshold)
