@@ -886,6 +886,56 @@ def detection_paper() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+IMU_DETECTION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detector input, training seed, result folder)
+    ("Dodge Ball", "15-D state", "0", "detect_default_point"),
+    ("Dodge Ball", "state + IMU, torques predicted", "0", "detect_imu_torques_predicted_seed0"),
+    *(("Dodge Ball", "state + IMU, torques as inputs", str(k), f"detect_imu_seed{k}") for k in range(3)),
+    ("arm", "17-D state", "0", "bar_detect_default_point"),
+    *(("arm", "state + IMU, torques as inputs", str(k), f"bar_detect_imu_seed{k}") for k in range(3)),
+)
+
+
+def detection_imu() -> str:
+    """The default detector on the graded episodes with and without the body's IMU, per seed of the
+    whole detect stage: our score and threshold, and the thesis' score beside it."""
+    lines = []
+    for body, inputs, seed, folder in IMU_DETECTION_ROWS:
+        ours = _detection_row(folder, False, "normalised", OURS)
+        thesis = _detection_row(folder, False, "thesis", OURS)
+        lines.append((body, inputs, seed, str(ours["FP"]), _fn(ours), f"{ours['AUROC']:.3f}",
+                      f"{ours['trajectory AUROC']:.4f}", _felt(ours), _fn(thesis),
+                      f"{thesis['AUROC']:.3f}"))  # fmt: skip
+    columns = ("body", "detector input", "seed", "FP", "FN", "step AUROC", "trajectory AUROC",
+               "contacts felt (light / middle / heavy)", "thesis score: FN", "thesis score: step AUROC")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
+IMU_VALIDATION_ROWS: tuple[tuple[str, str], ...] = (  # (detector, file in detect_imu_validation/)
+    ("state + IMU, torques predicted, 30 epochs", "torques_predicted.json"),
+    ("state + IMU, torques as inputs, 30 epochs", "torque_inputs.json"),
+    ("state + IMU, torques as inputs, 100 epochs", "torque_inputs_100_epochs.json"),
+)
+
+
+def detection_imu_validation() -> str:
+    """Seed 0's IMU detectors on validation episodes (``robopain detect evaluate --json``)."""
+    lines = []
+    for label, name in IMU_VALIDATION_ROWS:
+        found = _read(f"detect_imu_validation/{name}")
+        row = found["row"]
+        lines.append((label, str(row["FP"]), f"{row['FN']} of {row['hits']}", f"{row['AUROC']:.3f}",
+                      f"{row['trajectory AUROC']:.4f}", _felt(row)))  # fmt: skip
+    columns = (
+        "detector (seed 0)",
+        "FP",
+        "FN",
+        "step AUROC",
+        "trajectory AUROC",
+        "contacts felt (light / middle / heavy)",
+    )
+    return "\n".join(markdown_table(columns, lines))
+
+
 def detection_by_impulse() -> str:
     """Step AUROC of the default detector's unsmoothed score by contact impulse, on validation episodes."""
     lines = []
@@ -910,6 +960,8 @@ TABLES: dict[str, Callable[[], str]] = {
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
     ),
     "detection-by-impulse": detection_by_impulse,
+    "detection-imu": detection_imu,
+    "detection-imu-validation": detection_imu_validation,
     "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
         "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -22,14 +22,17 @@ from robopain.detect.dynamics import (
     train_model,
 )
 from robopain.detect.noise import NoiseConfig
+from robopain.rl.rewards import IntrinsicReward
+from robopain.rl.tasks import TaskConfig, make_policy_env
 from tests.fixtures import SMALL_COLLECT
 
 SPEC = ModelSpec((32, 32, 32, 32, 32), "tanh", 0.1)
+IMU_BODY = replace(SMALL_COLLECT.env, imu=True)
 
 
 @pytest.fixture(scope="module")
 def imu_data(tmp_path_factory):
-    config = replace(SMALL_COLLECT, env=replace(SMALL_COLLECT.env, imu=True))
+    config = replace(SMALL_COLLECT, env=IMU_BODY)
     return collect_transitions(config, tmp_path_factory.mktemp("imu") / "safe.h5")
 
 
@@ -78,3 +81,20 @@ def test_a_detector_on_measured_inputs_calibrates_and_streams_like_the_batch(imu
     streamed = [detector.step(states[t], int(actions[t]), states[t + 1])[0] for t in range(len(actions))]
     np.testing.assert_allclose(streamed, batch, rtol=1e-5)
     assert np.isfinite(detector.threshold)
+
+
+def test_the_pain_reward_reads_the_imu_through_the_policy_view(imu_data):
+    train = imu_data.splits["train"]
+    trained = train_model(SPEC, train, imu_data.splits["validation"], 5, TrainConfig(epochs=1),
+                          measured=measured_inputs(imu_data.state_labels))  # fmt: skip
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    detector.metadata = {"env": asdict(IMU_BODY)}
+    detector.fit_noise(train, NoiseConfig(epochs=1))
+    calibrate_from_safe(detector, safe_trajectories(imu_data.splits["test"]), 0.01)
+    env = IntrinsicReward(make_policy_env(TaskConfig(num_balls=1), detector.env_config(), camera=False), detector)
+    observation, _ = env.reset(seed=0)
+    assert observation["imu"].shape == (5, 8)
+    info = {}
+    for _ in range(5):
+        observation, reward, _, _, info = env.step(2)
+    assert np.isfinite(info["pain_score"]) and np.isfinite(reward)

@@ -7,7 +7,10 @@ on) and returns
 * ``frames``: ``uint8 (6, H, W)``, the previous and the current RGB frame stacked on
   the channel axis, channels first (on the first step both are the first frame);
 * ``state``: ``float32 (S,)``, the env's proprioceptive state;
-* ``last_action``: ``float32 (5,)``, one-hot of the previous action (zeros at the start).
+* ``last_action``: ``float32 (5,)``, one-hot of the previous action (zeros at the start);
+* ``imu`` (only where the env has one): the env's physics-rate proprioception, passed on
+  for the detector's pain (:func:`robopain.sim.imu.proprioception`); the policy networks
+  do not read it.
 
 ``PolicyObservation(env, frames=False)`` leaves the frames out (a blind policy, on a
 state-only env). Nothing from ``info`` enters the observation.
@@ -46,6 +49,8 @@ class PolicyView:
             last_action[action] = 1.0
         observed["state"] = np.asarray(observation["state"], dtype=np.float32)
         observed["last_action"] = last_action
+        if "imu" in observation:
+            observed["imu"] = observation["imu"]
         return observed
 
 
@@ -65,6 +70,8 @@ class PolicyObservation(gym.Wrapper):
             observed["frames"] = spaces.Box(0, 255, (2 * channels, height, width), np.uint8)
         observed["state"] = inner["state"]
         observed["last_action"] = spaces.Box(0.0, 1.0, (self.num_actions,), np.float32)
+        if "imu" in inner.spaces:
+            observed["imu"] = inner["imu"]
         self.observation_space = spaces.Dict(observed)
         self._view = PolicyView(self.num_actions, frames)
 
