@@ -64,8 +64,9 @@ class Body(Protocol):
     def make_env(self, *args: Any, **kwargs: Any) -> Any:
         """The safe env of this body (nothing perturbs it), state only unless asked for a camera."""
 
-    def make_perturbed_env(self) -> Any:
-        """The env its detector is graded on: the body's striker present, state only."""
+    def make_perturbed_env(self, **kwargs: Any) -> Any:
+        """The env its detector is graded on: the body's striker present, state only; ``kwargs``
+        change other env settings (a variant of the world the detector never saw)."""
 
     def make_policy(self, name: str, env: Any = None) -> Any:
         """Evaluation policy ``name`` for ``env``: ``policy(observation, rng) -> action``."""
@@ -97,6 +98,10 @@ class DodgeBallBody:
     """Standard deviation of the multiplicative wheel-speed noise."""
     floor_friction: float = 0.8
     """Sliding friction of the floor."""
+    wheel_friction: float = 1.0
+    """Sliding friction of the wheels; they grip with the larger of the two (MuJoCo's rule)."""
+    lane_tilt: float = 0.0
+    """Slope of the lane toward +x (degrees; 0: level, the benchmark's)."""
     wheel_encoders: bool = True
     """Include the wheels' rim speeds in the state (15-D); False: the thesis' 13-D state."""
     imu: bool = False
@@ -130,9 +135,9 @@ class DodgeBallBody:
         """A ``DodgeBallEnv`` with these settings (``num_balls=0``: safe); state only unless ``camera``."""
         return DodgeBallEnv(num_balls, camera_observation=camera, **asdict(self), **kwargs)
 
-    def make_perturbed_env(self) -> DodgeBallEnv:
-        """The detector's evaluation env: one ball, state only."""
-        return self.make_env(num_balls=1)
+    def make_perturbed_env(self, **kwargs: Any) -> DodgeBallEnv:
+        """The detector's evaluation env: one ball, state only (``kwargs``: other env settings)."""
+        return self.make_env(num_balls=1, **kwargs)
 
     def make_policy(self, name: str, env: Any = None):
         """Evaluation policy ``name`` (:data:`robopain.sim.policies.POLICY_NAMES`)."""
@@ -218,9 +223,10 @@ class ArmBody:
         """A ``RotatingBarEnv`` of this body; by default the safe one (no bar, no task, state only)."""
         return RotatingBarEnv(task=task, bar=bar, camera_observation=camera, **self._env_kwargs(), **kwargs)
 
-    def make_perturbed_env(self) -> RotatingBarEnv:
-        """The detector's evaluation env: the bar turning, the evaluation task, state only."""
-        return self.make_env(bar=True, task=self.evaluation_task)
+    def make_perturbed_env(self, **kwargs: Any) -> RotatingBarEnv:
+        """The detector's evaluation env: the bar turning, the evaluation task, state only
+        (``kwargs``: other env settings)."""
+        return self.make_env(bar=True, task=self.evaluation_task, **kwargs)
 
     def make_policy(self, name: str, env: Any = None):
         """Evaluation policy ``name`` for ``env`` (:data:`robopain.sim.arm_policies.ARM_POLICY_NAMES`)."""

@@ -280,3 +280,21 @@ def test_exploring_starts_draw_the_robots_start_from_the_episode_seed_and_aim_th
     # the volley's launch points centre on the start, wherever it is (sd 0.4 m per ball: 0.14 m for 8)
     spread.reset(seed=0)
     assert abs(spread.launch_draw().positions[:, 0].mean() - starts[0]) < 0.5
+
+
+def test_the_wheels_grip_with_the_larger_friction_and_a_tilted_lane_pulls_downhill():
+    def drive(steps=40, action=0, **settings):
+        env = DodgeBallEnv(0, camera_observation=False, wheel_speed_noise=0.0, **settings)
+        observation, _ = env.reset(seed=0)
+        for _ in range(steps):
+            observation = env.step(action)[0]
+        return observation["state"]
+
+    level = drive()
+    np.testing.assert_array_equal(drive(floor_friction=0.3), level)  # the wheels' 1.0 is the larger
+    assert not np.array_equal(drive(floor_friction=0.3, wheel_friction=0.3), level)
+    assert not np.array_equal(drive(floor_friction=2.0), level)
+    assert drive(steps=80, action=2, lane_tilt=5.0)[0] > drive(steps=80, action=2)[0] + 1e-3  # creeps toward +x
+    for bad in ({"lane_tilt": 45.0}, {"lane_tilt": float("nan")}, {"wheel_friction": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            DodgeBallEnv(0, **bad)

@@ -82,12 +82,14 @@ class EvalTrajectory:
         return bool(self.contact.any())
 
 
-def simulate_evaluation(config: EvalConfig, env_config: Body | None = None, progress=None) -> list[EvalTrajectory]:
+def simulate_evaluation(
+    config: EvalConfig, env_config: Body | None = None, progress=None, env_kwargs: dict[str, Any] | None = None
+) -> list[EvalTrajectory]:
     """Run the seeded evaluation episodes of every policy (:func:`robopain.sim.episodes.run_episode`)
-    and keep their ground truth."""
+    and keep their ground truth; ``env_kwargs`` change the perturbed env's other settings."""
     env_config = env_config or DodgeBallBody()
     config.check_policies(env_config)
-    env = env_config.make_perturbed_env()
+    env = env_config.make_perturbed_env(**(env_kwargs or {}))
     out = []
     try:
         for policy_name in config.policies:

@@ -145,6 +145,13 @@ class DodgeBallEnv(CameraEnv):
         max_wheel_speed: wheel rim speed at full speed (m/s).
         wheel_speed_noise: standard deviation of the multiplicative wheel-speed noise.
         floor_friction: sliding friction coefficient of the floor (finite: wheels slip).
+            MuJoCo's contact takes the larger of its two geoms' coefficients, so the
+            wheels grip with ``max(wheel_friction, floor_friction)`` (1 by default: a
+            floor below 1 changes only the balls' rolling, not the robot's slip).
+        wheel_friction: sliding friction coefficient of the wheels' tyres (1, MuJoCo's default).
+        lane_tilt: the lane slopes down toward +x by this angle (degrees; 0, level, by
+            default): gravity is turned about the y axis, for balls and robot alike (the
+            camera's view stays level). For testing a detector on a floor it never saw.
         lane_half_width: distance from the lane centre to each end wall (m).
         start_x_spread: the robot starts at an x drawn uniformly from
             ``[-start_x_spread, start_x_spread]`` (m) at each reset, from the episode's
@@ -199,11 +206,15 @@ class DodgeBallEnv(CameraEnv):
                 launch_height=launch.height,
                 physics_timestep=config.physics_timestep,
                 floor_friction=config.floor_friction,
+                wheel_friction=config.wheel_friction,
                 imu=bool(config.imu),
                 offscreen_width=max(w for _, w in largest),
                 offscreen_height=max(h for h, _ in largest),
             )
         )
+        if config.lane_tilt:
+            tilt, gravity = math.radians(config.lane_tilt), float(np.linalg.norm(self.model.opt.gravity))
+            self.model.opt.gravity[:] = (gravity * math.sin(tilt), 0.0, -gravity * math.cos(tilt))
         self.data = mujoco.MjData(self.model)
         self.imu = bool(config.imu)
         self.imu_labels = IMU_LABELS if self.imu else ()
@@ -219,6 +230,8 @@ class DodgeBallEnv(CameraEnv):
             "max_wheel_speed": config.max_wheel_speed,
             "wheel_speed_noise": config.wheel_speed_noise,
             "floor_friction": config.floor_friction,
+            "wheel_friction": config.wheel_friction,
+            "lane_tilt": config.lane_tilt,
             "lane_half_width": config.lane_half_width,
             "launch": launch,
             "time_limit": config.time_limit,

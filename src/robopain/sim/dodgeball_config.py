@@ -27,6 +27,8 @@ from robopain.sim.launch import BallLaunch
 RewardMode = Literal["none", "ground_truth_hits"]
 RENDER_MODES = ("rgb_array",)
 START_WALL_CLEARANCE = 0.2  # m: the farthest start (start_x_spread) keeps this far from an end wall
+MAX_LANE_TILT = 20.0
+"""Largest ``lane_tilt`` (degrees): a slope the robot's wheels can still climb."""
 MAX_REST_SPEED = 1000.0
 """Largest ``rest_speed`` (m/s): far beyond any ball's speed, and small enough to square."""
 
@@ -50,6 +52,8 @@ class DodgeBallConfig(ControlTiming):
     max_wheel_speed: float = 0.5
     wheel_speed_noise: float = 0.2
     floor_friction: float = 0.8
+    wheel_friction: float = 1.0
+    lane_tilt: float = 0.0
     lane_half_width: float = 1.5
     start_x_spread: float = 0.0
     launch: BallLaunch = field(default_factory=BallLaunch)
@@ -69,8 +73,8 @@ class DodgeBallConfig(ControlTiming):
         if not isinstance(self.imu, (bool, np.bool_)):
             raise ValueError(f"imu must be True or False, got {self.imu!r}")
         object.__setattr__(self, "render_size", as_image_size(self.render_size, "render_size"))
-        for name in ("control_period", "physics_timestep", "max_wheel_speed", "floor_friction", "lane_half_width",
-                     "time_limit", "pass_distance", "rest_speed"):  # fmt: skip
+        for name in ("control_period", "physics_timestep", "max_wheel_speed", "floor_friction", "wheel_friction",
+                     "lane_half_width", "time_limit", "pass_distance", "rest_speed"):  # fmt: skip
             require_positive(name, getattr(self, name))
         spread, most = self.start_x_spread, self.lane_half_width - START_WALL_CLEARANCE
         if not (math.isfinite(spread) and 0 <= spread < most):
@@ -82,6 +86,10 @@ class DodgeBallConfig(ControlTiming):
             raise ValueError(
                 f"rest_speed must be at most {MAX_REST_SPEED:g} m/s (a speed below which a ball is at rest), "
                 f"got {self.rest_speed!r}"
+            )
+        if not (math.isfinite(self.lane_tilt) and abs(self.lane_tilt) <= MAX_LANE_TILT):
+            raise ValueError(
+                f"lane_tilt must be an angle in [-{MAX_LANE_TILT:g}, {MAX_LANE_TILT:g}] degrees, got {self.lane_tilt!r}"
             )
         if not (math.isfinite(self.wheel_speed_noise) and self.wheel_speed_noise >= 0):
             raise ValueError(f"wheel_speed_noise must be a finite number >= 0, got {self.wheel_speed_noise!r}")

@@ -55,6 +55,7 @@ class SceneParameters:
     launch_height: float
     physics_timestep: float
     floor_friction: float
+    wheel_friction: float
     offscreen_width: int
     offscreen_height: int
     imu: bool = False
@@ -70,6 +71,9 @@ def build_model(params: SceneParameters) -> mujoco.MjModel:
 
     floor = spec.geom("floor")
     floor.friction = [params.floor_friction, *floor.friction[1:]]
+    for side in WHEEL_MOTORS:  # each wheel's collision geom is named after its motor
+        wheel = spec.geom(side)
+        wheel.friction = [params.wheel_friction, *wheel.friction[1:]]
     for side, sign in (("wall_right", 1.0), ("wall_left", -1.0)):
         wall = spec.geom(side)
         wall.pos = [sign * (params.lane_half_width + WALL_HALF_THICKNESS), *wall.pos[1:]]

@@ -1,0 +1,123 @@
+"""A Dodge Ball detector graded, without retraining, on worlds it never saw.
+
+    python benchmarks/detector_generalisation.py --detector runs/default/detect/detector.pt \\
+        [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--json FILE]
+
+The detector (trained and calibrated on the default floor) is graded on the default's
+evaluation episodes (``--simulations`` per policy from reset seed ``--seed``, one ball)
+in each variant: the nominal world, the floor's friction x0.5 and x2, the lane tilted by
+2 degrees, balls of half and of double mass. Then, per variant, its threshold alone is
+recalibrated from ``--recalibrate-episodes`` safe episodes of the variant (no balls,
+random actions held 1-8 steps: 6 s each, so 40 episodes are 4 minutes of the robot's own
+motion; no ground truth) and the variant is graded again. FP is reported as a share of the
+collision-free episodes, FN of the hit ones. The figures are printed as each variant is
+graded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import tempfile
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import torch
+
+from robopain.data.transitions import CollectConfig, collect_transitions
+from robopain.detect.calibration import calibrate_from_safe, safe_trajectories
+from robopain.detect.detector import PerturbationDetector
+from robopain.detect.evaluation import EvalConfig, grade, simulate_evaluation
+from robopain.provenance import machine
+from robopain.sim.launch import BallLaunch
+
+VARIANTS: dict[str, dict] = {  # name: the variant's changes (friction and mass as factors, tilt in degrees)
+    "nominal": {},
+    "floor friction x0.5": {"friction": 0.5},
+    "floor friction x2": {"friction": 2.0},
+    "lane tilted 2 deg": {"lane_tilt": 2.0},
+    "ball mass x0.5": {"ball_mass": 0.5},
+    "ball mass x2": {"ball_mass": 2.0},
+}
+FALSE_ALARM_RATE = 0.01  # the detect stage's default, per 6 s safe episode
+
+
+def variant_world(body, name: str):
+    """The body and the perturbed env's settings of variant ``name``. Friction scales what the
+    wheels grip with, ``max(wheel_friction, floor_friction)`` (MuJoCo takes the larger), and
+    the floor's own coefficient by the same factor (the balls roll on it)."""
+    changes, body_changes, env_kwargs = VARIANTS[name], {}, {}
+    if "friction" in changes:
+        grip = max(body.wheel_friction, body.floor_friction) * changes["friction"]
+        body_changes = {"floor_friction": body.floor_friction * changes["friction"], "wheel_friction": grip}
+    if "lane_tilt" in changes:
+        body_changes["lane_tilt"] = changes["lane_tilt"]
+    if "ball_mass" in changes:
+        launch = BallLaunch()
+        env_kwargs["launch"] = replace(launch, ball_mass=launch.ball_mass * changes["ball_mass"])
+    return replace(body, **body_changes), env_kwargs
+
+
+def graded(detector, body, env_kwargs, config: EvalConfig) -> dict:
+    trajectories = simulate_evaluation(config, body, env_kwargs=env_kwargs)
+    scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
+    row = grade(trajectories, scores, detector.threshold).as_row()
+    free = row["trajectories"] - row["hits"]
+    return {**{k: row[k] for k in ("trajectories", "hits", "FP", "FN", "AUROC", "trajectory AUROC")},
+            "FP %": 100 * row["FP"] / max(free, 1), "FN %": 100 * row["FN"] / max(row["hits"], 1),
+            "threshold": detector.threshold}  # fmt: skip
+
+
+def recalibrated(detector, body, episodes: int, seed: int):
+    """A copy of ``detector`` whose threshold comes from ``episodes`` safe episodes of ``body``."""
+    steps = round(body.time_limit / body.control_period)
+    with tempfile.TemporaryDirectory() as folder:
+        data = collect_transitions(
+            CollectConfig(transitions=episodes * steps, seed=seed, env=body), Path(folder) / "safe.h5"
+        )
+        trajectories = [t for split in data.splits.values() for t in safe_trajectories(split)]
+    copied = copy.deepcopy(detector)
+    calibrate_from_safe(copied, trajectories, FALSE_ALARM_RATE)
+    return copied
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
+    parser.add_argument("--simulations", type=int, default=150, help="episodes per policy (default 150)")
+    parser.add_argument(
+        "--seed", type=int, default=10_000, help="seed of the first episode (the default's graded ones)"
+    )
+    parser.add_argument("--recalibrate-episodes", type=int, default=40)
+    parser.add_argument("--recalibrate-seed", type=int, default=50_000, help="seed of the variants' safe episodes")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    detector = PerturbationDetector.load(args.detector)
+    body = detector.env_config()
+    if body.name != "dodgeball":
+        raise SystemExit(f"{args.detector} is a {body.name} detector; the variants are Dodge Ball's")
+    config = EvalConfig(simulations=args.simulations, seed=args.seed)
+    results = []
+    print(
+        f"{'variant':22s} {'threshold':>9s} {'FP %':>6s} {'FN %':>6s} {'AUROC':>6s}   recalibrated: threshold FP % FN %"
+    )
+    for name in VARIANTS:
+        world, env_kwargs = variant_world(body, name)
+        as_trained = graded(detector, world, env_kwargs, config)
+        local = recalibrated(detector, world, args.recalibrate_episodes, args.recalibrate_seed)
+        again = graded(local, world, env_kwargs, config)
+        results.append({"variant": name, "body": asdict(world), "as_trained": as_trained, "recalibrated": again})
+        print(f"{name:22s} {as_trained['threshold']:9.3f} {as_trained['FP %']:6.1f} {as_trained['FN %']:6.1f} "
+              f"{as_trained['AUROC']:6.3f}   {again['threshold']:9.3f} {again['FP %']:6.1f} {again['FN %']:6.1f}",
+              flush=True)  # fmt: skip
+    if args.json:
+        payload = {"args": {k: str(v) for k, v in vars(args).items()}, "machine": machine(), "variants": results}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(payload, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
