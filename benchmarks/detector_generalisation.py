@@ -1,7 +1,7 @@
 """A Dodge Ball detector graded, without retraining, on worlds it never saw.
 
     python benchmarks/detector_generalisation.py --detector runs/default/detect/detector.pt \\
-        [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--json FILE]
+        [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--refit-episodes 80] [--json FILE]
 
 The detector (trained and calibrated on the default floor) is graded on the default's
 evaluation episodes (``--simulations`` per policy from reset seed ``--seed``, one ball)
@@ -9,8 +9,10 @@ in each variant: the nominal world, the floor's friction x0.5 and x2, the lane t
 2 degrees, balls of half and of double mass. Then, per variant, its threshold alone is
 recalibrated from ``--recalibrate-episodes`` safe episodes of the variant (no balls,
 random actions held 1-8 steps: 6 s each, so 40 episodes are 4 minutes of the robot's own
-motion; no ground truth) and the variant is graded again. FP is reported as a share of the
-collision-free episodes, FN of the hit ones. The figures are printed as each variant is
+motion; no ground truth) and the variant is graded again; and once more with the body's
+noise model refitted too (on the training split of ``--refit-episodes`` safe episodes of the
+variant, its threshold from their held-out episodes; the dynamics model is kept). FP is
+reported as a share of the collision-free episodes, FN of the hit ones. The figures are printed as each variant is
 graded.
 """
 
@@ -69,16 +71,19 @@ def graded(detector, body, env_kwargs, config: EvalConfig) -> dict:
             "threshold": detector.threshold}  # fmt: skip
 
 
-def recalibrated(detector, body, episodes: int, seed: int):
-    """A copy of ``detector`` whose threshold comes from ``episodes`` safe episodes of ``body``."""
+def recalibrated(detector, body, episodes: int, seed: int, refit_noise: bool = False):
+    """A copy of ``detector`` whose threshold comes from ``episodes`` safe episodes of ``body``
+    (all of them; with ``refit_noise``, its noise model is first refitted on their training
+    split and the threshold comes from the held-out ones)."""
     steps = round(body.time_limit / body.control_period)
     with tempfile.TemporaryDirectory() as folder:
-        data = collect_transitions(
-            CollectConfig(transitions=episodes * steps, seed=seed, env=body), Path(folder) / "safe.h5"
-        )
-        trajectories = [t for split in data.splits.values() for t in safe_trajectories(split)]
+        config = CollectConfig(transitions=episodes * steps, seed=seed, env=body)
+        splits = collect_transitions(config, Path(folder) / "safe.h5").splits
     copied = copy.deepcopy(detector)
-    calibrate_from_safe(copied, trajectories, FALSE_ALARM_RATE)
+    if refit_noise:
+        copied.fit_noise(splits["train"])
+    held_out = ("validation", "test") if refit_noise else tuple(splits)
+    calibrate_from_safe(copied, [t for name in held_out for t in safe_trajectories(splits[name])], FALSE_ALARM_RATE)
     return copied
 
 
@@ -90,6 +95,7 @@ def main() -> None:
         "--seed", type=int, default=10_000, help="seed of the first episode (the default's graded ones)"
     )
     parser.add_argument("--recalibrate-episodes", type=int, default=40)
+    parser.add_argument("--refit-episodes", type=int, default=80)
     parser.add_argument("--recalibrate-seed", type=int, default=50_000, help="seed of the variants' safe episodes")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
@@ -100,18 +106,18 @@ def main() -> None:
         raise SystemExit(f"{args.detector} is a {body.name} detector; the variants are Dodge Ball's")
     config = EvalConfig(simulations=args.simulations, seed=args.seed)
     results = []
-    print(
-        f"{'variant':22s} {'threshold':>9s} {'FP %':>6s} {'FN %':>6s} {'AUROC':>6s}   recalibrated: threshold FP % FN %"
-    )
+    print(f"{'variant':22s} as trained: threshold FP % FN % AUROC | recalibrated | noise refitted")
     for name in VARIANTS:
         world, env_kwargs = variant_world(body, name)
         as_trained = graded(detector, world, env_kwargs, config)
         local = recalibrated(detector, world, args.recalibrate_episodes, args.recalibrate_seed)
         again = graded(local, world, env_kwargs, config)
-        results.append({"variant": name, "body": asdict(world), "as_trained": as_trained, "recalibrated": again})
-        print(f"{name:22s} {as_trained['threshold']:9.3f} {as_trained['FP %']:6.1f} {as_trained['FN %']:6.1f} "
-              f"{as_trained['AUROC']:6.3f}   {again['threshold']:9.3f} {again['FP %']:6.1f} {again['FN %']:6.1f}",
-              flush=True)  # fmt: skip
+        refitted = recalibrated(detector, world, args.refit_episodes, args.recalibrate_seed, refit_noise=True)
+        refit = graded(refitted, world, env_kwargs, config)
+        results.append({"variant": name, "body": asdict(world), "as_trained": as_trained, "recalibrated": again,
+                        "noise_refitted": refit})  # fmt: skip
+        cells = [f"{f['threshold']:7.3f} {f['FP %']:5.1f} {f['FN %']:5.1f}" for f in (as_trained, again, refit)]
+        print(f"{name:22s} {cells[0]} {as_trained['AUROC']:.3f} | {cells[1]} | {cells[2]}", flush=True)
     if args.json:
         payload = {"args": {k: str(v) for k, v in vars(args).items()}, "machine": machine(), "variants": results}
         args.json.parent.mkdir(parents=True, exist_ok=True)

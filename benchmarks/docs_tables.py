@@ -254,6 +254,12 @@ HELDQ_TRAINED_FULL_SPEEDS_MARGINS: dict[int, tuple[str, ...]] = {
 """Per training seed, the validation files of held-action Q trained choosing among the full
 speeds (``heldq.policy_actions=[0, 4]``), which its switch margin was chosen from."""
 
+HELDQ_TRAINED_FULL_SPEEDS_1M_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_trained_full_speeds_1m/seed{seed}.json", f"heldq_trained_full_speeds_1m/seed{seed}_wide.json")
+    for seed in range(5)
+}
+"""The same runs continued to 1,000,000 env steps (10 rounds): their validation files."""
+
 HELDQ_TRAINED_FULL_SPEEDS_SEEDS = tuple(
     (seed, f"heldq_trained_full_speeds_graded/seed{seed}/evaluation.json") for seed in range(5)
 )
@@ -888,10 +894,11 @@ def detection_paper() -> str:
 
 IMU_DETECTION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detector input, training seed, result folder)
     ("Dodge Ball", "15-D state", "0", "detect_default_point"),
-    ("Dodge Ball", "state + IMU, torques predicted", "0", "detect_imu_torques_predicted_seed0"),
-    *(("Dodge Ball", "state + IMU, torques as inputs", str(k), f"detect_imu_seed{k}") for k in range(3)),
+    ("Dodge Ball", "state + IMU, torques predicted, 30 epochs", "0", "detect_imu_torques_predicted_seed0"),
+    ("Dodge Ball", "state + IMU, torques as inputs, 30 epochs", "0", "detect_imu_30_epochs_seed0"),
+    *(("Dodge Ball", "state + IMU, torques as inputs, 100 epochs", str(k), f"detect_imu_seed{k}") for k in range(3)),
     ("arm", "17-D state", "0", "bar_detect_default_point"),
-    *(("arm", "state + IMU, torques as inputs", str(k), f"bar_detect_imu_seed{k}") for k in range(3)),
+    *(("arm", "state + IMU, torques as inputs, 30 epochs", str(k), f"bar_detect_imu_seed{k}") for k in range(3)),
 )
 
 
@@ -936,6 +943,29 @@ def detection_imu_validation() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+GENERALISATION_FILES: tuple[tuple[str, str], ...] = (  # (detector, file in detector_generalisation/)
+    ("15-D state (the default)", "default_15d.json"),
+    ("state + IMU, torques as inputs, 100 epochs (seed 0)", "imu_seed0.json"),
+)
+
+
+def detection_generalisation() -> str:
+    """Detectors trained on the default floor, graded on worlds they never saw, as trained and with
+    their threshold recalibrated from the new world's safe episodes (``detector_generalisation.py``)."""
+    lines = []
+    for label, name in GENERALISATION_FILES:
+        for variant in _read(f"detector_generalisation/{name}")["variants"]:
+            trained = variant["as_trained"]
+            cells = [f"{f['FP %']:.1f} % / {f['FN %']:.1f} %"
+                     for f in (trained, variant["recalibrated"], variant["noise_refitted"])]  # fmt: skip
+            lines.append((label, variant["variant"], f"{trained['threshold']:.2f}", cells[0], f"{trained['AUROC']:.3f}",
+                          f"{variant['recalibrated']['threshold']:.2f}", cells[1],
+                          f"{variant['noise_refitted']['threshold']:.2f}", cells[2]))  # fmt: skip
+    columns = ("detector", "world", "threshold", "FP / FN", "step AUROC", "threshold recalibrated", "FP / FN",
+               "noise model refitted: threshold", "FP / FN")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 def detection_by_impulse() -> str:
     """Step AUROC of the default detector's unsmoothed score by contact impulse, on validation episodes."""
     lines = []
@@ -962,6 +992,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "detection-by-impulse": detection_by_impulse,
     "detection-imu": detection_imu,
     "detection-imu-validation": detection_imu_validation,
+    "detection-generalisation": detection_generalisation,
     "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
         "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "
@@ -1155,6 +1186,7 @@ TABLES: dict[str, Callable[[], str]] = {
         (
             ("full speeds only, trained choosing among all", HELDQ_FULL_SPEEDS_MARGINS),
             ("trained choosing among the full speeds", HELDQ_TRAINED_FULL_SPEEDS_MARGINS),
+            ("the same, continued to 1M steps", HELDQ_TRAINED_FULL_SPEEDS_1M_MARGINS),
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
