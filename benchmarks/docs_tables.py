@@ -750,6 +750,15 @@ def detector_speed() -> str:
     return "\n".join(markdown_table(columns, rows))
 
 
+def detector_speed_imu() -> str:
+    """The default detector on the 15-D state and on the state with the IMU window, side by side
+    (``benchmarks/detector_speed.py --imu``)."""
+    results = _read("detector_speed_imu.json")["results"]
+    rows = [(name.split(", ")[-1], f"{r['transitions_per_s']:,.0f}", f"{r['streaming_step_ms']:.2f} ms")
+            for name, r in results.items()]  # fmt: skip
+    return "\n".join(markdown_table(("detector input", "transitions/s, 1 core", "one streaming step"), rows))
+
+
 def _bold(text: str, bold: bool) -> str:
     return f"**{text}**" if bold else text
 
@@ -897,6 +906,12 @@ IMU_DETECTION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detector
     ("Dodge Ball", "state + IMU, torques predicted, 30 epochs", "0", "detect_imu_torques_predicted_seed0"),
     ("Dodge Ball", "state + IMU, torques as inputs, 30 epochs", "0", "detect_imu_30_epochs_seed0"),
     *(("Dodge Ball", "state + IMU, torques as inputs, 100 epochs", str(k), f"detect_imu_seed{k}") for k in range(3)),
+    (
+        "Dodge Ball",
+        "the same, the thesis' 60-40-30-20-20 tanh, dropout 0.3",
+        "0",
+        "detect_imu_thesis_architecture_seed0",
+    ),
     ("arm", "17-D state", "0", "bar_detect_default_point"),
     *(("arm", "state + IMU, torques as inputs, 30 epochs", str(k), f"bar_detect_imu_seed{k}") for k in range(3)),
 )
@@ -1108,6 +1123,7 @@ TABLES: dict[str, Callable[[], str]] = {
         )
     ),
     "detector-speed": detector_speed,
+    "detector-speed-imu": detector_speed_imu,
     "rl-bar-default": rl_bar_default,
     "rl-bar-sensitive-1m": rl_bar_sensitive_1m,
     "rl-blind-exploration": rl_blind_exploration,
