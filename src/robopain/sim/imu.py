@@ -36,8 +36,6 @@ import numpy as np
 IMU_SITE = "imu"
 ACCELEROMETER_LABELS: tuple[str, ...] = ("accel_x", "accel_y", "accel_z")
 GYRO_LABELS: tuple[str, ...] = ("gyro_x", "gyro_y", "gyro_z")
-
-
 TORQUE_PREFIX = "torque_"
 
 
@@ -117,7 +115,7 @@ def add_imu_sensors(
     spec.body(body).add_site(name=site, pos=list(position), size=[0.005, 0, 0], group=4)
     names = _sensor_names(actuators, prefix)
     kinds = (mujoco.mjtSensor.mjSENS_ACCELEROMETER, mujoco.mjtSensor.mjSENS_GYRO)
-    for name, kind in zip(names, kinds, strict=False):
+    for name, kind in zip(names[:2], kinds, strict=True):
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=site)
     for name, actuator in zip(names[2:], actuators, strict=True):
         spec.add_sensor(
