@@ -265,6 +265,16 @@ HELDQ_TRAINED_FULL_SPEEDS_SEEDS = tuple(
 )
 """``(training seed, evaluation file)`` of those policies on the graded episodes."""
 
+HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_trained_full_speeds_de2/seed{seed}.json",) for seed in range(5)
+}
+"""The same 600,000-step policies deciding every 2 control steps instead of 4: their validation files."""
+
+HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS = tuple(
+    (seed, f"heldq_trained_full_speeds_de2_graded/seed{seed}/evaluation.json") for seed in range(5)
+)
+"""``(training seed, evaluation file)`` of those policies on the graded episodes."""
+
 THESIS_STOP_SEEDS = (0, 1, 2)
 """Training seeds of held-action Q on the thesis task choosing among full right, stop and full left."""
 
@@ -435,6 +445,10 @@ CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] 
         *(
             (path, seed, ("heldq_cnn_trained_full_speeds", "heldq_cnn_trained_full_speeds_blindfolded"))
             for seed, path in HELDQ_TRAINED_FULL_SPEEDS_SEEDS
+        ),
+        *(
+            (path, seed, ("heldq_cnn_trained_full_speeds_de2", "heldq_cnn_trained_full_speeds_de2_blindfolded"))
+            for seed, path in HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS
         ),
         *(
             (path, seed, ("heldq_ground_truth", "heldq_ground_truth_blindfolded"))
@@ -1203,6 +1217,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("full speeds only, trained choosing among all", HELDQ_FULL_SPEEDS_MARGINS),
             ("trained choosing among the full speeds", HELDQ_TRAINED_FULL_SPEEDS_MARGINS),
             ("the same, continued to 1M steps", HELDQ_TRAINED_FULL_SPEEDS_1M_MARGINS),
+            ("600k steps, deciding every 2 control steps", HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS),
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
@@ -1220,6 +1235,12 @@ TABLES: dict[str, Callable[[], str]] = {
         HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
         HELDQ_TRAINED_FULL_SPEEDS_MARGINS,
         learner="heldq_cnn_trained_full_speeds",
+    ),
+    "heldq-trained-full-speeds-de2-seeds": heldq_seeds(
+        HELDQ_TRACKING_SEEDS[0][1],
+        HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
+        HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS,
+        learner="heldq_cnn_trained_full_speeds_de2",
     ),
     "heldq-thesis-stop": heldq_variants(
         (

@@ -19,6 +19,7 @@ from docs_tables import (
     HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
     HELDQ_FULL_SPEEDS_SEEDS,
     HELDQ_TRACKING_SEEDS,
+    HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
     HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
     THESIS_STOP_GRADED,
     graded_seeds,
@@ -120,6 +121,9 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
          ", exploring starts, choosing among the full speeds", "heldq_exploring_full_speeds_graded", tracking_target),
         ("tracking", tracking, "heldq_cnn_trained_full_speeds", HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
          ", trained choosing among the full speeds", "heldq_trained_full_speeds_graded", tracking_target),
+        ("tracking", tracking, "heldq_cnn_trained_full_speeds_de2", HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
+         ", trained choosing among the full speeds, deciding every 50 ms", "heldq_trained_full_speeds_de2_graded",
+         tracking_target),
         ("thesis", thesis, "heldq_cnn_stop_h64", THESIS_STOP_GRADED, ", choosing among full right, stop, full left",
          "heldq_thesis_stop_graded", thesis_target),
     ):  # fmt: skip

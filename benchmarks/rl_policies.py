@@ -5,7 +5,7 @@
     python benchmarks/rl_policies.py set-margin --task tracking --learner heldq_cnn --training-seed 4 \\
         --switch-margin 0.45
     python benchmarks/rl_policies.py act-as --task tracking --learner heldq_cnn --training-seed 2 \\
-        --as heldq_cnn_full_speeds --switch-margin 0.45 --policy-actions 0 4
+        --as heldq_cnn_full_speeds --switch-margin 0.45 --policy-actions 0 4 [--decide-every 2]
     python benchmarks/rl_policies.py check
 
 ``add`` copies a trained learner's policy into the repository, the optimiser's state (needed only
@@ -118,16 +118,25 @@ def _kept_heldq(task: str, learner: str, training_seed: int) -> Path:
 
 
 def act_as(
-    task: str, learner: str, training_seed: int, name: str, switch_margin: float, policy_actions: tuple[int, ...]
+    task: str,
+    learner: str,
+    training_seed: int,
+    name: str,
+    switch_margin: float,
+    policy_actions: tuple[int, ...],
+    decide_every: int | None = None,
 ) -> Path:
     """Keep the kept held-action Q policy ``(task, learner, training_seed)`` a second time, as
-    learner ``name``, acting with ``switch_margin`` and choosing among ``policy_actions``
-    (both chosen on validation episodes); the network is the same."""
+    learner ``name``, acting with ``switch_margin``, choosing among ``policy_actions`` and, where
+    given, deciding every ``decide_every`` control steps (``heldq.action_repeat``; all chosen on
+    validation episodes); the network is the same."""
     source = _kept_heldq(task, learner, training_seed)
     if name == learner:
         raise ValueError("act-as keeps a second policy: give it another learner name")
     saved = read_heldq_checkpoint(source)
     acting = replace(build(HeldQConfig, saved["heldq"]), switch_margin=switch_margin, policy_actions=policy_actions)
+    if decide_every is not None:
+        acting = replace(acting, action_repeat=decide_every)
     target = FOLDER / task / name / f"seed{training_seed}"
     target.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(source.parent / "learner.json", target / "learner.json")
@@ -188,6 +197,7 @@ def main() -> None:
     acting.add_argument("--as", dest="name", required=True, help="the new learner name, e.g. heldq_cnn_full_speeds")
     acting.add_argument("--switch-margin", type=float, required=True, help="the margin chosen on validation episodes")
     acting.add_argument("--policy-actions", type=int, nargs="+", required=True, help="the actions it chooses among")
+    acting.add_argument("--decide-every", type=int, help="control steps per decision (default: as trained)")
     commands.add_parser("check", help="load every kept policy")
     args = parser.parse_args()
     if args.command == "add":
@@ -199,8 +209,9 @@ def main() -> None:
         return
     if args.command == "act-as":
         path = act_as(
-            args.task, args.learner, args.training_seed, args.name, args.switch_margin, tuple(args.policy_actions)
-        )
+            args.task, args.learner, args.training_seed, args.name, args.switch_margin, tuple(args.policy_actions),
+            args.decide_every,
+        )  # fmt: skip
         print(f"kept {path}: margin {args.switch_margin:g}, actions {args.policy_actions}")
         return
     problems = check()
