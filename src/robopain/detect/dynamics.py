@@ -117,6 +117,9 @@ class DynamicsModel(nn.Module):
         if any(not 0 <= i < state_size for i in self.measured) or len(set(self.measured)) != len(self.measured):
             raise ValueError(f"measured must be distinct state indices in [0, {state_size}), got {measured!r}")
         self.feature_size = state_size + (num_actions or action_size) + len(self.measured)
+        mask = torch.zeros(state_size, dtype=torch.bool)
+        mask[list(self.measured)] = True
+        self.register_buffer("measured_mask", mask, persistent=False)  # derived from measured: not saved
         sizes = [self.feature_size, *spec.widths]
         self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:], strict=False))
         self.output = nn.Linear(sizes[-1], state_size)
@@ -196,9 +199,7 @@ class DynamicsModel(nn.Module):
                 x = F.dropout(x, p, training=stochastic)
         out = self.output(x)
         if self.measured:
-            observed = torch.zeros(self.state_size, dtype=torch.bool, device=out.device)
-            observed[list(self.measured)] = True
-            out = torch.where(observed, self.standardised_delta(state, next_state), out)
+            out = torch.where(self.measured_mask, self.standardised_delta(state, next_state), out)
         return out.expand(passes, *out.shape[-2:]) if out.dim() == 2 else out
 
     def to_state(self, state: Tensor, standardised_delta: Tensor) -> Tensor:
