@@ -25,11 +25,16 @@ from robopain.sim.arm_policies import ARM_POLICY_NAMES, make_arm_policy
 from robopain.sim.checks import PHYSICS_TIMESTEP, substeps_of
 from robopain.sim.dodgeball import IMU_LABELS, STATE_LABELS, WHEEL_STATE_LABELS, DodgeBallEnv
 from robopain.sim.dodgeball_config import DodgeBallConfig
-from robopain.sim.imu import imu_channel_labels, proprioception_labels
+from robopain.sim.imu import proprioception_labels, units_channel_labels
 from robopain.sim.policies import POLICY_NAMES, make_policy
 from robopain.sim.rotating_bar import ARM_STATE_LABELS, RotatingBarEnv
 from robopain.sim.rotating_bar_config import RotatingBarConfig
-from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_motors, arm_prefix
+from robopain.sim.rotating_bar_scene import JOINTS_PER_ARM, arm_imu_units, arm_prefix
+
+
+def _felt_labels(state: tuple[str, ...], channels: tuple[str, ...], control_period: float) -> tuple[str, ...]:
+    """The detector's input labels of a body with an IMU: its state's, then each sub-step's channels."""
+    return proprioception_labels(state, channels, substeps_of(control_period, PHYSICS_TIMESTEP))
 
 
 @runtime_checkable
@@ -122,9 +127,7 @@ class DodgeBallBody:
         """The 13-D state of the thesis, plus the two wheels' rim speeds with ``wheel_encoders``,
         plus every sub-step's IMU channels with ``imu`` (what the detector reads, in order)."""
         state = STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
-        if not self.imu:
-            return state
-        return proprioception_labels(state, IMU_LABELS, substeps_of(self.control_period, PHYSICS_TIMESTEP))
+        return _felt_labels(state, IMU_LABELS, self.control_period) if self.imu else state
 
     @property
     def policy_names(self) -> tuple[str, ...]:
@@ -204,10 +207,8 @@ class ArmBody:
         """Each arm's 17-D proprioception, arm by arm, then with ``imu`` every sub-step's IMU
         channels (what the detector reads, in order)."""
         state = tuple(f"{arm_prefix(a)}_{label}" for a in range(self.num_arms) for label in ARM_STATE_LABELS)
-        if not self.imu:
-            return state
-        channels = [c for a in range(self.num_arms) for c in imu_channel_labels(arm_motors(a), f"{arm_prefix(a)}_")]
-        return proprioception_labels(state, channels, substeps_of(self.control_period, PHYSICS_TIMESTEP))
+        channels = units_channel_labels(arm_imu_units(self.num_arms))
+        return _felt_labels(state, channels, self.control_period) if self.imu else state
 
     @property
     def policy_names(self) -> tuple[str, ...]:

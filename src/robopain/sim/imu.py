@@ -50,6 +50,12 @@ def imu_channel_labels(actuators: Sequence[str], prefix: str = "") -> tuple[str,
     return tuple(prefix + label for label in ACCELEROMETER_LABELS + GYRO_LABELS) + tuple(map(torque_label, actuators))
 
 
+def units_channel_labels(units: Sequence[tuple[str, Sequence[str]]]) -> tuple[str, ...]:
+    """The channels of a model's IMUs, ``units`` given as ``(prefix, actuators)`` each, one IMU
+    after the other (the window's order, :class:`ImuRecorder`)."""
+    return tuple(label for prefix, actuators in units for label in imu_channel_labels(actuators, prefix))
+
+
 def _sensor_names(actuators: Sequence[str], prefix: str) -> list[str]:
     return [f"{prefix}imu_accelerometer", f"{prefix}imu_gyro", *map(torque_label, actuators)]
 
@@ -140,7 +146,7 @@ class ImuRecorder:
         substeps: int,
         noise: ImuNoise,
     ) -> None:
-        self.labels = tuple(label for prefix, actuators in units for label in imu_channel_labels(actuators, prefix))
+        self.labels = units_channel_labels(units)
         names = [name for prefix, actuators in units for name in _sensor_names(actuators, prefix)]
         addresses = [int(model.sensor(name).adr[0]) for name in names]
         widths = [int(model.sensor(name).dim[0]) for name in names]

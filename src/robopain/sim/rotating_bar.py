@@ -23,7 +23,7 @@ from robopain.sim.rotating_bar_scene import (
     OVERVIEW_CAMERA,
     WORKSPACE_CAMERA,
     BarSceneParameters,
-    arm_motors,
+    arm_imu_units,
     arm_prefix,
     build_bar_model,
     joint_name,
@@ -223,7 +223,7 @@ class RotatingBarEnv(CameraEnv):
         self.data = mujoco.MjData(self.model)
         self.imu = bool(config.imu)
         if self.imu:
-            units = [(f"{arm_prefix(arm)}_", arm_motors(arm)) for arm in range(self.num_arms)]
+            units = arm_imu_units(self.num_arms)
             self._imu = ImuRecorder(self.model, self.data, units, self.substeps, config.imu_noise)
         self.imu_labels = self._imu.labels if self.imu else ()
         self._bind_views()

@@ -93,6 +93,11 @@ def arm_motors(arm: int) -> tuple[str, ...]:
     return tuple(joint_name(arm, joint) for joint in range(JOINTS_PER_ARM))
 
 
+def arm_imu_units(num_arms: int) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """Each arm's IMU as ``(prefix, motors)`` (:mod:`robopain.sim.imu`), arm by arm."""
+    return tuple((f"{arm_prefix(arm)}_", arm_motors(arm)) for arm in range(num_arms))
+
+
 def last_link(arm: int) -> str:
     """The body of arm ``arm``'s last link (the hand's), where its IMU sits."""
     return f"{arm_prefix(arm)}_link{len(JOINT_NAMES) - 1}"
@@ -116,9 +121,9 @@ def build_bar_model(params: BarSceneParameters) -> mujoco.MjModel:
     if params.bar:
         _add_bar(spec, params)
     if params.imu:  # after every arm: the IMUs' readings are one block
-        for arm in range(len(params.arm_bases)):
-            hand = params.link_lengths[-1]
-            add_imu_sensors(spec, last_link(arm), (hand / 2, 0.0, 0.0), arm_motors(arm), prefix=f"{arm_prefix(arm)}_")
+        hand = params.link_lengths[-1]
+        for arm, (prefix, motors) in enumerate(arm_imu_units(len(params.arm_bases))):
+            add_imu_sensors(spec, last_link(arm), (hand / 2, 0.0, 0.0), motors, prefix=prefix)
     return spec.compile()
 
 
