@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from robopain.sim import BallLaunch, DodgeBallEnv
+from robopain.sim.contacts import ContactTally
 
 AIMED = BallLaunch(position_std=(0.0, 0.0, 0.0), velocity_spread=(0.0, 0.0, 0.0))
 
@@ -108,3 +109,13 @@ def test_a_stationary_robot_is_hit_by_some_balls_and_missed_by_others():
     env = DodgeBallEnv(1, camera_observation=False)
     hit = [run_stationary(env, seed)[-1][1]["balls_hit"] for seed in range(30)]
     assert 0.2 < np.mean(hit) < 0.8
+
+
+def test_the_tally_counts_each_striker_that_touched_once():
+    tally = ContactTally.empty(3, separation=0.1)
+    assert tally.struck == 0
+    for now, touching in ((0.0, [True, False, False]), (0.5, [True, True, False]), (1.0, [False, True, False])):
+        tally.start_step()
+        tally.record(np.array(touching), np.ones(3), now, 0.005)
+    assert tally.total_hits == 4  # each touch 0.5 s after the last: a new hit (striker 0 twice, 1 twice)
+    assert tally.struck == 2 == int(np.count_nonzero(tally.ever_hit))

@@ -133,7 +133,8 @@ class CameraEnv(gym.Env):
         when MuJoCo met unstable physics or the state is not finite."""
         self._steps += 1
         state = self._state()
-        if np.count_nonzero(self._instability_warnings) or not math.isfinite(state.sum()):
+        # (Python's any and sum over lists: a fraction of numpy's per-call cost at these sizes)
+        if any(self._instability_warnings.tolist()) or not math.isfinite(sum(state.tolist())):
             return None
         return state
 

@@ -27,6 +27,7 @@ class ContactTally:
         step_touching: ``(N,)`` bool, touching at any sub-step of this step; None: no contact.
         step_impulse: ``(N,)`` contact impulse this step (N s); None: no contact.
         total_hits: hits this episode.
+        struck: strikers that touched the robot this episode (the count of ``ever_hit``).
         damage: summed contact impulse this episode (N s).
     """
 
@@ -37,6 +38,7 @@ class ContactTally:
     step_touching: np.ndarray | None = None
     step_impulse: np.ndarray | None = None
     total_hits: int = 0
+    struck: int = 0
     damage: float = 0.0
 
     @classmethod
@@ -70,6 +72,7 @@ class ContactTally:
         self.step_hits += count
         self.total_hits += count
         self.ever_hit |= touching
+        self.struck = int(np.count_nonzero(self.ever_hit))
         impulse = force
         impulse *= timestep
         impulse[~touching] = 0.0
@@ -82,8 +85,8 @@ class ContactTally:
 
     def touching_this_step(self) -> np.ndarray:
         """``(N,)`` bool of this step (all False when nothing touched)."""
-        return np.zeros(self.strikers, dtype=bool) if self.step_touching is None else self.step_touching
+        return np.zeros(len(self.last_touch), dtype=bool) if self.step_touching is None else self.step_touching
 
     def impulse_this_step(self) -> np.ndarray:
         """``(N,)`` contact impulse of this step in N s (zeros when nothing touched)."""
-        return np.zeros(self.strikers) if self.step_impulse is None else self.step_impulse
+        return np.zeros(len(self.last_touch)) if self.step_impulse is None else self.step_impulse

@@ -252,15 +252,19 @@ class DodgeBallEnv(CameraEnv):
         self.observation_space = spaces.Dict(observation_spaces)
         self.action_space = spaces.Discrete(len(ACTION_SPEED_FRACTIONS))
 
-        self._launch_times = launch.launch_times(self.num_balls)
+        self._launch_times = tuple(launch.launch_times(self.num_balls).tolist())  # s, read every step
         self._launch_draw = LaunchDraw(*(np.zeros((self.num_balls, 3)) for _ in range(4)))  # drawn at reset
         self._next_launch = 0
-        self._balls_done = np.zeros(self.num_balls, dtype=bool)
+        self._balls_done = [False] * self.num_balls  # each ball passed, left the arena or rests
         self._tally = self._new_tally()
         self._steps = 0
         self._broken = False
         self._contact_possible = True
         self._contact_radius = ROBOT_BOUNDING_RADIUS + launch.ball_radius
+        # where a ball has left the arena (|x|, y in m), and its rest speed squared ((m/s)^2)
+        self._arena_x_limit = self.lane_half_width + ARENA_MARGIN
+        self._arena_y_limit = launch.distance + ARENA_MARGIN
+        self._rest_speed_sq = self.rest_speed**2
         self._noise, self._noise_index = np.empty((0, 2)), 0
 
     # --- model bookkeeping -------------------------------------------------------
@@ -271,8 +275,13 @@ class DodgeBallEnv(CameraEnv):
         root = model.joint("robot_root")
         self._robot_qpos = data.qpos[root.qposadr[0] : root.qposadr[0] + 7]
         self._robot_qvel = data.qvel[root.dofadr[0] : root.dofadr[0] + 6]
+        self._robot_position, self._robot_planar_velocity = self._robot_qpos[:3], self._robot_qvel[:2]
         self._wheel_dofs = [model.joint(name).dofadr[0] for name in ("wheel_left", "wheel_right")]
+        assert [model.actuator(motor).id for motor in WHEEL_MOTORS] == [0, 1] and model.nu == 2
+        self._wheel_controls = data.ctrl  # target wheel speeds, left then right (rad/s)
         self._wheel_speed_scale = self.max_wheel_speed / WHEEL_RADIUS  # rad/s at full speed
+        #: each action's wheel speed before the noise (rad/s)
+        self._action_wheel_speeds = tuple(fraction * self._wheel_speed_scale for fraction in ACTION_SPEED_FRACTIONS)
         if self.num_balls:
             first = model.joint(ball_name(0))
             q0, v0 = first.qposadr[0], first.dofadr[0]
@@ -291,6 +300,7 @@ class DodgeBallEnv(CameraEnv):
             self._ball_qvel = np.zeros((0, 6))
             self._contact_found = np.zeros(0)
             self._ball_body_ids = np.zeros(0, dtype=np.int64)
+        self._ball_positions, self._ball_velocities = self._ball_qpos[:, :3], self._ball_qvel[:, :3]
 
     def _settled_robot_pose(self) -> np.ndarray:
         """Let the robot settle on its wheels once; resets start at rest in this pose (qpos, 7)."""
@@ -318,7 +328,7 @@ class DodgeBallEnv(CameraEnv):
         start_xy = (float(self._robot_qpos[0]), 0.0)
         self._launch_draw = draw_launch(self.launch, self.num_balls, start_xy, self.np_random)
         self._next_launch = 0
-        self._balls_done[:] = False
+        self._balls_done = [False] * self.num_balls
         self._tally = self._new_tally()
         self._steps = 0
         self._broken = False
@@ -344,13 +354,18 @@ class DodgeBallEnv(CameraEnv):
 
     def _apply_action(self, action: int) -> None:
         """Check ``action`` and set the wheel controls of the next control step (with their noise)."""
-        if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
-            raise ValueError(
-                f"invalid action {action!r}: expected an integer in [0, {self.action_space.n - 1}] "
-                f"({', '.join(f'{i} {name}' for i, name in enumerate(ACTION_NAMES))})"
-            )
-        self._require_intact()
-        self.data.ctrl[:] = ACTION_SPEED_FRACTIONS[int(action)] * self._wheel_speed_scale * self._next_wheel_noise()
+        if not (type(action) is int and 0 <= action < len(ACTION_SPEED_FRACTIONS)):
+            if not self.action_space.contains(action):
+                raise ValueError(
+                    f"invalid action {action!r}: expected an integer in [0, {self.action_space.n - 1}] "
+                    f"({', '.join(f'{i} {name}' for i, name in enumerate(ACTION_NAMES))})"
+                )
+            action = int(action)
+        if self._broken:
+            self._require_intact()
+        left, right = self._next_wheel_noise()
+        speed = self._action_wheel_speeds[action]
+        self._wheel_controls[0], self._wheel_controls[1] = speed * left, speed * right
 
     def _finish_step(self, state: np.ndarray | None) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """What a control step returns once its physics ran (``state``: the new state, None when
@@ -455,50 +470,59 @@ class DodgeBallEnv(CameraEnv):
         ball's speed plus the robot's speed plus ``CONTACT_SPEED_MARGIN``.
         """
         self._contact_possible = False
-        if self._next_launch == 0:
+        launched = self._next_launch
+        if launched == 0:
             return False
-        qpos, qvel = self._ball_qpos.tolist(), self._ball_qvel.tolist()
-        robot_x, robot_y, robot_z = self._robot_qpos[:3].tolist()
+        positions, velocities = self._ball_positions.tolist(), self._ball_velocities.tolist()
+        robot_x, robot_y, robot_z = self._robot_position.tolist()
+        robot_vx, robot_vy = self._robot_planar_velocity.tolist()
+        done = self._balls_done
         behind = robot_y - self.pass_distance
-        x_limit = self.lane_half_width + ARENA_MARGIN
-        y_limit = self.launch.distance + ARENA_MARGIN
-        time = self.data.time
+        x_limit, y_limit, rest_speed_sq = self._arena_x_limit, self._arena_y_limit, self._rest_speed_sq
+        time, launch_times = self.data.time, self._launch_times
         closest_sq, fastest_sq = math.inf, 0.0
-        for i in range(self._next_launch):
-            x, y, z = qpos[i][:3]
-            vx, vy, vz = qvel[i][:3]
+        launched_balls = zip(positions[:launched], velocities, done, strict=False)  # the first `launched` balls
+        for i, ((x, y, z), (vx, vy, vz), was_done) in enumerate(launched_balls):
             speed_sq = vx * vx + vy * vy + vz * vz
-            fastest_sq = max(fastest_sq, speed_sq)
-            closest_sq = min(closest_sq, (x - robot_x) ** 2 + (y - robot_y) ** 2 + (z - robot_z) ** 2)
-            if not self._balls_done[i]:
-                resting = speed_sq < self.rest_speed**2 and time - self._launch_times[i] > MIN_FLIGHT_BEFORE_REST
-                if y < behind or abs(x) > x_limit or y > y_limit or z < -ARENA_MARGIN or resting:
-                    self._balls_done[i] = True
-        robot_speed = math.hypot(self._robot_qvel[0], self._robot_qvel[1])
+            if speed_sq > fastest_sq:
+                fastest_sq = speed_sq
+            dx, dy, dz = x - robot_x, y - robot_y, z - robot_z
+            distance_sq = dx * dx + dy * dy + dz * dz
+            if distance_sq < closest_sq:
+                closest_sq = distance_sq
+            if not was_done and (
+                y < behind
+                or abs(x) > x_limit
+                or y > y_limit
+                or z < -ARENA_MARGIN
+                or (speed_sq < rest_speed_sq and time - launch_times[i] > MIN_FLIGHT_BEFORE_REST)
+            ):
+                done[i] = True
+        robot_speed = math.hypot(robot_vx, robot_vy)
         reach = (
             self._contact_radius + (math.sqrt(fastest_sq) + robot_speed + CONTACT_SPEED_MARGIN) * self.control_period
         )
         self._contact_possible = closest_sq < reach * reach
-        return self._next_launch == self.num_balls and bool(self._balls_done.all())
+        return launched == self.num_balls and all(done)
 
-    def _next_wheel_noise(self) -> np.ndarray:
-        """Multiplicative noise ``1 + N(0, wheel_speed_noise)`` of both wheels, shape ``(2,)``.
+    def _next_wheel_noise(self) -> list[float]:
+        """Multiplicative noise ``1 + N(0, wheel_speed_noise)`` of both wheels: ``[left, right]``.
 
         Drawn from the episode's generator in blocks (one call per 256 steps).
         """
         if self.wheel_speed_noise == 0:
-            return np.ones(2)
+            return [1.0, 1.0]
         if self._noise_index >= len(self._noise):
             self._noise = 1.0 + self.wheel_speed_noise * self.np_random.normal(size=(256, 2))
             self._noise_index = 0
         self._noise_index += 1
-        return self._noise[self._noise_index - 1]
+        return self._noise[self._noise_index - 1].tolist()  # an array block: cheap to snapshot
 
     def _state(self) -> np.ndarray:
         if self.wheel_encoders:
             wheels = self.data.qvel[self._wheel_dofs] * WHEEL_RADIUS
-            return np.concatenate((self._robot_qpos, self._robot_qvel, wheels)).astype(np.float32)
-        return np.concatenate((self._robot_qpos, self._robot_qvel)).astype(np.float32)
+            return np.concatenate((self._robot_qpos, self._robot_qvel, wheels), dtype=np.float32)
+        return np.concatenate((self._robot_qpos, self._robot_qvel), dtype=np.float32)
 
     def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The observation now; ``state``: the state a step has just returned (None: not after a step)."""
@@ -516,7 +540,7 @@ class DodgeBallEnv(CameraEnv):
             "hit_balls": tally.touching_this_step(),
             "contact_impulse": tally.impulse_this_step(),
             "total_hits": tally.total_hits,
-            "balls_hit": int(np.count_nonzero(tally.ever_hit)),
+            "balls_hit": tally.struck,
             "damage": tally.damage,
             "time": self.data.time,
             "physics_unstable": False,

@@ -416,7 +416,7 @@ class RotatingBarEnv(CameraEnv):
             "bar_contact": tally.touching_this_step(),
             "contact_impulse": tally.impulse_this_step(),
             "total_strikes": tally.total_hits,
-            "arms_struck": int(np.count_nonzero(tally.ever_hit)),
+            "arms_struck": tally.struck,
             "damage": tally.damage,
             "time": self.data.time,
             "physics_unstable": False,
