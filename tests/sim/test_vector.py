@@ -9,6 +9,9 @@ import signal
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from robopain.sim import DodgeBallEnv
 from robopain.sim.vector import BatchedVectorEnv, WorkerError, make_vec
@@ -60,6 +63,26 @@ def test_batched_episodes_are_those_of_plain_envs_with_the_same_seeds(workers, m
         batched.close()
 
 
+def checked_world() -> gym.Env:
+    """A world that has passed Gymnasium's ``check_env`` in the process that will step it."""
+    env = SHORT()
+    check_env(env, skip_render_check=True)
+    return env
+
+
+def test_every_world_passes_check_env_where_it_steps_and_steps_as_a_plain_env():
+    reference = gym.vector.SyncVectorEnv([SHORT] * 3)
+    batched = BatchedVectorEnv([checked_world] * 3, workers=2)  # one world here, one in each worker
+    try:
+        assert batched.workers == 2
+        np.testing.assert_array_equal(reference.reset(seed=3)[0]["state"], batched.reset(seed=3)[0]["state"])
+        for action in actions(3, 20, seed=1):
+            np.testing.assert_array_equal(reference.step(action)[0]["state"], batched.step(action)[0]["state"])
+    finally:
+        reference.close()
+        batched.close()
+
+
 def test_only_the_info_keys_asked_for_cross_from_the_worlds():
     envs = make_vec("robopain/DodgeBall-v0", 2, workers=0, info_keys={"total_hits"}, camera_observation=False)
     try:
@@ -98,3 +121,67 @@ def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match="one action per world \\(2\\), got 1"):
         envs.step(np.array([2]))
     envs.close()
+
+
+KEYS = ["hits", "time", "flag", "final_obs"]
+VALUES = st.one_of(
+    st.integers(-(2**31), 2**31),
+    st.floats(allow_nan=False),
+    st.booleans(),
+    st.builds(np.float32, st.floats(-1e6, 1e6, width=32)),
+    st.builds(np.bool_, st.booleans()),
+    st.builds(np.zeros, st.sampled_from([(2,), (3,), (2, 2)])),
+    st.builds(lambda n: np.ones(n, dtype=bool), st.sampled_from([2, 3])),
+    st.text(max_size=3),
+)
+
+
+@st.composite
+def world_infos(draw) -> list[dict]:
+    """Three worlds' infos: the same keys (values of one kind or mixed) or any keys, some nested."""
+    keys = draw(st.lists(st.sampled_from(KEYS), unique=True, max_size=4))
+    same_keys = draw(st.booleans())
+    base = {key: draw(VALUES) for key in keys}
+    infos = []
+    for _ in range(3):
+        if same_keys:
+            info = {key: base[key] if draw(st.booleans()) else draw(VALUES) for key in keys}
+        else:
+            info = draw(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=4))
+        if draw(st.integers(0, 3)) == 0:
+            info["final_info"] = dict(info)
+        infos.append(info)
+    return infos
+
+
+def assert_same_layout(a, b, where: str = "info") -> None:
+    """``assert_same``, and every array of the same dtype and shape."""
+    assert_same(a, b, where)
+    if isinstance(a, dict):
+        for key in a:
+            assert_same_layout(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, np.ndarray):
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), where
+
+
+@pytest.fixture(scope="module")
+def three_worlds():
+    envs = BatchedVectorEnv([SHORT] * 3, workers=0)
+    yield envs
+    envs.close()
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(infos=world_infos())
+def test_merged_infos_are_gymnasiums_world_by_world_layout(three_worlds, infos):
+    expected: dict = {}
+    try:
+        for i, info in enumerate(infos):
+            expected = three_worlds._add_info(expected, info, i)
+    except (TypeError, ValueError, OverflowError) as error:  # values Gymnasium cannot batch: ours cannot either
+        with pytest.raises(type(error)):
+            three_worlds.merged_infos(infos)
+        return
+    merged = three_worlds.merged_infos(infos)
+    assert list(merged) == list(expected)  # the same keys, in the same order
+    assert_same_layout(merged, expected)

@@ -39,7 +39,6 @@ from gymnasium.vector.utils import (
     batch_space,
     create_shared_memory,
     read_from_shared_memory,
-    write_to_shared_memory,
 )
 
 EnvFactory = Callable[[], gym.Env]
@@ -53,20 +52,22 @@ class WorkerError(RuntimeError):
 
 class _Worlds:
     """A block of worlds stepped one after another in one process, their observations written
-    into the shared batch at ``first + k``. ``same_step``: an ending episode is reset in the
-    step that ends it (else at the next step, whose action it ignores)."""
+    into the shared batch of ``batch_size`` worlds at ``first + k``. ``same_step``: an ending
+    episode is reset in the step that ends it (else at the next step, whose action it ignores)."""
 
     def __init__(
         self,
         factories: Sequence[EnvFactory],
         first: int,
+        batch_size: int,
         shared: Any,
         space: gym.Space,
         same_step: bool,
         info_keys: Collection[str] | None,
     ) -> None:
         self.envs = [factory() for factory in factories]
-        self.first, self.shared, self.space, self.same_step = first, shared, space, same_step
+        self.first, self.same_step = first, same_step
+        self.batch = read_from_shared_memory(space, shared, batch_size)  # views, made once
         self.info_keys = None if info_keys is None else frozenset(info_keys)
         self.ended = [False] * len(self.envs)
 
@@ -74,7 +75,7 @@ class _Worlds:
         return info if self.info_keys is None else {k: v for k, v in info.items() if k in self.info_keys}
 
     def _write(self, k: int, observation: Any) -> None:
-        write_to_shared_memory(self.space, self.first + k, observation, self.shared)
+        _copy_into(self.batch, self.first + k, observation)
 
     def reset(self, seeds: Sequence[int | None], options: Sequence[dict | None]) -> list[dict[str, Any]]:
         infos = []
@@ -136,12 +137,27 @@ class _Worlds:
             env.close()
 
 
-def _serve(pipe, parent_pipe, factories: CloudpickleWrapper, first, shared, space, same_step, info_keys) -> None:
+def _copy_into(batch: Any, index: int, observation: Any) -> None:
+    """One world's ``observation`` into the views of the shared batch (:func:`read_from_shared_memory`'s
+    layout: arrays with the world first, in dicts and tuples as the space nests them) at ``index``."""
+    if isinstance(batch, dict):
+        for key, views in batch.items():
+            _copy_into(views, index, observation[key])
+    elif isinstance(batch, tuple):
+        for views, item in zip(batch, observation, strict=True):
+            _copy_into(views, index, item)
+    else:
+        batch[index] = observation
+
+
+def _serve(
+    pipe, parent_pipe, factories: CloudpickleWrapper, first, batch_size, shared, space, same_step, info_keys
+) -> None:
     """A worker process: builds its worlds, then answers ``(command, data)`` messages with
     ``(True, result)``, or ``(False, traceback)`` and exits."""
     parent_pipe.close()
     try:
-        worlds = _Worlds(factories.fn, first, shared, space, same_step, info_keys)
+        worlds = _Worlds(factories.fn, first, batch_size, shared, space, same_step, info_keys)
         pipe.send((True, None))
         while True:
             command, data = pipe.recv()
@@ -196,12 +212,12 @@ class WorldPool:
         self.remote: dict[int, tuple[Any, Any]] = {}  # block -> (pipe, process)
         if here:
             a, b = self.blocks[0]
-            self.local = _Worlds(factories[a:b], a, self.shared, space, same_step, info_keys)
+            self.local = _Worlds(factories[a:b], a, n, self.shared, space, same_step, info_keys)
         for w in range(int(here), len(self.blocks)):
             a, b = self.blocks[w]
             parent, child = ctx.Pipe()
             block = CloudpickleWrapper(list(factories[a:b]))
-            args = (child, parent, block, a, self.shared, space, same_step, info_keys)
+            args = (child, parent, block, a, n, self.shared, space, same_step, info_keys)
             process = ctx.Process(target=_serve, args=args, name=f"robopain-worlds-{a}-{b - 1}", daemon=True)
             process.start()
             child.close()
@@ -370,11 +386,8 @@ class BatchedVectorEnv(VectorEnv):
         world, or None."""
         seeds = world_seeds(seed, self.num_envs)
         per_block = [(s, [options] * len(s)) for s in self._pool.split(seeds)]
-        infos: dict[str, Any] = {}
-        for (a, _), block in zip(self._pool.blocks, self._pool.run("reset", per_block), strict=True):
-            for k, info in enumerate(block):
-                infos = self._add_info(infos, info, a + k)
-        return self._batch(), infos
+        infos = [info for block in self._pool.run("reset", per_block) for info in block]
+        return self._batch(), self.merged_infos(infos)
 
     def step(self, actions):
         """One control step of every world (``actions``: one per world, batched)."""
@@ -385,15 +398,40 @@ class BatchedVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminations = np.zeros(self.num_envs, dtype=bool)
         truncations = np.zeros(self.num_envs, dtype=bool)
-        infos: dict[str, Any] = {}
+        infos: list[dict[str, Any]] = []
         for (a, _), block in zip(self._pool.blocks, results, strict=True):
             for k, (reward, terminated, truncated, info, final, reset_info) in enumerate(block):
                 i = a + k
                 rewards[i], terminations[i], truncations[i] = reward, terminated, truncated
                 if final is not None:  # SAME_STEP: Gymnasium's layout of an episode's end
                     info = {"final_info": info, "final_obs": final, **reset_info}
-                infos = self._add_info(infos, info, i)
-        return self._batch(), rewards, terminations, truncations, infos
+                infos.append(info)
+        return self._batch(), rewards, terminations, truncations, self.merged_infos(infos)
+
+    def merged_infos(self, infos: Sequence[dict[str, Any]]) -> dict[str, Any]:
+        """The vector ``info`` of the worlds' ``infos`` (world ``i``: ``infos[i]``), laid out as
+        Gymnasium's ``VectorEnv._add_info`` lays them out world by world (arrays over the
+        worlds and ``_key`` masks). Where every world has the same keys, a key whose values
+        are scalars of one type, or arrays of one shape and dtype, is laid out in one call
+        (the per-world merge costs more than a state-only world's step); any other key, and
+        worlds with different keys, go world by world."""
+        if any(info.keys() != infos[0].keys() for info in infos):
+            merged: dict[str, Any] = {}
+            for i, info in enumerate(infos):
+                merged = self._add_info(merged, info, i)
+            return merged
+        merged = {}
+        for key in infos[0]:
+            values = [info[key] for info in infos]
+            stacked = _stacked(key, values)
+            if stacked is None:
+                part: dict[str, Any] = {}
+                for i, value in enumerate(values):
+                    part = self._add_info(part, {key: value}, i)
+                merged.update(part)
+            else:
+                merged[key], merged[f"_{key}"] = stacked, np.ones(self.num_envs, dtype=np.bool_)
+        return merged
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """``name(*args, **kwargs)`` (or attribute ``name``) of every world."""
@@ -411,6 +449,25 @@ class BatchedVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._pool.close()
+
+
+def _stacked(key: str, values: list[Any]) -> np.ndarray | None:
+    """``values`` (one per world) as the array Gymnasium's ``_add_info`` builds for ``key``
+    when every world has it: for scalars of one type (``int``, ``float``, ``bool``, NumPy
+    numbers) or arrays of one shape and (not object) dtype; None for anything else."""
+    first = values[0]
+    kind = type(first)
+    if key == "final_obs" or any(type(value) is not kind for value in values):
+        return None
+    if kind in (int, float, bool) or issubclass(kind, np.number):
+        return np.array(values, dtype=kind)
+    if (
+        kind is np.ndarray
+        and first.dtype != object
+        and all(value.shape == first.shape and value.dtype == first.dtype for value in values)
+    ):
+        return np.array(values, dtype=first.dtype)
+    return None
 
 
 def worker_count(workers: int | None, num_envs: int) -> int:
