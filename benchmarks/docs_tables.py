@@ -550,16 +550,16 @@ def rl_throughput() -> str:
     def rate(name: str) -> str:
         return f"{rates[name]:,.0f}"
 
+    def modes(name: str, bold: bool = False) -> str:
+        cells = [rate(f"{name} ({mode})") for mode in ("sync", "async", "batched")]
+        if bold:
+            cells[0] = f"**{cells[0]}**"
+        return " / ".join(cells)
+
     rows = [
-        ("8 envs alone, random actions (sync / async)", f"{rate('envs only (sync)')} / {rate('envs only (async)')}"),
-        (
-            "+ the detector's pain reward, one batched pass per step",
-            f"{rate('envs + pain reward (sync)')} / {rate('envs + pain reward (async)')}",
-        ),
-        (
-            "**PPO CNN training, end to end** (sync / async)",
-            f"**{rate('PPO CNN training, end to end (sync)')}** / {rate('PPO CNN training, end to end (async)')}",
-        ),
+        ("8 envs alone, random actions (sync / async / batched)", modes("envs only")),
+        ("+ the detector's pain reward, one batched pass per step", modes("envs + pain reward")),
+        ("**PPO CNN training, end to end** (sync / async / batched)", modes("PPO CNN training, end to end", True)),
         (
             "**PPO CNN training, action repeat 4, end to end** (sync)",
             f"**{rate('PPO CNN training, action repeat 4, end to end (sync)')}**",
@@ -574,8 +574,8 @@ def rl_throughput() -> str:
 
 def batched_vector() -> str:
     """Eight eight-ball worlds in the batched vector env, in Gymnasium's ``AsyncVectorEnv`` and
-    one plain env, side by side in one ``robopain sim bench`` run (``batched_vector.json``)."""
-    results = _read("batched_vector.json")
+    one plain env, side by side in one ``robopain sim bench`` run (``sim_speed.json``)."""
+    results = _read("sim_speed.json")
     figures, memory = results["figures"], results["memory_mb"]
     rows = []
     for kind, plain, label in (("camera", "camera_8ball", "64x64 camera"), ("state", "physics_8ball", "state only")):
@@ -587,11 +587,12 @@ def batched_vector() -> str:
                 f"{figures[plain]:,.0f}",
                 f"{figures[f'batched8_{kind}_vs_one_env']:.2f}x",
                 f"{figures[f'batched8_{kind}_vs_async8']:.2f}x",
+                f"{figures[f'independent2_{kind}_vs_one_env']:.2f}x",
             )
         )
     table = markdown_table(
         ("8 worlds, 8 balls", "batched (steps/s)", "AsyncVectorEnv", "one plain env", "batched / one env",
-         "batched / AsyncVectorEnv"),
+         "batched / AsyncVectorEnv", "ceiling: 2 independent processes / one env"),
         rows,
     )  # fmt: skip
     world = f"Each camera world beyond the first in a process adds {memory['rss_per_further_world_mb']:.1f} MB RSS."

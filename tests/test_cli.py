@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from robopain.cli import main
+from robopain.sim.bench import BenchResults, format_results
 from tests.fixtures import TINY_DETECT
 
 
@@ -65,14 +66,26 @@ def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
     figures = json.loads(out.read_text())["figures"]
     for name in ("physics_1ball", "camera_1ball", "floor_1ball", "overhead_1ball_pct", "async2_speedup",
                  "hopper_render", "ratio_vs_hopper_render", "physics_8ball", "bar_camera", "bar_camera_2arms",
-                 "batched8_camera_vs_one_env", "batched8_state_vs_async8"):  # fmt: skip
+                 "batched8_camera_vs_one_env", "batched8_state_vs_async8", "physics_1ball_vs_floor",
+                 "physics_8ball_vs_floor", "independent2_camera_vs_one_env",
+                 "independent2_state_vs_one_env"):  # fmt: skip
         assert name in figures
+    assert figures["physics_1ball_vs_floor"] == figures["physics_1ball"] / figures["physics_floor_1ball"]
     measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera",
-                "batched8_camera", "async8_state")  # fmt: skip
+                "batched8_camera", "async8_state", "independent2_camera", "independent2_state")  # fmt: skip
     assert all(figures[name] > 0 for name in measured)
     printed = capsys.readouterr().out
     assert "peer: Hopper-v5" in printed and "memory" in printed and "rss_per_further_world_mb" in printed
     assert printed.index("  64x64 camera, 1 ball (steps/s, one core): ") < printed.index("robopain sim bench")
+
+
+def test_sim_bench_prints_ratios_to_two_decimals():
+    results = BenchResults(seconds=1.0, rounds=1)
+    results.add("physics_8ball", 100.0)
+    results.add("physics_floor_8ball", 120.0)
+    rows = dict(format_results(results))
+    assert rows["physics only / its bare mj_step floor, 8 balls (target >= 0.9)"] == "0.83"
+    assert rows["physics only, 8 balls (steps/s, one core)"] == "100.0"
 
 
 def test_console_script_is_installed_beside_the_interpreter():

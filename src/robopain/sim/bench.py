@@ -17,7 +17,8 @@ machine's noise hits all of them alike; the median over rounds is reported.
 * batched: 8 eight-ball envs (camera, and state only) in :class:`robopain.sim.vector.
   BatchedVectorEnv` with its default processes (one per core: this one and a worker per
   further core), and beside them Gymnasium's ``AsyncVectorEnv`` over the same 8 envs,
-  total steps/s, each against one plain env;
+  total steps/s, each against one plain env; and the machine's ceiling for any two
+  processes: two that each step one plain env at the same time, exchanging no message;
 * memory: resident set size of a fresh process holding one camera env, and what each
   eight-ball camera world beyond the first adds to a process (a worker's block);
 * Rotating Bar: physics only, the 64x64 workspace camera, and the two-arm variant's
@@ -30,6 +31,7 @@ Single-env figures run pinned to one CPU core where the OS allows it.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import statistics
 import subprocess
@@ -76,6 +78,9 @@ class BenchResults:
             env, floor = out.get(f"camera_{balls}ball"), out.get(f"floor_{balls}ball")
             if env and floor:
                 out[f"overhead_{balls}ball_pct"] = 100.0 * (floor / env - 1.0)
+            physics, physics_floor = out.get(f"physics_{balls}ball"), out.get(f"physics_floor_{balls}ball")
+            if physics and physics_floor:
+                out[f"physics_{balls}ball_vs_floor"] = physics / physics_floor
         if "async2_1ball" in out:
             out["async2_speedup"] = out["async2_1ball"] / out["camera_1ball"]
             out["async2_speedup_8ball"] = out["async2_8ball"] / out["camera_8ball"]
@@ -84,6 +89,8 @@ class BenchResults:
             if f"batched8_{kind}" in out:
                 out[f"batched8_{kind}_vs_one_env"] = out[f"batched8_{kind}"] / out[plain]
                 out[f"batched8_{kind}_vs_async8"] = out[f"batched8_{kind}"] / out[f"async8_{kind}"]
+            if f"independent2_{kind}" in out:
+                out[f"independent2_{kind}_vs_one_env"] = out[f"independent2_{kind}"] / out[plain]
         if "hopper_render" in out:
             out["ratio_vs_hopper_render"] = out["camera_1ball"] / out["hopper_render"]
             out["ratio_vs_hopper_render_fast"] = out["camera_1ball"] / out["hopper_render_fast"]
@@ -288,6 +295,34 @@ def _time_busy_vector(step_seconds: float, seconds: float, asynchronous: bool) -
     return envs.num_envs * steps / elapsed
 
 
+def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_together) -> float:
+    """Steps/s of one plain env stepped for ``seconds`` in this process, once every process of
+    the pair is ready (``start_together``: a barrier)."""
+    env = gym.make(env_id, camera_observation=camera)
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).integers(5, size=1000).tolist()
+    start_together.wait()
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        _, _, terminated, truncated, _ = env.step(actions[steps % 1000])
+        if terminated or truncated:
+            env.reset()
+        steps += 1
+    env.close()
+    return steps / elapsed
+
+
+def _time_independent_pair(camera: bool, seconds: float, seed: int) -> float:
+    """Total steps/s of two processes that each step a plain eight-ball env at the same time,
+    with no message between them: the most that any two processes get from this machine's
+    cores (its hardware ceiling for a vector env over 2 processes)."""
+    context = multiprocessing.get_context("forkserver")
+    with context.Manager() as manager, context.Pool(2) as pool:
+        barrier = manager.Barrier(2)
+        arguments = [(EIGHT_BALL_ID, camera, seconds, seed + k, barrier) for k in range(2)]
+        return float(sum(pool.starmap(_steps_alone, arguments)))
+
+
 def _time_hopper(render: bool, seconds: float, seed: int, fast_visuals: bool = False) -> float:
     """Hopper-v5 steps/s; ``fast_visuals`` applies our scenes' offscreen settings first
     (no shadows, no multisampling, a 64x64 offscreen buffer) for a like-for-like peer."""
@@ -426,6 +461,7 @@ def run_benchmark(
         for camera, kind in ((True, "camera"), (False, "state")):
             results.add(f"batched8_{kind}", _time_batched(camera, seconds, seed))
             results.add(f"async8_{kind}", _time_async8(camera, seconds, seed))
+            results.add(f"independent2_{kind}", _time_independent_pair(camera, seconds, seed))
     results.memory_mb = measure_memory() | measure_world_memory()
     return results
 
@@ -439,6 +475,8 @@ FIGURE_LABELS: dict[str, str] = {
     "camera_8ball": "64x64 camera, 8 balls (steps/s, one core)",
     "floor_1ball": "floor: substeps x mj_step + render, 1 ball (steps/s)",
     "floor_8ball": "floor: substeps x mj_step + render, 8 balls (steps/s)",
+    "physics_1ball_vs_floor": "physics only / its bare mj_step floor, 1 ball (target >= 0.9)",
+    "physics_8ball_vs_floor": "physics only / its bare mj_step floor, 8 balls (target >= 0.9)",
     "overhead_1ball_pct": "env overhead above the floor, 1 ball (%)",
     "overhead_8ball_pct": "env overhead above the floor, 8 balls (%)",
     "async2_1ball": "make_vec 2 async envs, 64x64 camera, 1 ball (total steps/s)",
@@ -461,6 +499,10 @@ FIGURE_LABELS: dict[str, str] = {
     "async8_camera": "AsyncVectorEnv: the same 8 camera envs (total steps/s)",
     "batched8_state": "batched: 8 state-only envs, 8 balls, a process per core (total steps/s)",
     "async8_state": "AsyncVectorEnv: the same 8 state-only envs (total steps/s)",
+    "independent2_camera": "ceiling: 2 processes, each one plain 8-ball camera env, no messages (total steps/s)",
+    "independent2_state": "ceiling: 2 processes, each one plain 8-ball state-only env, no messages (total steps/s)",
+    "independent2_camera_vs_one_env": "ceiling: 2 independent camera env processes / one plain camera env",
+    "independent2_state_vs_one_env": "ceiling: 2 independent state-only env processes / one plain state-only env",
     "batched8_camera_vs_one_env": "batched 8 camera envs / one plain camera env (target >= 1.8)",
     "batched8_camera_vs_async8": "batched 8 camera envs / AsyncVectorEnv (target >= 2.5)",
     "batched8_state_vs_one_env": "batched 8 state-only envs / one plain state-only env (target >= 1.8)",
@@ -470,7 +512,11 @@ FIGURE_LABELS: dict[str, str] = {
 
 def format_results(results: BenchResults) -> list[tuple[str, str]]:
     figures = results.figures()
-    rows = [(FIGURE_LABELS.get(name, name), f"{value:,.1f}") for name, value in figures.items()]
+    ratio = ("_vs_", "speedup", "ratio_")  # ratios get two decimals, rates and percentages one
+    rows = [
+        (FIGURE_LABELS.get(name, name), f"{value:,.2f}" if any(tag in name for tag in ratio) else f"{value:,.1f}")
+        for name, value in figures.items()
+    ]
     rows += [(f"memory: {name}", f"{value:,.1f}") for name, value in results.memory_mb.items()]
     return rows
 
