@@ -26,6 +26,7 @@ import numpy as np
 import robopain.sim  # noqa: F401  (registers the environments)
 from robopain.atomic import write_json_atomic
 from robopain.provenance import machine
+from robopain.sim.bench import time_plain_env
 from robopain.sim.warp_vector import WarpDodgeBallVectorEnv
 
 
@@ -55,15 +56,7 @@ def held_actions(worlds: int, seed: int = 0) -> np.ndarray:
 def time_plain(env_id: str, seconds: float) -> float:
     env = gym.make(env_id, camera_observation=False)
     env.reset(seed=0)
-    actions = held_actions(1)[:, 0].tolist()
-    steps, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
-        _, _, terminated, truncated, _ = env.step(actions[steps % 1000])
-        if terminated or truncated:
-            env.reset()
-        steps += 1
-    env.close()
-    return steps / elapsed
+    return time_plain_env(env, held_actions(1)[:, 0].tolist(), seconds)
 
 
 def time_warp(env_id: str, worlds: int, device: str, seconds: float) -> dict[str, float]:

@@ -302,9 +302,15 @@ def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_tog
     env.reset(seed=seed)
     actions = np.random.default_rng(seed).integers(5, size=1000).tolist()
     start_together.wait()
+    return time_plain_env(env, actions, seconds)
+
+
+def time_plain_env(env: gym.Env, actions: list[int], seconds: float) -> float:
+    """Control steps/s of ``env`` (already reset) stepped for ``seconds`` over ``actions`` in
+    a cycle, reset whenever an episode ends; the env is closed after."""
     steps, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
-        _, _, terminated, truncated, _ = env.step(actions[steps % 1000])
+        _, _, terminated, truncated, _ = env.step(actions[steps % len(actions)])
         if terminated or truncated:
             env.reset()
         steps += 1
