@@ -597,8 +597,9 @@ def batched_vector() -> str:
     )  # fmt: skip
     world = f"Each camera world beyond the first in a process adds {memory['rss_per_further_world_mb']:.1f} MB RSS."
     ceiling = (
-        f"The same run's ceiling check: two processes that each burn a plain camera env's step time "
-        f"reach {figures['busy_async2_speedup']:.2f}x one (`busy_async2_speedup`)."
+        f"In the same run, `AsyncVectorEnv` over two envs that only burn a plain camera env's step time "
+        f"reaches {figures['busy_async2_speedup']:.2f}x one (`busy_async2_speedup`): the ceiling of its round "
+        "trips, not of the machine (the last column)."
     )
     return "\n".join([*table, "", world, ceiling])
 

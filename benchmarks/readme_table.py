@@ -27,6 +27,8 @@ def table(results: dict) -> str:
         ("physics floor: 5 bare `mj_step` per step, same episodes, 1 ball",
          f"{f['physics_floor_1ball']:,.0f} steps/s", ""),
         ("physics only, 8 balls (floor)", f"{f['physics_8ball']:,.0f} ({f['physics_floor_8ball']:,.0f}) steps/s", ""),
+        ("physics only with the IMU (`imu=True`, sensors read every sub-step), 1 ball",
+         f"{f['physics_imu_1ball']:,.0f} steps/s", ""),
         ("physics only / its floor, 1 ball; 8 balls",
          f"{f['physics_1ball_vs_floor']:.2f}x; {f['physics_8ball_vs_floor']:.2f}x", ">= 0.9x"),
         ("env overhead above the floor (5 `mj_step` + 1 render, same episodes), 1 ball",

@@ -72,7 +72,8 @@ def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
         assert name in figures
     assert figures["physics_1ball_vs_floor"] == figures["physics_1ball"] / figures["physics_floor_1ball"]
     measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera",
-                "batched8_camera", "async8_state", "independent2_camera", "independent2_state")  # fmt: skip
+                "batched8_camera", "async8_state", "independent2_camera", "independent2_state",
+                "physics_imu_1ball")  # fmt: skip
     assert all(figures[name] > 0 for name in measured)
     printed = capsys.readouterr().out
     assert "peer: Hopper-v5" in printed and "memory" in printed and "rss_per_further_world_mb" in printed

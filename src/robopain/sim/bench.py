@@ -3,7 +3,8 @@
 Every figure comes from one process run, interleaved over ``rounds`` so that the
 machine's noise hits all of them alike; the median over rounds is reported.
 
-* physics only: ``camera_observation=False``, control steps/s, 1 and 8 balls;
+* physics only: ``camera_observation=False``, control steps/s, 1 and 8 balls, and 1 ball
+  with the IMU (``imu=True``: the sensors read after every sub-step);
 * camera: the default 64x64 body camera, 1 and 8 balls;
 * floor: the same episodes replayed as bare ``substeps x mj_step`` plus one render
   per control step, with identical controls (the env's overhead is measured
@@ -446,6 +447,10 @@ def run_benchmark(
             episodes = recorded[balls]
             physics = gym.make(env_id, camera_observation=False)
             results.add(f"physics_{balls}ball", _time_env(physics, episodes))
+            if balls == "1":  # the same episodes feeling at the physics rate (the IMU draws its own noise)
+                with_imu = gym.make(env_id, camera_observation=False, imu=True)
+                results.add("physics_imu_1ball", _time_env(with_imu, episodes))
+                with_imu.close()
             core = physics.unwrapped
             results.add(f"physics_floor_{balls}ball", _time_floor(core.model, core.substeps, episodes, 1, 1, False))
             physics.close()
@@ -481,6 +486,7 @@ FIGURE_LABELS: dict[str, str] = {
     "camera_8ball": "64x64 camera, 8 balls (steps/s, one core)",
     "floor_1ball": "floor: substeps x mj_step + render, 1 ball (steps/s)",
     "floor_8ball": "floor: substeps x mj_step + render, 8 balls (steps/s)",
+    "physics_imu_1ball": "physics only with the IMU (imu=True), 1 ball (steps/s, one core)",
     "physics_1ball_vs_floor": "physics only / its bare mj_step floor, 1 ball (target >= 0.9)",
     "physics_8ball_vs_floor": "physics only / its bare mj_step floor, 8 balls (target >= 0.9)",
     "overhead_1ball_pct": "env overhead above the floor, 1 ball (%)",

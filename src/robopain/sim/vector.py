@@ -413,8 +413,9 @@ class BatchedVectorEnv(VectorEnv):
         Gymnasium's ``VectorEnv._add_info`` lays them out world by world (arrays over the
         worlds and ``_key`` masks). Where every world has the same keys, a key whose values
         are scalars of one type, or arrays of one shape and dtype, is laid out in one call
-        (the per-world merge costs more than a state-only world's step); any other key, and
-        worlds with different keys, go world by world."""
+        (world by world costs a mask and several lookups per key and world, a sizeable part of
+        a state-only batched step); any other key, and worlds with different keys, go world
+        by world."""
         if any(info.keys() != infos[0].keys() for info in infos):
             merged: dict[str, Any] = {}
             for i, info in enumerate(infos):
