@@ -27,7 +27,8 @@ class ContactTally:
         step_touching: ``(N,)`` bool, touching at any sub-step of this step; None: no contact.
         step_impulse: ``(N,)`` contact impulse this step (N s); None: no contact.
         total_hits: hits this episode.
-        struck: strikers that touched the robot this episode (the count of ``ever_hit``).
+        struck: strikers that touched the robot this episode, the count of ``ever_hit``, kept
+            by :meth:`record` (its only writer) so that a step does not count it again.
         damage: summed contact impulse this episode (N s).
     """
 
@@ -85,8 +86,8 @@ class ContactTally:
 
     def touching_this_step(self) -> np.ndarray:
         """``(N,)`` bool of this step (all False when nothing touched)."""
-        return np.zeros(len(self.last_touch), dtype=bool) if self.step_touching is None else self.step_touching
+        return np.zeros(self.strikers, dtype=bool) if self.step_touching is None else self.step_touching
 
     def impulse_this_step(self) -> np.ndarray:
         """``(N,)`` contact impulse of this step in N s (zeros when nothing touched)."""
-        return np.zeros(len(self.last_touch)) if self.step_impulse is None else self.step_impulse
+        return np.zeros(self.strikers) if self.step_impulse is None else self.step_impulse

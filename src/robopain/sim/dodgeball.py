@@ -361,8 +361,7 @@ class DodgeBallEnv(CameraEnv):
                     f"({', '.join(f'{i} {name}' for i, name in enumerate(ACTION_NAMES))})"
                 )
             action = int(action)
-        if self._broken:
-            self._require_intact()
+        self._require_intact()
         left, right = self._next_wheel_noise()
         speed = self._action_wheel_speeds[action]
         self._wheel_controls[0], self._wheel_controls[1] = speed * left, speed * right
