@@ -116,6 +116,30 @@ def test_each_sample_is_followed_by_its_action_held_and_labelled_by_whether_any_
     np.testing.assert_array_equal(samples["hurt"], samples["action"] == side)
 
 
+def test_commitments_draw_from_their_actions_only_and_can_open_every_episode():
+    venv = ScriptedVecEnv(num_envs=3, length=30)
+    config = HeldQConfig(
+        num_envs=3, horizon=7, action_repeat=2, explore_decisions=3, commit_actions=(0, 4), open_with_commitment=1.0
+    )
+    collector = _Collector(venv, config, np.random.default_rng(1), greedy=None)
+    collector.run(venv.reset(), 3 * 300)
+    samples = collector.arrays()
+    assert set(samples["action"].tolist()) == {0, 4}
+    opened = {(int(env), int(start)) for step, env, start in samples["state"] if step == 0}
+    episodes = {(env, start) for env in range(3) for start in range(0, len(venv.taken[env]) - 7, venv.length)}
+    assert episodes <= opened  # every episode that had room for a hold opened with one
+
+    usual = HeldQConfig(num_envs=3, horizon=7, action_repeat=2, explore_decisions=3)
+    venv = ScriptedVecEnv(num_envs=3, length=30)
+    collector = _Collector(venv, usual, np.random.default_rng(1), greedy=None)
+    collector.run(venv.reset(), 3 * 300)
+    usual_samples = collector.arrays()
+    assert set(usual_samples["action"].tolist()) == {0, 1, 2, 3, 4}
+    assert (usual_samples["state"][:, 0] == 0).sum() < len(opened)
+    with pytest.raises(ValueError, match="commit_actions"):
+        _Collector(ScriptedVecEnv(num_envs=3), HeldQConfig(num_envs=3, commit_actions=(5,)), np.random.default_rng(0), None)
+
+
 def test_with_policy_iteration_a_sample_takes_its_action_for_one_decision_then_follows_the_greedy_policy():
     venv = ScriptedVecEnv(num_envs=3, length=30)
     config = HeldQConfig(num_envs=3, horizon=7, action_repeat=2, explore_decisions=3, samples_per_hold=3)
@@ -331,6 +355,10 @@ def test_heldq_settings_are_checked():
         HeldQConfig(epsilon=1.5)
     with pytest.raises(ValueError, match="action_repeat"):
         HeldQConfig(action_repeat=0)
+    with pytest.raises(ValueError, match="commit_actions"):
+        HeldQConfig(commit_actions=(0, 0))
+    with pytest.raises(ValueError, match="open_with_commitment"):
+        HeldQConfig(open_with_commitment=1.5)
 
 
 def test_the_rl_stage_trains_grades_and_reloads_both_held_action_q_learners(tmp_path):

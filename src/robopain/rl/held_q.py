@@ -123,6 +123,14 @@ class HeldQConfig:
     """The actions the greedy policy chooses among, in free play and when graded (empty:
     all). Commitments and free play's random actions still draw from every action, so the
     estimates of all of them go on being fitted."""
+    commit_actions: tuple[int, ...] = ()
+    """The actions a commitment draws from, uniformly (empty: all). Naming the policy's
+    actions spends every commitment on an action the greedy policy can take."""
+    open_with_commitment: float = 0.0
+    """The probability that an episode opens with a commitment at its first decision; else
+    (and always with 0) free play of the usual uniform length comes first. Where the
+    episode's first decision is the one that matters (the thesis task: every ball is fired
+    at t = 0), this samples it ``1 / (explore_decisions + 1)`` times as often, and more."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
     frame_shift: int = 0
@@ -154,10 +162,13 @@ class HeldQConfig:
             )
         if isinstance(self.frame_shift, bool) or not isinstance(self.frame_shift, int) or self.frame_shift < 0:
             raise ValueError(f"heldq.frame_shift must be a whole number of pixels >= 0, got {self.frame_shift!r}")
-        actions = self.policy_actions
-        indices = all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in actions)
-        if not indices or len(set(actions)) < len(actions):
-            raise ValueError(f"heldq.policy_actions must be distinct action indices >= 0, got {list(actions)!r}")
+        for name in ("policy_actions", "commit_actions"):
+            actions = getattr(self, name)
+            indices = all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in actions)
+            if not indices or len(set(actions)) < len(actions):
+                raise ValueError(f"heldq.{name} must be distinct action indices >= 0, got {list(actions)!r}")
+        if not 0.0 <= self.open_with_commitment <= 1.0:
+            raise ValueError(f"heldq.open_with_commitment must lie in [0, 1], got {self.open_with_commitment}")
         if self.explore_decisions < 0:
             raise ValueError(f"heldq.explore_decisions must be >= 0, got {self.explore_decisions}")
         if not 0.0 <= self.epsilon <= 1.0:
@@ -189,9 +200,14 @@ class _Collector:
         self.venv, self.config, self.rng, self.greedy = venv, config, rng, greedy
         self.follow, self.round_number = follow, round_number
         self.num_actions = int(venv.action_space.n)
+        self.commit_actions = np.asarray(config.commit_actions or range(self.num_actions), dtype=np.int64)
+        if self.commit_actions.max() >= self.num_actions:
+            raise ValueError(
+                f"heldq.commit_actions {config.commit_actions} name actions beyond the {self.num_actions} there are"
+            )
         n = venv.num_envs
         self.committed = np.zeros(n, dtype=bool)
-        self.free_left = self._free_decisions(n)
+        self.free_left = self._opening_decisions(n)
         self.since_decision = np.zeros(n, dtype=np.int64)
         self.held_steps = np.zeros(n, dtype=np.int64)
         self.actions = self.rng.integers(self.num_actions, size=n)
@@ -203,6 +219,13 @@ class _Collector:
 
     def _free_decisions(self, n: int) -> np.ndarray:
         return self.rng.integers(self.config.explore_decisions + 1, size=n)
+
+    def _opening_decisions(self, n: int) -> np.ndarray:
+        """Free play before the first commitment of ``n`` episodes about to begin."""
+        free = self._free_decisions(n)
+        if self.config.open_with_commitment == 0.0:  # no draw: the runs before this setting replay exactly
+            return free
+        return np.where(self.rng.random(n) < self.config.open_with_commitment, 0, free)
 
     def run(self, observations: dict[str, np.ndarray], steps: int) -> dict[str, np.ndarray]:
         """Step every env ``steps // num_envs`` times from ``observations``; returns the last ones."""
@@ -221,7 +244,7 @@ class _Collector:
         starting = deciding & (self.free_left == 0)
         playing = deciding & ~starting
         self.committed[starting], self.held_steps[starting] = True, 0
-        self.actions[starting] = self.rng.integers(self.num_actions, size=int(starting.sum()))
+        self.actions[starting] = self.rng.choice(self.commit_actions, size=int(starting.sum()))
         if self.follow:  # after its first decision, a commitment acts as the greedy policy does
             following = self.committed & (self.held_steps > 0) & (self.held_steps % repeat == 0)
             if following.any():
@@ -295,7 +318,7 @@ class _Collector:
                 self.free_left[i] = self._free_decisions(1)[0]
         ended_free = dones & ~self.committed
         self.since_decision[dones] = 0
-        self.free_left[ended_free] = self._free_decisions(int(ended_free.sum()))
+        self.free_left[ended_free] = self._opening_decisions(int(ended_free.sum()))
 
     def _emit(self, sample: list, env: int) -> None:
         observation, action, _, hurt = sample
