@@ -284,6 +284,11 @@ THESIS_STOP_MARGINS: dict[int, tuple[str, ...]] = {
 }
 """Their validation files (``heldq_margins.py --task thesis --actions 0 2 4``), horizon 64."""
 
+THESIS_OPEN_MARGINS: dict[int, tuple[str, ...]] = {0: ("heldq_thesis_open/seed0.json",)}
+"""Validation files of the same recipe with half of the training episodes opened by a
+commitment among the three actions (``heldq.open_with_commitment=0.5``,
+``heldq.commit_actions=[0, 2, 4]``)."""
+
 THESIS_STOP_GRADED = tuple(
     (seed, f"heldq_thesis_stop_graded/h64_seed{seed}/evaluation.json") for seed in THESIS_STOP_SEEDS
 )
@@ -1248,6 +1253,7 @@ TABLES: dict[str, Callable[[], str]] = {
         (
             ("horizon 64", THESIS_STOP_MARGINS),
             ("horizon 96", {0: ("heldq_thesis_stop/h96_seed0.json",)}),
+            ("horizon 64, half the episodes opened by a commitment", THESIS_OPEN_MARGINS),
         ),
         "rl_thesis_validation_1m/evaluation.json",
     ),
