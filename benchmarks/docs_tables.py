@@ -270,6 +270,12 @@ HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS: dict[int, tuple[str, ...]] = {
 }
 """The same 600,000-step policies deciding every 2 control steps instead of 4: their validation files."""
 
+HELDQ_COMMIT_FULL_SPEEDS_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_commit_full_speeds/seed{seed}.json",) for seed in range(3)
+}
+"""Trained choosing among the full speeds with every commitment holding one of them too
+(``heldq.commit_actions=[0, 4]``): their validation files."""
+
 HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS = tuple(
     (seed, f"heldq_trained_full_speeds_de2_graded/seed{seed}/evaluation.json") for seed in range(5)
 )
@@ -1225,6 +1231,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("trained choosing among the full speeds", HELDQ_TRAINED_FULL_SPEEDS_MARGINS),
             ("the same, continued to 1M steps", HELDQ_TRAINED_FULL_SPEEDS_1M_MARGINS),
             ("600k steps, deciding every 2 control steps", HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS),
+            ("commitments among the full speeds too", HELDQ_COMMIT_FULL_SPEEDS_MARGINS),
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
