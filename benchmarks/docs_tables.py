@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from robopain.sim.dodgeball import ACTION_NAMES
 from robopain.study.rl_report import AGENT_LABELS, COLUMNS, best_constant, table_rows
 from robopain.tables import markdown_table
 
@@ -398,6 +399,39 @@ def thesis_plans() -> str:
     columns = ("plan (right / left)", "labels", "hits/sim", "simulations hit", "median hit step",
                "flagged steps per episode", "both directions hit", "choice by ground truth",
                "choice by pain within h steps (h)")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
+PAIN_RECALL_FILES = (
+    ("15-D state (the default)", "pain_recall_thesis.json"),
+    ("15-D state, half the threshold", "pain_recall_thesis_half_threshold.json"),
+    ("state + IMU (seed 0 of its recipe)", "pain_recall_thesis_imu.json"),
+)
+"""``(detector, benchmarks/pain_recall.py file)``: what each detector feels of the thesis task's hits."""
+
+
+def _policy_label(policy: str) -> str:
+    """A scripted policy's name for a table: ``4`` as ``constant 4 (full left)``."""
+    return f"constant {policy} ({ACTION_NAMES[int(policy)]})" if policy.isdigit() else policy
+
+
+def pain_recall() -> str:
+    """Per detector and policy, the share of the thesis task's hits the detector feels, by
+    impulse, and its flagged steps away from any ball (:data:`PAIN_RECALL_FILES`)."""
+    lines = []
+    for label, file in PAIN_RECALL_FILES:
+        for policy, result in _read(file)["policies"].items():
+            bins = ", ".join(
+                "-" if b["felt"] is None else f"{100 * b['felt']:.0f} % of {b['hits']}" for b in result["by_impulse"]
+            )
+            wall = "-" if result["of_them_at_a_wall"] is None else f"{100 * result['of_them_at_a_wall']:.0f} %"
+            felt = "-" if result["felt"] is None else f"{100 * result['felt']:.0f} %"
+            lines.append((label, _policy_label(policy), f"{result['hits_per_episode']:.3f}", felt, bins,
+                          f"{result['flagged_steps_away_from_balls_per_episode']:.2f}", wall))  # fmt: skip
+    bounds = [b["impulse_ns"] for b in _read(PAIN_RECALL_FILES[0][1])["policies"]["4"]["by_impulse"]]
+    impulses = ", ".join(f"{low:g}-{high:g}" if high is not None else f"> {low:g}" for low, high in bounds)
+    columns = ("detector", "policy", "hits per episode", "hits felt", f"felt by impulse ({impulses} N s)",
+               "flagged steps per episode away from any ball", "of them at an end wall")  # fmt: skip
     return "\n".join(markdown_table(columns, lines))
 
 
@@ -1217,6 +1251,7 @@ TABLES: dict[str, Callable[[], str]] = {
     ),
     "heldq-labels": heldq_labels,
     "thesis-plans": thesis_plans,
+    "pain-recall": pain_recall,
     "heldq-motion": policy_motion(
         (
             ("training seed 2, all actions", "heldq_policy_actions/motion_seed2_all_actions.json"),
