@@ -377,11 +377,17 @@ def heldq_labels() -> str:
 
 def thesis_plans() -> str:
     """The thesis task's open-loop plans and the per-episode choices of direction between them,
-    from ``benchmarks/thesis_plans.py`` files (the detector's threshold, then half of it)."""
+    from ``benchmarks/thesis_plans.py`` files (the default detector at its threshold and at half
+    of it, then the IMU detector)."""
     lines = []
-    for file in ("thesis_plans/validation.json", "thesis_plans/validation_half_threshold.json"):
+    for file, detector in (
+        ("thesis_plans/validation.json", ""),
+        ("thesis_plans/validation_half_threshold.json", ""),
+        ("thesis_plans/validation_imu.json", "the IMU detector's "),
+    ):
         results = _read(file)
-        pain = "pain" if results["threshold_scale"] == 1 else f"pain at {results['threshold_scale']:g}x the threshold"
+        scale = results["threshold_scale"]
+        pain = detector + ("pain" if scale == 1 else f"pain at {scale:g}x the threshold")
         for choice in results["choices"]:
             right, left = (results["plans"][name] for name in choice["pair"])
             horizons = {key.split()[-2]: value for key, value in choice.items() if key.startswith("by pain within")}
