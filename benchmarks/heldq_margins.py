@@ -43,7 +43,7 @@ def main() -> None:
     record = args.policy.with_name("learner.json")  # the body it was trained on, beside it
     body = DodgeBallBody(**json.loads(record.read_text())["body"]) if record.is_file() else DodgeBallBody()
     size = config.task.image_size
-    network, learner = load_heldq_network(args.policy, (6, size, size), len(body.state_labels), 5)
+    network, learner = load_heldq_network(args.policy, (6, size, size), len(body.observed_state_labels), 5)
     rows = []
     for repeat in args.decide_every or [learner.action_repeat]:
         for margin in args.margins:

@@ -81,7 +81,7 @@ def main() -> None:
     record = args.policy.with_name("learner.json")
     body = DodgeBallBody(**json.loads(record.read_text())["body"]) if record.is_file() else DodgeBallBody()
     size = config.task.image_size
-    network, acting = load_heldq_network(args.policy, (6, size, size), len(body.state_labels), 5)
+    network, acting = load_heldq_network(args.policy, (6, size, size), len(body.observed_state_labels), 5)
     if args.actions:
         acting = replace(acting, policy_actions=tuple(args.actions))
     if args.switch_margin is not None:

@@ -126,8 +126,15 @@ class DodgeBallBody:
     def state_labels(self) -> tuple[str, ...]:
         """The 13-D state of the thesis, plus the two wheels' rim speeds with ``wheel_encoders``,
         plus every sub-step's IMU channels with ``imu`` (what the detector reads, in order)."""
-        state = STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
+        state = self.observed_state_labels
         return _felt_labels(state, IMU_LABELS, self.control_period) if self.imu else state
+
+    @property
+    def observed_state_labels(self) -> tuple[str, ...]:
+        """The entries of the env's ``state`` observation, which the policies read: the 13-D
+        state of the thesis, plus the wheels' rim speeds with ``wheel_encoders`` (never the IMU
+        window, a key of its own)."""
+        return STATE_LABELS + (WHEEL_STATE_LABELS if self.wheel_encoders else ())
 
     @property
     def policy_names(self) -> tuple[str, ...]:

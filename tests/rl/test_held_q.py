@@ -10,6 +10,8 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
+from robopain.bodies import DodgeBallBody
+from robopain.config import as_json_data
 from robopain.rl import evaluation
 from robopain.rl.agents import BlindfoldedAgent
 from robopain.rl.evaluation import EvaluationConfig, evaluate_agent
@@ -23,6 +25,7 @@ from robopain.rl.held_q import (
     greedy_actions,
     heldq_finished,
     is_heldq_checkpoint,
+    make_heldq_network,
     read_samples,
     safety_logits,
     shifted_frames,
@@ -137,7 +140,8 @@ def test_commitments_draw_from_their_actions_only_and_can_open_every_episode():
     assert set(usual_samples["action"].tolist()) == {0, 1, 2, 3, 4}
     assert (usual_samples["state"][:, 0] == 0).sum() < len(opened)
     with pytest.raises(ValueError, match="commit_actions"):
-        _Collector(ScriptedVecEnv(num_envs=3), HeldQConfig(num_envs=3, commit_actions=(5,)), np.random.default_rng(0), None)
+        beyond = HeldQConfig(num_envs=3, commit_actions=(5,))
+        _Collector(ScriptedVecEnv(num_envs=3), beyond, np.random.default_rng(0), None)
 
 
 def test_with_policy_iteration_a_sample_takes_its_action_for_one_decision_then_follows_the_greedy_policy():
@@ -507,3 +511,20 @@ def test_a_learner_record_leaves_the_policy_iteration_settings_to_the_checkpoint
         learner_record(tmp_path, improving, "heldq_cnn")
     with pytest.raises(ValueError, match="other settings"):  # every other setting is still checked
         learner_record(tmp_path, {**improving, "settings": {"horizon": 48}}, "heldq_cnn", IMPROVEMENT_SETTINGS)
+
+
+def test_a_policy_trained_on_the_imu_detectors_pain_loads_for_grading_on_either_body(tmp_path):
+    """The policy reads the env's ``state`` observation, not the detector's IMU window."""
+    imu_body = DodgeBallBody(imu=True)
+    assert imu_body.observed_state_labels == BODY.observed_state_labels
+    assert len(imu_body.state_labels) > len(imu_body.observed_state_labels)
+    env = make_policy_env(ONE_BALL, imu_body, camera=True)
+    assert env.observation_space["state"].shape == (len(imu_body.observed_state_labels),)
+    env.close()
+    config = HeldQConfig(num_envs=2)
+    network = make_heldq_network(config, (6, ONE_BALL.image_size, ONE_BALL.image_size), 15, 5)
+    saved = {"heldq": as_json_data(config), "network": network.state_dict(), "counters": {"rounds": 1, "env_steps": 1}}
+    torch.save(saved, tmp_path / "checkpoint.pt")
+    for body in (imu_body, BODY):
+        agent = load_agent("heldq_cnn", tmp_path / "checkpoint.pt", RLConfig(task=ONE_BALL), body)
+        assert isinstance(agent, HeldQAgent)

@@ -351,11 +351,11 @@ def load_agent(name: str, path: str | Path, config: RLConfig, body: DodgeBallBod
             venv.close()
     size = config.task.image_size
     if is_heldq_checkpoint(path):
-        network, learner = load_heldq_network(path, (6, size, size), len(body.state_labels), 5)
+        network, learner = load_heldq_network(path, (6, size, size), len(body.observed_state_labels), 5)
         return HeldQAgent(network, name, learner)
     saved = read_policy_checkpoint(path)
     learner = build(ReinforceConfig, saved["config"])
-    network = make_network(learner.network, (6, size, size), len(body.state_labels), 5, learner.widths)
+    network = make_network(learner.network, (6, size, size), len(body.observed_state_labels), 5, learner.widths)
     try:
         network.load_state_dict(saved["network"])
     except RuntimeError as error:
