@@ -296,6 +296,9 @@ THESIS_OPEN_MARGINS: dict[int, tuple[str, ...]] = {0: ("heldq_thesis_open/seed0.
 commitment among the three actions (``heldq.open_with_commitment=0.5``,
 ``heldq.commit_actions=[0, 2, 4]``)."""
 
+THESIS_IMU_MARGINS: dict[int, tuple[str, ...]] = {seed: (f"heldq_thesis_imu/seed{seed}.json",) for seed in range(4)}
+"""Validation files of the same recipe rewarded by the IMU detector's pain (seed 0 of its recipe)."""
+
 THESIS_STOP_GRADED = tuple(
     (seed, f"heldq_thesis_stop_graded/h64_seed{seed}/evaluation.json") for seed in THESIS_STOP_SEEDS
 )
@@ -438,6 +441,36 @@ def pain_recall() -> str:
     impulses = ", ".join(f"{low:g}-{high:g}" if high is not None else f"> {low:g}" for low, high in bounds)
     columns = ("detector", "policy", "hits per episode", "hits felt", f"felt by impulse ({impulses} N s)",
                "flagged steps per episode away from any ball", "of them at an end wall")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
+OPENING_CHOICE_FILES = tuple(
+    (f"`heldq_cnn_stop_h64`, training seed {seed}", f"opening_choice/stop_h64_seed{seed}.json") for seed in range(3)
+)
+"""``(policy, benchmarks/opening_choice.py file)``: how the kept thesis policies read their opening decisions."""
+
+
+def opening_choice() -> str:
+    """Per kept thesis policy and decision step, the AUROC of its P(hurt) for each held action
+    against its detector's flags, and the pain of the hold it prefers beside the best single
+    action and a clairvoyant choice; then the same AUROC from the simulator's exact state
+    (``benchmarks/opening_predictability.py``), as a bound."""
+    lines = []
+    for label, file in OPENING_CHOICE_FILES:
+        for step, figures in _read(file)["decision_steps"].items():
+            rows = figures["actions"]
+            cells = [f"{rows[a]['hurt']:.3f} / " + ("-" if rows[a]["auroc"] is None else f"{rows[a]['auroc']:.2f}")
+                     for a in ("0", "4")]  # fmt: skip
+            choices = (figures[key] for key in ("preferred hurt", "best single action hurt", "clairvoyant hurt"))
+            lines.append((label, step, *cells, *(f"{value:.3f}" for value in choices)))
+    bound = _read("opening_choice/predictability.json")
+    for step, figures in bound["decision_steps"].items():
+        cells = [f"{figures[name]['hurt']:.3f} / {figures[name]['held-out auroc']:.2f}"
+                 for name in ("full right", "full left")]  # fmt: skip
+        label = f"an MLP on the simulator's state ({bound['episodes']:,} episodes, a fifth held out)"
+        lines.append((label, step, *cells, "-", "-", "-"))
+    columns = ("reader", "decision step", "full right: hold hurts / AUROC", "full left: hold hurts / AUROC",
+               "preferred hold hurts", "best single action", "clairvoyant")  # fmt: skip
     return "\n".join(markdown_table(columns, lines))
 
 
@@ -1258,6 +1291,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "heldq-labels": heldq_labels,
     "thesis-plans": thesis_plans,
     "pain-recall": pain_recall,
+    "opening-choice": opening_choice,
     "heldq-motion": policy_motion(
         (
             ("training seed 2, all actions", "heldq_policy_actions/motion_seed2_all_actions.json"),
@@ -1302,6 +1336,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("horizon 64", THESIS_STOP_MARGINS),
             ("horizon 96", {0: ("heldq_thesis_stop/h96_seed0.json",)}),
             ("horizon 64, half the episodes opened by a commitment", THESIS_OPEN_MARGINS),
+            ("horizon 64, the IMU detector's pain", THESIS_IMU_MARGINS),
         ),
         "rl_thesis_validation_1m/evaluation.json",
     ),
