@@ -128,9 +128,9 @@ class HeldQConfig:
     actions spends every commitment on an action the greedy policy can take."""
     open_with_commitment: float = 0.0
     """The probability that an episode opens with a commitment at its first decision; else
-    (and always with 0) free play of the usual uniform length comes first. Where the
-    episode's first decision is the one that matters (the thesis task: every ball is fired
-    at t = 0), this samples it ``1 / (explore_decisions + 1)`` times as often, and more."""
+    (and always with 0) free play of the usual uniform length comes first, which opens with
+    a commitment in only ``1 / (explore_decisions + 1)`` of the episodes. For tasks whose
+    first decision matters most (the thesis task: every ball is fired at t = 0)."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
     frame_shift: int = 0
