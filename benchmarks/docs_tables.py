@@ -282,7 +282,7 @@ HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS = tuple(
 )
 """``(training seed, evaluation file)`` of those policies on the graded episodes."""
 
-THESIS_STOP_SEEDS = (0, 1, 2)
+THESIS_STOP_SEEDS = (0, 1, 2, 3, 4)
 """Training seeds of held-action Q on the thesis task choosing among full right, stop and full left."""
 
 THESIS_STOP_MARGINS: dict[int, tuple[str, ...]] = {
