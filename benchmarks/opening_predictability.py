@@ -1,9 +1,9 @@
-"""Whether the thesis task's opening pain can be foreseen at all: a classifier on the simulator's state.
+"""Whether the thesis task's opening pain can be foreseen from the simulator's state: a classifier as a reference.
 
     python benchmarks/opening_predictability.py [--detector runs/default/detect/detector.pt] \\
         [--decision-steps 0 8] [--episodes 3000] [--first-seed 900000] [--json FILE]
 
-A bound for the camera learners, not a learner: for each of ``--episodes`` episodes (reset
+A reference for the camera learners, not a learner: for each of ``--episodes`` episodes (reset
 seeds from 900,000, apart from every graded and validation range) and each decision step
 ``k``, the robot drives full right for ``k`` control steps (what the kept policies do first),
 and then each of full right and full left is held for 64 control steps (held-action Q's
@@ -12,8 +12,9 @@ whether the detector flagged a step of that hold, as in training. The features a
 simulator's whole state at step ``k`` (MuJoCo's ``qpos`` and ``qvel``: the robot's and every
 ball's position and velocity), which no policy sees. A small MLP is fitted per action on 80 %
 of the episodes and scored on the rest (AUROC; 0.5 is chance): how much of the opening choice
-the world's exact state at that step decides. Ground truth is read here to bound the
-learning problem, never to train a policy or label its data.
+this model finds in the world's exact state at that step (one small model: a low AUROC says
+that it finds no signal at this size of data, not that there is none). Ground truth is read
+here to measure the learning problem, never to train a policy or label its data.
 """
 
 from __future__ import annotations
