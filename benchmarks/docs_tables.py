@@ -454,7 +454,7 @@ def opening_choice() -> str:
     """Per kept thesis policy and decision step, the AUROC of its P(hurt) for each held action
     against its detector's flags, and the pain of the hold it prefers beside the best single
     action and a clairvoyant choice; then the same AUROC from the simulator's exact state
-    (``benchmarks/opening_predictability.py``), as a bound."""
+    (``benchmarks/opening_predictability.py``), as a reference."""
     lines = []
     for label, file in OPENING_CHOICE_FILES:
         for step, figures in _read(file)["decision_steps"].items():
