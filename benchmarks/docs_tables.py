@@ -1335,6 +1335,7 @@ TABLES: dict[str, Callable[[], str]] = {
         (
             ("horizon 64", THESIS_STOP_MARGINS),
             ("horizon 96", {0: ("heldq_thesis_stop/h96_seed0.json",)}),
+            ("horizon 32", {seed: (f"heldq_thesis_h32/seed{seed}.json",) for seed in (0, 1)}),
             ("horizon 64, half the episodes opened by a commitment", THESIS_OPEN_MARGINS),
             ("horizon 64, the IMU detector's pain", THESIS_IMU_MARGINS),
         ),
