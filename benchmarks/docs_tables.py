@@ -445,7 +445,7 @@ def pain_recall() -> str:
 
 
 OPENING_CHOICE_FILES = tuple(
-    (f"`heldq_cnn_stop_h64`, training seed {seed}", f"opening_choice/stop_h64_seed{seed}.json") for seed in range(3)
+    (f"`heldq_cnn_stop_h64`, training seed {seed}", f"opening_choice/stop_h64_seed{seed}.json") for seed in range(5)
 )
 """``(policy, benchmarks/opening_choice.py file)``: how the kept thesis policies read their opening decisions."""
 
