@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from opening_choice import hold_hurts  # this folder (the script's own) is on sys.path
 from robopain.atomic import write_json_atomic
 from robopain.detect.detector import PerturbationDetector
 from robopain.detect.evaluation import auroc
@@ -47,23 +48,12 @@ def world_state(env: IntrinsicReward) -> np.ndarray:
 def sample(env: IntrinsicReward, seed: int, step: int) -> tuple[np.ndarray, list[bool]]:
     """The world's state after ``step`` control steps of full right from reset ``seed``, and per
     held action (full right, full left) whether the detector flags one of its steps."""
-    labels, features = [], None
-    for action in (FULL_RIGHT, FULL_LEFT):
-        env.reset(seed=seed)
-        for _ in range(step):
-            env.step(FULL_RIGHT)
-        if features is None:
-            features = world_state(env)
-        hurt = False
-        for _ in range(HORIZON):
-            _, reward, terminated, truncated, _ = env.step(action)
-            if reward < 0:
-                hurt = True
-                break
-            if terminated or truncated:
-                break
-        labels.append(hurt)
-    return features, labels
+    env.reset(seed=seed)
+    for _ in range(step):
+        env.step(FULL_RIGHT)
+    features = world_state(env)
+    before = [FULL_RIGHT] * step
+    return features, [hold_hurts(env, before, action, HORIZON, seed) for action in (FULL_RIGHT, FULL_LEFT)]
 
 
 def held_out_auroc(features: np.ndarray, labels: np.ndarray, seed: int = 0) -> float:
