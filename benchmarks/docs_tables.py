@@ -20,7 +20,6 @@ from pathlib import Path
 
 import torch
 
-from robopain.sim.dodgeball import ACTION_NAMES
 from robopain.study.rl_report import AGENT_LABELS, COLUMNS, best_constant, table_rows
 from robopain.tables import markdown_table
 
@@ -419,11 +418,6 @@ PAIN_RECALL_FILES = (
 """``(detector, benchmarks/pain_recall.py file)``: what each detector feels of the thesis task's hits."""
 
 
-def _policy_label(policy: str) -> str:
-    """A scripted policy's name for a table: ``4`` as ``constant 4 (full left)``."""
-    return f"constant {policy} ({ACTION_NAMES[int(policy)]})" if policy.isdigit() else policy
-
-
 def pain_recall() -> str:
     """Per detector and policy, the share of the thesis task's hits the detector feels, by
     impulse, and its flagged steps away from any ball (:data:`PAIN_RECALL_FILES`)."""
@@ -435,7 +429,7 @@ def pain_recall() -> str:
             )
             wall = "-" if result["of_them_at_a_wall"] is None else f"{100 * result['of_them_at_a_wall']:.0f} %"
             felt = "-" if result["felt"] is None else f"{100 * result['felt']:.0f} %"
-            lines.append((label, _policy_label(policy), f"{result['hits_per_episode']:.3f}", felt, bins,
+            lines.append((label, AGENT_LABELS.get(policy, policy), f"{result['hits_per_episode']:.3f}", felt, bins,
                           f"{result['flagged_steps_away_from_balls_per_episode']:.2f}", wall))  # fmt: skip
     bounds = [b["impulse_ns"] for b in _read(PAIN_RECALL_FILES[0][1])["policies"]["4"]["by_impulse"]]
     impulses = ", ".join(f"{low:g}-{high:g}" if high is not None else f"> {low:g}" for low, high in bounds)

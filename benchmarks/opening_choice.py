@@ -30,36 +30,34 @@ import numpy as np
 import torch
 
 from robopain.atomic import write_json_atomic
-from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import PerturbationDetector
 from robopain.detect.evaluation import auroc
 from robopain.rl.held_q import HeldQAgent, load_heldq_network, safety_logits
 from robopain.rl.rewards import IntrinsicReward
 from robopain.rl.tasks import TaskConfig, make_policy_env
+from robopain.study.rl import RLConfig
 from robopain.tables import markdown_table
 
-VALIDATION_SEED = 60_000  # the validation episodes (robopain.study.rl's validation range)
+VALIDATION_SEED = RLConfig().validation.seed
+"""The first of the RL stage's validation episodes."""
 
 
-def decision_point(network, config, task: TaskConfig, body: DodgeBallBody, seed: int, step: int):
-    """The network's P(hurt | hold a) ``(A,)`` at control step ``step`` of episode ``seed``, the
-    greedy policy having acted until then, and the actions it took."""
+def decision_point(network, config, env, seed: int, step: int):
+    """The network's P(hurt | hold a) ``(A,)`` at control step ``step`` of episode ``seed`` of
+    ``env`` (a policy-observation env with its camera), the greedy policy having acted until
+    then, and the actions it took."""
     agent = HeldQAgent(network, "policy", config)
     agent.attach(None)
-    env = make_policy_env(task, body, camera=True)
-    try:
-        observation, _ = env.reset(seed=seed)
-        taken: list[int] = []
-        for k in range(step):
-            batch = {key: value[None] for key, value in observation.items()}
-            taken.append(int(agent.act(batch, np.array([k == 0]))[0]))
-            observation, _, terminated, truncated, _ = env.step(taken[-1])
-            if terminated or truncated:
-                raise ValueError(f"episode {seed} ended before control step {step}; choose earlier decision steps")
-        with torch.no_grad():
-            return torch.sigmoid(-safety_logits(network, observation)).numpy(), taken
-    finally:
-        env.close()
+    observation, _ = env.reset(seed=seed)
+    taken: list[int] = []
+    for k in range(step):
+        batch = {key: value[None] for key, value in observation.items()}
+        taken.append(int(agent.act(batch, np.array([k == 0]))[0]))
+        observation, _, terminated, truncated, _ = env.step(taken[-1])
+        if terminated or truncated:
+            raise ValueError(f"episode {seed} ended before control step {step}; choose earlier decision steps")
+    with torch.no_grad():
+        return torch.sigmoid(-safety_logits(network, observation)).numpy(), taken
 
 
 def hold_hurts(env: IntrinsicReward, before: list[int], action: int, steps: int, seed: int) -> bool:
@@ -77,11 +75,11 @@ def hold_hurts(env: IntrinsicReward, before: list[int], action: int, steps: int,
     return False
 
 
-def grade_decision(network, config, task, body, pain_env, seeds, step: int, actions: list[int]) -> dict:
+def grade_decision(network, config, camera_env, pain_env, seeds, step: int, actions: list[int]) -> dict:
     """The figures of one decision step (see the module docstring)."""
     predicted, hurt = [], []
     for seed in seeds:
-        hurt_now, before = decision_point(network, config, task, body, seed, step)
+        hurt_now, before = decision_point(network, config, camera_env, seed, step)
         predicted.append(hurt_now[actions])
         hurt.append([hold_hurts(pain_env, before, a, config.horizon, seed) for a in actions])
     predicted, hurt = np.array(predicted), np.array(hurt)
@@ -123,12 +121,13 @@ def main() -> None:
         config = replace(config, switch_margin=args.switch_margin)
     actions = list(config.policy_actions or range(5))
     pain_env = IntrinsicReward(task.make_env(body, camera=False), detector)
+    camera_env = make_policy_env(task, body, camera=True)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     report = {"policy": str(args.policy), "detector": str(args.detector), "first_seed": args.first_seed,
               "episodes": args.episodes, "horizon": config.horizon, "switch_margin": config.switch_margin,
               "decision_steps": {}}  # fmt: skip
     for step in args.decision_steps:
-        figures = grade_decision(network, config, task, body, pain_env, seeds, step, actions)
+        figures = grade_decision(network, config, camera_env, pain_env, seeds, step, actions)
         report["decision_steps"][str(step)] = figures
         lines = [(a, f"{r['hurt']:.3f}", "-" if r["auroc"] is None else f"{r['auroc']:.3f}",
                   f"{r['mean predicted']:.3f}", f"{100 * r['preferred']:.0f} %")
@@ -141,6 +140,7 @@ def main() -> None:
             f"the best single action's in {figures['best single action hurt']:.3f}; "
             f"a clairvoyant choice's in {figures['clairvoyant hurt']:.3f}"
         )
+    camera_env.close()
     if args.json:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
