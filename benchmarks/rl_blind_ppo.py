@@ -39,7 +39,8 @@ from robopain.detect.detector import PerturbationDetector
 from robopain.rl.agents import FixedAgent, WeaveAgent
 from robopain.rl.evaluation import evaluate_agent
 from robopain.rl.networks import NetworkConfig
-from robopain.rl.ppo import PPOConfig, SB3Agent
+from robopain.rl.ppo import PPOConfig
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.rl.tasks import make_policy_env
 from robopain.sim.dodgeball import ACTION_NAMES
 from robopain.study.rl import RLConfig, train_learner

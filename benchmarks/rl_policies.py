@@ -37,7 +37,7 @@ import torch
 
 from robopain.config import as_json_data, build
 from robopain.rl.held_q import HeldQConfig, heldq_finished, read_heldq_checkpoint
-from robopain.rl.ppo import OPTIMIZER_ENTRY
+from robopain.rl.sb3_runs import OPTIMIZER_ENTRY
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "benchmarks" / "results" / "rl_policies.json"

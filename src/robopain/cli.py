@@ -569,7 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
         others = (
             "paper (the thesis protocol), blind (the blind recipe of the refined task), fear-thesis "
             "(the camera learner on the thesis task with the anticipator's fear) or heldq-thesis / "
-            "heldq-tracking (held-action Q on that task; see the docs)"
+            "heldq-tracking (held-action Q on that task) or dqn-thesis (DQN with n-step returns on the thesis task; "
+            "see the docs)"
         )
         _add_profile_arguments(command, "default", "ppo.env_steps=200000", "rl", others=others)
         command.add_argument(

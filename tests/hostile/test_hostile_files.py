@@ -76,7 +76,7 @@ def test_an_sb3_model_with_a_hostile_pickle_inside_loads_its_weights_and_runs_no
     agent = load_agent("hostile", folder / "model.zip", RLConfig(task=ONE_BALL), BODY)
     assert agent.needs_camera and not marker.exists()
     (folder / "ppo_config.json").unlink()
-    with pytest.raises(FileNotFoundError, match="ppo_config.json is missing"):
+    with pytest.raises(FileNotFoundError, match="must hold exactly one of ppo_config.json"):
         load_agent("hostile", folder / "model.zip", RLConfig(task=ONE_BALL), BODY)
 
 
@@ -97,7 +97,7 @@ def test_a_truncated_model_zip_is_not_finished_and_training_falls_back_to_the_ne
     assert not ppo_finished(config, out)
     newest = out / "checkpoints" / "model_48_steps.zip"
     newest.write_bytes(good.read_bytes()[:1000])
-    with pytest.warns(UserWarning, match="skipping a damaged PPO checkpoint"):
+    with pytest.warns(UserWarning, match="skipping a damaged checkpoint"):
         model = train_ppo(_reinforce_venv(_detector(1.0), False), config, out)
     assert model.num_timesteps == 32 and ppo_finished(config, out)  # resumed from model_32, nothing left to train
 

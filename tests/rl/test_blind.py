@@ -8,7 +8,8 @@ import json
 import numpy as np
 
 from robopain.rl.evaluation import EvaluationConfig
-from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
+from robopain.rl.ppo import PPOConfig, train_ppo
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.rl.tasks import make_policy_vec_env
 from robopain.study.rl import RL_PROFILES, RLConfig, load_agent, run_rl
 from tests.rl.test_learners import BODY, ONE_BALL, _parameters, _reinforce_venv

@@ -11,8 +11,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
 from robopain.rl.logs import env_steps, read_progress
-from robopain.rl.ppo import AnnealEntropy, PPOConfig, SB3Agent, train_ppo
+from robopain.rl.ppo import AnnealEntropy, PPOConfig, train_ppo
 from robopain.rl.reinforce import ReinforceConfig, train_reinforce
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.study.rl import RLConfig, _learner_settings, load_agent
 from tests.rl.test_learners import BODY, ONE_BALL, _reinforce_venv
 from tests.rl.test_rewards import _detector

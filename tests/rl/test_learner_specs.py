@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from robopain.rl.dqn import DQNConfig
 from robopain.rl.held_q import HeldQConfig
 from robopain.rl.learners import LEARNER_SPECS
 from robopain.rl.networks import NETWORKS
@@ -12,7 +13,7 @@ from robopain.study.rl import LEARNERS, RLConfig, _learner_config
 
 def test_every_learner_gets_its_algorithms_settings_from_its_spec():
     config = RLConfig()
-    kinds = {"reinforce": ReinforceConfig, "ppo": PPOConfig, "heldq": HeldQConfig}
+    kinds = {"reinforce": ReinforceConfig, "ppo": PPOConfig, "dqn": DQNConfig, "qrdqn": DQNConfig, "heldq": HeldQConfig}
     assert tuple(LEARNER_SPECS) == LEARNERS
     for name, spec in LEARNER_SPECS.items():
         settings = _learner_config(config, name)
@@ -22,6 +23,8 @@ def test_every_learner_gets_its_algorithms_settings_from_its_spec():
         if spec.algorithm == "ppo":
             assert settings.recurrent == spec.recurrent
             assert (settings.extractor == "combined") == (not spec.sees), name
+        if isinstance(settings, DQNConfig):
+            assert settings.algorithm == spec.algorithm, name
 
 
 def test_only_learners_that_see_feel_fear_and_held_action_q_never():

@@ -13,9 +13,10 @@ from robopain.detect.dynamics import DynamicsModel, ModelSpec
 from robopain.rl.logs import read_progress
 from robopain.rl.networks import NETWORKS, encode, frame_encoder, make_network
 from robopain.rl.observations import PolicyObservation
-from robopain.rl.ppo import PPOConfig, SB3Agent, ppo_finished, train_ppo
+from robopain.rl.ppo import PPOConfig, ppo_finished, train_ppo
 from robopain.rl.reinforce import NetworkAgent, ReinforceConfig, reinforce_finished, train_reinforce
 from robopain.rl.rewards import IntrinsicReward, IntrinsicRewardConfig, VecIntrinsicReward
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.rl.tasks import TaskConfig, make_policy_vec_env
 from robopain.study.rl import RLConfig, load_agent
 from tests.detect.test_ground_truth_boundary import WithoutGroundTruth

@@ -1,6 +1,6 @@
 """The learners of the RL study, one :class:`LearnerSpec` each: what a learner's name means.
 
-A learner is an algorithm (Monte-Carlo policy gradient, PPO or held-action Q), the network
+A learner is an algorithm (Monte-Carlo policy gradient, PPO, DQN or held-action Q), the network
 it trains, what it sees and what rewards it. The study looks a name up in
 :data:`LEARNER_SPECS` and asks the spec; nothing parses the name.
 """
@@ -18,9 +18,10 @@ class LearnerSpec:
     """One learner: ``name`` is what configs, run directories and reports call it."""
 
     name: str
-    algorithm: Literal["reinforce", "ppo", "heldq"]
-    """Monte-Carlo policy gradient (:mod:`robopain.rl.reinforce`), PPO (:mod:`robopain.rl.ppo`)
-    or held-action Q (:mod:`robopain.rl.held_q`)."""
+    algorithm: Literal["reinforce", "ppo", "dqn", "qrdqn", "heldq"]
+    """Monte-Carlo policy gradient (:mod:`robopain.rl.reinforce`), PPO (:mod:`robopain.rl.ppo`),
+    DQN or quantile-regression DQN (:mod:`robopain.rl.dqn`) or held-action Q
+    (:mod:`robopain.rl.held_q`)."""
     network: str | None = None
     """Policy gradient: its policy network (a key of :data:`robopain.rl.networks.NETWORKS`)."""
     recurrent: bool = False
@@ -47,6 +48,8 @@ LEARNER_SPECS: dict[str, LearnerSpec] = {
         LearnerSpec("ppo_lstm", "ppo", recurrent=True),
         LearnerSpec("ppo_blind", "ppo", sees=False),
         LearnerSpec("ppo_ground_truth", "ppo", reward="ground_truth"),
+        LearnerSpec("dqn_cnn", "dqn"),
+        LearnerSpec("qrdqn_cnn", "qrdqn"),
         LearnerSpec("heldq_cnn", "heldq"),
         LearnerSpec("heldq_ground_truth", "heldq", reward="ground_truth"),
     )

@@ -34,8 +34,9 @@ from robopain.provenance import provenance
 from robopain.rl.agents import ArmPolicyAgent
 from robopain.rl.bar_task import BarTaskConfig, make_bar_vec_env
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
-from robopain.rl.ppo import PPOConfig, SB3Agent, train_ppo
+from robopain.rl.ppo import PPOConfig, train_ppo
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.study.rl import learner_record
 from robopain.study.simulate import Progress
 from robopain.tables import markdown_table

@@ -7,7 +7,8 @@
    sb3-contrib PPO), ``ppo_blind`` (PPO with an MLP on proprioception and the last
    action only: no camera, no rendering, about eight times the camera learners' rate),
    ``ppo_ground_truth``: PPO on the simulator's hit count, the upper bound for
-   learning (it reads ground truth, by design); ``heldq_cnn``, held-action Q
+   learning (it reads ground truth, by design); ``dqn_cnn`` and ``qrdqn_cnn``
+   (off-policy value learning with n-step returns, :mod:`robopain.rl.dqn`); ``heldq_cnn``, held-action Q
    (:mod:`robopain.rl.held_q`: which action, held, the robot expects to hurt it least,
    learned from its pain), and ``heldq_ground_truth``, the same on ground-truth hits.
 2. **evaluate** every learner, the baselines (the five constant actions and the
@@ -32,6 +33,7 @@ from robopain.data.transitions import Progress
 from robopain.detect.detector import PerturbationDetector
 from robopain.devices import check_device_setting
 from robopain.rl.agents import AgentPolicy, BlindfoldedAgent, FixedAgent, WeaveAgent
+from robopain.rl.dqn import DQN_SETTINGS, DQNConfig, dqn_finished, load_dqn, train_dqn
 from robopain.rl.evaluation import AgentEvaluation, EvaluationConfig, evaluate_agent
 from robopain.rl.fear import FearConfig, VecFear, load_fear_anticipator
 from robopain.rl.held_q import (
@@ -47,7 +49,7 @@ from robopain.rl.held_q import (
 from robopain.rl.learners import LEARNER_SPECS
 from robopain.rl.networks import make_network
 from robopain.rl.oracle import OracleAgent, OracleConfig
-from robopain.rl.ppo import PPOConfig, SB3Agent, load_ppo, ppo_finished, train_ppo
+from robopain.rl.ppo import PPO_SETTINGS, PPOConfig, load_ppo, ppo_finished, train_ppo
 from robopain.rl.reinforce import (
     NetworkAgent,
     ReinforceConfig,
@@ -56,6 +58,7 @@ from robopain.rl.reinforce import (
     train_reinforce,
 )
 from robopain.rl.rewards import IntrinsicRewardConfig, VecIntrinsicReward
+from robopain.rl.sb3_runs import SB3Agent
 from robopain.rl.tasks import TaskConfig, Vectorization, make_policy_env, make_policy_vec_env
 from robopain.sim.video import record_video
 from robopain.study.rl_report import write_report
@@ -109,6 +112,8 @@ class RLConfig:
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(env_steps=10_000), metadata=decides("rl_train"))
     """PPO (its ``recurrent`` is set by the ``ppo_cnn`` / ``ppo_lstm`` learner; ``ppo_blind``
     uses the ``combined`` extractor: an MLP of two layers of ``widths.hidden``)."""
+    dqn: DQNConfig = field(default_factory=DQNConfig, metadata=decides("rl_train"))
+    """DQN and QRDQN (its ``algorithm`` is set by the ``dqn_cnn`` / ``qrdqn_cnn`` learner)."""
     heldq: HeldQConfig = field(default_factory=lambda: DEFAULT_HELDQ, metadata=decides("rl_train"))
     """Held-action Q (the ``heldq_cnn`` and ``heldq_ground_truth`` learners); the default is
     :data:`DEFAULT_HELDQ`."""
@@ -189,17 +194,24 @@ RL_PROFILES = Profiles(
         "blind": "rl-blind.toml",
         "fear-thesis": "rl-fear-thesis.toml",
         "heldq-thesis": "rl-heldq-thesis.toml",
+        "dqn-thesis": "rl-dqn-thesis.toml",
         "heldq-tracking": "rl-heldq-tracking.toml",
     },
 )
 """The RL study's profiles (``study/profiles``); None: the defaults."""
 
 
-def _learner_config(config: RLConfig, name: str) -> ReinforceConfig | PPOConfig | HeldQConfig:
-    """The learner's own settings: the stage's ``reinforce``, ``ppo`` or ``heldq`` table, set for ``name``."""
+LearnerConfig = ReinforceConfig | PPOConfig | DQNConfig | HeldQConfig
+"""A learner's own settings."""
+
+
+def _learner_config(config: RLConfig, name: str) -> LearnerConfig:
+    """The learner's own settings: the stage's ``reinforce``, ``ppo``, ``dqn`` or ``heldq`` table, set for ``name``."""
     spec = LEARNER_SPECS[name]
     if spec.algorithm == "heldq":
         return config.heldq
+    if spec.algorithm in ("dqn", "qrdqn"):
+        return replace(config.dqn, algorithm=spec.algorithm)
     if spec.algorithm == "reinforce":
         return replace(config.reinforce, network=spec.network)
     ppo = replace(config.ppo, recurrent=spec.recurrent)
@@ -226,7 +238,7 @@ def _learner_settings(config: RLConfig, name: str, detector: PerturbationDetecto
     )
 
 
-def _settings_record(learner: ReinforceConfig | PPOConfig | HeldQConfig) -> dict[str, Any]:
+def _settings_record(learner: LearnerConfig) -> dict[str, Any]:
     """The learner's settings as its directory records them: held-action Q's with its steps
     per round in place of its length, so that a longer run continues a shorter one."""
     return continuation_key(learner) if isinstance(learner, HeldQConfig) else asdict(learner)
@@ -238,7 +250,7 @@ def _feels_fear(config: RLConfig, name: str) -> bool:
     return config.fear.enabled and LEARNER_SPECS[name].feels_fear
 
 
-def _control_step_gamma(learner: ReinforceConfig | PPOConfig) -> float:
+def _control_step_gamma(learner: ReinforceConfig | PPOConfig | DQNConfig) -> float:
     """The learner's discount per control step (its ``gamma`` counts decisions of ``action_repeat`` steps)."""
     return learner.gamma ** (1.0 / learner.action_repeat)
 
@@ -262,9 +274,11 @@ def learner_record(out_dir: Path, settings: dict[str, Any], name: str, unchecked
     return record
 
 
-def _finished(learner: ReinforceConfig | PPOConfig | HeldQConfig, out_dir: Path) -> bool:
+def _finished(learner: LearnerConfig, out_dir: Path) -> bool:
     if isinstance(learner, HeldQConfig):
         return heldq_finished(learner, out_dir)
+    if isinstance(learner, DQNConfig):
+        return dqn_finished(learner, out_dir)
     if isinstance(learner, ReinforceConfig):
         return reinforce_finished(learner, out_dir)
     return ppo_finished(learner, out_dir)
@@ -313,42 +327,25 @@ def train_learner(
         if isinstance(learner, ReinforceConfig):
             network = train_reinforce(venv, learner, out_dir, report, config.device)
             return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
+        if isinstance(learner, DQNConfig):
+            return SB3Agent(train_dqn(venv, learner, out_dir, config.device), name, config.deterministic)
         return SB3Agent(train_ppo(venv, learner, out_dir, config.device), name, config.deterministic)
     finally:
         venv.close()
 
 
 def load_agent(name: str, path: str | Path, config: RLConfig, body: DodgeBallBody):
-    """A saved policy as an evaluation agent, for ``config.task``'s observations: a PPO
-    ``model.zip`` with the ``ppo_config.json`` its training wrote beside it, or a
+    """A saved policy as an evaluation agent, for ``config.task``'s observations: a PPO or DQN
+    ``model.zip`` with the ``ppo_config.json`` or ``dqn_config.json`` its training wrote beside it, or a
     Monte-Carlo policy-gradient or held-action Q ``checkpoint.pt``. None is unpickled: only tensors and
-    plain data are read (:func:`robopain.rl.ppo.load_weights`,
+    plain data are read (:func:`robopain.rl.sb3_runs.load_weights`,
     :func:`robopain.rl.reinforce.read_policy_checkpoint`), so a file from elsewhere cannot
     run code."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no saved policy at {path}")
     if path.suffix == ".zip":
-        settings = path.parent / "ppo_config.json"
-        if not settings.is_file():
-            raise FileNotFoundError(
-                f"{settings} is missing: a saved PPO policy is graded with the settings it was trained with, "
-                "which robopain rl run writes beside its model.zip"
-            )
-        try:
-            learner = build(PPOConfig, json.loads(settings.read_text()))
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{settings} is not valid JSON ({error})") from error
-        venv = make_policy_vec_env(config.task, body, 1, 0, camera=learner.extractor == "variant1")
-        try:
-            return SB3Agent(load_ppo(path, learner, venv), name, config.deterministic)
-        except ValueError as error:
-            raise ValueError(
-                f"{error}\n(a policy is graded on the task it was trained on: pass that task's settings, e.g. "
-                "--set task.task=... --set task.image_size=...)"
-            ) from error
-        finally:
-            venv.close()
+        return _load_sb3_agent(name, path, config, body)
     size = config.task.image_size
     if is_heldq_checkpoint(path):
         network, learner = load_heldq_network(path, (6, size, size), len(body.observed_state_labels), 5)
@@ -361,6 +358,38 @@ def load_agent(name: str, path: str | Path, config: RLConfig, body: DodgeBallBod
     except RuntimeError as error:
         raise ValueError(f"{path} does not fit the {learner.network} network of its settings ({error})") from error
     return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
+
+
+SB3_LEARNERS = {PPO_SETTINGS: (PPOConfig, load_ppo), DQN_SETTINGS: (DQNConfig, load_dqn)}
+"""The SB3 learners' settings files, each with its settings class and loader."""
+
+
+def _load_sb3_agent(name: str, path: Path, config: RLConfig, body: DodgeBallBody) -> SB3Agent:
+    """A saved SB3 ``model.zip``, graded with the settings its training wrote beside it."""
+    present = [settings for settings in SB3_LEARNERS if (path.parent / settings).is_file()]
+    if len(present) != 1:
+        raise FileNotFoundError(
+            f"{path.parent} must hold exactly one of {', '.join(SB3_LEARNERS)} (found {present or 'none'}): "
+            "a saved PPO or DQN policy is graded with the settings it was trained with, "
+            "which robopain rl run writes beside its model.zip"
+        )
+    settings = path.parent / present[0]
+    settings_class, load = SB3_LEARNERS[present[0]]
+    try:
+        learner = build(settings_class, json.loads(settings.read_text()))
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{settings} is not valid JSON ({error})") from error
+    camera = getattr(learner, "extractor", "variant1") == "variant1"
+    venv = make_policy_vec_env(config.task, body, 1, 0, camera=camera)
+    try:
+        return SB3Agent(load(path, learner, venv), name, config.deterministic)
+    except ValueError as error:
+        raise ValueError(
+            f"{error}\n(a policy is graded on the task it was trained on: pass that task's settings, e.g. "
+            "--set task.task=... --set task.image_size=...)"
+        ) from error
+    finally:
+        venv.close()
 
 
 def run_rl(
