@@ -353,7 +353,9 @@ def policy_motion(rows: tuple[tuple[str, str], ...]) -> Callable[[], str]:
         for label, path in rows:
             figures = _read(path)
             shares = ", ".join(f"{100 * share:.0f} %" for share in figures["action_share"])
-            lines.append((label, f"{figures['switch_margin']:g}", shares, f"{100 * figures['slow_share']:.0f} %",
+            margin = figures["switch_margin"]  # None: a policy other than held-action Q
+            margin = "-" if margin is None else f"{margin:g}"
+            lines.append((label, margin, shares, f"{100 * figures['slow_share']:.0f} %",
                           f"{100 * figures['near_wall_share']:.0f} %", f"{figures['hits_per_simulation']:.2f}",
                           f"{figures['hits_while_slow']} of {figures['hits']}"))  # fmt: skip
         columns = ("policy", "switch margin", "share of steps per action 0-4", "steps slower than 0.2 m/s",
@@ -498,6 +500,46 @@ def graded_seeds(baselines: str, seeds: tuple[tuple[int, str], ...], learner: st
             }
         )
     return rows
+
+
+VALIDATION_BASELINES = {
+    "thesis": "rl_thesis_validation_1m/evaluation.json",
+    "tracking": "heldq_validation/tracking_600k/evaluation.json",
+}
+"""Per task, an evaluation of the constant actions and the weave on the validation episodes."""
+
+
+def learners_on_validation(rows: tuple[tuple[str, str, str, int, str], ...]) -> Callable[[], str]:
+    """SB3 learners graded on the validation episodes (``robopain rl evaluate --episodes
+    validation``), one line per training seed: ``(task, recipe label, agent name, training
+    seed, folder)``, the folder holding the ``evaluation.json``, and the run's ``progress.csv``
+    (training minutes: to its last row, which the log writes every few episodes) and settings
+    (``dqn_config.json``), beside the best constant action and the weave of
+    :data:`VALIDATION_BASELINES` on the same episodes."""
+
+    def render() -> str:
+        lines = []
+        for task, label, agent, seed, folder in rows:
+            graded, reference = _read(f"{folder}/evaluation.json"), _read(VALIDATION_BASELINES[task])
+            if (
+                graded["episodes"] != "validation"
+                or graded["config"]["validation"] != reference["config"]["validation"]
+            ):
+                raise ValueError(f"{folder} was not graded on the validation episodes of {VALIDATION_BASELINES[task]}")
+            name, best, weave = _blind_references(reference)
+            figures, blind = graded["agents"][agent], graded["agents"].get(f"{agent}_blindfolded")
+            env_steps = _read(f"{folder}/dqn_config.json")["env_steps"]
+            with open(RESULTS / folder / "progress.csv", newline="") as handle:
+                trained = list(csv.DictReader(handle))[-1]
+            lines.append((task, label, seed, f"{figures['hits']:.3f}", f"{figures['hits'] / best:.2f}x (action {name})",
+                          f"{figures['hits'] / weave:.2f}x", f"{100 * figures['hit_free']:.1f} %",
+                          "-" if blind is None else f"{blind['hits']:.3f}", f"{env_steps:,}",
+                          f"{int(trained['time/time_elapsed']) / 60:.0f}"))  # fmt: skip
+        columns = ("task", "recipe", "training seed", "hits/sim", "x best constant", "x weave", "hit-free sims",
+                   "blindfolded hits/sim", "env steps", "training min")  # fmt: skip
+        return "\n".join(markdown_table(columns, lines))
+
+    return render
 
 
 CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] = {
@@ -1334,6 +1376,14 @@ TABLES: dict[str, Callable[[], str]] = {
             ("horizon 64, the IMU detector's pain", THESIS_IMU_MARGINS),
         ),
         "rl_thesis_validation_1m/evaluation.json",
+    ),
+    "dqn-validation": learners_on_validation(
+        (
+            ("thesis", "DQN, n-step 3", "dqn_cnn", 0, "dqn_thesis/dqn_seed0"),
+            ("thesis", "DQN, n-step 8", "dqn_cnn", 0, "dqn_thesis/dqn_n8_seed0"),
+            ("thesis", "QRDQN (25 quantiles), n-step 3", "qrdqn_cnn", 0, "dqn_thesis/qrdqn_seed0"),
+            ("tracking", "DQN, n-step 3, 600,000 env steps", "dqn_cnn", 0, "dqn_thesis/tracking_dqn_seed0"),
+        )
     ),
     "heldq-thesis-stop-seeds": heldq_seeds(
         "rl_blind_thesis/evaluation.json", THESIS_STOP_GRADED, THESIS_STOP_MARGINS, "heldq_cnn_stop_h64", "thesis"
