@@ -9,7 +9,8 @@
     python benchmarks/rl_policies.py check
 
 ``add`` copies a trained learner's policy into the repository, the optimiser's state (needed only
-to resume training) left out: a PPO learner's ``model.zip`` and ``ppo_config.json``, or a
+to resume training) left out: a PPO or DQN learner's ``model.zip`` and ``ppo_config.json`` or
+``dqn_config.json``, or a
 held-action Q learner's ``checkpoint.pt`` as ``policy.pt``; and its ``learner.json`` (the
 settings it was trained with: task, body, reward). They go into
 ``benchmarks/results/rl_policies/<task>/<learner>/seed<k>/`` and records it in
@@ -38,12 +39,14 @@ import torch
 from robopain.config import as_json_data, build
 from robopain.rl.held_q import HeldQConfig, heldq_finished, read_heldq_checkpoint
 from robopain.rl.sb3_runs import OPTIMIZER_ENTRY
+from robopain.study.rl import SB3_LEARNERS
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "benchmarks" / "results" / "rl_policies.json"
 FOLDER = ROOT / "benchmarks" / "results" / "rl_policies"
 MAX_BYTES = 5 * 1024 * 1024
-PPO_FILES = ("model.zip", "ppo_config.json")
+SB3_FILES = tuple(("model.zip", settings) for settings in SB3_LEARNERS)
+"""A PPO or a DQN learner's files: its model and the settings it was graded with."""
 HELDQ_FILES = ("checkpoint.pt",)
 
 
@@ -55,11 +58,11 @@ def add(task: str, learner: str, training_seed: int, source: Path, switch_margin
     """Copy the learner in ``source`` into the kept policies and list it in the manifest;
     ``switch_margin`` (held-action Q only) is the margin it acts with, chosen on validation
     episodes (``benchmarks/heldq_margins.py``; None: the one it trained with)."""
-    kinds = [files for files in (PPO_FILES, HELDQ_FILES) if all((source / name).is_file() for name in files)]
-    if not kinds or not (source / "learner.json").is_file():
+    kinds = [files for files in (*SB3_FILES, HELDQ_FILES) if all((source / name).is_file() for name in files)]
+    if len(kinds) != 1 or not (source / "learner.json").is_file():
         raise FileNotFoundError(
-            f"{source} holds no finished learner: it needs learner.json and either {' and '.join(PPO_FILES)} "
-            f"(PPO) or {HELDQ_FILES[0]} (held-action Q)"
+            f"{source} holds no finished learner: it needs learner.json and one of model.zip with "
+            f"{' or '.join(SB3_LEARNERS)} (PPO, DQN) or {HELDQ_FILES[0]} (held-action Q)"
         )
     recorded = json.loads((source / "learner.json").read_text())["task"]["task"]
     if recorded != task:
@@ -69,7 +72,10 @@ def add(task: str, learner: str, training_seed: int, source: Path, switch_margin
     shutil.copyfile(source / "learner.json", target / "learner.json")
     if switch_margin is not None and kinds[0] != HELDQ_FILES:
         raise ValueError("--switch-margin applies to held-action Q learners only")
-    policy = _keep_ppo(source, target) if kinds[0] == PPO_FILES else _keep_heldq(source, target, switch_margin)
+    if kinds[0] == HELDQ_FILES:
+        policy = _keep_heldq(source, target, switch_margin)
+    else:
+        policy = _keep_sb3(source, target, kinds[0][1])
     if policy.stat().st_size > MAX_BYTES:
         raise ValueError(f"{policy} is over 5 MB: too large to keep in the repository")
     _list(task, learner, training_seed, policy)
@@ -88,8 +94,8 @@ def _list(task: str, learner: str, training_seed: int, policy: Path) -> None:
     MANIFEST.write_text(json.dumps(entries, indent=2) + "\n")
 
 
-def _keep_ppo(source: Path, target: Path) -> Path:
-    shutil.copyfile(source / "ppo_config.json", target / "ppo_config.json")
+def _keep_sb3(source: Path, target: Path, settings: str) -> Path:
+    shutil.copyfile(source / settings, target / settings)
     with zipfile.ZipFile(source / "model.zip") as full, zipfile.ZipFile(target / "model.zip", "w") as kept:
         for member in full.infolist():  # the policy only: the optimiser's state is for resuming training
             if member.filename != OPTIMIZER_ENTRY:

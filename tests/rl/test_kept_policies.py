@@ -55,3 +55,35 @@ def test_act_as_keeps_a_second_policy_that_acts_otherwise_with_the_same_network(
     listed = {(e["learner"], e["training_seed"]): e["path"] for e in kept.read_manifest()}
     assert listed[("heldq_cnn_full_speeds", 3)] == "kept/tracking/heldq_cnn_full_speeds/seed3/policy.pt"
     assert load_heldq_network(source / "policy.pt", (6, 64, 64), 15, 5)[1].switch_margin == 0.3  # untouched
+
+
+def test_add_keeps_a_dqn_learner_without_its_optimiser_and_it_grades_as_trained(tmp_path, monkeypatch):
+    import zipfile
+
+    import numpy as np
+
+    from robopain.bodies import DodgeBallBody
+    from robopain.rl.dqn import train_dqn
+    from robopain.study.rl import RLConfig, load_agent
+    from tests.rl.test_dqn import TINY
+    from tests.rl.test_learners import ONE_BALL, _parameters, _reinforce_venv
+    from tests.rl.test_rewards import _detector
+
+    kept = _kept_policies()
+    monkeypatch.setattr(kept, "ROOT", tmp_path)
+    monkeypatch.setattr(kept, "FOLDER", tmp_path / "kept")
+    monkeypatch.setattr(kept, "MANIFEST", tmp_path / "kept.json")
+    source = tmp_path / "run" / "learners" / "dqn_cnn"
+    trained = train_dqn(_reinforce_venv(_detector(threshold=1.0), False), TINY, source, device="cpu")
+    (source / "learner.json").write_text(json.dumps({"task": {"task": "thesis"}, "body": {}}))
+
+    target = kept.add("thesis", "dqn_cnn", 0, source)
+
+    with zipfile.ZipFile(target / "model.zip") as archive:
+        assert "policy.optimizer.pth" not in archive.namelist()
+    agent = load_agent("dqn_cnn", target / "model.zip", RLConfig(task=ONE_BALL), DodgeBallBody())
+    for a, b in zip(_parameters(trained.policy), _parameters(agent.model.policy), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert kept.read_manifest() == [
+        {"task": "thesis", "learner": "dqn_cnn", "training_seed": 0, "path": "kept/thesis/dqn_cnn/seed0/model.zip"}
+    ]
