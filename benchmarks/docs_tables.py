@@ -602,34 +602,41 @@ def chapter5() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
-def heldq_seeds(
+def seeds_table(
     baselines: str,
     seeds: tuple[tuple[int, str], ...],
-    margins: dict[int, tuple[str, ...]],
+    margins: dict[int, tuple[str, ...]] | None,
     learner: str = "heldq_cnn",
     task: str = "tracking",
 ) -> Callable[[], str]:
-    """A held-action Q learner graded once per training seed (:func:`graded_seeds`), with the
-    switch margin each seed's validation episodes chose (which its kept policy must act
-    with); the last row is the mean ratio over training seeds."""
+    """A learner graded once per training seed (:func:`graded_seeds`); for held-action Q
+    (``margins``: each seed's ``benchmarks/heldq_margins.py`` files) with the switch margin
+    each seed's validation episodes chose, which its kept policy must act with (None: a
+    learner without one). The last row is the mean ratio over training seeds."""
 
     def render() -> str:
         rows = graded_seeds(baselines, seeds, learner)
         lines = []
         for row in rows:
             agent, blind = row["agent"], row["blindfolded"]
-            margin = chosen_margin(margins[row["seed"]])
-            if kept_margin(task, learner, row["seed"]) != margin:
-                raise ValueError(
-                    f"the kept {learner} of seed {row['seed']} does not act with its chosen margin {margin}"
-                )
-            lines.append((row["seed"], f"{margin:g}", f"{agent['hits']:.3f}", f"{agent['hits_seed_sd']:.3f}",
+            margin = []
+            if margins is not None:
+                chosen = chosen_margin(margins[row["seed"]])
+                if kept_margin(task, learner, row["seed"]) != chosen:
+                    raise ValueError(
+                        f"the kept {learner} of seed {row['seed']} does not act with its chosen margin {chosen}"
+                    )
+                margin = [f"{chosen:g}"]
+            lines.append((row["seed"], *margin, f"{agent['hits']:.3f}", f"{agent['hits_seed_sd']:.3f}",
                           f"{100 * agent['hit_free']:.1f} %", f"{row['x best constant']:.2f}", f"{row['x weave']:.2f}",
                           "" if blind is None else format(blind["hits"], ".3f")))  # fmt: skip
         mean = sum(row["x best constant"] for row in rows) / len(rows)
         weave = sum(row["x weave"] for row in rows) / len(rows)
-        lines.append((f"mean of {len(rows)}", "", "", "", "", f"{mean:.2f}", f"{weave:.2f}", ""))
-        columns = ("training seed", "switch margin (chosen on validation)", "hits/sim", "s.d. over graded seeds",
+        lines.append(
+            (f"mean of {len(rows)}", *[""] * (margins is not None), "", "", "", f"{mean:.2f}", f"{weave:.2f}", "")
+        )
+        margin_column = ["switch margin (chosen on validation)"] * (margins is not None)
+        columns = ("training seed", *margin_column, "hits/sim", "s.d. over graded seeds",
                    "hit-free sims", "x best constant", "x weave", "blindfolded hits/sim")  # fmt: skip
         return "\n".join(markdown_table(columns, lines))
 
@@ -1270,7 +1277,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "rl-blind": eight_ball_agents("rl_blind"),
     "heldq-tracking-graded": eight_ball_agents("heldq_tracking_graded"),
     "chapter5": chapter5,
-    "heldq-ground-truth-tracking-seeds": heldq_seeds(
+    "heldq-ground-truth-tracking-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1], HELDQ_GROUND_TRUTH_SEEDS, HELDQ_GROUND_TRUTH_MARGINS, learner="heldq_ground_truth"
     ),
     "heldq-default-validation": heldq_validation(
@@ -1346,22 +1353,22 @@ TABLES: dict[str, Callable[[], str]] = {
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
-    "heldq-exploring-full-speeds-seeds": heldq_seeds(
+    "heldq-exploring-full-speeds-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1],
         HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
         {seed: (f"heldq_exploring_starts/seed{seed}_full_speeds.json",) for seed in EXPLORING_SEEDS},
         learner="heldq_cnn_exploring_full_speeds",
     ),
-    "heldq-full-speeds-seeds": heldq_seeds(
+    "heldq-full-speeds-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1], HELDQ_FULL_SPEEDS_SEEDS, HELDQ_FULL_SPEEDS_MARGINS, learner="heldq_cnn_full_speeds"
     ),
-    "heldq-trained-full-speeds-seeds": heldq_seeds(
+    "heldq-trained-full-speeds-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1],
         HELDQ_TRAINED_FULL_SPEEDS_SEEDS,
         HELDQ_TRAINED_FULL_SPEEDS_MARGINS,
         learner="heldq_cnn_trained_full_speeds",
     ),
-    "heldq-trained-full-speeds-de2-seeds": heldq_seeds(
+    "heldq-trained-full-speeds-de2-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1],
         HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
         HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS,
@@ -1385,10 +1392,10 @@ TABLES: dict[str, Callable[[], str]] = {
             ("tracking", "DQN, n-step 3, 600,000 env steps", "dqn_cnn", 0, "dqn_thesis/tracking_dqn_seed0"),
         )
     ),
-    "heldq-thesis-stop-seeds": heldq_seeds(
+    "heldq-thesis-stop-seeds": seeds_table(
         "rl_blind_thesis/evaluation.json", THESIS_STOP_GRADED, THESIS_STOP_MARGINS, "heldq_cnn_stop_h64", "thesis"
     ),
-    "heldq-tracking-seeds": heldq_seeds(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
+    "heldq-tracking-seeds": seeds_table(HELDQ_TRACKING_SEEDS[0][1], HELDQ_TRACKING_SEEDS, HELDQ_TRACKING_MARGINS),
     "heldq-validation": heldq_validation(
         (
             (
