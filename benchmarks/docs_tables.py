@@ -1386,7 +1386,7 @@ TABLES: dict[str, Callable[[], str]] = {
     ),
     "dqn-validation": learners_on_validation(
         (
-            ("thesis", "DQN, n-step 3", "dqn_cnn", 0, "dqn_thesis/dqn_seed0"),
+            *(("thesis", "DQN, n-step 3", "dqn_cnn", seed, f"dqn_thesis/dqn_seed{seed}") for seed in (0, 1, 2)),
             ("thesis", "DQN, n-step 8", "dqn_cnn", 0, "dqn_thesis/dqn_n8_seed0"),
             ("thesis", "QRDQN (25 quantiles), n-step 3", "qrdqn_cnn", 0, "dqn_thesis/qrdqn_seed0"),
             ("tracking", "DQN, n-step 3, 600,000 env steps", "dqn_cnn", 0, "dqn_thesis/tracking_dqn_seed0"),
