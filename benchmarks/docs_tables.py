@@ -298,6 +298,18 @@ commitment among the three actions (``heldq.open_with_commitment=0.5``,
 THESIS_IMU_MARGINS: dict[int, tuple[str, ...]] = {seed: (f"heldq_thesis_imu/seed{seed}.json",) for seed in range(4)}
 """Validation files of the same recipe rewarded by the IMU detector's pain (seed 0 of its recipe)."""
 
+THESIS_SHIFT_SEEDS = tuple(
+    seed for seed in range(5) if (RESULTS / "heldq_thesis_shift" / f"seed{seed}.json").is_file()
+)
+"""Training seeds of the recipe with random shifts validated so far."""
+
+THESIS_SHIFT_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_thesis_shift/seed{seed}.json", f"heldq_thesis_shift/seed{seed}_wide.json")
+    for seed in THESIS_SHIFT_SEEDS
+}
+"""Validation files of the same recipe with its fit augmented by random shifts of up to 4
+pixels (``heldq.frame_shift=4``), at margins 0-0.3 and 0.45-0.6."""
+
 THESIS_STOP_GRADED = tuple(
     (seed, f"heldq_thesis_stop_graded/h64_seed{seed}/evaluation.json") for seed in THESIS_STOP_SEEDS
 )
@@ -1381,6 +1393,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("horizon 32", {seed: (f"heldq_thesis_h32/seed{seed}.json",) for seed in (0, 1)}),
             ("horizon 64, half the episodes opened by a commitment", THESIS_OPEN_MARGINS),
             ("horizon 64, the IMU detector's pain", THESIS_IMU_MARGINS),
+            ("horizon 64, random shifts of up to 4 pixels", THESIS_SHIFT_MARGINS),
         ),
         "rl_thesis_validation_1m/evaluation.json",
     ),
