@@ -298,10 +298,8 @@ commitment among the three actions (``heldq.open_with_commitment=0.5``,
 THESIS_IMU_MARGINS: dict[int, tuple[str, ...]] = {seed: (f"heldq_thesis_imu/seed{seed}.json",) for seed in range(4)}
 """Validation files of the same recipe rewarded by the IMU detector's pain (seed 0 of its recipe)."""
 
-THESIS_SHIFT_SEEDS = tuple(
-    seed for seed in range(5) if (RESULTS / "heldq_thesis_shift" / f"seed{seed}.json").is_file()
-)
-"""Training seeds of the recipe with random shifts validated so far."""
+THESIS_SHIFT_SEEDS = (0, 1, 2, 3)
+"""Training seeds of the recipe with random shifts (seed 4 not trained)."""
 
 THESIS_SHIFT_MARGINS: dict[int, tuple[str, ...]] = {
     seed: (f"heldq_thesis_shift/seed{seed}.json", f"heldq_thesis_shift/seed{seed}_wide.json")
