@@ -37,7 +37,8 @@ OPTIMIZER_ENTRY = "policy.optimizer.pth"
 
 def load_weights(model, path: str | Path) -> None:
     """Load the weights and step count of the SB3 ``.zip`` at ``path`` into ``model`` (made by
-    :func:`new_model` with the settings it was trained with).
+    its learner's builder, e.g. :func:`robopain.rl.ppo.new_model`, with the settings it was
+    trained with).
 
     Nothing is unpickled: SB3's own ``load`` would rebuild the model from the archive's
     ``data`` entry, which holds cloudpickled objects (spaces, schedules, classes) that run
