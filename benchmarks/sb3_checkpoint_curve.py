@@ -22,8 +22,9 @@ from pathlib import Path
 from robopain.atomic import write_json_atomic
 from robopain.bodies import DodgeBallBody
 from robopain.rl.evaluation import evaluate_agent
+from robopain.rl.sb3_runs import checkpoint_decisions
 from robopain.rl.tasks import TaskConfig, make_policy_env
-from robopain.study.rl import SB3_LEARNERS, RLConfig, load_agent
+from robopain.study.rl import RLConfig, load_agent, sb3_settings_file
 
 
 def checkpoint_near(run: Path, env_steps: int, action_repeat: int) -> Path:
@@ -31,7 +32,7 @@ def checkpoint_near(run: Path, env_steps: int, action_repeat: int) -> Path:
     checkpoints = list((run / "checkpoints").glob("model_*_steps.zip"))
     if not checkpoints:
         raise SystemExit(f"{run}/checkpoints holds no model_<steps>_steps.zip")
-    return min(checkpoints, key=lambda path: abs(int(path.stem.split("_")[1]) * action_repeat - env_steps))
+    return min(checkpoints, key=lambda path: abs(checkpoint_decisions(path) * action_repeat - env_steps))
 
 
 def main() -> None:
@@ -42,10 +43,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=4, help="validation seeds of 50 simulations")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    settings = [name for name in SB3_LEARNERS if (args.run / name).is_file()]
-    if len(settings) != 1:
-        raise SystemExit(f"{args.run} must hold exactly one of {', '.join(SB3_LEARNERS)}")
-    trained = json.loads((args.run / settings[0]).read_text())
+    try:
+        settings = sb3_settings_file(args.run)
+    except FileNotFoundError as error:
+        raise SystemExit(str(error)) from error
+    trained = json.loads(settings.read_text())
     config = RLConfig(task=TaskConfig(task=args.task))
     protocol = replace(config.validation, seeds=args.seeds)
     record = args.run / "learner.json"  # the body it was trained on
@@ -53,7 +55,7 @@ def main() -> None:
     chosen = [checkpoint_near(args.run, steps, trained["action_repeat"]) for steps in args.env_steps]
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
-        shutil.copyfile(args.run / settings[0], Path(scratch) / settings[0])
+        shutil.copyfile(settings, Path(scratch) / settings.name)
         for path in [*chosen, args.run / "model.zip"]:
             graded = Path(scratch) / "model.zip"  # beside the settings, as rl evaluate reads a saved policy
             shutil.copyfile(path, graded)

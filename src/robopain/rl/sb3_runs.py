@@ -85,12 +85,15 @@ class AtomicCheckpoints(BaseCallback):
         return True
 
 
+def checkpoint_decisions(path: Path) -> int:
+    """The decisions (SB3's ``num_timesteps``) a ``model_<decisions>_steps.zip`` checkpoint was saved at."""
+    return int(path.stem.split("_")[1])
+
+
 def saved_models(out_dir: Path) -> list[Path]:
     """What a PPO run in ``out_dir`` can resume from, newest first: ``model.zip``, then its checkpoints."""
     final = out_dir / "model.zip"
-    checkpoints = sorted(
-        (out_dir / "checkpoints").glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]), reverse=True
-    )
+    checkpoints = sorted((out_dir / "checkpoints").glob("model_*_steps.zip"), key=checkpoint_decisions, reverse=True)
     return [final] * final.is_file() + checkpoints
 
 

@@ -364,17 +364,23 @@ SB3_LEARNERS = {PPO_SETTINGS: (PPOConfig, load_ppo), DQN_SETTINGS: (DQNConfig, l
 """The SB3 learners' settings files, each with its settings class and loader."""
 
 
-def _load_sb3_agent(name: str, path: Path, config: RLConfig, body: DodgeBallBody) -> SB3Agent:
-    """A saved SB3 ``model.zip``, graded with the settings its training wrote beside it."""
-    present = [settings for settings in SB3_LEARNERS if (path.parent / settings).is_file()]
+def sb3_settings_file(folder: Path) -> Path:
+    """The one SB3 settings file (a key of :data:`SB3_LEARNERS`) in ``folder``, or a
+    FileNotFoundError saying which are there."""
+    present = [settings for settings in SB3_LEARNERS if (folder / settings).is_file()]
     if len(present) != 1:
         raise FileNotFoundError(
-            f"{path.parent} must hold exactly one of {', '.join(SB3_LEARNERS)} (found {present or 'none'}): "
+            f"{folder} must hold exactly one of {', '.join(SB3_LEARNERS)} (found {present or 'none'}): "
             "a saved PPO or DQN policy is graded with the settings it was trained with, "
             "which robopain rl run writes beside its model.zip"
         )
-    settings = path.parent / present[0]
-    settings_class, load = SB3_LEARNERS[present[0]]
+    return folder / present[0]
+
+
+def _load_sb3_agent(name: str, path: Path, config: RLConfig, body: DodgeBallBody) -> SB3Agent:
+    """A saved SB3 ``model.zip``, graded with the settings its training wrote beside it."""
+    settings = sb3_settings_file(path.parent)
+    settings_class, load = SB3_LEARNERS[settings.name]
     try:
         learner = build(settings_class, json.loads(settings.read_text()))
     except json.JSONDecodeError as error:
