@@ -422,6 +422,28 @@ def thesis_plans() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+THESIS_BALL_COUNTS = (1, 2, 4, 8)
+"""The ball counts of ``thesis_plans/validation_ballsN.json`` (``thesis_plans.py --num-balls N``)."""
+
+
+def thesis_plans_balls() -> str:
+    """Per number of balls on the thesis launch (the scenes of a curriculum over them), how
+    often each plan is hit and how often the detector flags a step."""
+    plan_names = ("full right", "full left", "full right for 60 steps, then stop", "stand still")
+    lines = []
+    for balls in THESIS_BALL_COUNTS:
+        plans = _read(f"thesis_plans/validation_balls{balls}.json")["plans"]
+        lines.append((
+            str(balls),
+            *(f"{plans[name]['hits per simulation']:.3f} ({100 * plans[name]['simulations hit']:.1f} %)"
+              for name in plan_names),
+            " / ".join(f"{plans[name]['flagged steps per episode']:.2f}" for name in plan_names),
+        ))  # fmt: skip
+    columns = ("balls", *(f"{name}: hits/sim (simulations hit)" for name in plan_names),
+               "flagged steps per episode (same order)")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 PAIN_RECALL_FILES = (
     ("15-D state (the default)", "pain_recall_thesis.json"),
     ("15-D state, half the threshold", "pain_recall_thesis_half_threshold.json"),
@@ -1343,6 +1365,7 @@ TABLES: dict[str, Callable[[], str]] = {
     ),
     "heldq-labels": heldq_labels,
     "thesis-plans": thesis_plans,
+    "thesis-plans-balls": thesis_plans_balls,
     "pain-recall": pain_recall,
     "opening-choice": opening_choice,
     "heldq-motion": policy_motion(

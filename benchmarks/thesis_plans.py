@@ -1,14 +1,17 @@
 """What the thesis task asks of a learner: one choice of direction at the start, measured with plans.
 
     python benchmarks/thesis_plans.py [--detector runs/default/detect/detector.pt] [--episodes 200] \\
-        [--first-seed 60000] [--stop-after 40 60] [--horizons 48 64 96] [--threshold-scale 1.0] [--json FILE]
+        [--first-seed 60000] [--stop-after 40 60] [--horizons 48 64 96] [--threshold-scale 1.0] \\
+        [--num-balls 8] [--json FILE]
 
 Plays the thesis task's first ``--episodes`` validation episodes (reset seeds from 60,000;
 ``--first-seed 40000 --episodes 500``: the graded episodes, for a plan chosen on the
 validation ones) with
 open-loop plans on a state-only env rewarded by the detector's pain: full right and full left
 held to the end, and full right or full left for ``--stop-after`` control steps, then standing
-still. For each plan: ground-truth hits per simulation, the detector's flagged steps per
+still, and standing still throughout. ``--num-balls`` plays the task with fewer (or more)
+balls, the scenes of a curriculum over the number of balls (``heldq.curriculum_balls``).
+For each plan: ground-truth hits per simulation, the detector's flagged steps per
 episode and when they come. Then, for each mirrored pair (right or left), two per-episode
 choices of direction, both clairvoyant, as bounds:
 
@@ -77,26 +80,32 @@ def main() -> None:
     parser.add_argument("--stop-after", type=int, nargs="+", default=[40, 60], help="control steps before stopping")
     parser.add_argument("--horizons", type=int, nargs="+", default=[48, 64, 96], help="pain horizons (control steps)")
     parser.add_argument("--threshold-scale", type=float, default=1.0, help="IntrinsicRewardConfig.threshold_scale")
+    parser.add_argument("--num-balls", type=int, default=8, help="balls per episode (the task has 8)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    if args.episodes < 1 or min(args.stop_after) < 1 or min(args.horizons) < 1:
-        parser.error("--episodes, --stop-after and --horizons take positive counts")
+    if args.episodes < 1 or args.num_balls < 1 or min(args.stop_after) < 1 or min(args.horizons) < 1:
+        parser.error("--episodes, --num-balls, --stop-after and --horizons take positive counts")
     torch.set_num_threads(1)
     detector = PerturbationDetector.load(args.detector)
-    task = TaskConfig(task="thesis")
+    task = TaskConfig(task="thesis", num_balls=args.num_balls)
     env = IntrinsicReward(task.make_env(detector.env_config(), camera=False), detector,
                           IntrinsicRewardConfig(threshold_scale=args.threshold_scale))  # fmt: skip
     steps = int(np.ceil(env.unwrapped.config.time_limit / env.unwrapped.config.control_period)) + 10
     seeds = range(args.first_seed, args.first_seed + args.episodes)
+
+    def played(actions: np.ndarray) -> dict[str, list | np.ndarray]:
+        episodes = [play(env, actions, seed) for seed in seeds]
+        return {"flags": [f for f, _ in episodes], "hits": np.array([h.sum() for _, h in episodes]),
+                "hit steps": np.concatenate([np.flatnonzero(h) for _, h in episodes])}  # fmt: skip
+
     plans, pairs = {}, []
     for stop_after in (None, *args.stop_after):
         suffix = "" if stop_after is None else f" for {stop_after} steps, then stop"
         names = (f"full right{suffix}", f"full left{suffix}")
         for name, direction in zip(names, (FULL_RIGHT, FULL_LEFT), strict=True):
-            played = [play(env, plan_actions(direction, stop_after, steps), seed) for seed in seeds]
-            plans[name] = {"flags": [f for f, _ in played], "hits": np.array([h.sum() for _, h in played]),
-                           "hit steps": np.concatenate([np.flatnonzero(h) for _, h in played])}  # fmt: skip
+            plans[name] = played(plan_actions(direction, stop_after, steps))
         pairs.append(names)
+    plans["stand still"] = played(plan_actions(STOP, None, steps))
     report = {"task": task.describe(), "detector": str(args.detector), "threshold_scale": args.threshold_scale,
               "first_seed": args.first_seed, "episodes": args.episodes, "plans": {}, "choices": []}  # fmt: skip
     for name, plan in plans.items():

@@ -363,6 +363,68 @@ def test_heldq_settings_are_checked():
         HeldQConfig(commit_actions=(0, 0))
     with pytest.raises(ValueError, match="open_with_commitment"):
         HeldQConfig(open_with_commitment=1.5)
+    for balls in ((0,), (2, True), (1.5,)):
+        with pytest.raises(ValueError, match="curriculum_balls must be ball counts"):
+            HeldQConfig(rounds=3, curriculum_balls=balls)
+    with pytest.raises(ValueError, match="leave at least the last round"):
+        HeldQConfig(rounds=2, curriculum_balls=(1, 2))
+
+
+class _ClosingVecEnv(ScriptedVecEnv):
+    """A scripted env that remembers whether it was closed."""
+
+    closed = False
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_a_curriculum_collects_its_rounds_on_envs_with_its_balls_then_on_the_task(tmp_path):
+    config = HeldQConfig(env_steps=3 * 240, rounds=3, num_envs=2, horizon=4, action_repeat=2, epochs=1,
+                         curriculum_balls=(1, 1))  # fmt: skip
+    task_env, built = _ClosingVecEnv(num_envs=2, seed=1), {}
+
+    def with_balls(balls: int) -> VecEnv:
+        built[balls] = _ClosingVecEnv(num_envs=2, seed=2)
+        return built[balls]
+
+    with pytest.raises(ValueError, match="needs venv_with_balls"):
+        train_heldq(task_env, config, tmp_path / "refused")
+    train_heldq(task_env, config, tmp_path / "run", venv_with_balls=with_balls)
+    assert list(built) == [1]  # rounds 1 and 2 share one env with the curriculum's ball count
+    assert [len(taken) for taken in built[1].taken] == [240, 240]  # two rounds of 120 steps per env
+    assert [len(taken) for taken in task_env.taken] == [120, 120]  # the last round on the task's env
+    assert built[1].closed and not task_env.closed  # the caller closes its own env
+    assert sorted(set(read_samples(tmp_path / "run" / "samples.npz")["round"])) == [1, 2, 3]
+
+
+def test_without_a_curriculum_no_other_env_is_built_and_passing_a_builder_changes_nothing(tmp_path):
+    config = HeldQConfig(env_steps=2 * 240, rounds=2, num_envs=2, horizon=4, action_repeat=2, epochs=1)
+    unused = lambda balls: pytest.fail("no curriculum round builds an env")  # noqa: E731
+    first = train_heldq(ScriptedVecEnv(num_envs=2, seed=1), config, tmp_path / "a", venv_with_balls=unused)
+    second = train_heldq(ScriptedVecEnv(num_envs=2, seed=1), config, tmp_path / "b")
+    for a, b in zip(_parameters(first), _parameters(second), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_rl_stage_builds_a_curriculum_rounds_envs_with_its_balls(tmp_path, monkeypatch):
+    import robopain.study.rl as study_rl
+    from robopain.study.rl import train_learner
+
+    balls_built = []
+    building = study_rl.make_policy_vec_env
+
+    def recording(task, *args, **kwargs):
+        balls_built.append(task.num_balls)
+        return building(task, *args, **kwargs)
+
+    monkeypatch.setattr(study_rl, "make_policy_vec_env", recording)
+    heldq = HeldQConfig(env_steps=2 * 120, rounds=2, num_envs=2, horizon=4, action_repeat=2, epochs=1,
+                        curriculum_balls=(2,))  # fmt: skip
+    config = RLConfig(task=ONE_BALL, learners=("heldq_cnn",), heldq=heldq)
+    train_learner(config, "heldq_cnn", _detector(threshold=1.0), tmp_path)
+    assert balls_built == [1, 2]  # the task's env, then round 1's with the curriculum's two balls
+    assert heldq_finished(heldq, tmp_path)
 
 
 def test_the_rl_stage_trains_grades_and_reloads_both_held_action_q_learners(tmp_path):

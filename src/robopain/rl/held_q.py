@@ -70,6 +70,7 @@ from robopain.checkpoint import read_torch_file
 from robopain.config import as_json_data, build
 from robopain.devices import module_device, resolve_device
 from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
+from robopain.rl.frame_stack import FrameStacker, VecFrameStacker, stacked_frame_shape
 from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
 
 HINT = "train one with robopain rl run (learner heldq_cnn)"
@@ -131,6 +132,13 @@ class HeldQConfig:
     (and always with 0) free play of the usual uniform length comes first, which opens with
     a commitment in only ``1 / (explore_decisions + 1)`` of the episodes. For tasks whose
     first decision matters most (the thesis task: every ball is fired at t = 0)."""
+    curriculum_balls: tuple[int, ...] = ()
+    """A curriculum over the number of balls: round ``k``'s episodes (``k`` from 1) have
+    ``curriculum_balls[k - 1]`` balls, and the rounds after the last entry the task's own
+    number (empty: the task's number throughout). ``(2, 4)`` on an eight-ball task trains
+    round 1 on two balls, round 2 on four and the rest on eight. Every round's samples stay
+    in the fit: each label is exact for "hold a from s" in the scene it came from. At least
+    the last round is the task's own."""
     epochs: int = 8
     """Passes over all training samples so far after each round."""
     frame_shift: int = 0
@@ -138,6 +146,12 @@ class HeldQConfig:
     training sample's frames move by a random whole-pixel offset of up to this many pixels
     along each image axis, both frames alike, the edge pixels repeated into the gap; 0:
     none. Held-out scores and the policy read the frames as they are."""
+    frame_stack: int = 2
+    """Camera frames the network sees: the current one and those before it, ``frame_stride``
+    control steps apart (:mod:`robopain.rl.frame_stack`); 2 and 1: the policy observation's
+    own previous and current frame. Another stack renders every step's frame."""
+    frame_stride: int = 1
+    """Control steps between two stacked frames."""
     holdout_envs: int = 1
     """The samples of the last this many envs are not trained on: ``progress.csv`` logs the
     network's loss and accuracy on them (0: train on every sample)."""
@@ -148,7 +162,8 @@ class HeldQConfig:
 
     def __post_init__(self) -> None:
         require_action_repeat(self.action_repeat)
-        whole_numbers = ("env_steps", "rounds", "num_envs", "horizon", "samples_per_hold", "epochs", "batch_size")
+        whole_numbers = ("env_steps", "rounds", "num_envs", "horizon", "samples_per_hold", "epochs", "batch_size",
+                         "frame_stack", "frame_stride")  # fmt: skip
         for name in (*whole_numbers, "improve_window"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -167,6 +182,14 @@ class HeldQConfig:
             indices = all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in actions)
             if not indices or len(set(actions)) < len(actions):
                 raise ValueError(f"heldq.{name} must be distinct action indices >= 0, got {list(actions)!r}")
+        balls = self.curriculum_balls
+        if not all(isinstance(b, int) and not isinstance(b, bool) and b >= 1 for b in balls):
+            raise ValueError(f"heldq.curriculum_balls must be ball counts >= 1, got {list(balls)!r}")
+        if len(balls) >= self.rounds:
+            raise ValueError(
+                f"heldq.curriculum_balls names {len(balls)} rounds of the {self.rounds} there are; "
+                "leave at least the last round to the task itself (raise heldq.rounds or name fewer)"
+            )
         if not 0.0 <= self.open_with_commitment <= 1.0:
             raise ValueError(f"heldq.open_with_commitment must lie in [0, 1], got {self.open_with_commitment}")
         if self.explore_decisions < 0:
@@ -178,6 +201,11 @@ class HeldQConfig:
                 raise ValueError(f"heldq.{name} must lie in [0, 1), got {getattr(self, name)}")
         if not self.learning_rate > 0:
             raise ValueError(f"heldq.learning_rate must be > 0, got {self.learning_rate}")
+
+    @property
+    def restacks_frames(self) -> bool:
+        """Whether the network sees frames other than the policy observation's two (``frame_stack``)."""
+        return (self.frame_stack, self.frame_stride) != (2, 1)
 
 
 class _Collector:
@@ -214,7 +242,7 @@ class _Collector:
         self.pending: list[list[list]] = [[] for _ in range(n)]
         """Per env, the samples of its commitment still being labelled: ``[observation, action, steps left, hurt]``."""
         self.samples: dict[str, list] = {key: [] for key in SAMPLE_KEYS}
-        self.skips_frames = _can_skip_frames(venv)
+        self.skips_frames = not config.restacks_frames and _can_skip_frames(venv)  # a stack reads every frame
         self.frames_wanted = np.ones(n, dtype=bool)
 
     def _free_decisions(self, n: int) -> np.ndarray:
@@ -401,21 +429,27 @@ class HeldQAgent:
     def __init__(self, network: PolicyNetwork, name: str, config: HeldQConfig) -> None:
         self.network, self.name, self.config = network.eval(), name, config
         self._repeat = RepeatedActions(config.action_repeat)
+        self._stacker = FrameStacker(config.frame_stack, config.frame_stride) if config.restacks_frames else None
 
     def attach(self, envs) -> None:
         """A learned policy ignores its envs."""
         self._repeat.reset()
+        if self._stacker is not None:
+            self._stacker = FrameStacker(self.config.frame_stack, self.config.frame_stride)
 
     def seed(self, seed: int) -> None:
         """The greedy policy is deterministic."""
 
     def act(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
+        if self._stacker is not None:  # every step's frame enters the stack
+            observations = {**observations, "frames": self._stacker(observations["frames"], episode_starts)}
         return self._repeat.act(self._decide, observations, episode_starts)
 
     def frames_read_next(self) -> bool:
         """Whether the next observations' frames may be read: at the next decision, as its
-        current frames, or at the one after the next step, as its previous ones."""
-        return self._repeat.decides_within(2)
+        current frames, or at the one after the next step, as its previous ones; with a stack
+        of other frames (``frame_stack``), always."""
+        return self._stacker is not None or self._repeat.decides_within(2)
 
     def _decide(self, observations: dict[str, np.ndarray], episode_starts: np.ndarray) -> np.ndarray:
         return greedy_actions(self.network, observations, self.config.switch_margin, self.config.policy_actions)
@@ -542,11 +576,12 @@ def is_heldq_checkpoint(path: str | Path) -> bool:
 def load_heldq_network(
     path: str | Path, frame_shape: tuple[int, int, int], state_size: int, num_actions: int
 ) -> tuple[PolicyNetwork, HeldQConfig]:
-    """The network of a held-action Q checkpoint for frames ``frame_shape`` and a state of
+    """The network of a held-action Q checkpoint for policy observations of frames ``frame_shape``
+    (``(6, H, W)``; the network sees its own stack of them, ``frame_stack``) and a state of
     ``state_size``, and its settings; a ValueError if it does not fit them."""
     saved = read_heldq_checkpoint(path)
     config = build(HeldQConfig, saved["heldq"])
-    network = make_heldq_network(config, frame_shape, state_size, num_actions)
+    network = make_heldq_network(config, stacked_frame_shape(frame_shape, config.frame_stack), state_size, num_actions)
     try:
         network.load_state_dict(saved["network"])
     except RuntimeError as error:
@@ -593,23 +628,38 @@ def make_heldq_network(config: HeldQConfig, frame_shape, state_size: int, num_ac
     return make_network("cnn", tuple(frame_shape), state_size, num_actions, config.widths)
 
 
+def curriculum_round_balls(config: HeldQConfig, round_number: int) -> int | None:
+    """The number of balls of round ``round_number``'s (from 1) episodes under
+    ``config.curriculum_balls``; None: the task's own."""
+    if round_number <= len(config.curriculum_balls):
+        return config.curriculum_balls[round_number - 1]
+    return None
+
+
 def train_heldq(
     venv: VecEnv,
     config: HeldQConfig,
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
     device: str = "auto",
+    venv_with_balls: Callable[[int], VecEnv] | None = None,
 ) -> PolicyNetwork:
     """Train held-action Q on ``venv`` (policy observations with frames, a reward whose
     negative steps hurt) into ``out_dir``, resuming after its last finished round; returns
     the network, on the CPU. ``progress(env_steps, config.env_steps)`` after each round.
-    The network collects and fits on ``device`` (:mod:`robopain.devices`)."""
+    The network collects and fits on ``device`` (:mod:`robopain.devices`).
+    ``venv_with_balls(n)`` builds the env of a curriculum round (``config.curriculum_balls``):
+    ``venv``'s task, observations and reward with ``n`` balls; this function closes it after
+    its rounds. Each env a run switches to is seeded ``config.seed + 1000 * rounds done``
+    and reset, as ``venv`` is when a run starts or resumes."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if venv.num_envs != config.num_envs:
         raise ValueError(f"venv has {venv.num_envs} envs, heldq.num_envs is {config.num_envs}")
+    if config.curriculum_balls and venv_with_balls is None:
+        raise ValueError("heldq.curriculum_balls needs venv_with_balls, which builds the curriculum's envs")
     torch.manual_seed(config.seed)
-    space = venv.observation_space
+    space = _network_view(venv, config).observation_space
     num_actions = int(venv.action_space.n)
     network = make_heldq_network(config, space["frames"].shape, space["state"].shape[0], num_actions)
     network.to(resolve_device(device))
@@ -634,31 +684,85 @@ def train_heldq(
         return network.to("cpu")
     generator = torch.Generator().manual_seed(config.seed)
     per_round = config.env_steps // config.rounds
-    venv.seed(config.seed + 1000 * counters["rounds"])
-    observations = venv.reset()
-    while counters["rounds"] < config.rounds:
-        round_number = counters["rounds"] + 1
-        rng = np.random.default_rng([config.seed, counters["rounds"]])
+    envs = _RoundEnvs(venv, venv_with_balls, partial(_network_view, config=config))
+    try:
+        while counters["rounds"] < config.rounds:
+            round_number = counters["rounds"] + 1
+            rng = np.random.default_rng([config.seed, counters["rounds"]])
+            round_venv, observations = envs.for_round(curriculum_round_balls(config, round_number), config.seed,
+                                                      counters["rounds"])  # fmt: skip
 
-        margin = config.improve_switch_margin if improving(config, round_number) else config.switch_margin
-        started = time.monotonic()
-        greedy = partial(greedy_actions, network, switch_margin=margin, actions=config.policy_actions)
-        behaviour = greedy if round_number > 1 else None
-        collector = _Collector(venv, config, rng, behaviour, improving(config, round_number), round_number)
-        observations = collector.run(observations, per_round)
-        samples = _concatenate(samples, collector.arrays())
-        _write_samples(samples_path, samples)
-        collected = time.monotonic()
-        training, held_out = split(fitted_samples(samples, config, round_number), config)
-        loss = fit(network, optimiser, training, config, generator)
-        seconds = (collected - started, time.monotonic() - collected)
-        counters = {"rounds": counters["rounds"] + 1, "env_steps": counters["env_steps"] + per_round}
-        payload = {"heldq": settings, "network": network.state_dict(), "optimiser": optimiser.state_dict()}
-        _save(checkpoint, {**payload, "counters": counters})
-        _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out), seconds)
-        if progress is not None:
-            progress(counters["env_steps"], config.env_steps)
+            margin = config.improve_switch_margin if improving(config, round_number) else config.switch_margin
+            started = time.monotonic()
+            greedy = partial(greedy_actions, network, switch_margin=margin, actions=config.policy_actions)
+            behaviour = greedy if round_number > 1 else None
+            collector = _Collector(round_venv, config, rng, behaviour, improving(config, round_number), round_number)
+            envs.observations = collector.run(observations, per_round)
+            samples = _concatenate(samples, collector.arrays())
+            _write_samples(samples_path, samples)
+            collected = time.monotonic()
+            training, held_out = split(fitted_samples(samples, config, round_number), config)
+            loss = fit(network, optimiser, training, config, generator)
+            seconds = (collected - started, time.monotonic() - collected)
+            counters = {"rounds": counters["rounds"] + 1, "env_steps": counters["env_steps"] + per_round}
+            payload = {"heldq": settings, "network": network.state_dict(), "optimiser": optimiser.state_dict()}
+            _save(checkpoint, {**payload, "counters": counters})
+            _log(out_dir / "progress.csv", counters, samples, loss, score(network, held_out), seconds)
+            if progress is not None:
+                progress(counters["env_steps"], config.env_steps)
+    finally:
+        envs.close_curriculum()
     return network.to("cpu")
+
+
+def _network_view(venv: VecEnv, config: HeldQConfig) -> VecEnv:
+    """``venv`` with the frames the network sees (``config.frame_stack``)."""
+    if not config.restacks_frames:
+        return venv
+    return VecFrameStacker(venv, config.frame_stack, config.frame_stride)
+
+
+class _RoundEnvs:
+    """The env each round collects on: ``venv``, or for a curriculum round with ``balls``
+    balls one that ``venv_with_balls(balls)`` builds (closed when the run moves on), each as
+    ``view`` shows it to the network. Rounds on the same env carry its observations over; an
+    env switched to is seeded and reset."""
+
+    def __init__(
+        self,
+        venv: VecEnv,
+        venv_with_balls: Callable[[int], VecEnv] | None,
+        view: Callable[[VecEnv], VecEnv],
+    ) -> None:
+        self.venv, self.venv_with_balls, self.view = venv, venv_with_balls, view
+        self.active: VecEnv | None = None
+        self.balls: int | None = None
+        self.observations: dict[str, np.ndarray] | None = None
+
+    def for_round(self, balls: int | None, seed: int, rounds_done: int) -> tuple[VecEnv, dict[str, np.ndarray]]:
+        """The env of a round with ``balls`` balls (None: the task's own) and its observations."""
+        if self.active is None or balls != self.balls:
+            self.close_curriculum()
+            self.active, self.balls = self.view(self.venv if balls is None else self._build(balls)), balls
+            self.active.seed(seed + 1000 * rounds_done)
+            self.observations = self.active.reset()
+        return self.active, self.observations
+
+    def _build(self, balls: int) -> VecEnv:
+        built = self.venv_with_balls(balls)
+        if built.num_envs != self.venv.num_envs or built.observation_space != self.venv.observation_space:
+            built.close()
+            raise ValueError(
+                f"the curriculum's env with {balls} balls has other envs or observations than the task's; "
+                "venv_with_balls must build the task's env with another number of balls"
+            )
+        return built
+
+    def close_curriculum(self) -> None:
+        """Close the active env if a curriculum round built it (the caller closes ``venv``)."""
+        if self.active is not None and self.balls is not None:
+            self.active.close()
+        self.active = None
 
 
 def _save(path: Path, payload: dict[str, Any]) -> None:

@@ -312,18 +312,28 @@ def train_learner(
         env_kwargs["start_x_spread"] = config.training_start_spread
     body = detector.env_config()
     camera = spec.sees
-    venv = make_policy_vec_env(
-        config.task, body, learner.num_envs, learner.seed, config.vectorization, camera, **env_kwargs
-    )
-    if not ground_truth:
-        venv = VecIntrinsicReward(venv, detector, config.reward)
-    if _feels_fear(config, name):
-        anticipator = load_fear_anticipator(config.fear, config.task.image_size)
-        venv = VecFear(venv, anticipator, config.fear, _control_step_gamma(learner))
+
+    def training_venv(task: TaskConfig):
+        venv = make_policy_vec_env(
+            task, body, learner.num_envs, learner.seed, config.vectorization, camera, **env_kwargs
+        )
+        if not ground_truth:
+            venv = VecIntrinsicReward(venv, detector, config.reward)
+        if _feels_fear(config, name):
+            anticipator = load_fear_anticipator(config.fear, task.image_size)
+            venv = VecFear(venv, anticipator, config.fear, _control_step_gamma(learner))
+        return venv
+
+    venv = training_venv(config.task)
     report = None if progress is None else (lambda done, total: progress(f"train {name}", done, total))
     try:
         if isinstance(learner, HeldQConfig):
-            return HeldQAgent(train_heldq(venv, learner, out_dir, report, config.device), name, learner)
+
+            def with_balls(balls: int):  # a curriculum round's env (heldq.curriculum_balls)
+                return training_venv(replace(config.task, num_balls=balls))
+
+            network = train_heldq(venv, learner, out_dir, report, config.device, with_balls)
+            return HeldQAgent(network, name, learner)
         if isinstance(learner, ReinforceConfig):
             network = train_reinforce(venv, learner, out_dir, report, config.device)
             return NetworkAgent(network, name, config.deterministic, learner.action_repeat)
