@@ -575,6 +575,21 @@ def test_a_learner_record_leaves_the_policy_iteration_settings_to_the_checkpoint
         learner_record(tmp_path, {**improving, "settings": {"horizon": 48}}, "heldq_cnn", IMPROVEMENT_SETTINGS)
 
 
+def test_a_learner_record_written_before_a_setting_existed_resumes_at_that_settings_default(tmp_path):
+    import json
+
+    from robopain.study.rl import learner_record
+
+    defaults = {"horizon": 48, "frame_stack": 2}
+    (tmp_path / "learner.json").write_text(json.dumps({"learner": "heldq_cnn", "settings": {"horizon": 64}}))
+    today = {"learner": "heldq_cnn", "settings": {"horizon": 64, "frame_stack": 2}}
+    assert learner_record(tmp_path, today, "heldq_cnn", defaults=defaults) == tmp_path / "learner.json"
+    with pytest.raises(ValueError, match="other settings"):  # the record's run trained at the default
+        learner_record(tmp_path, {**today, "settings": {"horizon": 64, "frame_stack": 4}}, "heldq_cnn", (), defaults)
+    with pytest.raises(ValueError, match="other settings"):  # without defaults, a missing setting differs
+        learner_record(tmp_path, today, "heldq_cnn")
+
+
 def test_a_policy_trained_on_the_imu_detectors_pain_loads_for_grading_on_either_body(tmp_path):
     """The policy reads the env's ``state`` observation, not the detector's IMU window."""
     imu_body = DodgeBallBody(imu=True)

@@ -255,17 +255,23 @@ def _control_step_gamma(learner: ReinforceConfig | PPOConfig | DQNConfig) -> flo
     return learner.gamma ** (1.0 / learner.action_repeat)
 
 
-def learner_record(out_dir: Path, settings: dict[str, Any], name: str, unchecked: tuple[str, ...] = ()) -> Path:
+def learner_record(
+    out_dir: Path,
+    settings: dict[str, Any],
+    name: str,
+    unchecked: tuple[str, ...] = (),
+    defaults: dict[str, Any] | None = None,
+) -> Path:
     """``out_dir/learner.json``, the settings a learner's directory was trained with; a
     directory that records other settings is refused (its run cannot be resumed). The
-    learner settings named in ``unchecked`` are left to the learner's own checkpoint to check."""
+    learner settings named in ``unchecked`` are left to the learner's own checkpoint to check.
+    ``defaults`` (the learner settings' record of a default config) stand in for settings a
+    record lacks: those added since it was written, which every earlier run trained at."""
     record = out_dir / "learner.json"
 
     def compared(recorded: dict[str, Any]) -> dict[str, Any]:
-        if not unchecked:
-            return recorded
-        learner = {k: v for k, v in recorded.get("settings", {}).items() if k not in unchecked}
-        return {**recorded, "settings": learner}
+        learner = {**(defaults or {}), **recorded.get("settings", {})}
+        return {**recorded, "settings": {k: v for k, v in learner.items() if k not in unchecked}}
 
     if record.is_file() and compared(json.loads(record.read_text())) != compared(settings):
         raise ValueError(
@@ -298,7 +304,8 @@ def train_learner(
     settings = _learner_settings(config, name, detector)
     # held-action Q's checkpoint says whether a run may turn to policy iteration after its finished rounds
     unchecked = IMPROVEMENT_SETTINGS if isinstance(learner, HeldQConfig) else ()
-    record = learner_record(out_dir, settings, name, unchecked)
+    defaults = as_json_data(_settings_record(type(learner)()))
+    record = learner_record(out_dir, settings, name, unchecked, defaults)
     if not train and not (record.is_file() and _finished(learner, out_dir)):
         raise FileNotFoundError(
             f"no finished learner {name!r} in {out_dir}: train it first (robopain rl run, same settings and --out)"
