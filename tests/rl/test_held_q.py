@@ -319,6 +319,22 @@ def test_an_interrupted_heldq_run_resumes_after_its_last_round(tmp_path):
     assert [line.split(",")[0] for line in (tmp_path / "progress.csv").read_text().splitlines()] == ["round", "1", "2"]
 
 
+def test_a_run_stopped_between_writing_a_rounds_samples_and_its_checkpoint_collects_that_round_once(tmp_path):
+    config = HeldQConfig(env_steps=2 * 240, rounds=2, num_envs=2, horizon=4, action_repeat=2, epochs=1)
+    with pytest.raises(_Stop):
+        train_heldq(ScriptedVecEnv(num_envs=2), config, tmp_path, _stop_after_first_round)
+    written = read_samples(tmp_path / "samples.npz")  # as if round 2's samples were written, then the run stopped
+    orphans = {key: value[:5] for key, value in written.items()}
+    orphans["round"] = np.full(5, 2)
+    np.savez(tmp_path / "samples.npz", **{k: np.concatenate((written[k], orphans[k])) for k in SAMPLE_KEYS})
+    train_heldq(ScriptedVecEnv(num_envs=2), config, tmp_path)
+    resumed = read_samples(tmp_path / "samples.npz")
+    np.testing.assert_array_equal(resumed["frames"][: len(written["action"])], written["frames"])
+    second = resumed["round"] == 2
+    assert 0 < second.sum() == len(resumed["action"]) - len(written["action"])  # round 2 collected once, anew
+    assert not np.array_equal(resumed["state"][second][:5], orphans["state"])
+
+
 def test_heldq_reads_no_detector_on_ground_truth_and_no_fear():
     config = RLConfig(fear=FearConfig(anticipator="runs/x/stateful.pt"), learners=("heldq_cnn", "heldq_ground_truth"))
     assert not _feels_fear(config, "heldq_cnn") and not _feels_fear(config, "heldq_ground_truth")

@@ -383,6 +383,14 @@ def read_samples(path: Path) -> dict[str, np.ndarray]:
     return samples
 
 
+def _of_finished_rounds(samples: dict[str, np.ndarray], rounds: int) -> dict[str, np.ndarray]:
+    """``samples`` without those of rounds after the first ``rounds``: a run stopped after writing
+    a round's samples but before its checkpoint collects that round again when it resumes.
+    Samples of a file from before rounds were recorded (round 0) are all kept."""
+    kept = samples["round"] <= rounds
+    return samples if kept.all() else {key: value[kept] for key, value in samples.items()}
+
+
 def _write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
     write_bytes_atomic(path, lambda handle: np.savez(handle, **samples))
 
@@ -678,7 +686,7 @@ def train_heldq(
         network.load_state_dict(saved["network"])
         optimiser.load_state_dict(saved["optimiser"])
         counters = dict(saved["counters"])
-        samples = read_samples(samples_path)
+        samples = _of_finished_rounds(read_samples(samples_path), counters["rounds"])
     network.eval()
     if counters["rounds"] >= config.rounds:
         return network.to("cpu")
