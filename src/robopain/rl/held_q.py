@@ -28,7 +28,10 @@ log-odds of *not* being hurt; :class:`HeldQAgent` grades it. Collection renders 
 camera frames some decision will read (the two at each decision that reads its
 observation: a sample, the greedy policy), through
 :meth:`robopain.sim.camera_env.CameraEnv.want_camera_frame`; the samples are the same as
-with every frame rendered, at about half the cost per step.
+with every frame rendered, at about half the cost per step. Two options change what the
+rounds see: ``curriculum_balls``, a curriculum over the number of balls (the first rounds'
+episodes have fewer), and ``frame_stack``, frames further apart in time
+(:mod:`robopain.rl.frame_stack`; every frame is then rendered).
 
 Optionally, from round ``improve_from_round`` on, training turns into policy iteration:
 a commitment holds its drawn action for one decision only and then follows the greedy
