@@ -265,6 +265,18 @@ HELDQ_TRAINED_FULL_SPEEDS_SEEDS = tuple(
 )
 """``(training seed, evaluation file)`` of those policies on the graded episodes."""
 
+HELDQ_CURRICULUM_MARGINS: dict[int, tuple[str, ...]] = {
+    seed: (f"heldq_tracking_curriculum/seed{seed}.json", f"heldq_tracking_curriculum/seed{seed}_wide.json")
+    for seed in range(5)
+}
+"""Trained choosing among the full speeds after two curriculum rounds on two and four balls
+(``heldq.curriculum_balls=[2, 4]``, 8 rounds, 800,000 env steps): their validation files."""
+
+HELDQ_CURRICULUM_SEEDS = tuple(
+    (seed, f"heldq_tracking_curriculum_graded/seed{seed}/evaluation.json") for seed in range(5)
+)
+"""``(training seed, evaluation file)`` of those policies on the graded episodes."""
+
 HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS: dict[int, tuple[str, ...]] = {
     seed: (f"heldq_trained_full_speeds_de2/seed{seed}.json",) for seed in range(5)
 }
@@ -307,6 +319,12 @@ THESIS_SHIFT_MARGINS: dict[int, tuple[str, ...]] = {
 }
 """Validation files of the same recipe with its fit augmented by random shifts of up to 4
 pixels (``heldq.frame_shift=4``), at margins 0-0.3 and 0.45-0.6."""
+
+THESIS_STACK_MARGINS: dict[int, tuple[str, ...]] = {
+    0: ("heldq_thesis_stack/seed0.json", "heldq_thesis_stack/seed0_wide.json")
+}
+"""Validation files of the same recipe seeing four frames 100 ms apart (``heldq.frame_stack=4``,
+``heldq.frame_stride=4``), at margins 0-0.3 and 0.45-0.6."""
 
 THESIS_STOP_GRADED = tuple(
     (seed, f"heldq_thesis_stop_graded/h64_seed{seed}/evaluation.json") for seed in THESIS_STOP_SEEDS
@@ -601,6 +619,10 @@ CHAPTER5_GRADED: dict[str, tuple[tuple[str, int | None, tuple[str, ...]], ...]] 
         *(
             (path, seed, ("heldq_cnn_trained_full_speeds_de2", "heldq_cnn_trained_full_speeds_de2_blindfolded"))
             for seed, path in HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS
+        ),
+        *(
+            (path, seed, ("heldq_cnn_curriculum", "heldq_cnn_curriculum_blindfolded"))
+            for seed, path in HELDQ_CURRICULUM_SEEDS
         ),
         *(
             (path, seed, ("heldq_ground_truth", "heldq_ground_truth_blindfolded"))
@@ -1383,6 +1405,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("the same, continued to 1M steps", HELDQ_TRAINED_FULL_SPEEDS_1M_MARGINS),
             ("600k steps, deciding every 2 control steps", HELDQ_TRAINED_FULL_SPEEDS_DE2_MARGINS),
             ("commitments among the full speeds too", HELDQ_COMMIT_FULL_SPEEDS_MARGINS),
+            ("two rounds on 2 and 4 balls first, 800k steps", HELDQ_CURRICULUM_MARGINS),
         ),
         "heldq_validation/tracking_600k/evaluation.json",
     ),
@@ -1401,6 +1424,9 @@ TABLES: dict[str, Callable[[], str]] = {
         HELDQ_TRAINED_FULL_SPEEDS_MARGINS,
         learner="heldq_cnn_trained_full_speeds",
     ),
+    "heldq-curriculum-seeds": seeds_table(
+        HELDQ_TRACKING_SEEDS[0][1], HELDQ_CURRICULUM_SEEDS, HELDQ_CURRICULUM_MARGINS, learner="heldq_cnn_curriculum"
+    ),
     "heldq-trained-full-speeds-de2-seeds": seeds_table(
         HELDQ_TRACKING_SEEDS[0][1],
         HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
@@ -1415,6 +1441,7 @@ TABLES: dict[str, Callable[[], str]] = {
             ("horizon 64, half the episodes opened by a commitment", THESIS_OPEN_MARGINS),
             ("horizon 64, the IMU detector's pain", THESIS_IMU_MARGINS),
             ("horizon 64, random shifts of up to 4 pixels", THESIS_SHIFT_MARGINS),
+            ("horizon 64, four frames 100 ms apart", THESIS_STACK_MARGINS),
         ),
         "rl_thesis_validation_1m/evaluation.json",
     ),

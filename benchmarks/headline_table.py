@@ -16,6 +16,7 @@ import statistics
 from pathlib import Path
 
 from docs_tables import (
+    HELDQ_CURRICULUM_SEEDS,
     HELDQ_EXPLORING_FULL_SPEEDS_SEEDS,
     HELDQ_FULL_SPEEDS_SEEDS,
     HELDQ_TRACKING_SEEDS,
@@ -123,6 +124,9 @@ def eight_balls() -> list[tuple[str, str, str, str, str]]:
          ", trained choosing among the full speeds", "heldq_trained_full_speeds_graded", tracking_target),
         ("tracking", tracking, "heldq_cnn_trained_full_speeds_de2", HELDQ_TRAINED_FULL_SPEEDS_DE2_SEEDS,
          ", trained choosing among the full speeds, deciding every 50 ms", "heldq_trained_full_speeds_de2_graded",
+         tracking_target),
+        ("tracking", tracking, "heldq_cnn_curriculum", HELDQ_CURRICULUM_SEEDS,
+         ", trained choosing among the full speeds after rounds on 2 and 4 balls", "heldq_tracking_curriculum_graded",
          tracking_target),
         ("thesis", thesis, "heldq_cnn_stop_h64", THESIS_STOP_GRADED, ", choosing among full right, stop, full left",
          "heldq_thesis_stop_graded", thesis_target),
