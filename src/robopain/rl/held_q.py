@@ -440,13 +440,17 @@ class HeldQAgent:
     def __init__(self, network: PolicyNetwork, name: str, config: HeldQConfig) -> None:
         self.network, self.name, self.config = network.eval(), name, config
         self._repeat = RepeatedActions(config.action_repeat)
-        self._stacker = FrameStacker(config.frame_stack, config.frame_stride) if config.restacks_frames else None
+        self._stacker = self._new_stacker()
+
+    def _new_stacker(self) -> FrameStacker | None:
+        """An empty stack of the frames the network sees (None: the observation's own two)."""
+        config = self.config
+        return FrameStacker(config.frame_stack, config.frame_stride) if config.restacks_frames else None
 
     def attach(self, envs) -> None:
-        """A learned policy ignores its envs."""
+        """A learned policy ignores its envs; a new batch starts its frame stack anew."""
         self._repeat.reset()
-        if self._stacker is not None:
-            self._stacker = FrameStacker(self.config.frame_stack, self.config.frame_stride)
+        self._stacker = self._new_stacker()
 
     def seed(self, seed: int) -> None:
         """The greedy policy is deterministic."""
