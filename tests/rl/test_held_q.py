@@ -596,7 +596,7 @@ def test_a_learner_record_written_before_a_setting_existed_resumes_at_that_setti
 
     from robopain.study.rl import learner_record
 
-    defaults = {"horizon": 48, "frame_stack": 2}
+    defaults = {"settings": {"horizon": 48, "frame_stack": 2}}
     (tmp_path / "learner.json").write_text(json.dumps({"learner": "heldq_cnn", "settings": {"horizon": 64}}))
     today = {"learner": "heldq_cnn", "settings": {"horizon": 64, "frame_stack": 2}}
     assert learner_record(tmp_path, today, "heldq_cnn", defaults=defaults) == tmp_path / "learner.json"
@@ -604,6 +604,11 @@ def test_a_learner_record_written_before_a_setting_existed_resumes_at_that_setti
         learner_record(tmp_path, {**today, "settings": {"horizon": 64, "frame_stack": 4}}, "heldq_cnn", (), defaults)
     with pytest.raises(ValueError, match="other settings"):  # without defaults, a missing setting differs
         learner_record(tmp_path, today, "heldq_cnn")
+    bar = tmp_path / "bar"  # any table of the record: the Rotating Bar's records keep theirs under "ppo"
+    bar.mkdir()
+    (bar / "learner.json").write_text(json.dumps({"learner": "task_pain", "ppo": {"n_steps": 64}}))
+    bar_today = {"learner": "task_pain", "ppo": {"n_steps": 64, "action_repeat": 1}}
+    assert learner_record(bar, bar_today, "task_pain", defaults={"ppo": {"action_repeat": 1}}) == bar / "learner.json"
 
 
 def test_a_policy_trained_on_the_imu_detectors_pain_loads_for_grading_on_either_body(tmp_path):

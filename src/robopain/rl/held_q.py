@@ -391,7 +391,12 @@ def _of_finished_rounds(samples: dict[str, np.ndarray], rounds: int) -> dict[str
     a round's samples but before its checkpoint collects that round again when it resumes.
     Samples of a file from before rounds were recorded (round 0) are all kept."""
     kept = samples["round"] <= rounds
-    return samples if kept.all() else {key: value[kept] for key, value in samples.items()}
+    return samples if kept.all() else _selected(samples, kept)
+
+
+def _selected(samples: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
+    """The samples where ``mask bool (N,)`` is True, every array alike."""
+    return {key: value[mask] for key, value in samples.items()}
 
 
 def _write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
@@ -564,14 +569,13 @@ def fitted_samples(samples: dict[str, np.ndarray], config: HeldQConfig, round_nu
     if not improving(config, round_number):
         return samples
     first = max(config.improve_from_round, round_number - config.improve_window + 1)
-    kept = samples["round"] >= first
-    return {key: value[kept] for key, value in samples.items()}
+    return _selected(samples, samples["round"] >= first)
 
 
 def split(samples: dict[str, np.ndarray], config: HeldQConfig) -> tuple[dict, dict]:
     """``samples`` as (training, held out): the held-out ones came from the last ``holdout_envs`` envs."""
     held_out = samples["env"] >= config.num_envs - config.holdout_envs
-    return ({key: value[~held_out] for key, value in samples.items()}, {k: v[held_out] for k, v in samples.items()})
+    return _selected(samples, ~held_out), _selected(samples, held_out)
 
 
 def read_heldq_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -127,7 +127,7 @@ def _settings(config: BarRLConfig, learner: str, seed: int, detector: Perturbati
 def train_bar_learner(config: BarRLConfig, learner: str, seed: int, detector: PerturbationDetector, out_dir: Path):
     """Train (or resume, or load) one learner of one seed; returns the SB3 model."""
     settings = _settings(config, learner, seed, detector)
-    record = learner_record(out_dir, settings, learner)
+    record = learner_record(out_dir, settings, learner, defaults={"ppo": as_json_data(asdict(PPOConfig()))})
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record, settings)
     body = detector.env_config()

@@ -265,13 +265,19 @@ def learner_record(
     """``out_dir/learner.json``, the settings a learner's directory was trained with; a
     directory that records other settings is refused (its run cannot be resumed). The
     learner settings named in ``unchecked`` are left to the learner's own checkpoint to check.
-    ``defaults`` (the learner settings' record of a default config) stand in for settings a
-    record lacks: those added since it was written, which every earlier run trained at."""
+    ``defaults`` (the record's tables of a default config, e.g. ``{"settings": ...}``) stand in
+    for the entries of those tables a record lacks: settings added since it was written, which
+    every earlier run trained at."""
     record = out_dir / "learner.json"
 
     def compared(recorded: dict[str, Any]) -> dict[str, Any]:
-        learner = {**(defaults or {}), **recorded.get("settings", {})}
-        return {**recorded, "settings": {k: v for k, v in learner.items() if k not in unchecked}}
+        filled = {**recorded}
+        for table, values in (defaults or {}).items():
+            if isinstance(recorded.get(table), dict):
+                filled[table] = {**values, **recorded[table]}
+        if unchecked:
+            filled["settings"] = {k: v for k, v in filled.get("settings", {}).items() if k not in unchecked}
+        return filled
 
     if record.is_file() and compared(json.loads(record.read_text())) != compared(settings):
         raise ValueError(
@@ -304,7 +310,7 @@ def train_learner(
     settings = _learner_settings(config, name, detector)
     # held-action Q's checkpoint says whether a run may turn to policy iteration after its finished rounds
     unchecked = IMPROVEMENT_SETTINGS if isinstance(learner, HeldQConfig) else ()
-    defaults = as_json_data(_settings_record(type(learner)()))
+    defaults = {"settings": as_json_data(_settings_record(type(learner)()))}
     record = learner_record(out_dir, settings, name, unchecked, defaults)
     if not train and not (record.is_file() and _finished(learner, out_dir)):
         raise FileNotFoundError(
