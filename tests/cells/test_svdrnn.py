@@ -37,25 +37,60 @@ def test_the_fast_path_equals_lapack_svd(monkeypatch):
     torch.testing.assert_close((u * s.unsqueeze(-2)) @ v.mT, c, atol=1e-5, rtol=1e-5)
 
 
-@pytest.mark.parametrize("case", ["ill_conditioned", "rank_deficient", "zero", "lapack_asked_for"])
-def test_an_ill_conditioned_batch_falls_back_to_lapack(case, monkeypatch):
-    """... as every batch does with ``min_ratio=None`` (``SVDRNN(gram_min_ratio=None)``)."""
+def _with_an_ill_conditioned_matrix(case):
+    """A well-conditioned batch but for one matrix (``case``); that matrix's index."""
     torch.manual_seed(1)
     c = _well_conditioned()
     if case == "ill_conditioned":
-        c[3] = c[3] @ torch.diag(torch.tensor([1.0, 1, 1, 1, 1, 1e-3]))  # one matrix with condition ~4,000
-    elif case == "rank_deficient":
+        c[3] = c[3] @ torch.diag(torch.tensor([1.0, 1, 1, 1, 1, 1e-3]))  # condition ~4,000
+        return c, 3
+    if case == "rank_deficient":
         c[5, :, 0] = c[5, :, 1]
-    elif case == "zero":
-        c[0] = 0
-    calls = []
-    real_svd = torch.linalg.svd
-    monkeypatch.setattr(svdrnn.torch.linalg, "svd", lambda *a, **k: calls.append(1) or real_svd(*a, **k))
-    u, s, v = square_svd(c, None if case == "lapack_asked_for" else svdrnn.GRAM_MIN_RATIO)
-    assert calls == [1]
-    reference_u, reference_s, reference_vh = real_svd(c)
-    torch.testing.assert_close((u, s, v), (reference_u, reference_s, reference_vh.mT))
+        return c, 5
+    c[0] = 0
+    return c, 0
+
+
+def _counting_lapack_svd(monkeypatch):
+    """Patch ``torch.linalg.svd`` to record the batch size of each call; the list of sizes."""
+    sizes, real_svd = [], torch.linalg.svd
+    monkeypatch.setattr(svdrnn.torch.linalg, "svd", lambda c, *a, **k: sizes.append(c.shape[0]) or real_svd(c, *a, **k))
+    return sizes
+
+
+@pytest.mark.parametrize("case", ["ill_conditioned", "rank_deficient", "zero"])
+def test_only_the_ill_conditioned_matrices_of_a_batch_go_to_lapack(case, monkeypatch):
+    c, ill = _with_an_ill_conditioned_matrix(case)
+    sizes = _counting_lapack_svd(monkeypatch)
+    u, s, v = square_svd(c)
+    assert sizes == [1]  # LAPACK saw that matrix alone
+    monkeypatch.undo()
+    reference_u, reference_s, reference_vh = torch.linalg.svd(c)
+    torch.testing.assert_close((u[ill], s[ill], v[ill]), (reference_u[ill], reference_s[ill], reference_vh[ill].mT))
+    weights = torch.rand(c.shape[:-1])
+    torch.testing.assert_close(  # the others: the fast path's factors, as in the well-conditioned test
+        _recurrent_term(u, s, v, weights), _recurrent_term(reference_u, reference_s, reference_vh.mT, weights)
+    )
     assert torch.isfinite(u).all() and torch.isfinite(v).all()
+
+
+@pytest.mark.parametrize("case", ["ill_conditioned", "rank_deficient", "zero", "lapack_asked_for"])
+def test_the_whole_batch_goes_to_lapack_for_autograd_or_when_asked(case, monkeypatch):
+    """Autograd through the factors (``tie_broadening=0``) sends a batch with an
+    ill-conditioned matrix to LAPACK whole; ``min_ratio=None`` (``SVDRNN(gram_min_ratio=None)``)
+    sends every batch, with either backward."""
+    c = _well_conditioned() if case == "lapack_asked_for" else _with_an_ill_conditioned_matrix(case)[0]
+    sizes = _counting_lapack_svd(monkeypatch)
+    min_ratio = None if case == "lapack_asked_for" else svdrnn.GRAM_MIN_RATIO
+    u, s, v = square_svd(c, min_ratio, tie_broadening=0)
+    assert sizes == [len(c)]
+    monkeypatch.undo()
+    reference_u, reference_s, reference_vh = torch.linalg.svd(c)
+    torch.testing.assert_close((u, s, v), (reference_u, reference_s, reference_vh.mT))
+    if case == "lapack_asked_for":
+        sizes = _counting_lapack_svd(monkeypatch)
+        square_svd(c, None)
+        assert sizes == [len(c)]
 
 
 def test_the_fast_path_has_the_svd_gradient():

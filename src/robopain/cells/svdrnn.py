@@ -24,7 +24,7 @@ The SVD of the whole batch of cell states is the cell's cost (see
 :func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
 about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices (a whole training
 batch of the paper add task 1.34x, ``benchmarks/svdrnn_speed.py``), and falls back
-to ``torch.linalg.svd`` for a batch with an ill-conditioned matrix, where squaring
+to ``torch.linalg.svd`` for the ill-conditioned matrices of a batch, where squaring
 ``C`` would cost accuracy.
 """
 
@@ -57,10 +57,11 @@ def square_svd(
 
     Returns ``(U, S, V)`` (``V``, not ``V^T``) with ``S`` descending, like
     ``torch.linalg.svd`` up to the signs of paired singular vectors. The singular values
-    come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``; when any
-    matrix of the batch has ``S_min^2 <= min_ratio * S_max^2`` (or is not finite) the
-    whole batch goes to ``torch.linalg.svd`` instead, as every batch does with
-    ``min_ratio=None``.
+    come from ``eigh(c^T c)`` (``S^2`` and ``V``) and ``U = c V diag(S)^-1``; a matrix
+    with ``S_min^2 <= min_ratio * S_max^2`` (or not finite) goes to ``torch.linalg.svd``
+    instead, as every matrix does with ``min_ratio=None``. With ``tie_broadening=0`` the
+    whole batch goes there when one matrix must (autograd's gradient of the eigh path is
+    non-finite for such a matrix even where it is not used).
 
     The gradient is :class:`_BroadenedSVD`'s, defined where singular values tie (a zero
     matrix, whose are all tied, included), with ``tie_broadening`` the width of its
@@ -74,12 +75,30 @@ def square_svd(
     return _BroadenedSVD.apply(c, min_ratio, tie_broadening)
 
 
-def _decompose(c: Tensor, min_ratio: float | None) -> tuple[Tensor, Tensor, Tensor]:
+def _decompose(c: Tensor, min_ratio: float | None, per_matrix: bool = False) -> tuple[Tensor, Tensor, Tensor]:
+    """The factors of :func:`square_svd`. ``per_matrix``: only the ill-conditioned matrices
+    of the batch go to LAPACK (else the whole batch does, as autograd through the factors
+    needs: a matrix's gradient must not pass through the eigendecomposition it did not use,
+    which is non-finite where its eigenvalues tie or vanish)."""
     if min_ratio is None:
         return _lapack_svd(c)
     eigenvalues, v = torch.linalg.eigh(c.mT @ c)  # ascending
-    if not bool((eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]).all()):
-        return _lapack_svd(c)
+    well_conditioned = eigenvalues[..., 0] > min_ratio * eigenvalues[..., -1]  # False where not finite
+    if not bool(well_conditioned.all()):
+        if not per_matrix or not bool(well_conditioned.any()):
+            return _lapack_svd(c)
+        ill = ~well_conditioned
+        u_ill, singular_ill, v_ill = _lapack_svd(c[ill])
+        eigenvalues = eigenvalues.clone()
+        eigenvalues[ill] = 1.0  # placeholders, replaced below: keep the fast path's division finite
+        u, singular, v = _from_gram(c, eigenvalues, v)
+        u[ill], singular[ill], v[ill] = u_ill, singular_ill, v_ill
+        return u, singular, v
+    return _from_gram(c, eigenvalues, v)
+
+
+def _from_gram(c: Tensor, eigenvalues: Tensor, v: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``(U, S, V)`` of ``c`` from the ascending eigenpairs of ``c^T c``."""
     singular = eigenvalues.flip(-1).sqrt()
     v = v.flip(-1)
     return (c @ v) / singular.unsqueeze(-2), singular, v
@@ -119,7 +138,7 @@ class _BroadenedSVD(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, c: Tensor, min_ratio: float | None, broadening: float):
-        u, singular, v = _decompose(c, min_ratio)
+        u, singular, v = _decompose(c, min_ratio, per_matrix=True)
         ctx.save_for_backward(u, singular, v)
         ctx.broadening = broadening
         return u, singular, v
@@ -188,11 +207,12 @@ class SVDRNN(RecurrentCell):
         batch = projected.shape[0]
         # split, not two slices: a slice's backward writes a zero tensor of all the gates
         matrix_part, output_part = projected.split([3 * m * m, m], dim=-1)
-        matrices = matrix_part.reshape(batch, 3, m, m)
+        # unbind, not matrices[:, k]: each select's backward would fill a zero tensor of all three
+        input_part, forget_part, candidate_part = matrix_part.reshape(batch, 3, m, m).unbind(1)
         recurrent = (u * h.unsqueeze(-2)) @ v.mT  # U diag(h) V^T
-        input_gate = torch.sigmoid(matrices[:, 0] + recurrent)
-        forget_gate = torch.sigmoid(matrices[:, 1] + recurrent)
-        c = forget_gate * c + input_gate * torch.tanh(matrices[:, 2] + recurrent)
+        input_gate = torch.sigmoid(input_part + recurrent)
+        forget_gate = torch.sigmoid(forget_part + recurrent)
+        c = forget_gate * c + input_gate * torch.tanh(candidate_part + recurrent)
         output_gate = torch.sigmoid(output_part + h @ self.output_recurrent.T)
         u, singular, v = square_svd(c, self.gram_min_ratio, self.tie_broadening)
         h = output_gate * torch.sigmoid(singular)
