@@ -1,7 +1,8 @@
 """A Dodge Ball detector graded, without retraining, on worlds it never saw.
 
     python benchmarks/detector_generalisation.py --detector runs/default/detect/detector.pt \\
-        [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--refit-episodes 80] [--json FILE]
+        [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--refit-episodes 80] \\
+        [--adapt-episodes 200] [--adapt-epochs 20] [--adapt-learning-rate 1e-4] [--stages all|adapt] [--json FILE]
 
 The detector (trained and calibrated on the default floor) is graded on the default's
 evaluation episodes (``--simulations`` per policy from reset seed ``--seed``, one ball)
@@ -11,9 +12,16 @@ recalibrated from ``--recalibrate-episodes`` safe episodes of the variant (no ba
 random actions held 1-8 steps: 6 s each, so 40 episodes are 4 minutes of the robot's own
 motion; no ground truth) and the variant is graded again; and once more with the body's
 noise model refitted too (on the training split of ``--refit-episodes`` safe episodes of the
-variant, its threshold from their held-out episodes; the dynamics model is kept). FP is
-reported as a share of the collision-free episodes, FN of the hit ones. The figures are printed as each variant is
-graded.
+variant, its threshold from their held-out episodes; the dynamics model is kept). Then
+from ``--adapt-episodes`` safe episodes of the variant (20 minutes of driving for 200): the
+noise model refitted alone, and the dynamics model fine-tuned first
+(:func:`robopain.detect.dynamics.fine_tune_model`: ``--adapt-epochs`` of Adam at
+``--adapt-learning-rate`` from the trained weights on their training split, the best epoch
+on their validation split) and the noise model refitted on it; the threshold of both from
+the held-out episodes. ``--stages adapt`` runs only the as-trained grade and these two.
+FP is reported as a share of the collision-free episodes, FN of the hit ones. Each
+variant's evaluation episodes are simulated once and graded by every stage's detector;
+the figures are printed as each variant is graded.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import torch
 from robopain.data.transitions import CollectConfig, collect_transitions
 from robopain.detect.calibration import calibrate_from_safe, safe_trajectories
 from robopain.detect.detector import PerturbationDetector
+from robopain.detect.dynamics import TrainConfig, fine_tune_model
 from robopain.detect.evaluation import EvalConfig, grade, simulate_evaluation
 from robopain.provenance import machine
 from robopain.sim.launch import BallLaunch
@@ -61,8 +70,7 @@ def variant_world(body, name: str):
     return replace(body, **body_changes), env_kwargs
 
 
-def graded(detector, body, env_kwargs, config: EvalConfig) -> dict:
-    trajectories = simulate_evaluation(config, body, env_kwargs=env_kwargs)
+def graded(detector, trajectories) -> dict:
     scores = detector.score_trajectories([(t.states, t.actions) for t in trajectories])
     row = grade(trajectories, scores, detector.threshold).as_row()
     free = row["trajectories"] - row["hits"]
@@ -71,15 +79,28 @@ def graded(detector, body, env_kwargs, config: EvalConfig) -> dict:
             "threshold": detector.threshold}  # fmt: skip
 
 
-def recalibrated(detector, body, episodes: int, seed: int, refit_noise: bool = False):
-    """A copy of ``detector`` whose threshold comes from ``episodes`` safe episodes of ``body``
-    (all of them; with ``refit_noise``, its noise model is first refitted on their training
-    split and the threshold comes from the held-out ones)."""
+def safe_splits(body, episodes: int, seed: int) -> dict:
+    """``episodes`` safe episodes of ``body`` (no balls, random actions held 1-8 steps), split
+    80/10/10 by episode as the detect stage splits its own."""
     steps = round(body.time_limit / body.control_period)
     with tempfile.TemporaryDirectory() as folder:
         config = CollectConfig(transitions=episodes * steps, seed=seed, env=body)
-        splits = collect_transitions(config, Path(folder) / "safe.h5").splits
+        return collect_transitions(config, Path(folder) / "safe.h5").splits
+
+
+def recalibrated(detector, splits: dict, refit_noise: bool = False, fine_tune: TrainConfig | None = None):
+    """A copy of ``detector`` whose threshold comes from the safe episodes ``splits`` (all of
+    them; with ``refit_noise``, its noise model is first refitted on their training split and
+    the threshold comes from the held-out ones). ``fine_tune``: its dynamics models are first
+    fine-tuned on the training split (best epoch on the validation split) with these settings;
+    the noise model is then refitted too."""
     copied = copy.deepcopy(detector)
+    if fine_tune is not None:
+        for member in copied.belief.models():
+            member.load_state_dict(
+                fine_tune_model(member, splits["train"], splits["validation"], fine_tune).model.state_dict()
+            )
+        refit_noise = True
     if refit_noise:
         copied.fit_noise(splits["train"])
     held_out = ("validation", "test") if refit_noise else tuple(splits)
@@ -96,6 +117,10 @@ def main() -> None:
     )
     parser.add_argument("--recalibrate-episodes", type=int, default=40)
     parser.add_argument("--refit-episodes", type=int, default=80)
+    parser.add_argument("--adapt-episodes", type=int, default=200, help="safe episodes of each variant to adapt on")
+    parser.add_argument("--adapt-epochs", type=int, default=20)
+    parser.add_argument("--adapt-learning-rate", type=float, default=1e-4)
+    parser.add_argument("--stages", choices=("all", "adapt"), default="all")
     parser.add_argument("--recalibrate-seed", type=int, default=50_000, help="seed of the variants' safe episodes")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
@@ -105,19 +130,27 @@ def main() -> None:
     if body.name != "dodgeball":
         raise SystemExit(f"{args.detector} is a {body.name} detector; the variants are Dodge Ball's")
     config = EvalConfig(simulations=args.simulations, seed=args.seed)
+    tuning = TrainConfig(epochs=args.adapt_epochs, learning_rate=args.adapt_learning_rate, seed=args.recalibrate_seed)
     results = []
-    print(f"{'variant':22s} as trained: threshold FP % FN % AUROC | recalibrated | noise refitted")
     for name in VARIANTS:
         world, env_kwargs = variant_world(body, name)
-        as_trained = graded(detector, world, env_kwargs, config)
-        local = recalibrated(detector, world, args.recalibrate_episodes, args.recalibrate_seed)
-        again = graded(local, world, env_kwargs, config)
-        refitted = recalibrated(detector, world, args.refit_episodes, args.recalibrate_seed, refit_noise=True)
-        refit = graded(refitted, world, env_kwargs, config)
-        results.append({"variant": name, "body": asdict(world), "as_trained": as_trained, "recalibrated": again,
-                        "noise_refitted": refit})  # fmt: skip
-        cells = [f"{f['threshold']:7.3f} {f['FP %']:5.1f} {f['FN %']:5.1f}" for f in (as_trained, again, refit)]
-        print(f"{name:22s} {cells[0]} {as_trained['AUROC']:.3f} | {cells[1]} | {cells[2]}", flush=True)
+        trajectories = simulate_evaluation(config, world, env_kwargs=env_kwargs)
+        stages = {"as_trained": detector}
+        if args.stages == "all":
+            stages["recalibrated"] = recalibrated(
+                detector, safe_splits(world, args.recalibrate_episodes, args.recalibrate_seed)
+            )
+            refit = safe_splits(world, args.refit_episodes, args.recalibrate_seed)
+            stages["noise_refitted"] = recalibrated(detector, refit, refit_noise=True)
+        adapt = safe_splits(world, args.adapt_episodes, args.recalibrate_seed)
+        stages["noise_refitted_more"] = recalibrated(detector, adapt, refit_noise=True)
+        stages["fine_tuned"] = recalibrated(detector, adapt, fine_tune=tuning)
+        row = {"variant": name, "body": asdict(world)}
+        row.update({stage: graded(staged, trajectories) for stage, staged in stages.items()})
+        results.append(row)
+        cells = [f"{stage} {f['threshold']:.3f} FP {f['FP %']:.1f} % FN {f['FN %']:.1f} %"
+                 for stage, f in row.items() if isinstance(f, dict) and "FP %" in f]  # fmt: skip
+        print(f"{name}: AUROC as trained {row['as_trained']['AUROC']:.3f} | " + " | ".join(cells), flush=True)
     if args.json:
         payload = {"args": {k: str(v) for k, v in vars(args).items()}, "machine": machine(), "variants": results}
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -9,12 +10,14 @@ from robopain.detect.dynamics import (
     DynamicsModel,
     ModelSpec,
     TrainConfig,
+    fine_tune_model,
     load_model,
     paper_grid,
     save_model,
     train_model,
     validation_loss,
 )
+from robopain.data.transitions import TransitionSplit
 from tests.fixtures import same_weights
 
 
@@ -109,3 +112,41 @@ def test_checkpoint_round_trip_and_bad_files(tmp_path, trained):
 def test_invalid_specs_are_rejected(kwargs, message):
     with pytest.raises(ValueError, match=message):
         ModelSpec(**kwargs)
+
+
+def _another_world(split: TransitionSplit) -> TransitionSplit:
+    """The same transitions in a world whose every step drifts the first state entry by 0.05."""
+    drifted = split.next_state.copy()
+    drifted[:, 0] += 0.05
+    return TransitionSplit(split.state, split.action, drifted, split.episode)
+
+
+def test_fine_tuning_learns_another_world_from_the_old_weights_and_leaves_the_model_as_it_was(safe_data, trained):
+    train, validation = (_another_world(safe_data.splits[name]) for name in ("train", "validation"))
+    weights = {k: v.clone() for k, v in trained.model.state_dict().items()}
+    tuned = fine_tune_model(trained.model, train, validation, TrainConfig(epochs=3, learning_rate=1e-3, seed=1))
+    start = tuned.history["start_validation_loss"][0]
+    assert start == pytest.approx(validation_loss(trained.model, validation))
+    assert tuned.best_validation_loss < 0.5 * start  # the drift was learned
+    assert validation_loss(tuned.model, validation) == pytest.approx(tuned.best_validation_loss)
+    for name in ("state_mean", "state_std", "delta_mean", "delta_std"):  # the units stay the model's
+        assert torch.equal(getattr(tuned.model, name), getattr(trained.model, name))
+    assert all(torch.equal(v, weights[k]) for k, v in trained.model.state_dict().items())  # untouched
+
+
+def test_fine_tuning_keeps_the_starting_weights_when_no_epoch_beats_them(safe_data, trained):
+    splits = safe_data.splits
+    tuned = fine_tune_model(  # a step size that can only make things worse
+        trained.model, splits["train"], splits["validation"], TrainConfig(epochs=2, learning_rate=1.0, seed=1)
+    )
+    assert tuned.best_epoch == -1 and min(tuned.history["validation_loss"]) > tuned.best_validation_loss
+    assert same_weights(tuned.model, trained.model)
+
+
+def test_fine_tuning_refuses_another_bodys_transitions(safe_data, trained):
+    split = safe_data.splits["validation"]
+    wider = TransitionSplit(
+        np.pad(split.state, ((0, 0), (0, 2))), split.action, np.pad(split.next_state, ((0, 0), (0, 2))), split.episode
+    )
+    with pytest.raises(ValueError, match="-D states, the model"):
+        fine_tune_model(trained.model, wider, wider, TrainConfig(epochs=1))

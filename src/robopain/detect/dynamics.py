@@ -242,7 +242,9 @@ class TrainedModel:
     """A trained model, its training curves and what produced it."""
 
     model: DynamicsModel
-    history: dict[str, list[float]]  # train_loss, validation_loss per epoch (standardised MSE)
+    history: dict[str, list[float]]
+    """``train_loss``, ``validation_loss`` per epoch (standardised MSE); a fine-tuning also
+    has ``start_validation_loss``, the starting weights' (one value)."""
     best_epoch: int
     seconds: float
     train: TrainConfig
@@ -250,6 +252,8 @@ class TrainedModel:
 
     @property
     def best_validation_loss(self) -> float:
+        if self.best_epoch < 0:  # a fine-tuning that never beat its starting weights
+            return self.history["start_validation_loss"][0]
         return self.history["validation_loss"][self.best_epoch]
 
 
@@ -306,17 +310,64 @@ def train_model(
     """
     on = resolve_device(device)
     torch.manual_seed(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
     continuous = not np.issubdtype(np.asarray(train.action).dtype, np.integer)
     action_size = int(np.prod(train.action.shape[1:], dtype=int)) if continuous else 0
     model = DynamicsModel(train.state.shape[1], 0 if continuous else num_actions, spec, action_size, measured)
     model.fit_standardisation(train)
+    return _fit(model, train, validation, config, spec.name, on, progress)
+
+
+def fine_tune_model(
+    model: DynamicsModel,
+    train: TransitionSplit,
+    validation: TransitionSplit,
+    config: TrainConfig,
+    progress: Progress | None = None,
+    device: str = "auto",
+) -> TrainedModel:
+    """Go on training a copy of ``model`` on new data (safe transitions of another world,
+    for example); ``model`` itself is left as it is.
+
+    The copy keeps ``model``'s standardisation, so its inputs, outputs and the detector's
+    noise model keep their units; it starts from ``model``'s weights and keeps those of the
+    epoch with the lowest loss on ``validation``, the starting weights included (epoch
+    ``-1`` in ``best_epoch`` means no epoch improved on them). ``config.seed`` seeds the batch
+    order and the dropout masks.
+    """
+    if train.state.shape[1] != model.state_size:
+        raise ValueError(
+            f"the new transitions have {train.state.shape[1]}-D states, the model {model.state_size}-D: "
+            "fine-tune it on data of the body it was trained for"
+        )
+    torch.manual_seed(config.seed)
+    tuned = copy.deepcopy(model)
+    return _fit(tuned, train, validation, config, "fine-tuned", resolve_device(device), progress, keep_start=True)
+
+
+def _fit(
+    model: DynamicsModel,
+    train: TransitionSplit,
+    validation: TransitionSplit,
+    config: TrainConfig,
+    name: str,
+    on: torch.device,
+    progress: Progress | None,
+    keep_start: bool = False,
+) -> TrainedModel:
+    """Adam on ``model`` (in place) for ``config.epochs``; the weights of the epoch with the
+    lowest validation loss are loaded back (with ``keep_start``, the starting weights are
+    a candidate too, as epoch -1). The model is returned on the CPU."""
+    generator = torch.Generator().manual_seed(config.seed)
     model.to(on)
     state, action, next_state = (t.to(on) for t in _tensors(train))
     target = model.standardised_delta(state, next_state)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     history: dict[str, list[float]] = {"train_loss": [], "validation_loss": []}
     best_state, best_epoch, best_loss = None, -1, math.inf
+    if keep_start:
+        model.eval()
+        best_state, best_loss = copy.deepcopy(model.state_dict()), validation_loss(model, validation)
+        history["start_validation_loss"] = [best_loss]
     start = time.perf_counter()
     for epoch in range(config.epochs):
         model.train()
@@ -327,7 +378,7 @@ def train_model(
             )[0]
             loss = F.mse_loss(prediction, target[rows])
             if not torch.isfinite(loss):
-                raise FloatingPointError(f"{spec.name}: non-finite training loss at epoch {epoch}; lower learning_rate")
+                raise FloatingPointError(f"{name}: non-finite training loss at epoch {epoch}; lower learning_rate")
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             optimiser.step()
@@ -339,7 +390,7 @@ def train_model(
             best_loss, best_epoch = history["validation_loss"][-1], epoch
             best_state = copy.deepcopy(model.state_dict())
         if progress:
-            progress(epoch + 1, config.epochs, spec.name)
+            progress(epoch + 1, config.epochs, name)
     model.load_state_dict(best_state)
     model.to("cpu").eval()
     return TrainedModel(model, history, best_epoch, time.perf_counter() - start, config)
