@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from robopain.data.transitions import TransitionSplit
 from robopain.detect.dynamics import (
     DynamicsModel,
     ModelSpec,
@@ -17,7 +18,6 @@ from robopain.detect.dynamics import (
     train_model,
     validation_loss,
 )
-from robopain.data.transitions import TransitionSplit
 from tests.fixtures import same_weights
 
 

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robopain.sim import DodgeBallEnv
+from robopain.sim import DodgeBallEnv, vector
 from robopain.sim.vector import BatchedVectorEnv, WorkerError, make_vec
 
 #: short episodes (0.4 s), so that every world ends and autoresets a few times
@@ -94,8 +94,12 @@ def test_only_the_info_keys_asked_for_cross_from_the_worlds():
         envs.close()
 
 
-def test_a_killed_worker_is_a_clear_error_not_a_hang():
+@pytest.mark.parametrize("spinning", [True, False], ids=["polling", "blocking"])
+def test_a_killed_worker_is_a_clear_error_not_a_hang(spinning, monkeypatch):
+    """... whether the main process polls for the worker's answer or blocks on it."""
+    monkeypatch.setattr(vector, "spin_seconds", lambda processes: vector.SPIN_SECONDS if spinning else 0.0)
     envs = BatchedVectorEnv([SHORT] * 4, workers=2)
+    assert envs._pool.spin == (vector.SPIN_SECONDS if spinning else 0.0)
     try:
         envs.reset(seed=0)
         victim = envs._pool.processes[1]
@@ -106,6 +110,12 @@ def test_a_killed_worker_is_a_clear_error_not_a_hang():
             envs.step(np.full(4, 2))
     finally:
         envs.close()
+
+
+def test_waiting_processes_poll_only_where_each_has_a_cpu(monkeypatch):
+    monkeypatch.setattr(vector.os, "sched_getaffinity", lambda pid: {0, 1})
+    assert vector.spin_seconds(2) == vector.SPIN_SECONDS > 0
+    assert vector.spin_seconds(3) == 0.0  # a third process would wait for a CPU that a poller holds
 
 
 def test_bad_arguments_are_named():

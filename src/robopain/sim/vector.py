@@ -26,6 +26,8 @@ Workers start with ``forkserver`` (safe after this process has made a GL context
 from __future__ import annotations
 
 import multiprocessing
+import os
+import time
 import traceback
 from collections.abc import Callable, Collection, Sequence
 from copy import deepcopy
@@ -44,6 +46,28 @@ from gymnasium.vector.utils import (
 EnvFactory = Callable[[], gym.Env]
 POLL_SECONDS = 0.2
 """How often a main process waiting for a worker checks that the worker is still alive (s)."""
+SPIN_SECONDS = 0.002
+"""How long a process waiting for the other side's next message polls for it without
+sleeping (s), before it blocks, where every process of the pool has a CPU of its own
+(:func:`spin_seconds`). A step's answer comes within this, and a process that sleeps
+between steps pays the wake-up of its CPU on every one (tens to hundreds of microseconds
+on a virtual machine); a longer pause (a learner's update) costs at most this much CPU time."""
+
+
+def spin_seconds(processes: int) -> float:
+    """``SPIN_SECONDS`` where this process may run on at least ``processes`` CPUs, else 0 (a
+    process polling on a CPU that another of the pool needs would only delay it)."""
+    return SPIN_SECONDS if len(os.sched_getaffinity(0)) >= processes else 0.0
+
+
+def _wait_for(pipe, seconds: float, spin: float) -> bool:
+    """True once ``pipe`` has a message within ``seconds``: polled without sleeping for up to
+    ``spin`` seconds, then blocking for the rest."""
+    end = time.perf_counter() + min(seconds, spin)
+    while time.perf_counter() < end:
+        if pipe.poll(0):
+            return True
+    return pipe.poll(max(0.0, seconds - spin))
 
 
 class WorkerError(RuntimeError):
@@ -151,7 +175,7 @@ def _copy_into(batch: Any, index: int, observation: Any) -> None:
 
 
 def _serve(
-    pipe, parent_pipe, factories: CloudpickleWrapper, first, batch_size, shared, space, same_step, info_keys
+    pipe, parent_pipe, factories: CloudpickleWrapper, first, batch_size, shared, space, same_step, info_keys, spin
 ) -> None:
     """A worker process: builds its worlds, then answers ``(command, data)`` messages with
     ``(True, result)``, or ``(False, traceback)`` and exits."""
@@ -160,6 +184,8 @@ def _serve(
         worlds = _Worlds(factories.fn, first, batch_size, shared, space, same_step, info_keys)
         pipe.send((True, None))
         while True:
+            while not _wait_for(pipe, POLL_SECONDS, spin):
+                pass  # until the main process sends (its exit wakes the poll too: recv then raises EOFError)
             command, data = pipe.recv()
             if command == "close":
                 worlds.close()
@@ -208,6 +234,7 @@ class WorldPool:
         self.blocks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         ctx = multiprocessing.get_context(context if workers else None)
         self.shared = create_shared_memory(space, n=n, ctx=ctx)
+        self.spin = spin_seconds(len(self.blocks) - int(here) + 1) if workers else 0.0  # the workers and this one
         self.local: _Worlds | None = None
         self.remote: dict[int, tuple[Any, Any]] = {}  # block -> (pipe, process)
         if here:
@@ -217,7 +244,7 @@ class WorldPool:
             a, b = self.blocks[w]
             parent, child = ctx.Pipe()
             block = CloudpickleWrapper(list(factories[a:b]))
-            args = (child, parent, block, a, n, self.shared, space, same_step, info_keys)
+            args = (child, parent, block, a, n, self.shared, space, same_step, info_keys, self.spin)
             process = ctx.Process(target=_serve, args=args, name=f"robopain-worlds-{a}-{b - 1}", daemon=True)
             process.start()
             child.close()
@@ -243,7 +270,7 @@ class WorldPool:
     def _receive(self, w: int) -> Any:
         (pipe, process), what = self.remote[w], self._what(w)
         try:
-            while not pipe.poll(POLL_SECONDS):
+            while not _wait_for(pipe, POLL_SECONDS, self.spin):
                 if not process.is_alive():
                     raise WorkerError(
                         f"{what} died (exit code {process.exitcode}: a signal, or out of memory); "
