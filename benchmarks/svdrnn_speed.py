@@ -6,8 +6,8 @@ Times forward + backward + Adam step of the ``paper`` profile's add-task model (
 SVDRNN layers of 50 units, batch 128, T = 50) on its first training batches, once
 with :func:`robopain.cells.svdrnn.square_svd`'s default (``GRAM_MIN_RATIO``) and once with
 LAPACK's SVD at every step (``gram_min_ratio=None``), interleaved; prints the best
-batch time of each and how many of the per-step SVDs fell back to LAPACK (a batch
-holding an ill-conditioned cell state does). One thread. The cell-speed benchmark's
+batch time of each and how many of the cell states (one per sequence, layer and step)
+went to LAPACK (an ill-conditioned one does). One thread. The cell-speed benchmark's
 Gaussian scalar input makes the first layer's cell states ill-conditioned at about
 half the steps, so there the two paths cost the same (``cell_speed.py --cells svdrnn
 svdrnn_lapack``); the add task's inputs do not.
@@ -45,7 +45,7 @@ def main() -> None:
         optimisers[name] = torch.optim.Adam(models[name].parameters(), lr=config.learning_rate)
     lapack_calls = []
     real_svd = torch.linalg.svd
-    torch.linalg.svd = lambda *a, **k: lapack_calls.append(1) or real_svd(*a, **k)
+    torch.linalg.svd = lambda c, *a, **k: lapack_calls.append(c.shape[:-2].numel()) or real_svd(c, *a, **k)
     best = dict.fromkeys(paths, float("inf"))
     fallbacks = dict.fromkeys(paths, 0)
     try:
@@ -59,19 +59,19 @@ def main() -> None:
                 loss.backward()
                 optimisers[name].step()
                 best[name] = min(best[name], time.perf_counter() - began)
-                fallbacks[name] += len(lapack_calls)
+                fallbacks[name] += sum(lapack_calls)
     finally:
         torch.linalg.svd = real_svd
-    steps = args.batches * config.steps * config.layers
+    matrices = args.batches * config.batch_size * config.steps * config.layers
     print(f"paper add task, batch {config.batch_size}, T={config.steps}, 2 SVDRNN layers of {config.hidden_size}, "
           f"1 thread, torch {torch.__version__}, best of {args.batches} batches")  # fmt: skip
     for name in paths:
-        print(f"{name:<26} {best[name]:6.2f} s per batch   LAPACK SVDs: {fallbacks[name]} of {steps} steps")
+        print(f"{name:<26} {best[name]:6.2f} s per batch   to LAPACK: {fallbacks[name]} of {matrices} cell states")
     first, second = best.values()
     print(f"speed-up {second / first:.2f}x")
     if args.json:
-        record = {"args": {"batches": args.batches}, "seconds_per_batch": best, "lapack_svds": fallbacks}
-        record["steps"] = steps
+        record = {"args": {"batches": args.batches}, "seconds_per_batch": best, "lapack_matrices": fallbacks}
+        record["matrices"] = matrices
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(record, indent=2) + "\n")
 
