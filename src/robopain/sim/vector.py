@@ -60,14 +60,14 @@ def spin_seconds(processes: int) -> float:
     return SPIN_SECONDS if len(os.sched_getaffinity(0)) >= processes else 0.0
 
 
-def _wait_for(pipe, seconds: float, spin: float) -> bool:
-    """True once ``pipe`` has a message within ``seconds``: polled without sleeping for up to
-    ``spin`` seconds, then blocking for the rest."""
-    end = time.perf_counter() + min(seconds, spin)
-    while time.perf_counter() < end:
+def _arrives_within(pipe, seconds: float) -> bool:
+    """True if ``pipe`` has a message, polled without sleeping for up to ``seconds``."""
+    end = time.perf_counter() + seconds
+    while True:
         if pipe.poll(0):
             return True
-    return pipe.poll(max(0.0, seconds - spin))
+        if time.perf_counter() >= end:
+            return False
 
 
 class WorkerError(RuntimeError):
@@ -184,9 +184,8 @@ def _serve(
         worlds = _Worlds(factories.fn, first, batch_size, shared, space, same_step, info_keys)
         pipe.send((True, None))
         while True:
-            while not _wait_for(pipe, POLL_SECONDS, spin):
-                pass  # until the main process sends (its exit wakes the poll too: recv then raises EOFError)
-            command, data = pipe.recv()
+            _arrives_within(pipe, spin)
+            command, data = pipe.recv()  # blocks if nothing came; the main process's exit raises EOFError
             if command == "close":
                 worlds.close()
                 pipe.send((True, None))
@@ -270,7 +269,8 @@ class WorldPool:
     def _receive(self, w: int) -> Any:
         (pipe, process), what = self.remote[w], self._what(w)
         try:
-            while not _wait_for(pipe, POLL_SECONDS, self.spin):
+            arrived = _arrives_within(pipe, self.spin)
+            while not arrived and not pipe.poll(POLL_SECONDS):
                 if not process.is_alive():
                     raise WorkerError(
                         f"{what} died (exit code {process.exitcode}: a signal, or out of memory); "
