@@ -19,6 +19,9 @@ noise model refitted alone, and the dynamics model fine-tuned first
 ``--adapt-learning-rate`` from the trained weights on their training split, the best epoch
 on their validation split) and the noise model refitted on it; the threshold of both from
 the held-out episodes. ``--stages adapt`` runs only the as-trained grade and these two.
+The self-chosen detector is the fine-tuned one where the detector as trained flags more
+than ``ADAPT_ABOVE`` of those safe episodes, else the detector as trained: a choice made
+from the robot's own safe driving in the new world.
 FP is reported as a share of the collision-free episodes, FN of the hit ones. Each
 variant's evaluation episodes are simulated once and graded by every stage's detector;
 the figures are printed as each variant is graded.
@@ -33,6 +36,7 @@ import tempfile
 from dataclasses import asdict, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from robopain.data.transitions import CollectConfig, collect_transitions
@@ -52,6 +56,10 @@ VARIANTS: dict[str, dict] = {  # name: the variant's changes (friction and mass 
     "ball mass x2": {"ball_mass": 2.0},
 }
 FALSE_ALARM_RATE = 0.01  # the detect stage's default, per 6 s safe episode
+ADAPT_ABOVE = 0.05
+"""The self-chosen detector adapts (is fine-tuned) where the detector as trained alarms on more
+than this share of the new world's safe episodes: there it would already break a 5 % budget
+of false alarms; elsewhere it is kept as trained."""
 
 
 def variant_world(body, name: str):
@@ -108,6 +116,13 @@ def recalibrated(detector, splits: dict, refit_noise: bool = False, fine_tune: T
     return copied
 
 
+def alarmed_share(detector, splits: dict) -> float:
+    """The share of the safe episodes ``splits`` (all of them) that ``detector`` flags somewhere:
+    what the robot can tell of a new world without ground truth (nothing hits it there)."""
+    safe = [t for split in splits.values() for t in safe_trajectories(split)]
+    return float(np.mean([scores.max() > detector.threshold for scores in detector.score_trajectories(safe)]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--detector", type=Path, default=Path("runs/default/detect/detector.pt"))
@@ -145,12 +160,16 @@ def main() -> None:
         adapt = safe_splits(world, args.adapt_episodes, args.recalibrate_seed)
         stages["noise_refitted_more"] = recalibrated(detector, adapt, refit_noise=True)
         stages["fine_tuned"] = recalibrated(detector, adapt, fine_tune=tuning)
-        row = {"variant": name, "body": asdict(world)}
+        alarmed = alarmed_share(detector, adapt)
+        row = {"variant": name, "body": asdict(world), "safe_alarmed %": 100 * alarmed}
         row.update({stage: graded(staged, trajectories) for stage, staged in stages.items()})
+        row["adapts"] = alarmed > ADAPT_ABOVE
+        row["self_chosen"] = row["fine_tuned" if row["adapts"] else "as_trained"]
         results.append(row)
         cells = [f"{stage} {f['threshold']:.3f} FP {f['FP %']:.1f} % FN {f['FN %']:.1f} %"
                  for stage, f in row.items() if isinstance(f, dict) and "FP %" in f]  # fmt: skip
-        print(f"{name}: AUROC as trained {row['as_trained']['AUROC']:.3f} | " + " | ".join(cells), flush=True)
+        head = f"{name}: AUROC as trained {row['as_trained']['AUROC']:.3f}, safe episodes alarmed {100 * alarmed:.1f} %"
+        print(" | ".join([head, *cells]), flush=True)
     if args.json:
         payload = {"args": {k: str(v) for k, v in vars(args).items()}, "machine": machine(), "variants": results}
         args.json.parent.mkdir(parents=True, exist_ok=True)

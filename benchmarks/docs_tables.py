@@ -1133,6 +1133,7 @@ IMU_VALIDATION_ROWS: tuple[tuple[str, str], ...] = (  # (detector, file in detec
     ("state + IMU, torques predicted, 30 epochs", "torques_predicted.json"),
     ("state + IMU, torques as inputs, 30 epochs", "torque_inputs.json"),
     ("state + IMU, torques as inputs, 100 epochs", "torque_inputs_100_epochs.json"),
+    ("the same, threshold at a false-alarm rate of 0.1 % per safe episode", "torque_inputs_100_epochs_far0.001.json"),
 )
 
 
@@ -1178,6 +1179,39 @@ def detection_generalisation() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file in detector_generalisation/)
+    ("validation: 200 safe episodes, 20 epochs at 1e-4", "validation_imu_seed0_e200_lr1e-4.json"),
+    ("validation: 200 safe episodes, 20 epochs at 1e-3", "validation_imu_seed0_e200_lr1e-3.json"),
+    ("validation: 400 safe episodes, 20 epochs at 1e-4", "validation_imu_seed0_e400_lr1e-4.json"),
+    ("validation: 400 safe episodes, 20 epochs at 1e-3", "validation_imu_seed0_e400_lr1e-3.json"),
+    ("graded: 200 safe episodes, 20 epochs at 1e-3", "imu_seed0_adapted.json"),
+)
+
+
+def detection_adaptation() -> str:
+    """The IMU detector (seed 0) adapted to each unseen world from its safe episodes: the noise
+    model refitted alone, the dynamics model fine-tuned first, and the detector each world's safe
+    episodes choose (``detector_generalisation.py``: its ``noise_refitted_more``, ``fine_tuned``
+    and ``self_chosen`` stages; files from before the choice have no such column)."""
+    lines = []
+    for label, name in ADAPTATION_FILES:
+        if not (RESULTS / "detector_generalisation" / name).is_file():
+            continue  # a setting not measured (yet)
+        for variant in _read(f"detector_generalisation/{name}")["variants"]:
+            stages = [
+                variant.get(stage) for stage in ("as_trained", "noise_refitted_more", "fine_tuned", "self_chosen")
+            ]
+            cells = [f"{f['FP %']:.1f} % / {f['FN %']:.1f} %" if f else "-" for f in stages]
+            alarmed = f"{variant['safe_alarmed %']:.1f} %" if "safe_alarmed %" in variant else "-"
+            chosen = f"{'fine-tuned' if variant['adapts'] else 'as trained'}: {cells[3]}" if stages[3] else "-"
+            lines.append((label, variant["variant"], cells[0], alarmed, f"{stages[1]['threshold']:.2f}", cells[1],
+                          f"{stages[2]['threshold']:.2f}", cells[2], chosen))  # fmt: skip
+    columns = ("episodes, adaptation", "world", "as trained: FP / FN", "safe episodes alarmed as trained",
+               "noise refitted: threshold", "FP / FN", "fine-tuned: threshold", "FP / FN",
+               "self-chosen: FP / FN")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 def detection_by_impulse() -> str:
     """Step AUROC of the default detector's unsmoothed score by contact impulse, on validation episodes."""
     lines = []
@@ -1205,6 +1239,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "detection-imu": detection_imu,
     "detection-imu-validation": detection_imu_validation,
     "detection-generalisation": detection_generalisation,
+    "detection-adaptation": detection_adaptation,
     "detection-paper": detection_paper,
     "bar-detection-beliefs": bar_detection(
         "| belief | score | threshold | FP | FN (of 61 struck) | step precision | step recall | step AUROC "
