@@ -23,7 +23,7 @@ a broadened backward pass (:class:`_BroadenedSVD`), finite at ties.
 The SVD of the whole batch of cell states is the cell's cost (see
 :func:`square_svd`): it is taken from the symmetric eigendecomposition of ``C^T C``,
 about twice as fast as LAPACK's SVD on the CPU for 50 x 50 matrices (a whole training
-batch of the paper add task 1.34x, ``benchmarks/svdrnn_speed.py``), and falls back
+batch of the paper add task 1.38x, ``benchmarks/svdrnn_speed.py``), and falls back
 to ``torch.linalg.svd`` for the ill-conditioned matrices of a batch, where squaring
 ``C`` would cost accuracy.
 """
