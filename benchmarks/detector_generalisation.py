@@ -2,7 +2,7 @@
 
     python benchmarks/detector_generalisation.py --detector runs/default/detect/detector.pt \\
         [--simulations 150] [--seed 10000] [--recalibrate-episodes 40] [--refit-episodes 80] \\
-        [--adapt-episodes 200] [--adapt-epochs 20] [--adapt-learning-rate 1e-4] [--stages all|adapt] [--json FILE]
+        [--adapt-episodes 200] [--adapt-epochs 20] [--adapt-learning-rate 1e-3] [--stages all|adapt] [--json FILE]
 
 The detector (trained and calibrated on the default floor) is graded on the default's
 evaluation episodes (``--simulations`` per policy from reset seed ``--seed``, one ball)
@@ -134,7 +134,9 @@ def main() -> None:
     parser.add_argument("--refit-episodes", type=int, default=80)
     parser.add_argument("--adapt-episodes", type=int, default=200, help="safe episodes of each variant to adapt on")
     parser.add_argument("--adapt-epochs", type=int, default=20)
-    parser.add_argument("--adapt-learning-rate", type=float, default=1e-4)
+    parser.add_argument(
+        "--adapt-learning-rate", type=float, default=1e-3, help="chosen on validation episodes (docs/detection.md)"
+    )
     parser.add_argument("--stages", choices=("all", "adapt"), default="all")
     parser.add_argument("--recalibrate-seed", type=int, default=50_000, help="seed of the variants' safe episodes")
     parser.add_argument("--json", type=Path)
