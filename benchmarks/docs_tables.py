@@ -1185,6 +1185,8 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
     ("validation: 400 safe episodes, 20 epochs at 1e-4", "validation_imu_seed0_e400_lr1e-4.json"),
     ("validation: 400 safe episodes, 20 epochs at 1e-3", "validation_imu_seed0_e400_lr1e-3.json"),
     ("graded: 200 safe episodes, 20 epochs at 1e-3", "imu_seed0_adapted.json"),
+    ("graded, seed 1 of the IMU recipe: the same settings", "imu_seed1_adapted.json"),
+    ("graded, seed 2 of the IMU recipe: the same settings", "imu_seed2_adapted.json"),
 )
 
 
