@@ -1191,10 +1191,11 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
 
 
 def detection_adaptation() -> str:
-    """The IMU detector (seed 0) adapted to each unseen world from its safe episodes: the noise
-    model refitted alone, the dynamics model fine-tuned first, and the detector each world's safe
-    episodes choose (``detector_generalisation.py``: its ``noise_refitted_more``, ``fine_tuned``
-    and ``self_chosen`` stages; files from before the choice have no such column)."""
+    """The IMU detectors adapted to each unseen world from its safe episodes (settings chosen on seed
+    0's validation episodes, then graded for three seeds): the noise model refitted alone, the
+    dynamics model fine-tuned first, and the detector each world's safe episodes choose
+    (``detector_generalisation.py``: its ``noise_refitted_more``, ``fine_tuned`` and
+    ``self_chosen`` stages; files from before the choice have no such column)."""
     lines = []
     for label, name in ADAPTATION_FILES:
         if not (RESULTS / "detector_generalisation" / name).is_file():
