@@ -1198,8 +1198,6 @@ def detection_adaptation() -> str:
     ``self_chosen`` stages; files from before the choice have no such column)."""
     lines = []
     for label, name in ADAPTATION_FILES:
-        if not (RESULTS / "detector_generalisation" / name).is_file():
-            continue  # a setting not measured (yet)
         for variant in _read(f"detector_generalisation/{name}")["variants"]:
             stages = [
                 variant.get(stage) for stage in ("as_trained", "noise_refitted_more", "fine_tuned", "self_chosen")
