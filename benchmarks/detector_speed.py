@@ -12,7 +12,9 @@ Each round times every configuration once (interleaved); the best round is repor
 ``--imu``: instead, the default detector (our model, point belief) on the 15-D state beside
 the same on Dodge Ball's state and IMU window (55-D, the wheel torques read as inputs, as
 ``robopain detect run --set collect.env.imu=true`` trains it, with the kept recipe's noise
-model of 128 units), and with the last step's window unread (``--set models.window_inputs=false``).
+model of 128 units), with the last step's window unread (``--set models.window_inputs=false``),
+and with the residuals' correlations fitted (``--set noise.correlations=true``: the Mahalanobis
+distance over the 45 entries that are not read torques).
 Targets: >= 20,000 transitions/s batched (64 passes) and <= 2 ms per streaming step.
 """
 
@@ -29,7 +31,7 @@ import torch
 from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
 from robopain.detect.dynamics import PAPER_WIDTHS, DynamicsModel, ModelSpec, measured_inputs, window_entries
-from robopain.detect.noise import NoiseModel
+from robopain.detect.noise import NoiseModel, ResidualCorrelation
 from robopain.provenance import machine
 from robopain.study.detect import DEFAULT_SPEC
 
@@ -43,6 +45,7 @@ def make_detector(
     state_labels: tuple[str, ...] = ("",) * 13,
     window_unread: bool = False,
     noise_hidden: int = 64,
+    correlations: bool = False,
 ) -> PerturbationDetector:
     measured = measured_inputs(state_labels)
     unread = window_entries(state_labels) if window_unread else ()
@@ -51,6 +54,10 @@ def make_detector(
     settings = DetectorSettings(score, passes, belief=belief, batch_size=batch)
     detector = PerturbationDetector.from_models([model], settings)
     detector.noise_model = NoiseModel(model.state_size, model.feature_size, noise_hidden).eval()
+    if correlations:  # any symmetric matrix costs the same: a random one of the right size
+        entries = tuple(i for i in range(model.state_size) if i not in measured)
+        factor = torch.randn(len(entries), len(entries), dtype=torch.float64)
+        detector.correlation = ResidualCorrelation(entries, factor @ factor.T / len(entries))
     detector.set_threshold(3.0)
     return detector
 
@@ -85,8 +92,13 @@ def main() -> None:
     rng = np.random.default_rng(0)
     if args.imu:
         ours = "-".join(map(str, DEFAULT_SPEC.widths))
+        variants = {
+            "": {},
+            ", last window unread": {"window_unread": True},
+            ", residual correlations": {"correlations": True},
+        }
         configs = {
-            f"{ours} normalised point, {len(body.state_labels)}-D{', last window unread' if unread else ''}": (
+            f"{ours} normalised point, {len(body.state_labels)}-D{variant}": (
                 make_detector(
                     DEFAULT_SPEC.widths,
                     "normalised",
@@ -94,14 +106,15 @@ def main() -> None:
                     args.batch,
                     "point",
                     body.state_labels,
-                    unread,
                     noise_hidden=128 if body.imu else 64,
+                    **variants[variant],
                 )
             )  # fmt: skip
-            for body, unread in (
-                (DodgeBallBody(), False),
-                (DodgeBallBody(imu=True), False),
-                (DodgeBallBody(imu=True), True),
+            for body, variant in (
+                (DodgeBallBody(), ""),
+                (DodgeBallBody(imu=True), ""),
+                (DodgeBallBody(imu=True), ", last window unread"),
+                (DodgeBallBody(imu=True), ", residual correlations"),
             )  # fmt: skip
         }
     else:

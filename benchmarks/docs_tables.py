@@ -1177,15 +1177,17 @@ IMU_DETECTION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detector
         ("Dodge Ball", "the same, noise model of 128 units, 60 epochs", str(k), f"detect_imu_noise128_seed{k}")
         for k in range(3)
     ),
+    *(("Dodge Ball", "the same, residual correlations", str(k), f"detect_imu_correlations_seed{k}") for k in range(3)),
     (
         "Dodge Ball",
-        "the same, the thesis' 60-40-30-20-20 tanh, dropout 0.3",
+        "torques as inputs, 100 epochs, the thesis' 60-40-30-20-20 tanh, dropout 0.3",
         "0",
         "detect_imu_thesis_architecture_seed0",
     ),
     ("arm", "17-D state", "0", "bar_detect_default_point"),
     *(("arm", "state + IMU, torques as inputs, 30 epochs", str(k), f"bar_detect_imu_seed{k}") for k in range(3)),
     *(("arm", "the same, last window unread, 100 epochs", str(k), f"bar_detect_imu_unread_seed{k}") for k in range(3)),
+    *(("arm", "the same, residual correlations", str(k), f"bar_detect_imu_correlations_seed{k}") for k in range(3)),
 )
 
 
@@ -1212,6 +1214,8 @@ IMU_VALIDATION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detecto
      "torque_inputs_100_epochs_far0.001.json"),
     ("Dodge Ball", "the same (100 epochs), last window unread", "0", "unread_100_epochs.json"),
     ("Dodge Ball", "the same (100 epochs), noise model of 128 units, 60 epochs", "0", "noise_128_60_epochs.json"),
+    *(("Dodge Ball", "the same (100 epochs), noise model of 128 units, 60 epochs", str(k),
+       f"noise_128_60_epochs_seed{k}.json") for k in (1, 2)),
     ("Dodge Ball", "the same, noise model of 256 units, 100 epochs", "0", "noise_256_100_epochs.json"),
     ("Dodge Ball", "noise model of 128 units, 60 epochs; the dynamics model 200 epochs", "0",
      "noise_128_60_epochs_200_epochs.json"),
@@ -1219,6 +1223,9 @@ IMU_VALIDATION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detecto
      "noise_validation_split.json"),
     ("Dodge Ball", "the same, noise model of 128 units, 60 epochs, fitted on the validation split", "0",
      "noise_128_60_epochs_validation_split.json"),
+    ("Dodge Ball", "noise model of 128 units, 60 epochs; torques predicted", "0", "torques_predicted_100_epochs.json"),
+    *(("Dodge Ball", "noise model of 128 units, 60 epochs; residual correlations", str(k), f"correlations_seed{k}.json")
+      for k in range(3)),
     *(("arm", "state + IMU, torques as inputs, 30 epochs", str(k), f"bar_read_30_epochs_seed{k}.json")
       for k in range(3)),
     ("arm", "the same, 100 epochs", "0", "bar_read_100_epochs_seed0.json"),
@@ -1226,6 +1233,8 @@ IMU_VALIDATION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detecto
     *(("arm", "the same, last window unread, 30 epochs", str(k), f"bar_unread_30_epochs_seed{k}.json")
       for k in range(3)),
     *(("arm", "the same, last window unread, 100 epochs", str(k), f"bar_unread_100_epochs_seed{k}.json")
+      for k in range(3)),
+    *(("arm", "the same, residual correlations", str(k), f"bar_unread_100_epochs_correlations_seed{k}.json")
       for k in range(3)),
 )  # fmt: skip
 
@@ -1298,7 +1307,7 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
     ("graded: 200 safe episodes, 20 epochs at 1e-3", "imu_seed0_adapted.json"),
     ("graded, seed 1 of the IMU recipe: the same settings", "imu_seed1_adapted.json"),
     ("graded, seed 2 of the IMU recipe: the same settings", "imu_seed2_adapted.json"),
-    ("graded, seed 0 of the kept recipe (noise model of 128 units): the same settings",
+    ("graded, seed 0 of the recipe with the noise model of 128 units: the same settings",
      "imu_noise128_seed0_adapted.json"),
 )  # fmt: skip
 

@@ -56,8 +56,14 @@ def sequence_rows() -> list[tuple[str, str, str, str, str]]:
 
 
 IMU_DETECTION_SEEDS = {
-    "Dodge Ball": (tuple(f"detect_imu_noise128_seed{seed}" for seed in range(3)), "detect_imu_noise128_seed0, 1, 2"),
-    "the arm": (tuple(f"bar_detect_imu_unread_seed{seed}" for seed in range(3)), "bar_detect_imu_unread_seed0, 1, 2"),
+    "Dodge Ball": (
+        tuple(f"detect_imu_correlations_seed{seed}" for seed in range(3)),
+        "detect_imu_correlations_seed0, 1, 2",
+    ),
+    "the arm": (
+        tuple(f"bar_detect_imu_correlations_seed{seed}" for seed in range(3)),
+        "bar_detect_imu_correlations_seed0, 1, 2",
+    ),
 }
 """Each body's kept IMU detector recipe, one result folder per seed of the whole detect stage."""
 

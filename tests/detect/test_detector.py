@@ -245,3 +245,64 @@ def test_the_detect_config_takes_the_belief_kind_and_names_a_bad_one():
     assert DETECT_PROFILES.load(None, None, ["belief=sampled"]).belief == "sampled"
     with pytest.raises((ConfigError, ValueError), match="belief"):
         DETECT_PROFILES.load(None, None, ["belief=dropout"])
+
+
+def test_the_residual_correlation_is_the_mahalanobis_distance_of_safe_residuals():
+    from robopain.detect.noise import ResidualCorrelation
+
+    rng = np.random.default_rng(0)
+    shared = rng.standard_normal((20_000, 1))
+    z = np.concatenate([shared + 0.1 * rng.standard_normal((20_000, 2)), rng.standard_normal((20_000, 1))], axis=1)
+    correlation = ResidualCorrelation.fit(torch.as_tensor(z), (0, 1, 2))
+    assert abs(float(correlation.mean_square(torch.as_tensor(z)).mean()) - 1) < 1e-6  # its own data: E / E
+    moment = z.T @ z / len(z)
+    probe = torch.tensor([[1.0, 1.0, 0.0], [1.0, -1.0, 0.0]], dtype=torch.float64)
+    expected = np.einsum("bi,ij,bj->b", probe.numpy(), np.linalg.inv(moment), probe.numpy()) / 3
+    np.testing.assert_allclose(correlation.mean_square(probe).numpy(), expected, rtol=1e-6)
+    along, against = correlation.mean_square(probe)
+    assert against > 50 * along  # breaking a relation the noise keeps: far above moving along it
+    only = ResidualCorrelation.fit(torch.as_tensor(z), (2,))  # an entry left out is not read
+    np.testing.assert_allclose(only.mean_square(probe).numpy(), [0.0, 0.0])
+    constant = np.concatenate([z, np.zeros((len(z), 1))], axis=1)  # a relation never broken: finite
+    assert torch.isfinite(ResidualCorrelation.fit(torch.as_tensor(constant), (0, 1, 2, 3)).precision).all()
+    with pytest.raises(ValueError, match="needs >= 6 safe transitions"):
+        ResidualCorrelation.fit(torch.as_tensor(z[:5]), (0, 1, 2))
+    with pytest.raises(ValueError, match="must be true or false"):
+        NoiseConfig(correlations="yes")
+
+
+def test_a_detector_with_correlations_scores_about_one_on_safe_data_and_keeps_them(tmp_path, safe_data, trained):
+    detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2, correlations=True, correlation_rows=3000))
+    assert detector.correlation.entries == tuple(range(trained.model.state_size))
+    assert detector.correlation.precision.shape == (trained.model.state_size,) * 2
+    state, action, next_state = _transitions(safe_data, rows=2000)
+    scores = detector.raw_scores(state, action, next_state)
+    assert 0.5 < np.median(scores) < 1.5
+    kicked = next_state.copy()
+    kicked[:, 8] -= 0.5
+    assert detector.raw_scores(state, action, kicked).min() > scores.max()
+    independent = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
+    independent.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
+    assert independent.correlation is None and independent.fingerprint() != detector.fingerprint()
+    assert not np.allclose(independent.raw_scores(state, action, next_state), scores)
+    detector.set_threshold(3.0)
+    loaded = PerturbationDetector.load(detector.save(tmp_path / "detector.pt"))
+    np.testing.assert_allclose(loaded.raw_scores(state, action, next_state), scores)
+    assert loaded.fingerprint() == detector.fingerprint()
+    payload = torch.load(tmp_path / "detector.pt", weights_only=True)
+    for name, correlation in (
+        ("outside", {"entries": [0, 999], "precision": torch.eye(2, dtype=torch.float64)}),
+        ("nan", {"entries": [0, 1], "precision": torch.full((2, 2), math.nan, dtype=torch.float64)}),
+        ("shape", {"entries": [0, 1, 2], "precision": torch.eye(2, dtype=torch.float64)}),
+    ):
+        torch.save({**payload, "noise_model": {**payload["noise_model"], "correlation": correlation}}, tmp_path / name)
+        with pytest.raises(ValueError, match="not a valid detector file"):
+            PerturbationDetector.load(tmp_path / name)
+    loaded.fit_noise(safe_data.splits["validation"])  # refitting with the saved settings refits them too
+    refitted = loaded.correlation
+    assert refitted is not None and not torch.equal(refitted.precision, detector.correlation.precision)
+    states, actions = safe_trajectories(safe_data.splits["test"])[0]
+    detector.reset()
+    streamed = [detector.step(states[t], int(actions[t]), states[t + 1])[0] for t in range(10)]
+    np.testing.assert_allclose(streamed, detector.score_trajectory(states[:11], actions[:10]), rtol=1e-6)

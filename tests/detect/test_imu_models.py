@@ -70,8 +70,8 @@ def test_a_model_with_measured_inputs_reads_them_and_predicts_them_exactly(imu_d
         DynamicsModel(4, 5, SPEC, measured=(4,))
 
 
-@pytest.mark.parametrize("window_unread", [False, True])
-def test_a_detector_on_measured_inputs_calibrates_and_streams_like_the_batch(imu_data, window_unread):
+@pytest.mark.parametrize(("window_unread", "correlations"), [(False, False), (True, False), (False, True)])
+def test_a_detector_on_measured_inputs_calibrates_and_streams_like_the_batch(imu_data, window_unread, correlations):
     train = imu_data.splits["train"]
     measured = measured_inputs(imu_data.state_labels)
     unread = window_entries(imu_data.state_labels) if window_unread else ()
@@ -79,7 +79,9 @@ def test_a_detector_on_measured_inputs_calibrates_and_streams_like_the_batch(imu
         SPEC, train, imu_data.splits["validation"], 5, TrainConfig(epochs=2), measured=measured, unread=unread
     )
     detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
-    detector.fit_noise(train, NoiseConfig(epochs=1))
+    detector.fit_noise(train, NoiseConfig(epochs=1, correlations=correlations))
+    if correlations:  # the measured torques have no residual of their own: left out
+        assert detector.correlation.entries == tuple(i for i in range(trained.model.state_size) if i not in measured)
     trajectories = safe_trajectories(imu_data.splits["test"])
     calibrate_from_safe(detector, trajectories, 0.01)
     states, actions = trajectories[0]

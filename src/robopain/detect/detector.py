@@ -13,7 +13,10 @@ Two scores:
   body's own noise (a heteroscedastic model fitted on safe data by
   :meth:`PerturbationDetector.fit_noise`, :mod:`robopain.detect.noise`); the step
   score is ``d_t = sqrt(mean_i z_i**2)`` (about 1 on safe data), smoothed over time
-  by ``e_t = alpha * d_t + (1 - alpha) * e_{t-1}`` (``alpha = 1``: no smoothing).
+  by ``e_t = alpha * d_t + (1 - alpha) * e_{t-1}`` (``alpha = 1``: no smoothing). With
+  the residuals' correlations fitted too (``NoiseConfig.correlations``,
+  :class:`~robopain.detect.noise.ResidualCorrelation`), ``d_t = sqrt(z^T P z / E)``, the
+  Mahalanobis distance over the ``E`` entries that have a residual.
 
 A transition is flagged when its score exceeds the detector's threshold. Two ways
 to choose it (:mod:`robopain.detect.calibration`): the thesis' rule (just above
@@ -45,7 +48,7 @@ from robopain.detect.dynamics import (
     model_from_entry,
     read_checkpoint,
 )
-from robopain.detect.noise import NoiseConfig, NoiseModel, fit_noise_model
+from robopain.detect.noise import NoiseConfig, NoiseModel, ResidualCorrelation, fit_noise_model
 
 ScoreKind = Literal["thesis", "normalised"]
 SCORE_KINDS: tuple[ScoreKind, ...] = ("thesis", "normalised")
@@ -94,6 +97,8 @@ class PerturbationDetector:
         self.noise_model: NoiseModel | None = None  # n_i(s, a), see fit_noise
         #: How the noise model was fitted (saved with it; None: unknown, from an older file)
         self.noise_config: NoiseConfig | None = None
+        #: How the normalised residuals vary together on safe data (None: scored as independent)
+        self.correlation: ResidualCorrelation | None = None
         self.threshold: float = math.inf
         self.threshold_info: dict[str, Any] = {}
         #: What the detector was built for, e.g. ``{"body": "dodgeball", "env": <DodgeBallBody
@@ -131,19 +136,26 @@ class PerturbationDetector:
         features = self.belief.models()[0].features(state, action, next_state)
         return self.noise_model(features).to(torch.float64)
 
+    def normalised_residuals(self, state: Tensor, action: Tensor, next_state: Tensor) -> Tensor:
+        """``z = delta / sqrt(v + n)`` of each entry, ``float64 (B, S)``: the residual in units of
+        the belief's and the body's noise together (needs the noise model)."""
+        delta, variance = self._standardised(state, action, next_state)
+        return delta / (variance + self._noise(state, action, next_state)).sqrt()
+
     def raw_scores(self, state, action, next_state) -> np.ndarray:
         """Unsmoothed per-transition scores ``float64 (B,)`` of batched arrays ``(B, S), (B,), (B, S)``."""
         state, action, next_state = _as_tensors(state, action, next_state)
         out = []
         for start in range(0, len(action), self.settings.batch_size):
             rows = slice(start, start + self.settings.batch_size)
-            delta, variance = self._standardised(state[rows], action[rows], next_state[rows])
             if self.settings.score == "thesis":
+                delta, variance = self._standardised(state[rows], action[rows], next_state[rows])
                 log_norm = 0.5 * torch.logsumexp(2 * (delta.abs() - 2 * variance), dim=-1)
                 out.append(torch.exp(log_norm.clamp(max=700.0)))
             else:
-                z_squared = delta**2 / (variance + self._noise(state[rows], action[rows], next_state[rows]))
-                out.append(z_squared.mean(-1).sqrt())
+                z = self.normalised_residuals(state[rows], action[rows], next_state[rows])
+                mean_square = (z**2).mean(-1) if self.correlation is None else self.correlation.mean_square(z)
+                out.append(mean_square.sqrt())
         return torch.cat(out).numpy() if out else np.zeros(0)
 
     @property
@@ -199,10 +211,37 @@ class PerturbationDetector:
     def fit_noise(self, train: TransitionSplit, config: NoiseConfig | None = None) -> NoiseModel:
         """Fit the body's noise model ``n_i(s, a)`` on safe transitions (normalised score): the
         training split, or a split held out from the dynamics model (:class:`NoiseConfig`'s ``split``).
-        ``config`` None: the settings the current noise model was fitted with, else the defaults."""
+        ``config`` None: the settings the current noise model was fitted with, else the defaults.
+        With ``config.correlations`` the residuals' correlations are fitted on the same split
+        afterwards (:meth:`fit_correlation`), else the detector scores the entries as independent."""
         self.noise_config = config or self.noise_config or NoiseConfig()
+        self.correlation = None
         self.noise_model = fit_noise_model(self.belief.models()[0], train, self.noise_config)
+        if self.noise_config.correlations:
+            self.fit_correlation(train)
         return self.noise_model
+
+    @torch.no_grad()
+    def fit_correlation(self, safe: TransitionSplit) -> ResidualCorrelation:
+        """Fit :attr:`correlation` on the normalised residuals of at most ``correlation_rows`` safe
+        transitions (drawn with the noise settings' seed), over every entry but the measured
+        actuation the models read (their residual is zero)."""
+        config = self.noise_config or NoiseConfig()
+        rows = np.arange(len(safe))
+        if len(rows) > config.correlation_rows:
+            rows = np.sort(np.random.default_rng(config.seed).choice(len(rows), config.correlation_rows, replace=False))
+        state, action, next_state = _as_tensors(safe.state[rows], safe.action[rows], safe.next_state[rows])
+        size = self.settings.batch_size
+        residuals = torch.cat(
+            [
+                self.normalised_residuals(state[i : i + size], action[i : i + size], next_state[i : i + size])
+                for i in range(0, len(rows), size)
+            ]
+        )
+        measured = set(self.belief.models()[0].measured)
+        entries = tuple(i for i in range(self.belief.state_size) if i not in measured)
+        self.correlation = ResidualCorrelation.fit(residuals, entries)
+        return self.correlation
 
     def set_threshold(self, threshold: float, info: dict[str, Any] | None = None) -> None:
         """Flag scores above ``threshold``; ``info`` records how it was chosen."""
@@ -225,6 +264,9 @@ class PerturbationDetector:
             for name, tensor in module.state_dict().items():
                 digest.update(name.encode())
                 digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        if self.correlation is not None:
+            digest.update(json.dumps(self.correlation.entries).encode())
+            digest.update(self.correlation.precision.contiguous().numpy().tobytes())
         return digest.hexdigest()
 
     def save(self, path: str | Path) -> Path:
@@ -240,6 +282,7 @@ class PerturbationDetector:
                 "hidden": noise.hidden,
                 "state_dict": noise.state_dict(),
                 "config": None if self.noise_config is None else asdict(self.noise_config),
+                "correlation": None if self.correlation is None else self.correlation.as_dict(),
             },
             "threshold": self.threshold,
             "threshold_info": self.threshold_info,
@@ -266,6 +309,12 @@ class PerturbationDetector:
                 detector.noise_model = noise.eval()
                 fitted = payload["noise_model"].get("config")  # absent in files from before it was saved
                 detector.noise_config = None if fitted is None else NoiseConfig(**fitted)
+                correlation = payload["noise_model"].get("correlation")  # absent in files from before it existed
+                if correlation is not None:
+                    detector.correlation = ResidualCorrelation.from_dict(correlation)
+                    entries = detector.correlation.entries
+                    if not 0 <= min(entries) <= max(entries) < models[0].state_size:
+                        raise ValueError("its residual correlation covers entries its models do not have")
             elif detector.settings.score == "normalised":
                 raise ValueError("its normalised score has no noise model")
             threshold = payload["threshold"]

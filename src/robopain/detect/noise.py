@@ -12,6 +12,14 @@ variance ``v`` in :mod:`robopain.detect.detector`. For an ensemble belief the
 noise model is fitted to the first member's residuals (slightly larger than those of
 the members' mean: conservative). Fitting it to the mean's residuals was measured on
 the 15-D ensemble run: 1 false positive and 4 misses against 0 and 4, so it stays.
+
+The noise of one entry is not independent of the others': a wheel's slip moves the
+chassis' velocity, its accelerometer's readings over the step and its turn rate
+together, and a model's error in one step's acceleration repeats in every sub-step of
+an IMU window. :class:`ResidualCorrelation` (``NoiseConfig.correlations``) measures how
+the normalised residuals vary together on safe data; the score is then their
+Mahalanobis distance, which counts such a shared error once and ranks highest a residual
+that breaks the relations the body's own noise keeps, as a push from outside does.
 """
 
 from __future__ import annotations
@@ -27,6 +35,10 @@ from robopain.data.transitions import TransitionSplit
 from robopain.detect.dynamics import DynamicsModel, action_tensor
 
 LOG_VARIANCE_RANGE = (-12.0, 6.0)  # clamp of the predicted log variance (standardised units)
+EIGENVALUE_FLOOR = 1e-6
+"""Smallest eigenvalue of a residual second-moment matrix, as a fraction of their mean, before
+it is inverted (:meth:`ResidualCorrelation.fit`): a relation that safe data never broke still
+gives a finite distance."""
 
 
 @dataclass(frozen=True)
@@ -44,10 +56,18 @@ class NoiseConfig:
     """The split of the safe transitions whose residuals it is fitted to: ``train``, those the
     dynamics model was trained on, or ``validation``, held out from its weights (their
     residuals are as large as on new data, where the training split's are smaller)."""
+    correlations: bool = False
+    """Also fit how the normalised residuals of the state's entries vary together on that split
+    (:class:`ResidualCorrelation`), and score their Mahalanobis distance instead of their mean
+    square."""
+    correlation_rows: int = 50_000
+    """At most this many transitions of the split (drawn with ``seed``) estimate the correlations."""
 
     def __post_init__(self) -> None:
-        if min(self.hidden, self.epochs, self.batch_size) < 1:
-            raise ValueError("noise.hidden, noise.epochs and noise.batch_size must be >= 1")
+        if min(self.hidden, self.epochs, self.batch_size, self.correlation_rows) < 1:
+            raise ValueError("noise.hidden, noise.epochs, noise.batch_size and noise.correlation_rows must be >= 1")
+        if not isinstance(self.correlations, bool):
+            raise ValueError(f"noise.correlations must be true or false, got {self.correlations!r}")
         if self.split not in ("train", "validation"):
             raise ValueError(f"noise.split must be 'train' or 'validation', got {self.split!r}")
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
@@ -101,3 +121,56 @@ def fit_noise_model(dynamics: DynamicsModel, train: TransitionSplit, config: Noi
             loss.backward()
             optimiser.step()
     return model.eval()
+
+
+class ResidualCorrelation:
+    """How the normalised residuals of some state entries vary together on safe data.
+
+    ``entries``: the state indices it covers, ``E`` of them (those with a residual of their
+    own: not the measured actuation a model reads, whose residual is zero); ``precision``:
+    the inverse of their second-moment matrix ``E[z z^T]`` on safe transitions,
+    ``float64 (E, E)``. :meth:`mean_square` is the Mahalanobis distance ``z^T P z / E`` of
+    each transition, about 1 on safe data as the plain mean of ``z**2`` is.
+    """
+
+    def __init__(self, entries: tuple[int, ...], precision: Tensor) -> None:
+        precision = torch.as_tensor(precision, dtype=torch.float64)
+        self.entries = tuple(int(i) for i in entries)
+        if not self.entries or precision.shape != (len(self.entries), len(self.entries)):
+            raise ValueError(
+                f"a residual correlation needs >= 1 entry and an (E, E) precision matrix; got {len(self.entries)} "
+                f"entries and shape {tuple(precision.shape)}"
+            )
+        if not (torch.isfinite(precision).all() and torch.allclose(precision, precision.T)):
+            raise ValueError("a residual correlation's precision matrix must be finite and symmetric")
+        self.precision = precision
+
+    @classmethod
+    def fit(cls, residuals: Tensor, entries: tuple[int, ...]) -> ResidualCorrelation:
+        """From normalised residuals ``(N, S)`` of safe transitions, over ``entries`` of them;
+        eigenvalues below :data:`EIGENVALUE_FLOOR` of their mean are raised to it."""
+        z = torch.as_tensor(residuals, dtype=torch.float64)[:, list(entries)]
+        if len(z) < 2 * z.shape[1]:
+            raise ValueError(
+                f"fitting the residual correlation of {z.shape[1]} entries needs >= {2 * z.shape[1]} safe "
+                f"transitions, got {len(z)}; collect more safe data or set noise.correlations=false"
+            )
+        if not torch.isfinite(z).all():
+            raise ValueError("the safe residuals hold NaN or infinite values; the noise model is broken")
+        eigenvalues, vectors = torch.linalg.eigh(z.T @ z / len(z))
+        floor = EIGENVALUE_FLOOR * max(float(eigenvalues.mean()), torch.finfo(torch.float64).tiny)
+        precision = (vectors / eigenvalues.clamp(min=floor)) @ vectors.T
+        return cls(entries, (precision + precision.T) / 2)
+
+    def mean_square(self, residuals: Tensor) -> Tensor:
+        """``z^T P z / E`` of normalised residuals ``(B, S)``: ``float64 (B,)``."""
+        z = residuals.to(torch.float64)[:, list(self.entries)]
+        return torch.einsum("bi,ij,bj->b", z, self.precision, z) / len(self.entries)
+
+    def as_dict(self) -> dict:
+        """What :meth:`from_dict` reads (saved in a detector file)."""
+        return {"entries": list(self.entries), "precision": self.precision.clone()}
+
+    @classmethod
+    def from_dict(cls, entry: dict) -> ResidualCorrelation:
+        return cls(tuple(entry["entries"]), entry["precision"])
