@@ -14,7 +14,8 @@ the same on Dodge Ball's state and IMU window (55-D, the wheel torques read as i
 ``robopain detect run --set collect.env.imu=true`` trains it, with the kept recipe's noise
 model of 128 units), with the last step's window unread (``--set models.window_inputs=false``),
 and with the residuals' correlations fitted (``--set noise.correlations=true``: the Mahalanobis
-distance over the 45 entries that are not read torques).
+distance over the 45 entries that are not read torques), of each step alone and of the last 8
+steps together (``--set noise.correlation_steps=8``; batched as 100-step episodes).
 Targets: >= 20,000 transitions/s batched (64 passes) and <= 2 ms per streaming step.
 """
 
@@ -46,6 +47,7 @@ def make_detector(
     window_unread: bool = False,
     noise_hidden: int = 64,
     correlations: bool = False,
+    correlation_steps: int = 1,
 ) -> PerturbationDetector:
     measured = measured_inputs(state_labels)
     unread = window_entries(state_labels) if window_unread else ()
@@ -56,13 +58,22 @@ def make_detector(
     detector.noise_model = NoiseModel(model.state_size, model.feature_size, noise_hidden).eval()
     if correlations:  # any symmetric matrix costs the same: a random one of the right size
         entries = tuple(i for i in range(model.state_size) if i not in measured)
-        factor = torch.randn(len(entries), len(entries), dtype=torch.float64)
-        detector.correlation = ResidualCorrelation(entries, factor @ factor.T / len(entries))
+        factors = [torch.randn(n * len(entries), n * len(entries), dtype=torch.float64)
+                   for n in range(1, correlation_steps + 1)]  # fmt: skip
+        detector.correlation = ResidualCorrelation(entries, [f @ f.T / len(f) for f in factors])
     detector.set_threshold(3.0)
     return detector
 
 
-def batched_rate(detector: PerturbationDetector, states, actions, next_states) -> float:
+def batched_rate(detector: PerturbationDetector, states, actions, next_states, episode_steps: int = 100) -> float:
+    """Transitions scored per second; a detector that reads earlier steps' residuals scores them as
+    episodes of ``episode_steps`` (:meth:`PerturbationDetector.score_trajectories`)."""
+    if detector.remembers_residuals:
+        starts = range(0, len(actions) - episode_steps, episode_steps)
+        episodes = [(states[a : a + episode_steps + 1], actions[a : a + episode_steps]) for a in starts]
+        start = time.perf_counter()
+        detector.score_trajectories(episodes)
+        return len(starts) * episode_steps / (time.perf_counter() - start)
     start = time.perf_counter()
     detector.raw_scores(states, actions, next_states)
     return len(actions) / (time.perf_counter() - start)
@@ -96,6 +107,7 @@ def main() -> None:
             "": {},
             ", last window unread": {"window_unread": True},
             ", residual correlations": {"correlations": True},
+            ", residual correlations over 8 steps": {"correlations": True, "correlation_steps": 8},
         }
         configs = {
             f"{ours} normalised point, {len(body.state_labels)}-D{variant}": (
@@ -115,6 +127,7 @@ def main() -> None:
                 (DodgeBallBody(imu=True), ""),
                 (DodgeBallBody(imu=True), ", last window unread"),
                 (DodgeBallBody(imu=True), ", residual correlations"),
+                (DodgeBallBody(imu=True), ", residual correlations over 8 steps"),
             )  # fmt: skip
         }
     else:

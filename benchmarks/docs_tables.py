@@ -1178,6 +1178,10 @@ IMU_DETECTION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detector
         for k in range(3)
     ),
     *(("Dodge Ball", "the same, residual correlations", str(k), f"detect_imu_correlations_seed{k}") for k in range(3)),
+    *(
+        ("Dodge Ball", "the same, residual correlations over 8 steps", str(k), f"detect_imu_correlations8_seed{k}")
+        for k in range(3)
+    ),
     (
         "Dodge Ball",
         "torques as inputs, 100 epochs, the thesis' 60-40-30-20-20 tanh, dropout 0.3",
@@ -1225,6 +1229,8 @@ IMU_VALIDATION_ROWS: tuple[tuple[str, str, str, str], ...] = (  # (body, detecto
      "noise_128_60_epochs_validation_split.json"),
     ("Dodge Ball", "noise model of 128 units, 60 epochs; torques predicted", "0", "torques_predicted_100_epochs.json"),
     *(("Dodge Ball", "noise model of 128 units, 60 epochs; residual correlations", str(k), f"correlations_seed{k}.json")
+      for k in range(3)),
+    *(("Dodge Ball", "the same, residual correlations over 8 steps", str(k), f"correlations8_seed{k}.json")
       for k in range(3)),
     *(("arm", "state + IMU, torques as inputs, 30 epochs", str(k), f"bar_read_30_epochs_seed{k}.json")
       for k in range(3)),
@@ -1276,6 +1282,25 @@ def detection_step_ranking() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
+CORRELATION_STEPS_FILES: tuple[tuple[str, str, str], ...] = (  # (body, seed, file in correlation_steps/)
+    *(("Dodge Ball", str(k), f"dodgeball_seed{k}.json") for k in range(3)),
+    ("arm", "0", "arm_seed0.json"),
+)
+
+
+def detection_correlation_steps() -> str:
+    """The residual correlations over windows of several steps, on validation episodes
+    (``benchmarks/correlation_steps.py``)."""
+    lines = []
+    for body, seed, name in CORRELATION_STEPS_FILES:
+        for row in _read(f"correlation_steps/{name}")["rows"]:
+            lines.append((body, seed, str(row["steps"]), str(row["FP"]), f"{row['FN']} of {row['hits']}",
+                          f"{row['AUROC']:.4f}", _felt(row)))  # fmt: skip
+    columns = ("body", "seed", "steps scored together", "FP", "FN", "step AUROC",
+               "contacts felt (light / middle / heavy)")  # fmt: skip
+    return "\n".join(markdown_table(columns, lines))
+
+
 GENERALISATION_FILES: tuple[tuple[str, str], ...] = (  # (detector, file in detector_generalisation/)
     ("15-D state (the default)", "default_15d.json"),
     ("state + IMU, torques as inputs, 100 epochs (seed 0)", "imu_seed0.json"),
@@ -1309,6 +1334,8 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
     ("graded, seed 2 of the IMU recipe: the same settings", "imu_seed2_adapted.json"),
     ("graded, seed 0 of the recipe with the noise model of 128 units: the same settings",
      "imu_noise128_seed0_adapted.json"),
+    ("graded, seed 0 of the recipe with residual correlations (one step): the same settings",
+     "imu_correlations_seed0_adapted.json"),
 )  # fmt: skip
 
 
@@ -1363,6 +1390,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "detection-by-impulse": detection_by_impulse,
     "detection-imu": detection_imu,
     "detection-imu-validation": detection_imu_validation,
+    "detection-correlation-steps": detection_correlation_steps,
     "detection-step-ranking": detection_step_ranking,
     "detection-generalisation": detection_generalisation,
     "detection-adaptation": detection_adaptation,

@@ -57,8 +57,8 @@ def sequence_rows() -> list[tuple[str, str, str, str, str]]:
 
 IMU_DETECTION_SEEDS = {
     "Dodge Ball": (
-        tuple(f"detect_imu_correlations_seed{seed}" for seed in range(3)),
-        "detect_imu_correlations_seed0, 1, 2",
+        tuple(f"detect_imu_correlations8_seed{seed}" for seed in range(3)),
+        "detect_imu_correlations8_seed0, 1, 2",
     ),
     "the arm": (
         tuple(f"bar_detect_imu_correlations_seed{seed}" for seed in range(3)),

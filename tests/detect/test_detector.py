@@ -10,7 +10,7 @@ import torch
 
 from robopain.detect.belief import EnsembleBelief, MCDropoutBelief, PointBelief
 from robopain.detect.calibration import calibrate_from_safe, gumbel_threshold, safe_trajectories, thesis_threshold
-from robopain.detect.detector import DetectorSettings, PerturbationDetector
+from robopain.detect.detector import DetectorSettings, PerturbationDetector, RunningScore
 from robopain.detect.noise import NoiseConfig
 
 
@@ -253,7 +253,8 @@ def test_the_residual_correlation_is_the_mahalanobis_distance_of_safe_residuals(
     rng = np.random.default_rng(0)
     shared = rng.standard_normal((20_000, 1))
     z = np.concatenate([shared + 0.1 * rng.standard_normal((20_000, 2)), rng.standard_normal((20_000, 1))], axis=1)
-    correlation = ResidualCorrelation.fit(torch.as_tensor(z), (0, 1, 2))
+    correlation = ResidualCorrelation.fit([torch.as_tensor(z)], (0, 1, 2))
+    assert correlation.steps == 1
     assert abs(float(correlation.mean_square(torch.as_tensor(z)).mean()) - 1) < 1e-6  # its own data: E / E
     moment = z.T @ z / len(z)
     probe = torch.tensor([[1.0, 1.0, 0.0], [1.0, -1.0, 0.0]], dtype=torch.float64)
@@ -261,27 +262,68 @@ def test_the_residual_correlation_is_the_mahalanobis_distance_of_safe_residuals(
     np.testing.assert_allclose(correlation.mean_square(probe).numpy(), expected, rtol=1e-6)
     along, against = correlation.mean_square(probe)
     assert against > 50 * along  # breaking a relation the noise keeps: far above moving along it
-    only = ResidualCorrelation.fit(torch.as_tensor(z), (2,))  # an entry left out is not read
+    only = ResidualCorrelation.fit([torch.as_tensor(z)], (2,))  # an entry left out is not read
     np.testing.assert_allclose(only.mean_square(probe).numpy(), [0.0, 0.0])
     constant = np.concatenate([z, np.zeros((len(z), 1))], axis=1)  # a relation never broken: finite
-    assert torch.isfinite(ResidualCorrelation.fit(torch.as_tensor(constant), (0, 1, 2, 3)).precision).all()
-    with pytest.raises(ValueError, match="needs >= 6 safe transitions"):
-        ResidualCorrelation.fit(torch.as_tensor(z[:5]), (0, 1, 2))
+    assert torch.isfinite(ResidualCorrelation.fit([torch.as_tensor(constant)], (0, 1, 2, 3)).precisions[0]).all()
+    with pytest.raises(ValueError, match="needs >= 6 windows"):
+        ResidualCorrelation.fit([torch.as_tensor(z[:5])], (0, 1, 2))
     with pytest.raises(ValueError, match="must be true or false"):
         NoiseConfig(correlations="yes")
+    with pytest.raises(ValueError, match="set noise.correlations=true"):
+        NoiseConfig(correlation_steps=3)
 
 
-def test_a_detector_with_correlations_scores_about_one_on_safe_data_and_keeps_them(tmp_path, safe_data, trained):
+def test_residuals_over_several_steps_are_scored_as_one_window_within_each_episode():
+    from robopain.detect.noise import ResidualCorrelation
+
+    rng = np.random.default_rng(1)
+    episodes = []
+    for _ in range(200):  # a residual that carries over from one step to the next (AR(1), 0.9)
+        z = np.zeros((60, 2))
+        for t in range(60):
+            z[t] = (0.9 * z[t - 1] if t else 0) + np.sqrt(1 - 0.81) * rng.standard_normal(2)
+        episodes.append(torch.as_tensor(z))
+    correlation = ResidualCorrelation.fit(episodes, (0, 1), steps=3)
+    assert correlation.steps == 3 and [p.shape for p in correlation.precisions] == [(2, 2), (4, 4), (6, 6)]
+    windows = torch.cat([torch.cat([e[t - 2 : t + 1].reshape(1, -1) for t in range(2, 60)]) for e in episodes])
+    expected = torch.einsum("bi,ij,bj->b", windows, torch.linalg.inv(windows.T @ windows / len(windows)), windows) / 6
+    scores = torch.cat([correlation.episode_mean_squares(e)[2:] for e in episodes])
+    torch.testing.assert_close(scores, expected, rtol=1e-6, atol=1e-9)
+    first = episodes[0]
+    torch.testing.assert_close(correlation.episode_mean_squares(first)[:1], correlation.mean_square(first[:1]))
+    recent, streamed = None, []
+    for t in range(len(first)):  # one step at a time gives the episode's scores
+        score, recent = correlation.continue_episode(recent, first[t])
+        streamed.append(score)
+        assert len(recent) == min(t + 1, 2)
+    np.testing.assert_allclose(streamed, correlation.episode_mean_squares(first).numpy(), rtol=1e-9)
+    jump = torch.zeros(60, 2, dtype=torch.float64)
+    jump[30] = torch.tensor([1.5, 0.0], dtype=torch.float64)  # a step that breaks the carry-over
+    steady = torch.zeros(60, 2, dtype=torch.float64)
+    steady[28:31] = torch.tensor([1.5, 0.0], dtype=torch.float64)  # the same size, carried over: the noise's way
+    assert correlation.episode_mean_squares(jump)[30] > 3 * correlation.episode_mean_squares(steady)[30]
+    with pytest.raises(ValueError, match="an \\(n E, n E\\) precision"):
+        ResidualCorrelation((0, 1), correlation.precisions[1:])
+
+
+@pytest.mark.parametrize("steps", [1, 4])
+def test_a_detector_with_correlations_scores_about_one_on_safe_data_and_keeps_them(tmp_path, safe_data, trained, steps):
     detector = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
-    detector.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2, correlations=True, correlation_rows=3000))
-    assert detector.correlation.entries == tuple(range(trained.model.state_size))
-    assert detector.correlation.precision.shape == (trained.model.state_size,) * 2
+    config = NoiseConfig(epochs=2, correlations=True, correlation_rows=3000, correlation_steps=steps)
+    detector.fit_noise(safe_data.splits["train"], config)
+    size = trained.model.state_size
+    assert detector.correlation.entries == tuple(range(size)) and detector.correlation.steps == steps
+    assert detector.remembers_residuals == (steps > 1)
     state, action, next_state = _transitions(safe_data, rows=2000)
     scores = detector.raw_scores(state, action, next_state)
     assert 0.5 < np.median(scores) < 1.5
     kicked = next_state.copy()
     kicked[:, 8] -= 0.5
     assert detector.raw_scores(state, action, kicked).min() > scores.max()
+    trajectories = safe_trajectories(safe_data.splits["test"])
+    in_episodes = np.concatenate(detector.score_trajectories(trajectories))
+    assert 0.5 < np.median(in_episodes) < 1.5
     independent = PerturbationDetector.from_models([trained.model], DetectorSettings(belief="point"))
     independent.fit_noise(safe_data.splits["train"], NoiseConfig(epochs=2))
     assert independent.correlation is None and independent.fingerprint() != detector.fingerprint()
@@ -289,20 +331,33 @@ def test_a_detector_with_correlations_scores_about_one_on_safe_data_and_keeps_th
     detector.set_threshold(3.0)
     loaded = PerturbationDetector.load(detector.save(tmp_path / "detector.pt"))
     np.testing.assert_allclose(loaded.raw_scores(state, action, next_state), scores)
+    np.testing.assert_allclose(np.concatenate(loaded.score_trajectories(trajectories)), in_episodes)
     assert loaded.fingerprint() == detector.fingerprint()
     payload = torch.load(tmp_path / "detector.pt", weights_only=True)
     for name, correlation in (
-        ("outside", {"entries": [0, 999], "precision": torch.eye(2, dtype=torch.float64)}),
-        ("nan", {"entries": [0, 1], "precision": torch.full((2, 2), math.nan, dtype=torch.float64)}),
-        ("shape", {"entries": [0, 1, 2], "precision": torch.eye(2, dtype=torch.float64)}),
+        ("outside", {"entries": [0, 999], "precisions": [torch.eye(2, dtype=torch.float64)]}),
+        ("nan", {"entries": [0, 1], "precisions": [torch.full((2, 2), math.nan, dtype=torch.float64)]}),
+        ("shape", {"entries": [0, 1, 2], "precisions": [torch.eye(2, dtype=torch.float64)]}),
+        ("none", {"entries": [0, 1], "precisions": []}),
     ):
         torch.save({**payload, "noise_model": {**payload["noise_model"], "correlation": correlation}}, tmp_path / name)
         with pytest.raises(ValueError, match="not a valid detector file"):
             PerturbationDetector.load(tmp_path / name)
     loaded.fit_noise(safe_data.splits["validation"])  # refitting with the saved settings refits them too
     refitted = loaded.correlation
-    assert refitted is not None and not torch.equal(refitted.precision, detector.correlation.precision)
-    states, actions = safe_trajectories(safe_data.splits["test"])[0]
-    detector.reset()
-    streamed = [detector.step(states[t], int(actions[t]), states[t + 1])[0] for t in range(10)]
-    np.testing.assert_allclose(streamed, detector.score_trajectory(states[:11], actions[:10]), rtol=1e-6)
+    assert refitted.steps == steps and not torch.equal(refitted.precisions[0], detector.correlation.precisions[0])
+    states, actions = trajectories[0]
+    for _ in range(2):  # reset() starts the episode's memory afresh
+        detector.reset()
+        streamed = [detector.step(states[t], int(actions[t]), states[t + 1])[0] for t in range(10)]
+        np.testing.assert_allclose(streamed, detector.score_trajectory(states[:11], actions[:10]), rtol=1e-6)
+    episodes = [RunningScore(), RunningScore()]  # two episodes side by side, as a vector env steps them
+    (a, b), (c, d) = trajectories[:2]
+    side_by_side = [
+        detector.running_scores(np.stack([a[t], c[t]]), [b[t], d[t]], np.stack([a[t + 1], c[t + 1]]), episodes)
+        for t in range(8)
+    ]
+    expected = np.stack([detector.score_trajectory(a[:9], b[:8]), detector.score_trajectory(c[:9], d[:8])], 1)
+    np.testing.assert_allclose(np.array(side_by_side), expected, rtol=1e-6)
+    with pytest.raises(ValueError, match="episode memories"):
+        detector.running_scores(a[:2], b[:2], a[1:3], episodes[:1])

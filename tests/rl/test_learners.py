@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from robopain.bodies import DodgeBallBody
 from robopain.detect.detector import DetectorSettings, PerturbationDetector
 from robopain.detect.dynamics import DynamicsModel, ModelSpec
+from robopain.detect.noise import NoiseModel, ResidualCorrelation
 from robopain.rl.logs import read_progress
 from robopain.rl.networks import NETWORKS, encode, frame_encoder, make_network
 from robopain.rl.observations import PolicyObservation
@@ -96,21 +97,44 @@ def _deterministic_detector(threshold: float) -> PerturbationDetector:
     return detector
 
 
-def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends():
+def _windowed_detector() -> PerturbationDetector:
+    """A normalised-score detector that scores the residuals of the last three steps together,
+    smoothed: a running score with memory of both kinds."""
+    detector = _deterministic_detector(threshold=1.0)
+    detector.settings = DetectorSettings(smoothing=0.5)
+    model = detector.belief.models()[0]
+    detector.noise_model = NoiseModel(model.state_size, model.feature_size).eval()
+    generator = torch.Generator().manual_seed(0)
+    factors = [torch.randn(15 * n, 15 * n, generator=generator, dtype=torch.float64) for n in (1, 2, 3)]
+    detector.correlation = ResidualCorrelation(tuple(range(15)), [f @ f.T / len(f) for f in factors])
+    return detector
+
+
+@pytest.mark.parametrize("windowed", [False, True])
+def test_the_batched_pain_reward_equals_the_per_env_wrapper_across_episode_ends(windowed):
     task = TaskConfig(task="thesis", num_balls=1, image_size=16)
-    detector = _deterministic_detector(threshold=6.0)  # about the median score of this untrained model
+    detector = _windowed_detector() if windowed else _deterministic_detector(threshold=6.0)
     actions = [[0, 4], [4, 0], [2, 2], [1, 3]] * 60  # 240 steps: every 1-ball episode ends at least once
-    single = []
-    for i in range(2):
-        env = IntrinsicReward(task.make_env(BODY, camera=False), detector)
-        env.reset(seed=10 + i)
-        rewards = []
-        for step in actions:
-            _, reward, terminated, truncated, _ = env.step(step[i])
-            rewards.append(reward)
-            if terminated or truncated:
-                env.reset()
-        single.append(rewards)
+
+    def per_env() -> list[list[float]]:
+        out, scores = [], []
+        for i in range(2):
+            env = IntrinsicReward(task.make_env(BODY, camera=False), detector)
+            env.reset(seed=10 + i)
+            rewards = []
+            for step in actions:
+                _, reward, terminated, truncated, info = env.step(step[i])
+                rewards.append(reward)
+                scores.append(info["pain_score"])
+                if terminated or truncated:
+                    env.reset()
+            out.append(rewards)
+        if windowed and detector.threshold == 1.0:  # about the median score of this untrained model
+            detector.set_threshold(float(np.median(scores)))
+            return per_env()
+        return out
+
+    single = per_env()
     venv = VecIntrinsicReward(DummyVecEnv([lambda: PolicyObservation(task.make_env(BODY)) for _ in range(2)]), detector)
     venv.seed(10)
     venv.reset()

@@ -16,7 +16,11 @@ Two scores:
   by ``e_t = alpha * d_t + (1 - alpha) * e_{t-1}`` (``alpha = 1``: no smoothing). With
   the residuals' correlations fitted too (``NoiseConfig.correlations``,
   :class:`~robopain.detect.noise.ResidualCorrelation`), ``d_t = sqrt(z^T P z / E)``, the
-  Mahalanobis distance over the ``E`` entries that have a residual.
+  Mahalanobis distance over the ``E`` entries that have a residual, or over the residuals
+  of the episode's last few steps together (``NoiseConfig.correlation_steps``).
+
+A running score carries memory from one step of an episode to the next (the smoothed
+score, the recent residuals): :class:`RunningScore` holds one episode's.
 
 A transition is flagged when its score exceeds the detector's threshold. Two ways
 to choose it (:mod:`robopain.detect.calibration`): the thesis' rule (just above
@@ -29,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -88,6 +93,16 @@ class DetectorSettings:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
 
+@dataclass
+class RunningScore:
+    """What the running score of one episode carries to its next step: the smoothed score and the
+    recent steps' residuals over the correlation's entries (``float64 (H, E)``); both None at the
+    episode's start."""
+
+    smoothed: float | None = None
+    recent: Tensor | None = None
+
+
 class PerturbationDetector:
     """Scores transitions against a belief; streaming (:meth:`step`) or batched (:meth:`score_trajectory`)."""
 
@@ -104,7 +119,7 @@ class PerturbationDetector:
         #: What the detector was built for, e.g. ``{"body": "dodgeball", "env": <DodgeBallBody
         #: as a dict>}`` (saved with it; a detector saved without ``body`` is Dodge Ball's).
         self.metadata: dict[str, Any] = {}
-        self._smoothed: float | None = None
+        self._running = RunningScore()
 
     @classmethod
     def from_models(cls, models: list[DynamicsModel], settings: DetectorSettings | None = None):
@@ -142,8 +157,24 @@ class PerturbationDetector:
         delta, variance = self._standardised(state, action, next_state)
         return delta / (variance + self._noise(state, action, next_state)).sqrt()
 
+    def _residuals(self, state: Tensor, action: Tensor, next_state: Tensor) -> Tensor:
+        """:meth:`normalised_residuals` of many transitions, ``batch_size`` at a time."""
+        size = self.settings.batch_size
+        parts = [
+            self.normalised_residuals(state[i : i + size], action[i : i + size], next_state[i : i + size])
+            for i in range(0, len(action), size)
+        ]
+        return torch.cat(parts) if parts else torch.zeros(0, self.belief.state_size, dtype=torch.float64)
+
+    @property
+    def remembers_residuals(self) -> bool:
+        """Whether a step's score also reads the residuals of the steps before it in its episode."""
+        return self.settings.score != "thesis" and self.correlation is not None and self.correlation.steps > 1
+
     def raw_scores(self, state, action, next_state) -> np.ndarray:
-        """Unsmoothed per-transition scores ``float64 (B,)`` of batched arrays ``(B, S), (B,), (B, S)``."""
+        """Unsmoothed per-transition scores ``float64 (B,)`` of batched arrays ``(B, S), (B,), (B, S)``,
+        each transition scored alone (as the first of its episode: with residual correlations over
+        several steps, :meth:`score_trajectories` and :meth:`running_scores` score it in its episode)."""
         state, action, next_state = _as_tensors(state, action, next_state)
         out = []
         for start in range(0, len(action), self.settings.batch_size):
@@ -157,6 +188,24 @@ class PerturbationDetector:
                 mean_square = (z**2).mean(-1) if self.correlation is None else self.correlation.mean_square(z)
                 out.append(mean_square.sqrt())
         return torch.cat(out).numpy() if out else np.zeros(0)
+
+    def running_scores(self, state, action, next_state, episodes: Sequence[RunningScore]) -> np.ndarray:
+        """Running scores ``float64 (B,)`` of ``B`` transitions, each the next step of its own episode,
+        whose memory ``episodes[i]`` it updates (a fresh :class:`RunningScore` at an episode's start);
+        the streaming path of :meth:`step` and of a vector env's reward."""
+        if len(episodes) != len(np.asarray(action)):
+            raise ValueError(f"{len(np.asarray(action))} transitions but {len(episodes)} episode memories")
+        if self.remembers_residuals:
+            residuals = self._residuals(*_as_tensors(state, action, next_state))
+            raw = np.empty(len(episodes))
+            for i, episode in enumerate(episodes):
+                mean_square, episode.recent = self.correlation.continue_episode(episode.recent, residuals[i])
+                raw[i] = math.sqrt(mean_square)
+        else:
+            raw = self.raw_scores(state, action, next_state)
+        for i, episode in enumerate(episodes):
+            raw[i] = episode.smoothed = float(self.smooth(raw[i : i + 1], episode.smoothed)[0])
+        return raw
 
     @property
     def smooths(self) -> bool:
@@ -177,8 +226,7 @@ class PerturbationDetector:
 
     def score_trajectory(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Running scores ``(T,)`` of one trajectory: ``states (T+1, S)``, ``actions (T,)``."""
-        states = np.asarray(states, dtype=np.float32)
-        return self.smooth(self.raw_scores(states[:-1], actions, states[1:]))
+        return self.score_trajectories([(states, actions)])[0]
 
     def score_trajectories(self, trajectories: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
         """:meth:`score_trajectory` of many trajectories with one batched belief pass."""
@@ -187,20 +235,26 @@ class PerturbationDetector:
         states = np.concatenate([np.asarray(s[:-1], dtype=np.float32) for s, _ in trajectories])
         next_states = np.concatenate([np.asarray(s[1:], dtype=np.float32) for s, _ in trajectories])
         actions = np.concatenate([np.asarray(a) for _, a in trajectories])
-        raw = self.raw_scores(states, actions, next_states)
         bounds = np.cumsum([0] + [len(a) for _, a in trajectories])
-        return [self.smooth(raw[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        episodes = list(zip(bounds[:-1], bounds[1:], strict=True))
+        if self.remembers_residuals:
+            residuals = self._residuals(*_as_tensors(states, actions, next_states))
+            raw = [self.correlation.episode_mean_squares(residuals[a:b]).sqrt().numpy() for a, b in episodes]
+        else:
+            scores = self.raw_scores(states, actions, next_states)
+            raw = [scores[a:b] for a, b in episodes]
+        return [self.smooth(r) for r in raw]
 
     # --- streaming -----------------------------------------------------------------
     def reset(self) -> None:
         """Forget the running score (call at every episode start)."""
-        self._smoothed = None
+        self._running = RunningScore()
 
     def step(self, state, action, next_state) -> tuple[float, bool]:
         """Score one transition of the current episode: ``(running score, flagged)``."""
-        raw = self.raw_scores(np.asarray(state)[None], np.asarray(action)[None], np.asarray(next_state)[None])
-        self._smoothed = float(self.smooth(raw, self._smoothed)[0])
-        return self._smoothed, self._smoothed > self.threshold
+        batch = (np.asarray(state)[None], np.asarray(action)[None], np.asarray(next_state)[None])
+        score = float(self.running_scores(*batch, [self._running])[0])
+        return score, score > self.threshold
 
     def env_config(self) -> Body:
         """The body the detector was calibrated on (:func:`robopain.bodies.body_from_metadata`:
@@ -223,24 +277,24 @@ class PerturbationDetector:
 
     @torch.no_grad()
     def fit_correlation(self, safe: TransitionSplit) -> ResidualCorrelation:
-        """Fit :attr:`correlation` on the normalised residuals of at most ``correlation_rows`` safe
-        transitions (drawn with the noise settings' seed), over every entry but the measured
-        actuation the models read (their residual is zero)."""
+        """Fit :attr:`correlation` on the normalised residuals of whole safe episodes (drawn with the
+        noise settings' seed until they hold ``correlation_rows`` transitions), over every entry but
+        the measured actuation the models read (their residual is zero), for windows of up to
+        ``correlation_steps`` steps."""
         config = self.noise_config or NoiseConfig()
-        rows = np.arange(len(safe))
-        if len(rows) > config.correlation_rows:
-            rows = np.sort(np.random.default_rng(config.seed).choice(len(rows), config.correlation_rows, replace=False))
-        state, action, next_state = _as_tensors(safe.state[rows], safe.action[rows], safe.next_state[rows])
-        size = self.settings.batch_size
-        residuals = torch.cat(
-            [
-                self.normalised_residuals(state[i : i + size], action[i : i + size], next_state[i : i + size])
-                for i in range(0, len(rows), size)
-            ]
-        )
+        every, episodes, total = safe.trajectories(), [], 0
+        for index in np.random.default_rng(config.seed).permutation(len(every)):
+            if total >= config.correlation_rows:
+                break
+            episodes.append(every[index])
+            total += every[index].stop - every[index].start
+        rows = np.concatenate([np.arange(e.start, e.stop) for e in episodes]) if episodes else np.zeros(0, int)
+        residuals = self._residuals(*_as_tensors(safe.state[rows], safe.action[rows], safe.next_state[rows]))
+        bounds = np.cumsum([0] + [e.stop - e.start for e in episodes])
         measured = set(self.belief.models()[0].measured)
         entries = tuple(i for i in range(self.belief.state_size) if i not in measured)
-        self.correlation = ResidualCorrelation.fit(residuals, entries)
+        per_episode = [residuals[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self.correlation = ResidualCorrelation.fit(per_episode, entries, config.correlation_steps)
         return self.correlation
 
     def set_threshold(self, threshold: float, info: dict[str, Any] | None = None) -> None:
@@ -266,7 +320,8 @@ class PerturbationDetector:
                 digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
         if self.correlation is not None:
             digest.update(json.dumps(self.correlation.entries).encode())
-            digest.update(self.correlation.precision.contiguous().numpy().tobytes())
+            for precision in self.correlation.precisions:
+                digest.update(precision.contiguous().numpy().tobytes())
         return digest.hexdigest()
 
     def save(self, path: str | Path) -> Path:

@@ -60,14 +60,25 @@ class NoiseConfig:
     """Also fit how the normalised residuals of the state's entries vary together on that split
     (:class:`ResidualCorrelation`), and score their Mahalanobis distance instead of their mean
     square."""
+    correlation_steps: int = 1
+    """How many consecutive steps of an episode are scored together (with ``correlations``): the
+    Mahalanobis distance of the last ``correlation_steps`` steps' residuals, as many as the
+    episode has had at its start (:class:`ResidualCorrelation`). 1: each step alone."""
     correlation_rows: int = 50_000
-    """At most this many transitions of the split (drawn with ``seed``) estimate the correlations."""
+    """The correlations are estimated on whole episodes of the split, drawn with ``seed`` until
+    they hold this many transitions (all of them where the split is smaller)."""
 
     def __post_init__(self) -> None:
         if min(self.hidden, self.epochs, self.batch_size, self.correlation_rows) < 1:
             raise ValueError("noise.hidden, noise.epochs, noise.batch_size and noise.correlation_rows must be >= 1")
         if not isinstance(self.correlations, bool):
             raise ValueError(f"noise.correlations must be true or false, got {self.correlations!r}")
+        if self.correlation_steps < 1:
+            raise ValueError(f"noise.correlation_steps must be >= 1, got {self.correlation_steps}")
+        if self.correlation_steps > 1 and not self.correlations:
+            raise ValueError(
+                "noise.correlation_steps > 1 scores the residuals' correlations: set noise.correlations=true"
+            )
         if self.split not in ("train", "validation"):
             raise ValueError(f"noise.split must be 'train' or 'validation', got {self.split!r}")
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
@@ -124,53 +135,106 @@ def fit_noise_model(dynamics: DynamicsModel, train: TransitionSplit, config: Noi
 
 
 class ResidualCorrelation:
-    """How the normalised residuals of some state entries vary together on safe data.
+    """How the normalised residuals of some state entries vary together on safe data, within a
+    step and over the last few steps of an episode.
 
     ``entries``: the state indices it covers, ``E`` of them (those with a residual of their
-    own: not the measured actuation a model reads, whose residual is zero); ``precision``:
-    the inverse of their second-moment matrix ``E[z z^T]`` on safe transitions,
-    ``float64 (E, E)``. :meth:`mean_square` is the Mahalanobis distance ``z^T P z / E`` of
-    each transition, about 1 on safe data as the plain mean of ``z**2`` is.
+    own: not the measured actuation a model reads, whose residual is zero). ``precisions``:
+    for ``n = 1 .. steps``, the inverse of the second-moment matrix ``E[w w^T]`` of the
+    residuals ``w`` of ``n`` consecutive steps of a safe episode (oldest first, ``float64
+    (n E, n E)``). The score of a step is the Mahalanobis distance ``w^T P_n w / (n E)`` of the
+    window ending at it, ``n`` the smaller of ``steps`` and the steps its episode has had: about
+    1 on safe data, as the plain mean of ``z**2`` is. Over several steps it also accounts for how
+    the body's noise carries from one step to the next (the caster's rocking), and adds up the
+    evidence of a contact that lasts (a ball resting on the robot or rolling along it).
     """
 
-    def __init__(self, entries: tuple[int, ...], precision: Tensor) -> None:
-        precision = torch.as_tensor(precision, dtype=torch.float64)
+    def __init__(self, entries: tuple[int, ...], precisions: tuple[Tensor, ...] | list[Tensor]) -> None:
         self.entries = tuple(int(i) for i in entries)
-        if not self.entries or precision.shape != (len(self.entries), len(self.entries)):
+        self.precisions = tuple(torch.as_tensor(p, dtype=torch.float64) for p in precisions)
+        size = len(self.entries)
+        shapes = [tuple(p.shape) for p in self.precisions]
+        if not size or not shapes or shapes != [(n * size, n * size) for n in range(1, len(shapes) + 1)]:
             raise ValueError(
-                f"a residual correlation needs >= 1 entry and an (E, E) precision matrix; got {len(self.entries)} "
-                f"entries and shape {tuple(precision.shape)}"
+                f"a residual correlation needs >= 1 entry and, for n = 1 .. steps, an (n E, n E) precision "
+                f"matrix; got {size} entries and shapes {shapes}"
             )
-        if not (torch.isfinite(precision).all() and torch.allclose(precision, precision.T)):
-            raise ValueError("a residual correlation's precision matrix must be finite and symmetric")
-        self.precision = precision
+        if not all(torch.isfinite(p).all() and torch.allclose(p, p.T) for p in self.precisions):
+            raise ValueError("a residual correlation's precision matrices must be finite and symmetric")
+
+    @property
+    def steps(self) -> int:
+        """How many consecutive steps are scored together."""
+        return len(self.precisions)
 
     @classmethod
-    def fit(cls, residuals: Tensor, entries: tuple[int, ...]) -> ResidualCorrelation:
-        """From normalised residuals ``(N, S)`` of safe transitions, over ``entries`` of them;
-        eigenvalues below :data:`EIGENVALUE_FLOOR` of their mean are raised to it."""
-        z = torch.as_tensor(residuals, dtype=torch.float64)[:, list(entries)]
-        if len(z) < 2 * z.shape[1]:
-            raise ValueError(
-                f"fitting the residual correlation of {z.shape[1]} entries needs >= {2 * z.shape[1]} safe "
-                f"transitions, got {len(z)}; collect more safe data or set noise.correlations=false"
-            )
-        if not torch.isfinite(z).all():
+    def fit(cls, episodes: list[Tensor], entries: tuple[int, ...], steps: int = 1) -> ResidualCorrelation:
+        """From the normalised residuals ``(T_i, S)`` of safe episodes, over ``entries`` of them, for
+        windows of 1 to ``steps`` consecutive steps within an episode; eigenvalues below
+        :data:`EIGENVALUE_FLOOR` of their mean are raised to it."""
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        rows = [torch.as_tensor(z, dtype=torch.float64)[:, list(entries)] for z in episodes]
+        if not all(torch.isfinite(z).all() for z in rows):
             raise ValueError("the safe residuals hold NaN or infinite values; the noise model is broken")
-        eigenvalues, vectors = torch.linalg.eigh(z.T @ z / len(z))
-        floor = EIGENVALUE_FLOOR * max(float(eigenvalues.mean()), torch.finfo(torch.float64).tiny)
-        precision = (vectors / eigenvalues.clamp(min=floor)) @ vectors.T
-        return cls(entries, (precision + precision.T) / 2)
+        precisions = []
+        for n in range(1, steps + 1):
+            windows = [_windows(z, n) for z in rows if len(z) >= n]
+            count = sum(len(w) for w in windows)
+            size = n * len(entries)
+            if count < 2 * size:
+                raise ValueError(
+                    f"fitting the residual correlation of {len(entries)} entries over {n} steps needs >= {2 * size} "
+                    f"windows of safe transitions, got {count}; collect more safe data or lower noise.correlation_steps"
+                )
+            moment = sum(w.T @ w for w in windows) / count
+            eigenvalues, vectors = torch.linalg.eigh(moment)
+            floor = EIGENVALUE_FLOOR * max(float(eigenvalues.mean()), torch.finfo(torch.float64).tiny)
+            precision = (vectors / eigenvalues.clamp(min=floor)) @ vectors.T
+            precisions.append((precision + precision.T) / 2)
+        return cls(entries, precisions)
+
+    def _quadratic(self, windows: Tensor) -> Tensor:
+        n = windows.shape[-1] // len(self.entries)
+        return torch.einsum("bi,ij,bj->b", windows, self.precisions[n - 1], windows) / windows.shape[-1]
 
     def mean_square(self, residuals: Tensor) -> Tensor:
-        """``z^T P z / E`` of normalised residuals ``(B, S)``: ``float64 (B,)``."""
+        """``z^T P_1 z / E`` of normalised residuals ``(B, S)``, each step alone (as if it were its
+        episode's first): ``float64 (B,)``."""
+        return self._quadratic(residuals.to(torch.float64)[:, list(self.entries)])
+
+    def episode_mean_squares(self, residuals: Tensor) -> Tensor:
+        """The windowed distance of every step of one episode from its start, residuals ``(T, S)``
+        in time order: ``float64 (T,)``."""
         z = residuals.to(torch.float64)[:, list(self.entries)]
-        return torch.einsum("bi,ij,bj->b", z, self.precision, z) / len(self.entries)
+        out = torch.empty(len(z), dtype=torch.float64)
+        first = min(self.steps - 1, len(z))
+        for t in range(first):  # the episode's first steps: windows as long as it has had
+            out[t] = self._quadratic(z[: t + 1].reshape(1, -1))[0]
+        if len(z) >= self.steps:
+            out[self.steps - 1 :] = self._quadratic(_windows(z, self.steps))
+        return out
+
+    def continue_episode(self, recent: Tensor | None, residual: Tensor) -> tuple[float, Tensor | None]:
+        """The windowed distance of one more step of an episode whose last ``steps - 1`` (or fewer)
+        steps' residuals over the entries were ``recent`` (``(H, E)``, None at its start), from its
+        normalised residual ``(S,)``; and the ``recent`` to pass with its next step."""
+        z = residual.to(torch.float64)[list(self.entries)][None]
+        window = z if recent is None else torch.cat((recent, z))[-self.steps :]
+        mean_square = float(self._quadratic(window.reshape(1, -1))[0])
+        return mean_square, (window[1 - self.steps :] if self.steps > 1 else None)
 
     def as_dict(self) -> dict:
         """What :meth:`from_dict` reads (saved in a detector file)."""
-        return {"entries": list(self.entries), "precision": self.precision.clone()}
+        return {"entries": list(self.entries), "precisions": [p.clone() for p in self.precisions]}
 
     @classmethod
     def from_dict(cls, entry: dict) -> ResidualCorrelation:
-        return cls(tuple(entry["entries"]), entry["precision"])
+        """From :meth:`as_dict` (or a one-step correlation saved with a single ``precision``)."""
+        return cls(tuple(entry["entries"]), entry["precisions"] if "precisions" in entry else [entry["precision"]])
+
+
+def _windows(z: Tensor, steps: int) -> Tensor:
+    """Every window of ``steps`` consecutive rows of ``z (T, E)``, each flattened oldest first:
+    ``(T - steps + 1, steps E)``."""
+    return z.unfold(0, steps, 1).transpose(1, 2).reshape(len(z) - steps + 1, steps * z.shape[1])

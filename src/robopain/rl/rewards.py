@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from robopain.detect.detector import PerturbationDetector
+from robopain.detect.detector import PerturbationDetector, RunningScore
 from robopain.sim.imu import proprioception
 
 
@@ -151,7 +151,7 @@ class VecIntrinsicReward(VecEnvWrapper):
         self.config = config or IntrinsicRewardConfig()
         self._states: np.ndarray | None = None
         self._actions: np.ndarray | None = None
-        self._smoothed: list[float | None] = [None] * self.num_envs
+        self._episodes = [RunningScore() for _ in range(self.num_envs)]
         #: Env steps taken so far over all envs (the pain warm-up's clock; a resumed
         #: learner sets it to the steps already trained, :func:`resume_pain_clock`).
         self.env_steps = 0
@@ -159,7 +159,7 @@ class VecIntrinsicReward(VecEnvWrapper):
     def reset(self):
         observations = self.venv.reset()
         self._states = proprioception(observations).astype(np.float32)
-        self._smoothed = [None] * self.num_envs
+        self._episodes = [RunningScore() for _ in range(self.num_envs)]
         return observations
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -173,11 +173,10 @@ class VecIntrinsicReward(VecEnvWrapper):
         next_states = proprioception(observations).astype(np.float32)
         for i in np.flatnonzero(dones):
             next_states[i] = proprioception(infos[i]["terminal_observation"])
-        scores = self.detector.raw_scores(self._states, self._actions, next_states)
-        if self.detector.smooths:  # one running score per env, restarted at each episode's end
-            for i in range(self.num_envs):
-                scores[i] = self.detector.smooth(scores[i : i + 1], self._smoothed[i])[0]
-                self._smoothed[i] = None if dones[i] else float(scores[i])
+        # one running score per env, restarted at each episode's end
+        scores = self.detector.running_scores(self._states, self._actions, next_states, self._episodes)
+        for i in np.flatnonzero(dones):
+            self._episodes[i] = RunningScore()
         flagged = scores > self.detector.threshold * self.config.threshold_scale
         weight = self.config.pain_weight(self.env_steps)
         rewards = pain_reward(scores, flagged, self.config, task_rewards, weight).astype(np.float32)
