@@ -1261,7 +1261,9 @@ STEP_RANKING_ROWS: tuple[tuple[str, str], ...] = (  # (detector, file in step_ra
     ("arm, state + IMU, last window read, 30 epochs (seed 0)", "arm_imu_window_read_seed0.json"),
     ("arm, the same, last window unread, 100 epochs (seed 0)", "arm_imu_window_unread_seed0.json"),
     ("Dodge Ball, state + IMU, last window read, 100 epochs (seed 0)", "dodgeball_imu_seed0.json"),
-)
+    ("Dodge Ball, the kept recipe: residual correlations over 8 steps (seed 0)",
+     "dodgeball_imu_correlations8_seed0.json"),
+)  # fmt: skip
 
 
 def detection_step_ranking() -> str:
