@@ -1338,6 +1338,8 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
      "imu_noise128_seed0_adapted.json"),
     ("graded, seed 0 of the recipe with residual correlations (one step): the same settings",
      "imu_correlations_seed0_adapted.json"),
+    *((f"graded, seed {k} of the kept recipe (residual correlations over 8 steps): the same settings",
+       f"imu_correlations8_seed{k}_adapted.json") for k in range(3)),
 )  # fmt: skip
 
 
