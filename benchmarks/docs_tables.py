@@ -1202,7 +1202,7 @@ def detection_imu() -> str:
     for body, inputs, seed, folder in IMU_DETECTION_ROWS:
         ours = _detection_row(folder, False, "normalised", OURS)
         thesis = _detection_row(folder, False, "thesis", OURS)
-        lines.append((body, inputs, seed, str(ours["FP"]), _fn(ours), f"{ours['AUROC']:.3f}",
+        lines.append((body, inputs, seed, str(ours["FP"]), _fn(ours), f"{ours['AUROC']:.4f}",
                       f"{ours['trajectory AUROC']:.4f}", _felt(ours), _fn(thesis),
                       f"{thesis['AUROC']:.3f}"))  # fmt: skip
     columns = ("body", "detector input", "seed", "FP", "FN", "step AUROC", "trajectory AUROC",
@@ -1250,7 +1250,7 @@ def detection_imu_validation() -> str:
     lines = []
     for body, label, seed, name in IMU_VALIDATION_ROWS:
         row = _read(f"detect_imu_validation/{name}")["row"]
-        lines.append((body, label, seed, str(row["FP"]), f"{row['FN']} of {row['hits']}", f"{row['AUROC']:.3f}",
+        lines.append((body, label, seed, str(row["FP"]), f"{row['FN']} of {row['hits']}", f"{row['AUROC']:.4f}",
                       f"{row['trajectory AUROC']:.4f}", _felt(row)))  # fmt: skip
     columns = ("body", "detector", "seed", "FP", "FN", "step AUROC", "trajectory AUROC",
                "contacts felt (light / middle / heavy)")  # fmt: skip

@@ -82,7 +82,7 @@ def detection() -> list[tuple[str, str, str, str, str]]:
             f"ch. 3, {body}, with an IMU and motor torques (physics rate), threshold from safe data only, per seed "
             "of the whole stage: FP / FN (episodes), step AUROC",
             "-", f"{figures} of {graded[0]['hits']} hit episodes; step AUROC "
-            + " / ".join(f"{r['AUROC']:.3f}" for r in graded),
+            + " / ".join(f"{r['AUROC']:.4f}" for r in graded),
             "0 FP, <= 1 % FN; AUROC >= 0.99", source,
         ))  # fmt: skip
     return rows
