@@ -1340,6 +1340,10 @@ ADAPTATION_FILES: tuple[tuple[str, str], ...] = (  # (episodes and setting, file
      "imu_correlations_seed0_adapted.json"),
     *((f"graded, seed {k} of the kept recipe (residual correlations over 8 steps): the same settings",
        f"imu_correlations8_seed{k}_adapted.json") for k in range(3)),
+    *((f"validation, seed 0 of the kept recipe: {n} safe episodes, 20 epochs at 1e-3",
+       f"validation_imu_correlations8_seed0_e{n}_lr1e-3.json") for n in (200, 400)),
+    *((f"graded, seed {k} of the kept recipe: 400 safe episodes, 20 epochs at 1e-3",
+       f"imu_correlations8_seed{k}_adapted400.json") for k in range(3)),
 )  # fmt: skip
 
 
