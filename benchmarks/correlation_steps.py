@@ -16,7 +16,6 @@ detector, where ``robopain detect run`` writes it (``--safe-data`` otherwise).
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -54,16 +53,15 @@ def main() -> None:
     settings = detector.noise_config or NoiseConfig()
     safe = safe_trajectories(data.splits["validation"]) + safe_trajectories(data.splits["test"])
     rows = []
-    for steps in args.steps:
-        scorer = copy.deepcopy(detector)
-        scorer.noise_config = replace(settings, correlations=True, correlation_steps=steps)
-        scorer.fit_correlation(data.splits[settings.split])
-        calibrate_from_safe(scorer, safe, args.false_alarm_rate)
-        metrics = grade(trajectories, scorer.score_trajectories([(t.states, t.actions) for t in trajectories]),
-                        scorer.threshold)  # fmt: skip
-        rows.append({"steps": steps, "threshold": scorer.threshold, **metrics.as_row()})
+    for steps in args.steps:  # the same detector, its correlations and threshold refitted for each length
+        detector.noise_config = replace(settings, correlations=True, correlation_steps=steps)
+        detector.fit_correlation(data.splits[settings.split])
+        calibrate_from_safe(detector, safe, args.false_alarm_rate)
+        metrics = grade(trajectories, detector.score_trajectories([(t.states, t.actions) for t in trajectories]),
+                        detector.threshold)  # fmt: skip
+        rows.append({"steps": steps, "threshold": detector.threshold, **metrics.as_row()})
         print(
-            f"{steps} step(s): threshold {scorer.threshold:.3f}  FP {metrics.false_positives}  "
+            f"{steps} step(s): threshold {detector.threshold:.3f}  FP {metrics.false_positives}  "
             f"FN {metrics.false_negatives} of {metrics.hit_trajectories}  step AUROC {metrics.step_auroc:.4f}  "
             f"felt light/middle/heavy {'/'.join(f'{r:.2f}' for r in metrics.event_recall_by_impulse)}",
             flush=True,

@@ -176,25 +176,25 @@ class PerturbationDetector:
         each transition scored alone (as the first of its episode: with residual correlations over
         several steps, :meth:`score_trajectories` and :meth:`running_scores` score it in its episode)."""
         state, action, next_state = _as_tensors(state, action, next_state)
+        if self.settings.score == "normalised":
+            z = self._residuals(state, action, next_state)
+            mean_square = (z**2).mean(-1) if self.correlation is None else self.correlation.mean_square(z)
+            return mean_square.sqrt().numpy()
         out = []
         for start in range(0, len(action), self.settings.batch_size):
             rows = slice(start, start + self.settings.batch_size)
-            if self.settings.score == "thesis":
-                delta, variance = self._standardised(state[rows], action[rows], next_state[rows])
-                log_norm = 0.5 * torch.logsumexp(2 * (delta.abs() - 2 * variance), dim=-1)
-                out.append(torch.exp(log_norm.clamp(max=700.0)))
-            else:
-                z = self.normalised_residuals(state[rows], action[rows], next_state[rows])
-                mean_square = (z**2).mean(-1) if self.correlation is None else self.correlation.mean_square(z)
-                out.append(mean_square.sqrt())
+            delta, variance = self._standardised(state[rows], action[rows], next_state[rows])
+            log_norm = 0.5 * torch.logsumexp(2 * (delta.abs() - 2 * variance), dim=-1)
+            out.append(torch.exp(log_norm.clamp(max=700.0)))
         return torch.cat(out).numpy() if out else np.zeros(0)
 
     def running_scores(self, state, action, next_state, episodes: Sequence[RunningScore]) -> np.ndarray:
         """Running scores ``float64 (B,)`` of ``B`` transitions, each the next step of its own episode,
         whose memory ``episodes[i]`` it updates (a fresh :class:`RunningScore` at an episode's start);
         the streaming path of :meth:`step` and of a vector env's reward."""
-        if len(episodes) != len(np.asarray(action)):
-            raise ValueError(f"{len(np.asarray(action))} transitions but {len(episodes)} episode memories")
+        count = len(np.asarray(action))
+        if len(episodes) != count:
+            raise ValueError(f"{count} transitions but {len(episodes)} episode memories")
         if self.remembers_residuals:
             residuals = self._residuals(*_as_tensors(state, action, next_state))
             raw = np.empty(len(episodes))

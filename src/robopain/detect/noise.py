@@ -161,6 +161,7 @@ class ResidualCorrelation:
             )
         if not all(torch.isfinite(p).all() and torch.allclose(p, p.T) for p in self.precisions):
             raise ValueError("a residual correlation's precision matrices must be finite and symmetric")
+        self._index = torch.tensor(self.entries, dtype=torch.long)  # the entries, to index residuals with
 
     @property
     def steps(self) -> int:
@@ -201,12 +202,12 @@ class ResidualCorrelation:
     def mean_square(self, residuals: Tensor) -> Tensor:
         """``z^T P_1 z / E`` of normalised residuals ``(B, S)``, each step alone (as if it were its
         episode's first): ``float64 (B,)``."""
-        return self._quadratic(residuals.to(torch.float64)[:, list(self.entries)])
+        return self._quadratic(residuals.to(torch.float64)[:, self._index])
 
     def episode_mean_squares(self, residuals: Tensor) -> Tensor:
         """The windowed distance of every step of one episode from its start, residuals ``(T, S)``
         in time order: ``float64 (T,)``."""
-        z = residuals.to(torch.float64)[:, list(self.entries)]
+        z = residuals.to(torch.float64)[:, self._index]
         out = torch.empty(len(z), dtype=torch.float64)
         first = min(self.steps - 1, len(z))
         for t in range(first):  # the episode's first steps: windows as long as it has had
@@ -219,7 +220,7 @@ class ResidualCorrelation:
         """The windowed distance of one more step of an episode whose last ``steps - 1`` (or fewer)
         steps' residuals over the entries were ``recent`` (``(H, E)``, None at its start), from its
         normalised residual ``(S,)``; and the ``recent`` to pass with its next step."""
-        z = residual.to(torch.float64)[list(self.entries)][None]
+        z = residual.to(torch.float64)[self._index][None]
         window = z if recent is None else torch.cat((recent, z))[-self.steps :]
         mean_square = float(self._quadratic(window.reshape(1, -1))[0])
         return mean_square, (window[1 - self.steps :] if self.steps > 1 else None)
