@@ -33,7 +33,9 @@ def test_the_sb3_face_is_a_dummy_vec_env_with_the_same_seeds():
             np.testing.assert_array_equal(rew_a, rew_b)
             np.testing.assert_array_equal(done_a, done_b)
             for a, b in zip(info_a, info_b, strict=True):
-                assert a.keys() == b.keys() and a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+                assert list(a) == list(b) and type(b["TimeLimit.truncated"]) is bool
+                without_final = [{k: v for k, v in info.items() if k != "terminal_observation"} for info in (a, b)]
+                assert_same(*without_final)  # the worlds' own info, value for value
                 if "terminal_observation" in a:
                     np.testing.assert_array_equal(
                         a["terminal_observation"]["state"], b["terminal_observation"]["state"]

@@ -70,19 +70,18 @@ class BatchedVecEnv(VecEnv):
         self._actions = actions.tolist() if isinstance(actions, np.ndarray) else list(actions)
 
     def step_wait(self):
-        results = self._pool.run("step", [(block,) for block in self._pool.split(self._actions)])
-        rewards = np.zeros(self.num_envs, dtype=np.float32)
-        dones = np.zeros(self.num_envs, dtype=bool)
+        pool = self._pool
+        loose = pool.step(self._actions)
+        results = pool.results
+        rewards = results.rewards.astype(np.float32)
+        dones = results.terminated | results.truncated
+        time_limits = (results.truncated & ~results.terminated).tolist()
         infos: list[dict[str, Any]] = []
-        for block in results:
-            for reward, terminated, truncated, info, final, reset_info in block:
-                i = len(infos)
-                rewards[i], dones[i] = reward, terminated or truncated
-                info = {**info, "TimeLimit.truncated": truncated and not terminated}
-                if final is not None:
-                    info["terminal_observation"] = final
-                    self.reset_infos[i] = reset_info
-                infos.append(info)
+        for i in range(self.num_envs):
+            info = {**pool.world_info(i, loose), "TimeLimit.truncated": time_limits[i]}
+            if i in loose and loose[i][1] is not None:
+                _, info["terminal_observation"], self.reset_infos[i] = loose[i]
+            infos.append(info)
         return self._batch(), rewards, dones, infos
 
     def close(self) -> None:

@@ -4,10 +4,12 @@ Gymnasium's ``AsyncVectorEnv`` runs one env per process and pays a pipe round tr
 an ``info`` merge per env and step; on a machine with few cores that costs more than the
 parallelism gains. :class:`BatchedVectorEnv` gives each of ``workers`` processes a
 contiguous block of the worlds: the main process sends each worker its block's actions in
-one message, the worker steps its worlds one after another and writes their observations
-straight into shared memory (no image is pickled on a step), and replies with the
-rewards, flags and the ``info`` keys the caller asked for (:func:`make_vec`'s
-``info_keys``; default all). ``workers=0`` steps every world in the calling process.
+one message, the worker steps its worlds one after another and writes their observations,
+rewards, flags and ``info`` values straight into shared memory (no image and, after the
+first step, no ``info`` is pickled on a step: :mod:`robopain.sim.step_results`), and
+replies with only what did not fit there. Which ``info`` keys cross from the worlds is
+the caller's choice (:func:`make_vec`'s ``info_keys``; default all). ``workers=0`` steps
+every world in the calling process.
 
 Two faces, over the same workers:
 
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import select
 import time
 import traceback
 from collections.abc import Callable, Collection, Sequence
@@ -42,6 +45,8 @@ from gymnasium.vector.utils import (
     create_shared_memory,
     read_from_shared_memory,
 )
+
+from robopain.sim.step_results import InfoLayout, StepResults
 
 EnvFactory = Callable[[], gym.Env]
 POLL_SECONDS = 0.2
@@ -60,11 +65,20 @@ def spin_seconds(processes: int) -> float:
     return SPIN_SECONDS if len(os.sched_getaffinity(0)) >= processes else 0.0
 
 
-def _arrives_within(pipe, seconds: float) -> bool:
-    """True if ``pipe`` has a message, polled without sleeping for up to ``seconds``."""
+def _poller(pipe) -> select.poll:
+    """A poll object on ``pipe``'s end, made once: one system call per look, where
+    ``Connection.poll(0)`` builds a selector on every call (about ten times the cost)."""
+    poller = select.poll()
+    poller.register(pipe.fileno(), select.POLLIN)
+    return poller
+
+
+def _arrives_within(poller: select.poll, seconds: float) -> bool:
+    """True if the pipe of ``poller`` (:func:`_poller`) has a message (or has closed),
+    looked at without sleeping for up to ``seconds``."""
     end = time.perf_counter() + seconds
     while True:
-        if pipe.poll(0):
+        if poller.poll(0):
             return True
         if time.perf_counter() >= end:
             return False
@@ -74,10 +88,17 @@ class WorkerError(RuntimeError):
     """A worker process of a batched vector env died or raised; the message says which worlds."""
 
 
+LooseStep = tuple[dict[str, Any] | None, Any, dict[str, Any] | None]
+"""What of one world's step crossed through the pipe: ``(info, final observation, reset
+info)``; ``info`` where it did not fit the shared layout (else None), the last two where the
+world's episode ended and it was reset in the same step (``SAME_STEP``), else None."""
+
+
 class _Worlds:
     """A block of worlds stepped one after another in one process, their observations written
-    into the shared batch of ``batch_size`` worlds at ``first + k``. ``same_step``: an ending
-    episode is reset in the step that ends it (else at the next step, whose action it ignores)."""
+    into the shared batch of ``batch_size`` worlds at ``first + k``, and their rewards, flags
+    and ``info`` into ``results`` at the same row. ``same_step``: an ending episode is reset
+    in the step that ends it (else at the next step, whose action it ignores)."""
 
     def __init__(
         self,
@@ -85,12 +106,13 @@ class _Worlds:
         first: int,
         batch_size: int,
         shared: Any,
+        results: StepResults,
         space: gym.Space,
         same_step: bool,
         info_keys: Collection[str] | None,
     ) -> None:
         self.envs = [factory() for factory in factories]
-        self.first, self.same_step = first, same_step
+        self.first, self.same_step, self.results = first, same_step, results
         self.batch = read_from_shared_memory(space, shared, batch_size)  # views, made once
         self.info_keys = None if info_keys is None else frozenset(info_keys)
         self.ended = [False] * len(self.envs)
@@ -110,20 +132,26 @@ class _Worlds:
             self.ended[k] = False
         return infos
 
-    def step(self, actions: Sequence[Any]) -> list[tuple]:
-        """Per world: ``(reward, terminated, truncated, info, final observation, reset info)``;
-        the last two are set when the world's episode ended and it was reset in this step
-        (``same_step``), None otherwise. Without ``same_step`` a world whose episode ended
-        is reset by its next step instead (reward 0, its reset ``info``)."""
-        out = []
+    def step(self, actions: Sequence[Any]) -> dict[int, LooseStep]:
+        """One step of every world: observations, rewards, flags and (where it fits the
+        layout) ``info`` into shared memory; returns the :data:`LooseStep` of each world
+        (by its index in the batch) for which something had to cross through the pipe.
+        With ``same_step`` an ending episode is reset in this step; without, the world's next
+        step resets it instead (reward 0, its reset ``info``)."""
+        loose: dict[int, LooseStep] = {}
+        results = self.results
         for k, (env, action) in enumerate(zip(self.envs, actions, strict=True)):
+            i = self.first + k
             if self.ended[k]:  # NEXT_STEP: this step resets the world and ignores its action
                 observation, info = env.reset()
                 self.ended[k] = False
                 self._write(k, observation)
-                out.append((0.0, False, False, self._info(info), None, None))
+                info = self._info(info)
+                if not results.write(i, 0.0, False, False, info):
+                    loose[i] = (info, None, None)
                 continue
             observation, reward, terminated, truncated, info = env.step(action)
+            info = self._info(info)
             final, reset_info = None, None
             if terminated or truncated:
                 if self.same_step:
@@ -133,8 +161,13 @@ class _Worlds:
                 else:
                     self.ended[k] = True
             self._write(k, observation)
-            out.append((float(reward), bool(terminated), bool(truncated), self._info(info), final, reset_info))
-        return out
+            fitted = results.write(i, float(reward), bool(terminated), bool(truncated), info)
+            if not fitted or final is not None:
+                loose[i] = (None if fitted else info, final, reset_info)
+        return loose
+
+    def use_layout(self, layout: InfoLayout) -> bool:
+        return self.results.use_layout(layout)
 
     def call(self, name: str, args: tuple, kwargs: dict, indices: Sequence[int]) -> list[Any]:
         results = []
@@ -175,16 +208,27 @@ def _copy_into(batch: Any, index: int, observation: Any) -> None:
 
 
 def _serve(
-    pipe, parent_pipe, factories: CloudpickleWrapper, first, batch_size, shared, space, same_step, info_keys, spin
+    pipe,
+    parent_pipe,
+    factories: CloudpickleWrapper,
+    first,
+    batch_size,
+    shared,
+    results,
+    space,
+    same_step,
+    info_keys,
+    spin,
 ) -> None:
     """A worker process: builds its worlds, then answers ``(command, data)`` messages with
     ``(True, result)``, or ``(False, traceback)`` and exits."""
     parent_pipe.close()
     try:
-        worlds = _Worlds(factories.fn, first, batch_size, shared, space, same_step, info_keys)
+        worlds = _Worlds(factories.fn, first, batch_size, shared, results, space, same_step, info_keys)
         pipe.send((True, None))
+        poller = _poller(pipe)
         while True:
-            _arrives_within(pipe, spin)
+            _arrives_within(poller, spin)
             command, data = pipe.recv()  # blocks if nothing came; the main process's exit raises EOFError
             if command == "close":
                 worlds.close()
@@ -199,8 +243,14 @@ def _serve(
 
 class WorldPool:
     """The worlds, in contiguous blocks, and the processes that step them; their observations
-    in one shared batch (``shared``). Both vector-env faces (:class:`BatchedVectorEnv`,
-    :class:`robopain.rl.batched_vec_env.BatchedVecEnv`) run on one.
+    in one shared batch (``shared``), their rewards, flags and ``info`` values in
+    ``results`` (:class:`robopain.sim.step_results.StepResults`). Both vector-env faces
+    (:class:`BatchedVectorEnv`, :class:`robopain.rl.batched_vec_env.BatchedVecEnv`) run on one.
+
+    The ``info`` layout is learnt from the first step: where every world's ``info`` has the
+    same keys and types of value (:class:`robopain.sim.step_results.InfoLayout`), every
+    process writes later ones into ``results``; an ``info`` that does not fit still comes
+    through the pipe (:meth:`step`).
 
     With ``step_here`` the calling process holds the first block and steps it while the
     workers step theirs (on a machine with few cores it would otherwise sit waiting); a
@@ -233,21 +283,25 @@ class WorldPool:
         self.blocks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         ctx = multiprocessing.get_context(context if workers else None)
         self.shared = create_shared_memory(space, n=n, ctx=ctx)
+        self.results = StepResults(n, ctx)
+        self._layout_learnt = False
         self.spin = spin_seconds(len(self.blocks) - int(here) + 1) if workers else 0.0  # the workers and this one
         self.local: _Worlds | None = None
         self.remote: dict[int, tuple[Any, Any]] = {}  # block -> (pipe, process)
+        self._pollers: dict[int, select.poll] = {}  # block -> a poll object on its pipe
         if here:
             a, b = self.blocks[0]
-            self.local = _Worlds(factories[a:b], a, n, self.shared, space, same_step, info_keys)
+            self.local = _Worlds(factories[a:b], a, n, self.shared, self.results, space, same_step, info_keys)
         for w in range(int(here), len(self.blocks)):
             a, b = self.blocks[w]
             parent, child = ctx.Pipe()
             block = CloudpickleWrapper(list(factories[a:b]))
-            args = (child, parent, block, a, n, self.shared, space, same_step, info_keys, self.spin)
+            args = (child, parent, block, a, n, self.shared, self.results, space, same_step, info_keys, self.spin)
             process = ctx.Process(target=_serve, args=args, name=f"robopain-worlds-{a}-{b - 1}", daemon=True)
             process.start()
             child.close()
             self.remote[w] = (parent, process)
+            self._pollers[w] = _poller(parent)
         for w in self.remote:
             self._receive(w)  # each worker has built its worlds
 
@@ -269,7 +323,7 @@ class WorldPool:
     def _receive(self, w: int) -> Any:
         (pipe, process), what = self.remote[w], self._what(w)
         try:
-            arrived = _arrives_within(pipe, self.spin)
+            arrived = _arrives_within(self._pollers[w], self.spin)
             while not arrived and not pipe.poll(POLL_SECONDS):
                 if not process.is_alive():
                     raise WorkerError(
@@ -301,6 +355,37 @@ class WorldPool:
         """``command`` on every block (its arguments ``per_block[w]``); each block's result."""
         results = self._on_blocks(command, dict(enumerate(per_block)))
         return [results[w] for w in range(len(self.blocks))]
+
+    def step(self, actions: Sequence[Any]) -> dict[int, LooseStep]:
+        """One step of every world (``actions``: one per world): observations in ``shared``,
+        rewards and flags in ``results``, and every ``info`` there too except those of the
+        worlds returned (:data:`LooseStep`, by world); :meth:`world_info` gives either."""
+        loose: dict[int, LooseStep] = {}
+        for block in self.run("step", [(part,) for part in self.split(actions)]):
+            loose.update(block)
+        if not self._layout_learnt:
+            self._learn_layout(loose)
+        return loose
+
+    def _learn_layout(self, loose: dict[int, LooseStep]) -> None:
+        """After the first step (every ``info`` in ``loose``): lay the ``info`` values out in
+        shared memory from now on, where every world's has the same layout."""
+        self._layout_learnt = True
+        infos = [loose[i][0] for i in range(len(self.results.rewards)) if i in loose]
+        if len(infos) != self.results.n or any(info is None for info in infos):
+            return
+        layout = InfoLayout.of(infos[0])
+        if layout is None or any(InfoLayout.of(info) != layout for info in infos[1:]):
+            return
+        if self.results.use_layout(layout):  # this process's (and the block it steps)
+            self._on_blocks("use_layout", {w: (layout,) for w in self.remote})
+
+    def world_info(self, i: int, loose: dict[int, LooseStep]) -> dict[str, Any]:
+        """World ``i``'s ``info`` of the step that returned ``loose``."""
+        entry = loose.get(i)
+        if entry is None or entry[0] is None:
+            return self.results.info(i)
+        return entry[0]
 
     def split(self, values: Sequence[Any]) -> list[list[Any]]:
         """``values`` (one per world) in blocks."""
@@ -421,18 +506,19 @@ class BatchedVectorEnv(VectorEnv):
         actions = actions.tolist() if isinstance(actions, np.ndarray) else list(actions)  # cheap to send
         if len(actions) != self.num_envs:
             raise ValueError(f"step needs one action per world ({self.num_envs}), got {len(actions)}")
-        results = self._pool.run("step", [(block,) for block in self._pool.split(actions)])
-        rewards = np.zeros(self.num_envs)
-        terminations = np.zeros(self.num_envs, dtype=bool)
-        truncations = np.zeros(self.num_envs, dtype=bool)
+        pool = self._pool
+        loose = pool.step(actions)
+        results = pool.results
+        rewards, terminations, truncations = results.rewards.copy(), results.terminated.copy(), results.truncated.copy()
+        if not loose:
+            return self._batch(), rewards, terminations, truncations, results.merged_info()
         infos: list[dict[str, Any]] = []
-        for (a, _), block in zip(self._pool.blocks, results, strict=True):
-            for k, (reward, terminated, truncated, info, final, reset_info) in enumerate(block):
-                i = a + k
-                rewards[i], terminations[i], truncations[i] = reward, terminated, truncated
-                if final is not None:  # SAME_STEP: Gymnasium's layout of an episode's end
-                    info = {"final_info": info, "final_obs": final, **reset_info}
-                infos.append(info)
+        for i in range(self.num_envs):
+            info = pool.world_info(i, loose)
+            if i in loose and loose[i][1] is not None:  # SAME_STEP: Gymnasium's layout of an episode's end
+                _, final, reset_info = loose[i]
+                info = {"final_info": info, "final_obs": final, **reset_info}
+            infos.append(info)
         return self._batch(), rewards, terminations, truncations, self.merged_infos(infos)
 
     def merged_infos(self, infos: Sequence[dict[str, Any]]) -> dict[str, Any]:
