@@ -35,6 +35,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from robopain.detect.detector import PerturbationDetector, RunningScore
+from robopain.rl.threads import threads_beside_workers, torch_threads
 from robopain.sim.imu import proprioception
 
 
@@ -173,8 +174,9 @@ class VecIntrinsicReward(VecEnvWrapper):
         next_states = proprioception(observations).astype(np.float32)
         for i in np.flatnonzero(dones):
             next_states[i] = proprioception(infos[i]["terminal_observation"])
-        # one running score per env, restarted at each episode's end
-        scores = self.detector.running_scores(self._states, self._actions, next_states, self._episodes)
+        # one running score per env, restarted at each episode's end; torch on the CPUs the env's workers leave
+        with torch_threads(threads_beside_workers(self.venv)):
+            scores = self.detector.running_scores(self._states, self._actions, next_states, self._episodes)
         for i in np.flatnonzero(dones):
             self._episodes[i] = RunningScore()
         flagged = scores > self.detector.threshold * self.config.threshold_scale

@@ -30,6 +30,7 @@ from robopain.config import as_json_data
 from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat
 from robopain.rl.logs import session_logger
 from robopain.rl.rewards import resume_pain_clock
+from robopain.rl.threads import WorkerAwareThreads
 
 OPTIMIZER_ENTRY = "policy.optimizer.pth"
 """The member of an SB3 archive that holds the optimiser's state (needed to resume, not to act)."""
@@ -115,7 +116,9 @@ def train_sb3(
     ``checkpoint_every`` (env steps). They are written to ``out_dir/settings_name``; a
     directory that holds other settings is refused. Resumes from the newest readable file
     of :func:`saved_models`; a damaged one (e.g. truncated by a full disk) is skipped with a
-    warning, falling back to the one before. What SB3 keeps outside the model's weights (the
+    warning, falling back to the one before. While it collects rollouts, torch uses only the
+    CPUs that ``venv``'s worker processes leave (:class:`robopain.rl.threads.WorkerAwareThreads`).
+    What SB3 keeps outside the model's weights (the
     reward normaliser's statistics, an off-policy learner's replay buffer) is not
     checkpointed: a resumed run starts them afresh."""
     out_dir = Path(out_dir)
@@ -145,7 +148,8 @@ def train_sb3(
     if remaining > 0:
         model.set_logger(session_logger(out_dir))
         every = max(config.checkpoint_every // (venv.num_envs * config.action_repeat), 1)
-        run_callbacks = [AtomicCheckpoints(every, out_dir / "checkpoints"), EpisodeLog(), *callbacks]
+        checkpoints = AtomicCheckpoints(every, out_dir / "checkpoints")
+        run_callbacks = [checkpoints, EpisodeLog(), WorkerAwareThreads(), *callbacks]
         model.learn(
             remaining, callback=CallbackList(run_callbacks), reset_num_timesteps=resumed_from is None, **learn_kwargs
         )
