@@ -133,26 +133,30 @@ def svdrnn_broadening() -> str:
     return "\n".join(markdown_table(columns, lines))
 
 
-def rnn_xor_svdrnn() -> str:
-    """SVDRNN on the paper xor task, seed by seed (``benchmarks/results/rnn_paper_xor_svdrnn/``):
-    its final and best validation accuracy, whether it diverged, and its time; the config's
-    seeds without a record are named as not run."""
-    config = _read("rnn_paper_xor_svdrnn/config.json")
-    folder = RESULTS / "rnn_paper_xor_svdrnn"
-    rows = []
-    for seed in range(config["seeds"]):
-        path = folder / f"seed{seed}.json"
-        if not path.exists():
-            rows.append((seed, "not run", "", "", ""))
-            continue
-        record = json.loads(path.read_text())
-        accuracy = record["history"]["validation_accuracy"]
-        diverged = record["diverged_at_epoch"]
-        outcome = "no" if diverged is None else f"epoch {diverged + 1} ({record['diverged_because']})"
-        rows.append((seed, f"{accuracy[-1]:.3f}", f"{max(accuracy):.3f}", outcome, f"{record['seconds'] / 3600:.1f}"))
-    columns = ("seed", f"validation accuracy after {config['epochs']} epochs", "best epoch's", "diverged",
-               "hours, one thread")  # fmt: skip
-    return "\n".join(markdown_table(columns, rows))
+def svdrnn_paper_seeds(folder: str, metric: str, label: str, best: Callable[[list[float]], float]) -> Callable[[], str]:
+    """The table of SVDRNN's paper-profile run of one task, seed by seed
+    (``benchmarks/results/<folder>/``): the final and best epoch's validation ``metric``
+    (``best``: ``max`` for an accuracy, ``min`` for a loss), whether it diverged, and its
+    time; the config's seeds without a record are named as not run."""
+
+    def table() -> str:
+        config = _read(f"{folder}/config.json")
+        rows = []
+        for seed in range(config["seeds"]):
+            path = RESULTS / folder / f"seed{seed}.json"
+            if not path.exists():
+                rows.append((seed, "not run", "", "", ""))
+                continue
+            record = json.loads(path.read_text())
+            values = record["history"][metric]
+            diverged = record["diverged_at_epoch"]
+            outcome = "no" if diverged is None else f"epoch {diverged + 1} ({record['diverged_because']})"
+            hours = f"{record['seconds'] / 3600:.1f}"
+            rows.append((seed, f"{values[-1]:.4g}", f"{best(values):.4g}", outcome, hours))
+        columns = ("seed", f"{label} after {config['epochs']} epochs", "best epoch's", "diverged", "hours, one thread")
+        return "\n".join(markdown_table(columns, rows))
+
+    return table
 
 
 MNIST_ANCHORS = (
@@ -1391,7 +1395,8 @@ TABLES: dict[str, Callable[[], str]] = {
     "svdrnn-gradient": svdrnn_gradient,
     "cell-memory": cell_memory,
     "rnn-mnist-reduced": rnn_mnist_reduced,
-    "rnn-xor-svdrnn": rnn_xor_svdrnn,
+    "rnn-xor-svdrnn": svdrnn_paper_seeds("rnn_paper_xor_svdrnn", "validation_accuracy", "validation accuracy", max),
+    "rnn-multiply-svdrnn": svdrnn_paper_seeds("rnn_paper_multiply_svdrnn", "validation_loss", "validation MSE", min),
     "svdrnn-broadening": svdrnn_broadening,
     "fear-thesis": anticipation_accuracy(
         (("fear-thesis, 400 videos, 8 epochs", "anticipate_fear_thesis", "stateful", False),)
