@@ -75,6 +75,7 @@ from robopain.devices import module_device, resolve_device
 from robopain.rl.action_repeat import RepeatedActions, require_action_repeat
 from robopain.rl.frame_stack import FrameStacker, VecFrameStacker, stacked_frame_shape
 from robopain.rl.networks import NetworkConfig, PolicyNetwork, make_network
+from robopain.rl.threads import threads_beside_workers, torch_threads
 
 HINT = "train one with robopain rl run (learner heldq_cnn)"
 SAMPLE_KEYS = ("frames", "state", "last_action", "action", "hurt", "env", "round")
@@ -261,12 +262,13 @@ class _Collector:
     def run(self, observations: dict[str, np.ndarray], steps: int) -> dict[str, np.ndarray]:
         """Step every env ``steps // num_envs`` times from ``observations``; returns the last ones."""
         count = max(steps // self.venv.num_envs, 1)
-        for step in range(count):
-            self._decide(observations)
-            # the next round decides at once on the last observations: their two frames are rendered
-            self._want_frames(self._frames_read_soon() if step < count - 2 else np.ones_like(self.frames_wanted))
-            observations, rewards, dones, infos = self.venv.step(self.actions)
-            self._record(np.asarray(rewards) < 0, np.asarray(dones, dtype=bool))
+        with torch_threads(threads_beside_workers(self.venv)):  # the CPUs the env's workers leave
+            for step in range(count):
+                self._decide(observations)
+                # the next round decides at once on the last observations: their two frames are rendered
+                self._want_frames(self._frames_read_soon() if step < count - 2 else np.ones_like(self.frames_wanted))
+                observations, rewards, dones, infos = self.venv.step(self.actions)
+                self._record(np.asarray(rewards) < 0, np.asarray(dones, dtype=bool))
         return observations
 
     def _decide(self, observations: dict[str, np.ndarray]) -> None:

@@ -44,6 +44,7 @@ from robopain.rl.action_repeat import RepeatedActions, VecActionRepeat, require_
 from robopain.rl.logs import session_logger
 from robopain.rl.networks import NETWORKS, NetworkConfig, PolicyNetwork, make_network
 from robopain.rl.rewards import resume_pain_clock, thesis_returns
+from robopain.rl.threads import threads_beside_workers, torch_threads
 
 HINT = "train it again (robopain rl run, same settings and --out)"
 """How to make a good policy-gradient checkpoint, for error messages."""
@@ -208,15 +209,16 @@ def train_reinforce(
     state, starts = None, np.ones(venv.num_envs, dtype=np.float32)
     started = time.perf_counter()
     steps_at_start = counters["env_steps"]
+    collecting = threads_beside_workers(venv)  # torch threads while the env's workers step
     while counters["env_steps"] < config.env_steps:
-        with torch.no_grad():
+        with torch.no_grad(), torch_threads(collecting):
             resets = torch.as_tensor(starts, device=on)[None]
             logits, state = network(batch_observations(observations, on), state, resets)
             actions = torch.multinomial(torch.softmax(logits[0], -1).cpu(), 1, generator=generator)[:, 0].numpy()
-        for i, episode in enumerate(running):
-            episode.observations.append({key: np.array(value[i]) for key, value in observations.items()})
-            episode.actions.append(int(actions[i]))
-        observations, rewards, dones, infos = venv.step(actions)
+            for i, episode in enumerate(running):
+                episode.observations.append({key: np.array(value[i]) for key, value in observations.items()})
+                episode.actions.append(int(actions[i]))
+            observations, rewards, dones, infos = venv.step(actions)
         counters["env_steps"] += venv.num_envs * infos[0].get("control_steps", 1)
         starts = dones.astype(np.float32)
         for i, episode in enumerate(running):

@@ -148,10 +148,11 @@ class RLConfig:
     from +-this (m; ``DodgeBallEnv(start_x_spread=...)``), so that a learner meets every
     part of the lane, walls included, early on. Grading always starts at the origin, as
     the task is defined. 0: training starts at the origin too."""
-    vectorization: Vectorization = field(default="sync", metadata=RUNTIME)
-    """How the training envs run: in this process (``sync``), one worker process each
-    (``async``), or in blocks, a worker process per CPU core (``batched``): the same
-    episodes each way (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
+    vectorization: Vectorization = field(default="batched", metadata=RUNTIME)
+    """How the training envs run: in blocks, this process and a worker process per further
+    CPU core stepping them (``batched``, the default: the fastest end to end on 2 cores,
+    ``benchmarks/rl_throughput.py``), in this process (``sync``), or one worker process
+    each (``async``): the same episodes each way (:func:`robopain.rl.tasks.make_policy_vec_env`)."""
     device: str = field(default="auto", metadata=RUNTIME)
     """Where the learners' networks act and learn while training (:mod:`robopain.devices`:
     ``auto``, CUDA when present; ``cpu``, ``cuda``, ``cuda:N``); the envs, the detector's
