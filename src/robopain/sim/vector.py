@@ -371,7 +371,7 @@ class WorldPool:
         """After the first step (every ``info`` in ``loose``): lay the ``info`` values out in
         shared memory from now on, where every world's has the same layout."""
         self._layout_learnt = True
-        infos = [loose[i][0] for i in range(len(self.results.rewards)) if i in loose]
+        infos = [loose[i][0] for i in range(self.results.n) if i in loose]
         if len(infos) != self.results.n or any(info is None for info in infos):
             return
         layout = InfoLayout.of(infos[0])
