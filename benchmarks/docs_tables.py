@@ -843,19 +843,21 @@ def batched_vector() -> str:
                 f"{figures[f'batched8_{kind}_vs_one_env']:.2f}x",
                 f"{figures[f'batched8_{kind}_vs_async8']:.2f}x",
                 f"{figures[f'independent2_{kind}_vs_one_env']:.2f}x",
-                f"{figures[f'batched8_{kind}'] / figures[f'independent2_{kind}']:.2f}",
+                f"{figures[f'independent2_blocks_{kind}_vs_one_env']:.2f}x",
+                f"{figures[f'batched8_{kind}'] / figures[f'independent2_blocks_{kind}']:.2f}",
             )
         )
     table = markdown_table(
         ("8 worlds, 8 balls", "batched (steps/s)", "AsyncVectorEnv", "one plain env", "batched / one env",
-         "batched / AsyncVectorEnv", "ceiling: 2 independent processes / one env", "batched / ceiling"),
+         "batched / AsyncVectorEnv", "ceiling: 2 independent processes / one env",
+         "the same, 4 worlds in turn in each", "batched / the latter"),
         rows,
     )  # fmt: skip
     world = f"Each camera world beyond the first in a process adds {memory['rss_per_further_world_mb']:.1f} MB RSS."
     ceiling = (
         f"In the same run, `AsyncVectorEnv` over two envs that only burn a plain camera env's step time "
         f"reaches {figures['busy_async2_speedup']:.2f}x one (`busy_async2_speedup`): the ceiling of its round "
-        "trips, not of the machine (the ceiling column)."
+        "trips, not of the machine (the ceiling columns)."
     )
     return "\n".join([*table, "", world, ceiling])
 

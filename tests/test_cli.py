@@ -68,12 +68,13 @@ def test_sim_bench_prints_every_figure_and_writes_json(tmp_path, capsys):
                  "hopper_render", "ratio_vs_hopper_render", "physics_8ball", "bar_camera", "bar_camera_2arms",
                  "batched8_camera_vs_one_env", "batched8_state_vs_async8", "physics_1ball_vs_floor",
                  "physics_8ball_vs_floor", "independent2_camera_vs_one_env",
-                 "independent2_state_vs_one_env"):  # fmt: skip
+                 "independent2_state_vs_one_env", "independent2_blocks_camera_vs_one_env",
+                 "independent2_blocks_state_vs_one_env"):  # fmt: skip
         assert name in figures
     assert figures["physics_1ball_vs_floor"] == figures["physics_1ball"] / figures["physics_floor_1ball"]
     measured = ("physics_1ball", "camera_1ball", "async2_1ball", "hopper_render", "bar_physics", "bar_camera",
                 "batched8_camera", "async8_state", "independent2_camera", "independent2_state",
-                "physics_imu_1ball")  # fmt: skip
+                "independent2_blocks_camera", "independent2_blocks_state", "physics_imu_1ball")  # fmt: skip
     assert all(figures[name] > 0 for name in measured)
     printed = capsys.readouterr().out
     assert "peer: Hopper-v5" in printed and "memory" in printed and "rss_per_further_world_mb" in printed

@@ -19,7 +19,8 @@ machine's noise hits all of them alike; the median over rounds is reported.
   BatchedVectorEnv` with its default processes (one per core: this one and a worker per
   further core), and beside them Gymnasium's ``AsyncVectorEnv`` over the same 8 envs,
   total steps/s, each against one plain env; and the machine's ceiling for any two
-  processes: two that each step one plain env at the same time, exchanging no message;
+  processes: two that each step one plain env at the same time, exchanging no message,
+  and the same for the batched env's layout, two that each step four plain worlds in turn;
 * memory: resident set size of a fresh process holding one camera env, and what each
   eight-ball camera world beyond the first adds to a process (a worker's block);
 * Rotating Bar: physics only, the 64x64 workspace camera, and the two-arm variant's
@@ -90,8 +91,9 @@ class BenchResults:
             if f"batched8_{kind}" in out:
                 out[f"batched8_{kind}_vs_one_env"] = out[f"batched8_{kind}"] / out[plain]
                 out[f"batched8_{kind}_vs_async8"] = out[f"batched8_{kind}"] / out[f"async8_{kind}"]
-            if f"independent2_{kind}" in out:
-                out[f"independent2_{kind}_vs_one_env"] = out[f"independent2_{kind}"] / out[plain]
+            for ceiling in (f"independent2_{kind}", f"independent2_blocks_{kind}"):
+                if ceiling in out:
+                    out[f"{ceiling}_vs_one_env"] = out[ceiling] / out[plain]
         if "hopper_render" in out:
             out["ratio_vs_hopper_render"] = out["camera_1ball"] / out["hopper_render"]
             out["ratio_vs_hopper_render_fast"] = out["camera_1ball"] / out["hopper_render_fast"]
@@ -296,14 +298,28 @@ def _time_busy_vector(step_seconds: float, seconds: float, asynchronous: bool) -
     return envs.num_envs * steps / elapsed
 
 
-def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_together) -> float:
-    """Steps/s of one plain env stepped for ``seconds`` in this process, once every process of
-    the pair is ready (``start_together``: a barrier)."""
-    env = gym.make(env_id, camera_observation=camera)
-    env.reset(seed=seed)
+def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_together, worlds: int = 1) -> float:
+    """Steps/s of ``worlds`` plain envs stepped in turn for ``seconds`` in this process (all
+    worlds' steps counted), once every process of the pair is ready (``start_together``: a
+    barrier)."""
+    envs = [gym.make(env_id, camera_observation=camera) for _ in range(worlds)]
+    for k, env in enumerate(envs):
+        env.reset(seed=seed + 1000 * k)
     actions = np.random.default_rng(seed).integers(5, size=1000).tolist()
     start_together.wait()
-    return time_plain_env(env, actions, seconds)
+    if worlds == 1:
+        return time_plain_env(envs[0], actions, seconds)
+    steps, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        action = actions[steps % len(actions)]
+        for env in envs:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        steps += 1
+    for env in envs:
+        env.close()
+    return worlds * steps / elapsed
 
 
 def time_plain_env(env: gym.Env, actions: list[int], seconds: float) -> float:
@@ -319,14 +335,15 @@ def time_plain_env(env: gym.Env, actions: list[int], seconds: float) -> float:
     return steps / elapsed
 
 
-def _time_independent_pair(camera: bool, seconds: float, seed: int) -> float:
-    """Total steps/s of two processes that each step a plain eight-ball env at the same time,
-    with no message between them: the most that any two processes get from this machine's
-    cores (its hardware ceiling for a vector env over 2 processes)."""
+def _time_independent_pair(camera: bool, seconds: float, seed: int, worlds: int = 1) -> float:
+    """Total steps/s of two processes that each step ``worlds`` plain eight-ball envs (in turn)
+    at the same time, with no message between them: with one world, the most that any two
+    processes get from this machine's cores (its hardware ceiling for a vector env over 2
+    processes); with ``VECTOR_WORLDS / 2``, the same for the batched env's layout of worlds."""
     context = multiprocessing.get_context("forkserver")
     with context.Manager() as manager, context.Pool(2) as pool:
         barrier = manager.Barrier(2)
-        arguments = [(EIGHT_BALL_ID, camera, seconds, seed + k, barrier) for k in range(2)]
+        arguments = [(EIGHT_BALL_ID, camera, seconds, seed + k, barrier, worlds) for k in range(2)]
         return float(sum(pool.starmap(_steps_alone, arguments)))
 
 
@@ -473,6 +490,8 @@ def run_benchmark(
             results.add(f"batched8_{kind}", _time_batched(camera, seconds, seed))
             results.add(f"async8_{kind}", _time_async8(camera, seconds, seed))
             results.add(f"independent2_{kind}", _time_independent_pair(camera, seconds, seed))
+            blocks = _time_independent_pair(camera, seconds, seed, VECTOR_WORLDS // 2)
+            results.add(f"independent2_blocks_{kind}", blocks)
     results.memory_mb = measure_memory() | measure_world_memory()
     return results
 
@@ -515,6 +534,10 @@ FIGURE_LABELS: dict[str, str] = {
     "independent2_state": "ceiling: 2 processes, each one plain 8-ball state-only env, no messages (total steps/s)",
     "independent2_camera_vs_one_env": "ceiling: 2 independent camera env processes / one plain camera env",
     "independent2_state_vs_one_env": "ceiling: 2 independent state-only env processes / one plain state-only env",
+    "independent2_blocks_camera": "ceiling: 2 processes, each 4 plain 8-ball camera envs in turn (total steps/s)",
+    "independent2_blocks_state": "ceiling: 2 processes, each 4 plain 8-ball state-only envs in turn (total steps/s)",
+    "independent2_blocks_camera_vs_one_env": "ceiling of the batched layout, camera / one plain camera env",
+    "independent2_blocks_state_vs_one_env": "ceiling of the batched layout, state only / one plain state-only env",
     "batched8_camera_vs_one_env": "batched 8 camera envs / one plain camera env (target >= 1.8)",
     "batched8_camera_vs_async8": "batched 8 camera envs / AsyncVectorEnv (target >= 2.5)",
     "batched8_state_vs_one_env": "batched 8 state-only envs / one plain state-only env (target >= 1.8)",
