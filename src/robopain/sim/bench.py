@@ -307,8 +307,18 @@ def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_tog
         env.reset(seed=seed + 1000 * k)
     actions = np.random.default_rng(seed).integers(5, size=1000).tolist()
     start_together.wait()
-    if worlds == 1:
-        return time_plain_env(envs[0], actions, seconds)
+    return time_plain_envs(envs, actions, seconds)
+
+
+def time_plain_env(env: gym.Env, actions: list[int], seconds: float) -> float:
+    """Control steps/s of ``env`` (already reset) stepped for ``seconds`` over ``actions`` in
+    a cycle, reset whenever an episode ends; the env is closed after."""
+    return time_plain_envs([env], actions, seconds)
+
+
+def time_plain_envs(envs: list[gym.Env], actions: list[int], seconds: float) -> float:
+    """Total control steps/s of ``envs`` (already reset) stepped in turn, as :func:`time_plain_env`
+    steps one; all are closed after."""
     steps, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
         action = actions[steps % len(actions)]
@@ -319,20 +329,7 @@ def _steps_alone(env_id: str, camera: bool, seconds: float, seed: int, start_tog
         steps += 1
     for env in envs:
         env.close()
-    return worlds * steps / elapsed
-
-
-def time_plain_env(env: gym.Env, actions: list[int], seconds: float) -> float:
-    """Control steps/s of ``env`` (already reset) stepped for ``seconds`` over ``actions`` in
-    a cycle, reset whenever an episode ends; the env is closed after."""
-    steps, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
-        _, _, terminated, truncated, _ = env.step(actions[steps % len(actions)])
-        if terminated or truncated:
-            env.reset()
-        steps += 1
-    env.close()
-    return steps / elapsed
+    return len(envs) * steps / elapsed
 
 
 def _time_independent_pair(camera: bool, seconds: float, seed: int, worlds: int = 1) -> float:
