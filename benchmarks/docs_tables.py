@@ -137,13 +137,19 @@ def svdrnn_paper_seeds(folder: str, metric: str, label: str, best: Callable[[lis
     """The table of SVDRNN's paper-profile run of one task, seed by seed
     (``benchmarks/results/<folder>/``): the final and best epoch's validation ``metric``
     (``best``: ``max`` for an accuracy, ``min`` for a loss), whether it diverged, and its
-    time; the config's seeds without a record are named as not run."""
+    time; a seed without a record is named as in training where its per-epoch checkpoint
+    (``seed<k>.checkpoint.pt``) is kept there, with the epochs it has done, else as not run."""
 
     def table() -> str:
         config = _read(f"{folder}/config.json")
         rows = []
         for seed in range(config["seeds"]):
             path = RESULTS / folder / f"seed{seed}.json"
+            checkpoint = path.with_suffix(".checkpoint.pt")
+            if not path.exists() and checkpoint.exists():
+                done = torch.load(checkpoint, weights_only=True, map_location="cpu")["epoch"]
+                rows.append((seed, f"in training: {done} of {config['epochs']} epochs done", "", "", ""))
+                continue
             if not path.exists():
                 rows.append((seed, "not run", "", "", ""))
                 continue
