@@ -145,13 +145,13 @@ def svdrnn_paper_seeds(folder: str, metric: str, label: str, best: Callable[[lis
         rows = []
         for seed in range(config["seeds"]):
             path = RESULTS / folder / f"seed{seed}.json"
-            checkpoint = path.with_suffix(".checkpoint.pt")
-            if not path.exists() and checkpoint.exists():
-                done = torch.load(checkpoint, weights_only=True, map_location="cpu")["epoch"]
-                rows.append((seed, f"in training: {done} of {config['epochs']} epochs done", "", "", ""))
-                continue
             if not path.exists():
-                rows.append((seed, "not run", "", "", ""))
+                checkpoint = path.with_suffix(".checkpoint.pt")
+                if checkpoint.exists():
+                    done = torch.load(checkpoint, weights_only=True, map_location="cpu")["epoch"]
+                    rows.append((seed, f"in training: {done} of {config['epochs']} epochs done", "", "", ""))
+                else:
+                    rows.append((seed, "not run", "", "", ""))
                 continue
             record = json.loads(path.read_text())
             values = record["history"][metric]
