@@ -1403,6 +1403,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "svdrnn-gradient": svdrnn_gradient,
     "cell-memory": cell_memory,
     "rnn-mnist-reduced": rnn_mnist_reduced,
+    "rnn-add-svdrnn": svdrnn_paper_seeds("rnn_paper_add_svdrnn", "validation_loss", "validation MSE", min),
     "rnn-xor-svdrnn": svdrnn_paper_seeds("rnn_paper_xor_svdrnn", "validation_accuracy", "validation accuracy", max),
     "rnn-multiply-svdrnn": svdrnn_paper_seeds("rnn_paper_multiply_svdrnn", "validation_loss", "validation MSE", min),
     "svdrnn-broadening": svdrnn_broadening,
