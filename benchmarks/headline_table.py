@@ -47,11 +47,21 @@ def sequence_rows() -> list[tuple[str, str, str, str, str]]:
             finals.setdefault(record["cell"], []).append(record["history"]["validation_loss"][-1])
     means = {cell: statistics.mean(values) for cell, values in finals.items()}
     best = min(means, key=means.get)
+    exact = f"exact gradient: {means['svdrnn']:.3f} ({len(finals['svdrnn'])} seeds)"
+    rerun = sorted((RESULTS / "rnn_paper_add_svdrnn").glob("seed*.json"))
+    broadened = [json.loads(path.read_text()) for path in rerun]
+    broadened_finals = [r["history"]["validation_loss"][-1] for r in broadened if r["diverged_at_epoch"] is None]
+    seeds = _read("rnn_paper_add_svdrnn/config.json")["seeds"]
+    if broadened_finals:
+        svdrnn = (f"broadened gradient: {statistics.mean(broadened_finals):.3f} ({len(broadened_finals)} of "
+                  f"{seeds} seeds; {len(broadened) - len(broadened_finals)} diverged); {exact}")
+    else:
+        svdrnn = f"broadened gradient: no seed finished yet; {exact}"
     return [
         ("ch. 2: add task, validation MSE, best cell (mean over seeds; the mean predictor: 0.167)",
          "cells learn the average", f"{best} {means[best]:.3f}", "below 0.167", "rnn_paper_add"),
-        ("ch. 2: add task, SVDRNN", "learns the average", f"{means['svdrnn']:.3f} ({len(finals['svdrnn'])} seeds)",
-         "below 0.167", "rnn_paper_add"),
+        ("ch. 2: add task, SVDRNN, validation MSE (mean over seeds)", "learns the average", svdrnn,
+         "below 0.167", "rnn_paper_add_svdrnn, rnn_paper_add"),
     ]  # fmt: skip
 
 
