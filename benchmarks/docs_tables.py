@@ -173,15 +173,19 @@ MNIST_ANCHORS = (
 """Published test accuracies (%) on sequential / permuted MNIST under a full protocol
 (many epochs, tuned models): references for the reduced table, not figures of ours."""
 MNIST_TASKS = ("seq_mnist", "perm_seq_mnist")
+SVDRNN_MNIST_OWN = ("cells", "checkpoint_every_batches", "checkpoint_steps")
+"""The settings in which SVDRNN's reduced MNIST run may differ from the other cells' (none in its hash)."""
 MNIST_TRAIN_IMAGES = 60_000
 """The official MNIST training set's size; its last ``MNIST_VALIDATION_SIZE`` are the validation split."""
 
 
 def rnn_mnist_reduced() -> str:
     """The reduced MNIST protocol (one seed, one epoch per cell): each cell's validation accuracy
-    per task, from ``benchmarks/results/rnn_mnist_reduced/``; cells of its
-    config without a record are named as not run, SVDRNN with the epoch its measured batch time
-    implies (``cell_memory.json``); the published full-protocol figures below."""
+    per task, from ``benchmarks/results/rnn_mnist_reduced/`` and SVDRNN's own run of it in
+    ``benchmarks/results/rnn_mnist_reduced_svdrnn/`` (``<task>/seed0.json`` once finished,
+    ``<task>/seed0.checkpoint.pt`` while in training); a cell without a record is named as
+    not run, SVDRNN with the batches its checkpoint has done or the hours its measured batch
+    time implies (``cell_memory.json``); the published full-protocol figures below."""
     config = _read("rnn_mnist_reduced/config.json")
     records = {(r["task"], r["cell"]): r for r in _read("rnn_mnist_reduced/results.json")}
     if config["seeds"] != 1 or config["epochs"] != 1:
@@ -205,8 +209,27 @@ def rnn_mnist_reduced() -> str:
     batches = -(-train_images // config["batch_size"])
     hours = svdrnn["seconds"] * batches / 3600
     if "svdrnn" not in config["cells"]:
-        rows.append((f"svdrnn: not run ({svdrnn['seconds']:.0f} s per batch x {batches} batches: about "
-                     f"{hours:.0f} h per epoch and task)", "", ""))  # fmt: skip
+        svdrnn_folder = RESULTS / "rnn_mnist_reduced_svdrnn"
+        svdrnn_config = _read("rnn_mnist_reduced_svdrnn/config.json")
+        if {k: v for k, v in svdrnn_config.items() if k not in SVDRNN_MNIST_OWN} != {
+            k: v for k, v in config.items() if k not in SVDRNN_MNIST_OWN
+        }:
+            raise ValueError("rnn_mnist_reduced_svdrnn/config.json differs from rnn_mnist_reduced's beyond "
+                             f"{SVDRNN_MNIST_OWN}: not the same protocol")  # fmt: skip
+
+        def svdrnn_accuracy(task: str) -> str:
+            path = svdrnn_folder / task / "seed0.json"
+            if path.exists():
+                records[(task, "svdrnn")] = json.loads(path.read_text())
+                return accuracy(task, "svdrnn")
+            checkpoint = path.with_suffix(".checkpoint.pt")
+            if checkpoint.exists():
+                done = torch.load(checkpoint, weights_only=True, map_location="cpu")["batch"]
+                return f"in training: {done} of {batches} batches done"
+            return "not run"
+
+        rows.append((f"svdrnn, one epoch, seed 0 ({svdrnn['seconds']:.0f} s per batch measured: about {hours:.0f} h "
+                     "per task)", *(svdrnn_accuracy(task) for task in MNIST_TASKS)))  # fmt: skip
     rows += [(f"{name}: full protocol, test set (published)", seq, perm) for name, seq, perm in MNIST_ANCHORS]
     columns = ("cell", "sequential MNIST: validation accuracy (%)", "permuted: validation accuracy (%)")
     return "\n".join(markdown_table(columns, rows))
