@@ -5,9 +5,11 @@ and where the command that made it is written down.
 
 A result (a folder or file in ``benchmarks/results/``) backs a claim when a docs page or the
 README names it (``<name>``, or a glob such as ``benchmarks/results/detect_*/`` that matches
-it); the index lists, per result, each page and section that cites it, with the first
-command quoted in that paragraph. ``--check`` exits 1 when the index is out of date or a
-result backs no claim (delete it: git history keeps it).
+it); the index lists, per result, each page and section that cites it, with the command
+quoted nearest before the citation in its paragraph (else the first after it; in a table,
+only a command in the citing row; for a glob, the paragraph's command if it quotes only
+one). ``--check`` exits 1 when the index is out of date or a result backs no claim (delete
+it: git history keeps it).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 INDEX = RESULTS / "INDEX.md"
 CITED = re.compile(r"benchmarks/results/([A-Za-z0-9_.*-]+)")
-COMMAND = re.compile(r"`((?:python|robopain|make|OMP_NUM_THREADS=1 robopain)[^`]*)`")
+COMMAND = re.compile(r"`((?:python|robopain|make|OMP_NUM_THREADS=1 robopain)\s[^`]*)`")
 
 
 def pages() -> list[Path]:
@@ -40,16 +42,38 @@ def citations() -> dict[str, list[tuple[str, str, str]]]:
         for paragraph in re.split(r"\n\s*\n", page.read_text()):
             headings = re.findall(r"^#+ (.+)$", paragraph, re.MULTILINE)
             section = headings[-1] if headings else section
-            command = COMMAND.search(paragraph)
-            patterns = [cited.rstrip("/.") for cited in CITED.findall(paragraph)]
+            globs = [cited.rstrip("/.") for cited in CITED.findall(paragraph)]
             for name in kept:
                 named = re.search(rf"(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])", paragraph)
-                if named or any(fnmatch.fnmatch(name, pattern) for pattern in patterns):
-                    quoted = " ".join(command.group(1).split()) if command else ""
-                    entry = (str(page.relative_to(ROOT)), section, quoted)
-                    if entry not in found[name]:
-                        found[name].append(entry)
+                if named:
+                    command = command_for(paragraph, named.start())
+                elif any(fnmatch.fnmatch(name, pattern) for pattern in globs):
+                    commands = COMMAND.findall(paragraph)
+                    command = " ".join(commands[0].split()) if len(commands) == 1 else ""
+                else:
+                    continue
+                entry = (str(page.relative_to(ROOT)), section, command)
+                if entry not in found[name]:
+                    found[name].append(entry)
     return found
+
+
+def command_for(paragraph: str, at: int) -> str:
+    """The command that a citation at character ``at`` of ``paragraph`` refers to: in a table
+    row, the row's own command (or none); in prose, the last one quoted before ``at``, else
+    the first after it; "" when there is none."""
+    line_start = paragraph.rfind("\n", 0, at) + 1
+    line_end = paragraph.find("\n", at)
+    line = paragraph[line_start : len(paragraph) if line_end < 0 else line_end]
+    if line.lstrip().startswith("|"):
+        commands = [(m.start(), m.group(1)) for m in COMMAND.finditer(line)]
+        at -= line_start
+    else:
+        commands = [(m.start(), m.group(1)) for m in COMMAND.finditer(paragraph)]
+    before = [command for start, command in commands if start < at]
+    after = [command for start, command in commands if start >= at]
+    chosen = before[-1] if before else after[0] if after else ""
+    return " ".join(chosen.split())
 
 
 def index_text() -> str:

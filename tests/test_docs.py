@@ -10,6 +10,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+from tests.fixtures import benchmark_script
+
 ROOT = Path(__file__).resolve().parents[1]
 HISTORY = re.compile(
     r"session [0-9]|issue [0-9]|th[e] issue|issue['’]s|\bth[e] VM\b"
@@ -89,3 +91,15 @@ def test_the_docs_build_strictly_and_their_index_opens_in_chromium(tmp_path):
     api = (site / "api" / "index.html").read_text()
     assert "DodgeBallEnv" in api and "PerturbationDetector" in api  # generated from the docstrings
     assert found["dialogs"] == []
+
+
+def test_the_results_index_names_the_command_quoted_nearest_each_citation():
+    command_for = benchmark_script("results_index").command_for
+    prose = "Run `robopain a --x` (`benchmarks/results/one/`); then `python b.py` gives `two/`."
+    assert command_for(prose, prose.index("one/")) == "robopain a --x"
+    assert command_for(prose, prose.index("two/")) == "python b.py"
+    assert command_for("See `two/`, made by `make run`.", 5) == "make run"
+    table = "| run | result |\n|---|---|\n| `robopain c` | `one` |\n| figure | `two` |"
+    assert command_for(table, table.index("one")) == "robopain c"
+    assert command_for(table, table.index("two")) == "", "a row without a command names none"
+    assert command_for("from `robopain.bodies.ArmBody`: `two/`", 30) == "", "a module path is not a command"
