@@ -53,8 +53,10 @@ def sequence_rows() -> list[tuple[str, str, str, str, str]]:
     broadened_finals = [r["history"]["validation_loss"][-1] for r in broadened if r["diverged_at_epoch"] is None]
     seeds = _read("rnn_paper_add_svdrnn/config.json")["seeds"]
     if broadened_finals:
-        svdrnn = (f"broadened gradient: {statistics.mean(broadened_finals):.3f} ({len(broadened_finals)} of "
-                  f"{seeds} seeds; {len(broadened) - len(broadened_finals)} diverged); {exact}")
+        svdrnn = (
+            f"broadened gradient: {statistics.mean(broadened_finals):.3f} ({len(broadened_finals)} of "
+            f"{seeds} seeds; {len(broadened) - len(broadened_finals)} diverged); {exact}"
+        )
     else:
         svdrnn = f"broadened gradient: no seed finished yet; {exact}"
     return [
