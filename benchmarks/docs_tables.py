@@ -148,7 +148,7 @@ def svdrnn_paper_seeds(folder: str, metric: str, label: str, best: Callable[[lis
             if not path.exists():
                 checkpoint = path.with_suffix(".checkpoint.pt")
                 if checkpoint.exists():
-                    done = torch.load(checkpoint, weights_only=True, map_location="cpu")["epoch"]
+                    done = _checkpoint_progress(checkpoint, "epoch")
                     rows.append((seed, f"in training: {done} of {config['epochs']} epochs done", "", "", ""))
                 else:
                     rows.append((seed, "not run", "", "", ""))
@@ -177,6 +177,12 @@ SVDRNN_MNIST_OWN = ("cells", "checkpoint_every_batches", "checkpoint_steps")
 """The settings in which SVDRNN's reduced MNIST run may differ from the other cells' (none in its hash)."""
 MNIST_TRAIN_IMAGES = 60_000
 """The official MNIST training set's size; its last ``MNIST_VALIDATION_SIZE`` are the validation split."""
+
+
+def _checkpoint_progress(checkpoint: Path, unit: str) -> int:
+    """How many ``unit``s (``"epoch"``: epochs, ``"batch"``: batches of the epoch) a sequence
+    benchmark run's in-training checkpoint has done."""
+    return torch.load(checkpoint, weights_only=True, map_location="cpu")[unit]
 
 
 def rnn_mnist_reduced() -> str:
@@ -224,7 +230,7 @@ def rnn_mnist_reduced() -> str:
                 return accuracy(task, "svdrnn")
             checkpoint = path.with_suffix(".checkpoint.pt")
             if checkpoint.exists():
-                done = torch.load(checkpoint, weights_only=True, map_location="cpu")["batch"]
+                done = _checkpoint_progress(checkpoint, "batch")
                 return f"in training: {done} of {batches} batches done"
             return "not run"
 
