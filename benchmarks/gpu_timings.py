@@ -21,8 +21,9 @@ end, with its networks on the CPU and then on ``device``, side by side in one ru
 envs' reward is the benchmark's own, 0 (no pain reward, no ground truth): the figures are
 throughput only.
 
-Each part's figures are written to ``--json`` as soon as they are measured, so a part that
-fails (say, no EGL for the frames) leaves the other's.
+PPO runs first, then the cells in their order (SVDRNN, the slowest, last). Each figure is
+written to ``--json`` as soon as it is measured, so a part that fails (say, no EGL for the
+frames) or a run stopped at a time limit leaves the figures already measured.
 """
 
 from __future__ import annotations
@@ -124,25 +125,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(f"{part}: failed\n{report['errors'][part]}")
         write_json_atomic(args.json, report)
 
-    if "mnist" in args.parts:
-        for cell in args.cells:
-
-            def measure(cell=cell) -> None:
-                figures = mnist_epoch_seconds(
-                    cell, str(device), args.batches, args.svdrnn_checkpoint_steps, args.mnist_dir
-                )
-                report["mnist"][cell] = figures
-                print(
-                    f"seq_mnist {cell:14s} {figures['timed_seconds']:8.2f} s for {args.batches} batches: "
-                    f"{figures['epoch_seconds'] / 60:7.1f} min per epoch, full grid {figures['grid_hours']:8.1f} h"
-                )
-
-            attempt(f"mnist:{cell}", measure)
-        if report["mnist"]:
-            total = sum(figures["grid_hours"] for figures in report["mnist"].values())
-            report["mnist_grid_hours"] = total
-            print(f"full MNIST grid of these cells on one {report['device_name']}: {total:,.0f} h")
-            write_json_atomic(args.json, report)
     if "ppo" in args.parts:
         report["ppo_steps"] = args.ppo_steps
         for where in dict.fromkeys(["cpu", str(device)]):
@@ -152,6 +134,23 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 print(f"PPO CNN, networks on {where:8s} {rate:8,.0f} env steps/s end to end")
 
             attempt(f"ppo:{where}", measure)
+    if "mnist" in args.parts:
+        for cell in args.cells:
+
+            def measure(cell=cell) -> None:
+                figures = mnist_epoch_seconds(
+                    cell, str(device), args.batches, args.svdrnn_checkpoint_steps, args.mnist_dir
+                )
+                report["mnist"][cell] = figures
+                report["mnist_grid_hours"] = sum(measured["grid_hours"] for measured in report["mnist"].values())
+                print(
+                    f"seq_mnist {cell:14s} {figures['timed_seconds']:8.2f} s for {args.batches} batches: "
+                    f"{figures['epoch_seconds'] / 60:7.1f} min per epoch, full grid {figures['grid_hours']:8.1f} h"
+                )
+
+            attempt(f"mnist:{cell}", measure)
+        if report["mnist"]:
+            print(f"full MNIST grid of these cells on one {report['device_name']}: {report['mnist_grid_hours']:,.0f} h")
     print(f"wrote {args.json}")
     return report
 
