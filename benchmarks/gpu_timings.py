@@ -74,7 +74,9 @@ def mnist_epoch_seconds(
 
 
 def ppo_steps_per_second(device: str, steps: int) -> float:
-    """Env steps per second of a ``steps``-step PPO run (CNN policy) with its networks on ``device``."""
+    """Env steps per second of a ``steps``-step PPO run (CNN policy) with its networks on ``device``
+    (the envs' start and close untimed)."""
+    # imported here: the MNIST part needs neither the simulator nor SB3
     from robopain.bodies import DodgeBallBody
     from robopain.rl.ppo import PPOConfig, train_ppo
     from robopain.rl.tasks import TaskConfig, make_policy_vec_env
@@ -82,12 +84,13 @@ def ppo_steps_per_second(device: str, steps: int) -> float:
     venv = make_policy_vec_env(TaskConfig(task="tracking"), DodgeBallBody(), PPO_ENVS, 0, "batched")
     config = PPOConfig(env_steps=steps, num_envs=PPO_ENVS, checkpoint_every=10 * steps)
     with tempfile.TemporaryDirectory() as out:
-        start = time.perf_counter()
         try:
+            start = time.perf_counter()
             train_ppo(venv, config, out, device=device)
+            seconds = time.perf_counter() - start
         finally:
             venv.close()
-        return steps / (time.perf_counter() - start)
+    return steps / seconds
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
