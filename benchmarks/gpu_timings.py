@@ -106,6 +106,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if args.batches < 1:
         parser.error(f"--batches must be >= 1, got {args.batches}")
+    if args.svdrnn_checkpoint_steps < 0:
+        parser.error(f"--svdrnn-checkpoint-steps must be >= 0 (0: none), got {args.svdrnn_checkpoint_steps}")
     if args.ppo_steps < PPO_ENVS:
         parser.error(f"--ppo-steps must be >= {PPO_ENVS} (one step of each env), got {args.ppo_steps}")
     device = resolve_device(args.device, "--device")

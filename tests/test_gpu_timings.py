@@ -43,7 +43,11 @@ def test_a_part_that_fails_is_recorded_and_leaves_the_figures_already_measured(s
 
 @pytest.mark.parametrize(
     ("argv", "message"),
-    [(["--batches", "0"], "--batches must be >= 1"), (["--ppo-steps", "4"], "--ppo-steps must be >= 8")],
+    [
+        (["--batches", "0"], "--batches must be >= 1"),
+        (["--svdrnn-checkpoint-steps", "-1"], "--svdrnn-checkpoint-steps must be >= 0"),
+        (["--ppo-steps", "4"], "--ppo-steps must be >= 8"),
+    ],
 )
 def test_bad_arguments_are_refused_before_any_work(script, tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):
